@@ -412,7 +412,8 @@ class PipelineConfig:
     # warped onto all 468 landmarks of the photo
     face_index: str | int = "largest"  # which face when there are several: "largest" or an index, largest first
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
-    edge_slope: float = 0.25  # a portrait's largest slope (height per pixel) where it meets the field: no cliff
+    edge_slope: float = 0.35  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
+    # 19 degrees at 50:1. 0.25 capped the jaw and cheeks too (held-out busts: face curvature 0.838 -> 0.904)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
     npr: NPRConfig = field(default_factory=NPRConfig)

@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from . import geometry
+from .concurrency import together
 from .config import PipelineConfig
 from .relight.bootstrap import Bootstrap
 
@@ -67,24 +68,29 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         from .relight.template import fitted_template_maps
 
         maps, _ = fitted_template_maps(fit_face(frame_points), size)
-        bootstrap = bootstrap_from_maps(maps, cfg.relight.n_objects)
+        known = np.asarray(maps.mask, bool)
+        make_bootstrap = lambda: bootstrap_from_maps(maps, cfg.relight.n_objects)  # noqa: E731
     else:
         bootstrap = template_bootstrap(size, cfg.relight.n_objects, face=cfg.face)
         maps, template_points = template_maps(size, face=cfg.face)
         if cfg.alignment == "dense":
             warp = landmark_warp(template_points, frame_points, size)
             bootstrap = warp_bootstrap(bootstrap, warp)
-    face = face_mask(frame_points, size, cfg.face) & bootstrap.mask
+        known = bootstrap.mask
+        make_bootstrap = lambda: bootstrap  # noqa: E731
+    face = face_mask(frame_points, size, cfg.face) & known
     eyes = eye_regions(frame_points, size, cfg.face)
     if subject is None:
+        bootstrap = make_bootstrap()
         if cfg.prior.source == "fitted":  # the whole head is compressed, as the truth is, not the face alone
             return Frame(bootstrap, face, face, eyes, warp, maps.depth, maps.mask)
         return Frame(bootstrap, face, face, eyes, warp)
     subject = np.asarray(subject, bool) | face
     moved = warp if warp is not None else (lambda a: np.asarray(a, np.float32))
-    known = bootstrap.mask
     template_normals = np.dstack([moved(maps.normals[..., k]) for k in range(3)])
-    depth = _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg)
+    # The template's objects and the subject's depth do not depend on each other: made side by side.
+    bootstrap, depth = together(make_bootstrap,
+                                lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg))
     normals = geometry.height_to_normals(depth)
     normals = np.where(known[..., None], template_normals, normals)
     normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-6)
@@ -136,10 +142,22 @@ def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig) 
 def abstract(aligned: np.ndarray, frame: Frame, cfg: PipelineConfig) -> np.ndarray:
     """NPR abstraction of an aligned grey face (skipped when ``cfg.use_npr`` is off), its mid-tone then
     matched to the template's (paper section 3.2, "to ensure comparability of image intensities")."""
-    from .npr.abstract import abstract_face_stages, match_midtone
+    return match_tone(npr_abstraction(aligned, frame.eyes, cfg), frame)
+
+
+def npr_abstraction(aligned: np.ndarray, eyes: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
+    """The NPR abstraction alone (the aligned photo when ``cfg.use_npr`` is off): it needs only the eyes, not the
+    template, so the pipeline makes it beside the template's fit and render."""
+    from .npr.abstract import abstract_face_stages
+
+    return abstract_face_stages(aligned, eyes, cfg.npr).final if cfg.use_npr else aligned
+
+
+def match_tone(abstracted: np.ndarray, frame: Frame) -> np.ndarray:
+    """The abstraction's mid-tone matched to the relighting template's over the face."""
+    from .npr.abstract import match_midtone
     from .relight.template import bootstrap_midtone
 
-    abstracted = abstract_face_stages(aligned, frame.eyes, cfg.npr).final if cfg.use_npr else aligned
     return match_midtone(abstracted, bootstrap_midtone(frame.bootstrap, frame.face), frame.face)
 
 

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from . import geometry
+from .concurrency import beside, parts_own_the_cores, together
 from .config import WIDTH_TO_DEPTH, PipelineConfig
 from .errors import ConfigError, FaceNotFoundError
 from .geometry import LUMA
@@ -72,10 +73,16 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
     Raises :class:`~basrelief.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
     """
+    with parts_own_the_cores():
+        return _make_relief(image, config, progress)
+
+
+def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Progress | None) -> Relief:
     from .face.align import align_face
     from .face.landmarks import NOSE_TIP, find_landmarks
     from .face.segment import subject_mask
-    from .frontend import abstract, face_frame, relief_outline, relight_to, subject_frame
+    from .face.mask import eye_regions
+    from .frontend import face_frame, match_tone, npr_abstraction, relief_outline, relight_to, subject_frame
     from .mapping import map_image
     from .shape import recover
 
@@ -112,6 +119,10 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
             # The photo moves by a similarity only (it keeps its proportions); the dense alignment warps
             # the template onto the photo's 468 landmarks instead.
             aligned, affine, frame_points = align_face(grey, lm.points, size, config=cfg.face)
+            aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
+            if method.relit:  # the abstraction needs the eyes, not the template: made beside the template's fit
+                eyes = eye_regions(frame_points, size, cfg.face)
+                abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
             if subject is not None:
                 subject_in_frame = _warp_mask(subject.mask, affine, size) & _below_chin_cut(frame_points, region, size)
             # A method of the whole frame needs no template or mask: the photo is all it designs from; one that
@@ -129,14 +140,16 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
         else:
             affine = _subject_affine(subject.mask, size)
             aligned = cv2.warpAffine(grey, affine, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT_101)
+            aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
             in_frame = _warp_mask(subject.mask, affine, size)
             if cv2.erode(in_frame.astype(np.uint8), np.ones((5, 5), np.uint8)).sum() < 64:  # thinner than a relief
                 raise FaceNotFoundError(f"nothing to sculpt: {no_face}, and the photo's subject is too thin to "
                                         "make a relief of")
+            if method.relit:  # no eyes to correct: the abstraction made beside the subject's dome
+                abstraction = beside(lambda: npr_abstraction(aligned, np.zeros(aligned.shape, bool), cfg))
             frame = subject_frame(in_frame, cfg) if method.relit else None
             held = frame.mask if method.relit else None if method.whole_frame else in_frame
-            landmarks = np.zeros((0, 3), np.float32)
-        aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
+            landmarks, frame_points = np.zeros((0, 3), np.float32), None
         rec.keep("input", aligned)
         held = np.ones(aligned.shape, bool) if held is None else held
         rec.keep("subject", held)
@@ -148,8 +161,11 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
                       lights=lights, timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg,
                       warnings=warnings)
 
-    with rec.stage("npr"):
-        toned = abstract(aligned, frame, cfg)
+    # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
+    prior_made = beside(lambda: _prior(frame, frame_points, cfg)) if method.prior else None
+
+    with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
+        toned = match_tone(abstraction.result(), frame)
         rec.keep("npr", toned)
 
     with rec.stage("relight"):
@@ -159,8 +175,9 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
     with rec.stage("mapping"):
         if cfg.mapping.enabled:
             weights = cfg.mapping.weights or None
-            mapped = np.stack([map_image(img, frame.mask, name, weights, cfg.mapping.chunk)
-                               for img, name in zip(relit, method.networks)])
+            mapped = np.stack(together(*[
+                (lambda img=img, name=name: map_image(img, frame.mask, name, weights, cfg.mapping.chunk))
+                for img, name in zip(relit, method.networks)]))
         else:
             mapped = relit
         rec.keep("relief_images", mapped)
@@ -171,14 +188,9 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
         if method.prior:
             # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies,
             # the recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it.
-            from .shape.prior import fuse, masked_lowpass, prior_relief, subject_prior
+            from .shape.prior import fuse, masked_lowpass
 
-            if frame.depth is not None:  # the subject's depth, or the fitted head's
-                prior = subject_prior(frame.depth, frame.depth_mask, width_to_depth=cfg.width_to_depth)
-                known = frame.mask & frame.depth_mask
-            else:
-                prior, known = prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, face=cfg.face,
-                                            width_to_depth=cfg.width_to_depth)
+            prior, known = prior_made.result()
             # The start is the prior's low frequencies (its finer kinks - the compression's bins - are no
             # detail to keep), at the paper's 50:1 the relief images stand for, whatever the ratio asked for.
             if cfg.prior.sfs_start and method.recovery == "sfs":
@@ -198,6 +210,18 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
 
     return Relief(heights=heights, normals=normals, mask=frame.mask, images=rec.images, lights=lights,
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
+
+
+def _prior(frame, frame_points, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The prior relief and where it is known: the subject's depth or the fitted head's, compressed, when the
+    frame has one; else the template's relief warped onto the landmarks."""
+    from .shape.prior import prior_relief, subject_prior
+
+    if frame.depth is not None:
+        return (subject_prior(frame.depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
+                frame.mask & frame.depth_mask)
+    return prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, face=cfg.face,
+                        width_to_depth=cfg.width_to_depth)
 
 
 def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouette: bool, cfg: PipelineConfig,

@@ -18,10 +18,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import hashlib
+import threading
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from ..errors import ConfigError
 
@@ -137,6 +137,7 @@ def _wide_fill(fg: np.ndarray, mask: np.ndarray, sigma: float) -> tuple[np.ndarr
 
 
 _MASK_BLURS: dict = {}
+_MASK_BLURS_LOCK = threading.Lock()
 
 
 def _mask_key(mask: np.ndarray) -> tuple:
@@ -145,9 +146,10 @@ def _mask_key(mask: np.ndarray) -> tuple:
 
 def _remember(key, value: np.ndarray) -> np.ndarray:
     value.setflags(write=False)
-    if len(_MASK_BLURS) >= 12:
-        _MASK_BLURS.pop(next(iter(_MASK_BLURS)))
-    _MASK_BLURS[key] = value
+    with _MASK_BLURS_LOCK:  # one light's network may run beside another's
+        if len(_MASK_BLURS) >= 12:
+            _MASK_BLURS.pop(next(iter(_MASK_BLURS)))
+        _MASK_BLURS[key] = value
     return value
 
 
@@ -159,13 +161,6 @@ def _blurred_mask(mask: np.ndarray, sigma: float, border: int) -> np.ndarray:
     if out is None:
         out = _remember(key, cv2.GaussianBlur(mask.astype(np.float32), (0, 0), sigma, borderType=border))
     return out
-
-
-def _window(padded: np.ndarray, rows: np.ndarray, cols: np.ndarray, radius: int, step: int) -> np.ndarray:
-    """(P, (2r+1)^2) samples of ``padded`` at offsets ``step*(-r..r)`` around each pixel, row-major."""
-    size = 2 * radius * step + 1
-    view = sliding_window_view(padded, (size, size))[:, :, ::step, ::step]
-    return view[rows, cols].reshape(rows.size, -1)
 
 
 def prepare(image: np.ndarray, mask: np.ndarray, spec: FeatureSpec) -> tuple[np.ndarray, ...]:
@@ -185,11 +180,27 @@ def prepare(image: np.ndarray, mask: np.ndarray, spec: FeatureSpec) -> tuple[np.
 
 
 def features_at(planes: tuple[np.ndarray, ...], rows: np.ndarray, cols: np.ndarray, spec: FeatureSpec) -> np.ndarray:
-    """Features (P, spec.n_features) float32 of the pixels ``(rows, cols)`` from :func:`prepare`'s planes."""
-    parts = [_window(planes[0], rows, cols, spec.radius, 1)]
-    for plane in planes[1:]:
-        parts.append(_window(plane, rows, cols, spec.coarse_radius, spec.coarse_step))
-    return np.concatenate(parts, axis=1).astype(np.float32, copy=False)
+    """Features (P, spec.n_features) float32 of the pixels ``(rows, cols)`` from :func:`prepare`'s planes.
+
+    One feature at a time, for all pixels: a gather from the flattened plane at the pixels' indices plus the
+    offset's, into a row of a (n_features, P) array returned transposed (the matmul that follows reads either
+    order). Gathering whole windows per pixel instead cost twice as much, in copies."""
+    rows = np.asarray(rows, np.intp)
+    cols = np.asarray(cols, np.intp)
+    groups = [(planes[0], spec.radius, 1)] + [(p, spec.coarse_radius, spec.coarse_step) for p in planes[1:]]
+    out = np.empty((sum((2 * r + 1) ** 2 for _, r, _ in groups), rows.size), np.float32)
+    index = np.empty(rows.size, np.intp)
+    k = 0
+    for plane, radius, step in groups:
+        width = plane.shape[1]
+        flat = plane.ravel()
+        corner = rows * width + cols  # a pixel's window starts at its own index: the planes are padded by r*step
+        steps = np.arange(2 * radius + 1) * step
+        for offset in (steps[:, None] * width + steps[None, :]).ravel():  # row-major
+            np.add(corner, offset, out=index)
+            np.take(flat, index, out=out[k])
+            k += 1
+    return out.T
 
 
 def neighbourhood_features(image: np.ndarray, mask: np.ndarray, radius: int | FeatureSpec,

@@ -84,13 +84,19 @@ class MappingNetwork:
         if self.weights[-1].shape[1] != 1:
             raise ConfigError("the mapping network has one output")
         self.light = unit(self.light)
+        # The input normalisation folded into the first layer, (x - m) / s @ W = x @ (W / s) - (m / s) @ W: two
+        # passes over every pixel's features fewer (a third of the inference).
+        first = self.weights[0] / self.x_scale[:, None]
+        self._folded_weights = [first.astype(np.float32), *self.weights[1:]]
+        self._folded_biases = [(self.biases[0] - (self.x_mean / self.x_scale) @ self.weights[0]).astype(np.float32),
+                               *self.biases[1:]]
 
     # --------------------------------------------------------------------------------- inference
 
     def predict_features(self, x: np.ndarray) -> np.ndarray:
         """Network output (P,) float32 for features ``x`` (P, n_features)."""
-        z = (np.asarray(x, dtype=np.float32) - self.x_mean) / self.x_scale
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        z = np.asarray(x, dtype=np.float32)
+        for i, (w, b) in enumerate(zip(self._folded_weights, self._folded_biases)):
             z = z @ w
             z += b
             if i < len(self.weights) - 1:

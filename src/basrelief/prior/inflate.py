@@ -64,15 +64,18 @@ def _distance_inside(mask: np.ndarray) -> np.ndarray:
 def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     """A distance to the silhouette that is 1-Lipschitz, 0 outside, > 0 inside, free of a pixel mask's staircase.
 
-    ``max(min(d, max(G_sigma * sd, 0)), min(d, 1/2))`` with ``d`` the distance inside and ``sd`` the signed distance: both
-    are 1-Lipschitz (a Gaussian blur keeps a Lipschitz bound, and so do min and max), so a ramp built on
-    it has slope at most its factor, while the blur rounds the jaggies a ramp on ``d`` alone streaks."""
+    ``max(min(d + 1/2, max(G_sigma * sd - 1, 0)), min(d, 1/2))`` with ``d`` the distance inside (``d + 1/2``: to the
+    nearest outside pixel's centre) and ``sd`` the signed distance: all are 1-Lipschitz (a Gaussian blur keeps a
+    Lipschitz bound, and so do min and max), so a ramp built on it has slope at most its factor, while the blur
+    rounds the jaggies a ramp on ``d`` alone streaks. The blurred distance is lowered by a pixel so that it, not the
+    staircase's ``d``, is the smaller almost everywhere: with ``min(d, G_sigma * sd)`` the staircase won along
+    every notch of a segmentation mask, and stood as ribs across the astronaut's shoulder ramps."""
     d = _distance_inside(mask)
     if sigma <= 0:
         return d
     outside = _distance_inside(~np.asarray(mask, bool))
     signed = np.where(mask, d, -outside).astype(np.float32)  # edge-to-centre distances: steps of 1 across it
-    smooth = np.minimum(d, np.maximum(cv2.GaussianBlur(signed, (0, 0), sigma), 0.0))
+    smooth = np.minimum(d + 0.5, np.maximum(cv2.GaussianBlur(signed, (0, 0), sigma) - 1.0, 0.0))
     # a pixel sticking out of the silhouette blurs to <= 0; it keeps half a pixel (still 1-Lipschitz: a max)
     return np.maximum(smooth, np.minimum(d, 0.5))
 

@@ -3,8 +3,8 @@ of the silhouette where it does not (hair, ears, neck, shoulders, a collar, an a
 
 The dome is :func:`~basrelief.prior.inflate.inflate` of the subject's silhouette. The two are joined in the
 gradient domain (Perez, Gangnet & Blake, "Poisson image editing", SIGGRAPH 2003): the depth's gradient is
-the template's where the template is known and not a silhouette jump (its slope under ``max_slope``), the
-dome's everywhere else, and the depth is the least-squares surface with those gradients that is 0 (the flat
+the template's where the template is known (no steeper than ``max_slope``: a silhouette's jump stays a steep
+flank, not a cliff), the dome's everywhere else, and the depth is the least-squares surface with those gradients that is 0 (the flat
 field) outside the silhouette. So the head stands on the bust at the height the dome reaches around it, and
 its own shape - forehead, nose, chin, the steps of the jaw - is the template's. The Poisson equation is
 solved on a coarse grid (the low frequencies are what a prior is for) and the template's finer detail is
@@ -53,7 +53,7 @@ def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
-                   edge_slope: float = 0.5) -> np.ndarray:
+                   edge_slope: float = 1.5) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -62,9 +62,12 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     template_depth, template_mask : the face template's depth (pixel units, larger = nearer) and where it is
         known, in the same frame; None for a subject without a face (then the depth is the dome alone).
     dome_height : the dome's peak (pixel units) at the silhouette's widest part.
-    max_slope : template slopes steeper than this (depth per pixel) are its own silhouette (the sides of the
-        head, under the chin), where the dome's slope is taken instead.
-    edge_slope : the dome's largest slope where it meets the field.
+    max_slope : the template's slopes (depth per pixel) are clamped to this: steeper is its own silhouette (the
+        sides of the head, under the chin). Clamped, not replaced by the dome's slope: the dome is shallow there,
+        and a band of it around the head stood as a concave shoulder inside a convex skull (held-out busts,
+        bench_portrait.py: head curvature 0.753 -> 0.786, the face's 0.821 -> 0.838, with the two changes below).
+    edge_slope : the dome's largest slope where it meets the field: as steep as the template's may be, so the
+        dome's rim is no gentler than the head it meets.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -85,16 +88,17 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     s_small = down(s) >= 0.5
     cover = down(known)
     # Trust the template a little inside its coverage: where it ends (the cut of the neck) its level is
-    # no better than the dome's, and a step there would stand as a shelf.
-    known_small = cv2.erode((cover >= 0.999).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    # no better than the dome's, and a step there would stand as a shelf. One coarse pixel (6-7 px at 701x841):
+    # two left a band of dome inside the scalp.
+    known_small = cv2.erode((cover >= 0.999).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     t_small = down(template) / np.maximum(cover, 1e-6)  # the template's mean depth per coarse pixel
     dx, dy = _forward(down(dome))
     tx, ty = _forward(t_small)
     limit = max_slope / k  # a full-resolution slope, per coarse pixel
     both_x = known_small & np.roll(known_small, -1, axis=1)
     both_y = known_small & np.roll(known_small, -1, axis=0)
-    gx = np.where(both_x & (np.abs(tx) <= limit), tx, dx)
-    gy = np.where(both_y & (np.abs(ty) <= limit), ty, dy)
+    gx = np.where(both_x, np.clip(tx, -limit, limit), dx)
+    gy = np.where(both_y, np.clip(ty, -limit, limit), dy)
     coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     depth = cv2.GaussianBlur(depth, (0, 0), 0.5 / k)  # the coarse grid's facets would show as terraces

@@ -25,6 +25,8 @@ that is what makes the linear combination exact. They are not pictures; relit im
 
 from __future__ import annotations
 
+import functools
+
 import os
 import re
 from dataclasses import dataclass, field
@@ -143,13 +145,15 @@ def basis_from_normals(normals: np.ndarray, albedos: np.ndarray, mask: np.ndarra
         normals = normals[None]
     if normals.shape[-1] != 3 or normals.shape[1:3] != albedos.shape[1:] or normals.shape[0] not in (1, len(albedos)):
         raise ConfigError(f"normals {normals.shape} and albedos {albedos.shape} do not match")
+    mask = np.asarray(mask, dtype=bool)
     if clamp:
         shade = np.stack([np.stack([geometry.lambert(n, l) for l in lights]) for n in normals])
-    else:
-        shade = np.einsum("ohwc,kc->okhw", normals, lights.astype(np.float32))
-    basis = albedos[:, None] * shade
-    mask = np.asarray(mask, dtype=bool)
-    return Bootstrap(basis * mask, lights, mask, names=tuple(names))
+    else:  # (o, k, h, w) = n . l_k: one matmul over the pixels, in the planes' own order
+        o, h, w, _ = normals.shape
+        flat = normals.reshape(o, h * w, 3) @ lights.T.astype(np.float32)
+        shade = np.ascontiguousarray(flat.transpose(0, 2, 1)).reshape(o, len(lights), h, w)
+    shade *= mask  # on the few shading planes, not on every object's
+    return Bootstrap(albedos[:, None] * shade, lights, mask, names=tuple(names))
 
 
 def fit_lambertian_basis(images: np.ndarray, lights: np.ndarray, *, dark: float = 0.03, bright: float = 0.98,
@@ -318,18 +322,32 @@ def albedo_variants(luma: np.ndarray, n_objects: int, *, seed: int = 0) -> tuple
     ``luma`` times a smooth random field and smooth random skin-like albedos."""
     if n_objects < 1:
         raise ConfigError(f"a bootstrap needs at least one object, got {n_objects}")
-    h, w = luma.shape
-    rng = np.random.default_rng(seed)
     albedos, names = [luma], ["lps"]
-    for i in range(1, n_objects):
+    for i, field_ in enumerate(_random_albedo_fields(luma.shape, n_objects, seed), start=1):
         if i % 2:
-            a = luma * smooth_random_albedo((h, w), rng, mean=1.0, spread=0.2, scale=0.1)
+            a = luma * field_
             names.append(f"lps-variant{i}")
         else:
-            a = smooth_random_albedo((h, w), rng, mean=float(rng.uniform(0.45, 0.8)), spread=0.1, scale=0.06)
+            a = field_
             names.append(f"smooth{i}")
         albedos.append(np.clip(a, 0.02, 1.0))
     return np.stack(albedos).astype(np.float32), names
+
+
+@functools.lru_cache(maxsize=4)
+def _random_albedo_fields(shape: tuple[int, int], n_objects: int, seed: int) -> tuple[np.ndarray, ...]:
+    """The smooth random fields of :func:`albedo_variants` (a factor on the luma for odd objects, an albedo
+    for even ones): they depend on the frame and the seed only, so every photo of one frame size shares them."""
+    rng = np.random.default_rng(seed)
+    fields = []
+    for i in range(1, n_objects):
+        if i % 2:
+            f = smooth_random_albedo(shape, rng, mean=1.0, spread=0.2, scale=0.1)
+        else:
+            f = smooth_random_albedo(shape, rng, mean=float(rng.uniform(0.45, 0.8)), spread=0.1, scale=0.06)
+        f.setflags(write=False)
+        fields.append(f)
+    return tuple(fields)
 
 
 def bootstrap_from_maps(maps, n_objects: int = 8, *, seed: int = 0, lights=None, clamp: bool = False) -> Bootstrap:
@@ -359,7 +377,9 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
     inv = np.linalg.inv(bootstrap.lights).astype(np.float32)
     shade = np.tensordot(bootstrap.lights.astype(np.float32), n[new], axes=(1, 1))  # (3, P): n . l_k
     basis = bootstrap.basis.copy()
+    # A typical albedo needs no more than every 7th pixel of the object: a median of tens of thousands.
+    sample = np.flatnonzero(bootstrap.mask)[::7]
     for i in range(bootstrap.n_objects):
-        albedo = np.linalg.norm(np.tensordot(inv, basis[i][:, bootstrap.mask], axes=(1, 0)), axis=0)
+        albedo = np.linalg.norm(inv @ basis[i].reshape(3, -1)[:, sample], axis=0)
         basis[i][:, new] = float(np.median(albedo)) * shade
     return Bootstrap(basis, bootstrap.lights, bootstrap.mask | m, bootstrap.reliable | new, names=bootstrap.names)

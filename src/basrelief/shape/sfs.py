@@ -27,6 +27,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..concurrency import together
 from ..config import WIDTH_TO_DEPTH, SFSConfig
 from ..errors import ConfigError
 from ..geometry import height_to_normals, normals_to_gradients, sfs_lights, unit
@@ -323,5 +324,6 @@ def sfs_average(images, lights=None, mask: np.ndarray | None = None, cfg: SFSCon
         checked = [_check_inputs(i, l, mask) for i, l in zip(imgs, ls)]
         return _refined_relief([c[0] for c in checked], [c[1] for c in checked], checked[0][2], init, cfg,
                                width_to_depth)
-    reliefs = [sfs_relief(i, l, mask, cfg, width_to_depth=width_to_depth) for i, l in zip(imgs, ls)]
+    reliefs = together(*[(lambda i=i, l=l: sfs_relief(i, l, mask, cfg, width_to_depth=width_to_depth))
+                         for i, l in zip(imgs, ls)])  # each light's relief on a core of its own
     return scale_to_ratio(np.mean(reliefs, axis=0), mask, width_to_depth)

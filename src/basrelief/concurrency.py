@@ -1,0 +1,63 @@
+"""Independent parts of one relief, made side by side on the machine's cores.
+
+A relief's stages are mostly numpy, OpenCV and SciPy calls on whole images, which release the GIL, so plain
+threads overlap them without copying an array: the NPR abstraction beside the template's fit and render, the
+prior's compression beside the relighting and the mapping, one light's network or shape from shading beside
+another's. Measured at 701x841 on 2 cores (bench/bench_pipeline.py). Threads are made per call and never
+shared, so a part that itself runs parts side by side cannot wait on a pool it fills.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Callable, Iterator, TypeVar
+
+T = TypeVar("T")
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def together(*calls: Callable[[], T]) -> list[T]:
+    """Run zero-argument ``calls`` side by side and return their results in order; the last runs in this
+    thread. An exception in any of them is raised here once all have ended. On one core they run in turn."""
+    if len(calls) <= 1 or cores() == 1:
+        return [call() for call in calls]
+    with ThreadPoolExecutor(len(calls) - 1, thread_name_prefix="basrelief-part") as pool:
+        futures = [pool.submit(call) for call in calls[:-1]]
+        last = calls[-1]()
+        return [f.result() for f in futures] + [last]
+
+
+def beside(call: Callable[[], T]) -> Future:
+    """Start ``call`` in a thread of its own and return its future: ``.result()`` waits for it (and raises what
+    it raised). On one core it runs here and now."""
+    if cores() == 1:
+        done: Future = Future()
+        try:
+            done.set_result(call())
+        except BaseException as exc:  # the caller meets it at .result(), as with a thread
+            done.set_exception(exc)
+        return done
+    pool = ThreadPoolExecutor(1, thread_name_prefix="basrelief-beside")
+    future = pool.submit(call)
+    pool.shutdown(wait=False)  # the thread ends with its call
+    return future
+
+
+@contextlib.contextmanager
+def parts_own_the_cores() -> Iterator[None]:
+    """Keep BLAS to one thread while a relief's parts run side by side: its matmuls here are small (a pixel's
+    features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, took
+    cycles from the parts (the relief's CPU time 3.46 s -> 3.07 s at 701x841)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
