@@ -1,7 +1,7 @@
 """This person's face, not the template's (issue 15's protocol): held-out ICT identities under the paper's six
 Fig. 10 expressions, rendered as photos, made into reliefs, and scored over the inner face.
 
-    .venv/bin/python bench/bench_fidelity.py [--seeds 7001,7002,7003] [--region face] [--methods fused,sfs,ps]
+    .venv/bin/python bench/bench_fidelity.py [--seeds 7001,7002,7003] [--region bust] [--methods fused,sfs,ps]
                                              [--json OUT.json] [--figure OUT.png]
 
 The identities (seeds 7001-7003) are in no training, validation or fitting set: the mapping networks train on
@@ -26,6 +26,10 @@ Measures (inner face oval, 3 px inside the render's silhouette):
                expression, not only a face? (non-neutral expressions only);
   normal       median normal error (degrees) against the AHE relief of the truth, both at the same depth.
 Blurs are masked (normalised convolution), so a field's 0 off its mask does not leak in.
+The region is the tool's default, ``bust``: the relief holds the whole head, and the inner face is scored inside
+it. With ``--region face`` the relief ends at the face oval, and every band-pass within a few pixels of that cut
+(a third of the inner face) sees its edge: there even the ideal relief's own normals, integrated again, score
+0.45 on detail, against 0.83 in the bust.
 Convexity and detail do not change under compression, so they are measured against the raw depth; the normal
 error is against the ideal relief, as a relief is not the depth map.
 """
@@ -235,7 +239,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--size", default="701x841")
-    ap.add_argument("--region", default="face", choices=("face", "head", "bust"))
+    ap.add_argument("--region", default="bust", choices=("face", "head", "bust"))
     ap.add_argument("--methods", default="fused,sfs,ps")
     ap.add_argument("--poses", default=";".join(f"{y},{p}" for y, p in POSES),
                     help="yaw,pitch pairs of the neutral face, ';'-separated ('' for none)")

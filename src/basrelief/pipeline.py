@@ -184,21 +184,23 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
 
     with rec.stage("shape"):
         shape_cfg = cfg.sfs if method.recovery == "sfs" else cfg.ps
-        prior = start = None
-        if method.prior:
-            # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies,
-            # the recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it.
-            from .shape.prior import fuse, masked_lowpass
+        start = None
+        # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies, the
+        # recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it, so waits for it.
+        if method.prior and cfg.prior.sfs_start and method.recovery == "sfs":
+            from .shape.prior import masked_lowpass
 
             prior, known = prior_made.result()
             # The start is the prior's low frequencies (its finer kinks - the compression's bins - are no
             # detail to keep), at the paper's 50:1 the relief images stand for, whatever the ratio asked for.
-            if cfg.prior.sfs_start and method.recovery == "sfs":
-                low = masked_lowpass(prior, known, cfg.prior.sigma * size[0])
-                start = np.where(known, low * np.float32(cfg.width_to_depth / WIDTH_TO_DEPTH), np.nan)
+            low = masked_lowpass(prior, known, cfg.prior.sigma * size[0])
+            start = np.where(known, low * np.float32(cfg.width_to_depth / WIDTH_TO_DEPTH), np.nan)
         heights = recover(list(mapped), lights, frame.mask, method.recovery, shape_cfg,
                           width_to_depth=cfg.width_to_depth, init=start)
-        if prior is not None:
+        if method.prior:
+            from .shape.prior import fuse
+
+            prior, known = prior_made.result()
             heights, detail = fuse(heights, prior, frame.mask, cfg.prior, prior_mask=known,
                                    width_to_depth=cfg.width_to_depth)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
