@@ -181,3 +181,34 @@ def detail_correlation(h, h_valid, truth, truth_valid, region, band: tuple[float
     if m.sum() <= 10:
         return float("nan")
     return float(np.corrcoef(band_pass(h, h_valid, band)[m], band_pass(truth, truth_valid, band)[m])[0, 1])
+
+
+def render_bust_photo(bust, *, yaw: float = 0.0, light=(0.25, 0.35, 1.0), shape: tuple[int, int] = (720, 600),
+                      chest: float = 1.6) -> tuple[TruthPhoto, np.ndarray]:
+    """A dressed bust (:func:`basrelief.render.props.dressed_bust`) as a portrait photo with its truth (as
+    :func:`render_photo`), framed from the cap's top to ``chest`` chin-to-crown heights below the chin
+    (:func:`~basrelief.render.props.bust_framing`; the torso runs out of the frame's bottom), and the part of
+    every pixel (:data:`~basrelief.render.props.PARTS` index, -1 off the bust) in the photo's pixels."""
+    from ..render.props import bust_framing, part_map
+    from ..render.raster import rasterize
+
+    rot = geometry.head_rotation(yaw, 0.0, 0.0)
+    framing = bust_framing(bust, rot, shape, chest=chest)
+    truth = render_photo(bust.mesh, yaw=yaw, light=light, shape=shape, framing=framing)
+    maps = rasterize(bust.mesh, rot, shape, scale=framing[0], center=framing[1])
+    return truth, part_map(bust, maps.face)
+
+
+def convex_share(h, h_valid, truth, truth_valid, region, sigma: float = 4.0) -> float:
+    """Where the truth is clearly convex over ``region`` (its smoothed Laplacian below -0.25 of its standard
+    deviation there: a dome, a ridge), the share of those pixels where ``h`` is convex too (see
+    :func:`curvature_agreement`, which counts both signs)."""
+    import cv2
+
+    lh = cv2.Laplacian(masked_blur(h, h_valid, sigma), cv2.CV_32F)
+    lt = cv2.Laplacian(masked_blur(truth, truth_valid, sigma), cv2.CV_32F)
+    m = np.asarray(region, bool)
+    if not m.any():
+        return float("nan")
+    convex = m & (lt < -0.25 * np.std(lt[m]))
+    return float(np.mean(lh[convex] < 0)) if convex.any() else float("nan")

@@ -1,0 +1,412 @@
+"""A dressed bust with known geometry: an ICT head with a peaked cap over its scalp and a uniformed torso below
+its neck, merged into one :class:`~basrelief.render.mesh.Mesh` so that it renders as one photo with true depth.
+
+No bundled scan has a cap or shoulders, and a portrait photo usually has both (issue 14: "a cap and shoulders
+in a frontal portrait rise with the rest"). The props are procedural and fitted to the head they dress:
+
+* :func:`cap_mesh` -- a shell over the scalp: in spherical coordinates about the skull's centre, its radius is
+  the scalp's own (the largest vertex radius per direction, smoothed) plus the cloth's thickness, from a band
+  round the head (above the brows in front, above the ears at the sides, over the occiput behind) up to the
+  crown; a peak (visor) sticks out forward from the band's front, tilted down, as a thin closed slab.
+* :func:`torso_mesh` -- shoulders and upper chest: a superellipsoid (Barr 1981) as wide as a real person's
+  shoulders (about 2.6 skull half-widths), its top sloping down from the neck to the shoulders (trapezius)
+  and towards the chest, and a stand collar round the neck that hides where the head's neck is cut.
+* :func:`dressed_bust` -- the three merged, each part in its own plain colour (a navy cap, a dark uniform)
+  through a small palette texture, with the part of every triangle (:data:`PARTS`) so that a render's
+  visible-triangle map gives the part of every pixel (:func:`part_map`).
+
+Everything is in the head frame of :mod:`.mesh` (centimetres for the ICT head; x to the image's right, y up,
+z out of the face). Sizes are taken from the head, so every identity gets a cap and shoulders that fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mesh import DEFAULT_ALBEDO, Mesh
+
+# The parts of a dressed bust, in label order (a part map holds their index, -1 off the bust).
+PARTS = ("face", "scalp", "neck", "cap", "collar", "shoulders")
+# Plain colours, as a photo of a capped, uniformed person has them: skin, a navy cap with a black peak, a dark
+# uniform whose collar is a shade lighter.
+COLOURS = {"skin": DEFAULT_ALBEDO, "cap": (0.10, 0.12, 0.26), "peak": (0.05, 0.05, 0.06),
+           "uniform": (0.17, 0.18, 0.16), "collar": (0.22, 0.23, 0.20)}
+CLOTH = 0.6  # cm: how far the cap stands off the scalp
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """One prop: ``vertices`` (N, 3) and ``triangles`` (M, 3), wound outward (counter-clockwise seen from
+    outside, as the rasteriser's culling wants), and the palette colour name of each triangle."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    colours: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class DressedBust:
+    """The merged ``mesh`` and the :data:`PARTS` index of each of its triangles (``part``, (M,) int8)."""
+
+    mesh: Mesh
+    part: np.ndarray
+
+
+# ------------------------------------------------------------------------------------------ grids
+
+def grid_triangles(rows: int, cols: int, wrap: bool = False) -> np.ndarray:
+    """Two triangles per cell of a (rows, cols) vertex grid in row-major order; ``wrap`` joins the last column
+    to the first (a closed loop). Wound (r, c) -> (r+1, c) -> (r+1, c+1): outward when rows run against the
+    surface's "up" and columns along its "right" seen from outside, which :func:`_outward` checks anyway."""
+    c_end = cols if wrap else cols - 1
+    r, c = np.meshgrid(np.arange(rows - 1), np.arange(c_end), indexing="ij")
+    a = r * cols + c
+    b = (r + 1) * cols + c
+    cn = (c + 1) % cols
+    a1, b1 = r * cols + cn, (r + 1) * cols + cn
+    return np.concatenate([np.stack([a, b, b1], -1).reshape(-1, 3), np.stack([a, b1, a1], -1).reshape(-1, 3)])
+
+
+def _outward(vertices: np.ndarray, triangles: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """``triangles`` flipped if most of their normals point against ``outward`` (per-triangle unit directions
+    that point out of the part): one grid is one consistent orientation, so this fixes it wholesale."""
+    p = vertices[triangles]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return triangles if np.sum(np.einsum("ij,ij->i", n, outward)) >= 0 else triangles[:, ::-1].copy()
+
+
+def _smooth_periodic(a: np.ndarray, sigma_rows: float, sigma_cols: float) -> np.ndarray:
+    """Gaussian blur of a (rows, cols) map that wraps round its columns (azimuth) and clamps its rows."""
+    import cv2
+
+    pad = int(np.ceil(3 * sigma_cols)) + 1
+    wide = np.concatenate([a[:, -pad:], a, a[:, :pad]], axis=1).astype(np.float32)
+    out = cv2.GaussianBlur(wide, (0, 0), sigmaX=max(sigma_cols, 1e-3), sigmaY=max(sigma_rows, 1e-3),
+                           borderType=cv2.BORDER_REPLICATE)
+    return out[:, pad:-pad].astype(np.float64)
+
+
+# ------------------------------------------------------------------------------------------ the head's measures
+
+@dataclass(frozen=True)
+class HeadMeasures:
+    """What the props are fitted to: the chin and crown points, the skull's centre and half-width (x, without
+    the ears), and the head's own vertices (no eyeballs)."""
+
+    chin: np.ndarray
+    crown: np.ndarray
+    skull_centre: np.ndarray
+    half_width: float
+    vertices: np.ndarray
+
+
+def head_measures(head: Mesh) -> HeadMeasures:
+    """The measures of an ICT-like head (``head.frame`` names its chin and crown vertices)."""
+    if head.frame is None:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{head.name}: dressing a head needs its (chin, crown) frame vertices")
+    v = head.vertices
+    used = np.unique(head.triangles)
+    chin, crown = v[head.frame[0]], v[head.frame[1]]
+    tall = crown[1] - chin[1]
+    # The skull: the top 45 % of chin-to-crown, where no ear, jaw or nose reaches out.
+    skull = v[used][v[used, 1] > chin[1] + 0.55 * tall]
+    lo, hi = skull.min(axis=0), skull.max(axis=0)
+    centre = np.array([0.5 * (lo[0] + hi[0]), chin[1] + 0.5 * tall, 0.5 * (lo[2] + hi[2])])
+    return HeadMeasures(chin, crown, centre, float(0.5 * (hi[0] - lo[0])), v[used])
+
+
+# ------------------------------------------------------------------------------------------ the cap
+
+CAP_AZIMUTHS, CAP_ROWS = 96, 28
+BAND_FRONT, BAND_SIDE, BAND_BACK = 30.0, 12.0, -8.0  # deg of elevation about the skull's centre
+
+
+def _band_elevation(azimuth: np.ndarray) -> np.ndarray:
+    """The cap's lower edge, degrees of elevation about the skull centre, by azimuth (0 = the face's front,
+    +z): above the brows in front, above the ears at the sides, low over the occiput behind."""
+    c = np.cos(azimuth)
+    front, back = np.clip(c, 0, None), np.clip(-c, 0, None)
+    return np.radians(BAND_SIDE + (BAND_FRONT - BAND_SIDE) * front + (BAND_BACK - BAND_SIDE) * back)
+
+
+def _direction(azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """Unit vectors (..., 3): azimuth about +y from +z (the front) towards +x, elevation up from horizontal."""
+    ce = np.cos(elevation)
+    return np.stack([ce * np.sin(azimuth), np.sin(elevation), ce * np.cos(azimuth)], axis=-1)
+
+
+SCALP_EL = np.radians(np.linspace(-40.0, 90.0, 53))  # the scalp map's rows (2.5 deg) ...
+SCALP_AZ = 96  # ... and columns (3.75 deg)
+
+
+def scalp_radius(m: HeadMeasures, azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """The scalp's distance from the skull centre along each (``azimuth``, ``elevation``) (radians, any
+    shape): on a regular map of directions, the largest vertex radius in each cell (the ears left out: they
+    are not under a cap), empty cells filled along their row, smoothed over about two cells, and read
+    bilinearly (wrapping round in azimuth)."""
+    from scipy.ndimage import map_coordinates
+
+    p = m.vertices - m.skull_centre
+    p = p[np.abs(p[:, 0]) < 1.1 * m.half_width]
+    r = np.linalg.norm(p, axis=1)
+    az = np.arctan2(p[:, 0], p[:, 2])
+    el = np.arcsin(np.clip(p[:, 1] / np.maximum(r, 1e-12), -1, 1))
+    d_az, d_el = 2 * np.pi / SCALP_AZ, SCALP_EL[1] - SCALP_EL[0]
+    ci = np.floor((az + np.pi) / d_az).astype(np.int64) % SCALP_AZ
+    ri = np.round((el - SCALP_EL[0]) / d_el).astype(np.int64)
+    inside = (ri >= 0) & (ri < len(SCALP_EL))
+    grid = np.full((len(SCALP_EL), SCALP_AZ), -np.inf)
+    np.maximum.at(grid, (ri[inside], ci[inside]), r[inside])
+    for k in range(grid.shape[0]):  # a loop over the map's rows (tens); each row's fill is vectorised
+        row = grid[k]
+        ok = np.isfinite(row)
+        if not ok.any():
+            row[:] = grid[k - 1] if k else r.max()
+            continue
+        idx = np.flatnonzero(ok)
+        row[~ok] = np.interp(np.flatnonzero(~ok), idx, row[idx], period=SCALP_AZ)
+    grid = np.maximum(_smooth_periodic(grid, 1.0, 1.0), grid - 0.2)  # smoothed, never far inside a bump
+    rows = (np.asarray(elevation) - SCALP_EL[0]) / d_el
+    cols = (np.asarray(azimuth) + np.pi) / d_az - 0.5  # cell k's centre is at azimuth -pi + (k + 0.5) d_az
+    wide = np.concatenate([grid, grid[:, :1]], axis=1)  # one wrapped column for the last cell's interpolation
+    return map_coordinates(wide, [rows.ravel(), np.mod(cols, SCALP_AZ).ravel()], order=1,
+                           mode="nearest").reshape(np.shape(azimuth))
+
+
+def cap_mesh(head: Mesh) -> Part:
+    """A peaked cap fitted to ``head``: a shell :data:`CLOTH` off the scalp from the band to the crown, with a
+    lip that tucks under its edge onto the scalp (no gap to see through), and a peak forward."""
+    m = head_measures(head)
+    az = np.linspace(-np.pi, np.pi, CAP_AZIMUTHS, endpoint=False) + np.pi / CAP_AZIMUTHS
+    # Rows from the band (t = 0) to just short of the pole (t = 1): elevation interpolated per azimuth.
+    t = np.linspace(0.0, 1.0, CAP_ROWS)[:, None]
+    band = _band_elevation(az)[None, :]
+    elev = band + (np.radians(88.0) - band) * t
+    azg = np.broadcast_to(az[None, :], elev.shape)
+    r_scalp = scalp_radius(m, azg, elev)
+    # The cloth: a little fuller over the crown, as a cap's soft top is; the lip: its first row, on the scalp.
+    r_cap = r_scalp + CLOTH * (1.0 + 0.8 * t)
+    r_cap[0] = r_scalp[0] - 0.3
+    shell = m.skull_centre + r_cap[..., None] * _direction(azg, elev)
+    pole = m.skull_centre + np.array([0.0, r_cap[-1].mean(), 0.0])
+    verts = np.concatenate([shell.reshape(-1, 3), pole[None]])
+    n = len(verts) - 1
+    tris = grid_triangles(CAP_ROWS, CAP_AZIMUTHS, wrap=True)
+    last = (CAP_ROWS - 1) * CAP_AZIMUTHS + np.arange(CAP_AZIMUTHS)
+    tris = np.concatenate([tris, np.stack([last, np.roll(last, -1), np.full(CAP_AZIMUTHS, n)], 1)])
+    centroids = verts[tris].mean(axis=1) - m.skull_centre
+    tris = _outward(verts, tris, centroids)
+    peak = peak_slab(m, az, shell[1])
+    return _join([Part(verts, tris, ("cap",) * len(tris)), peak])
+
+
+PEAK_LENGTH, PEAK_TILT, PEAK_THICKNESS, PEAK_HALF_ANGLE = 0.85, 22.0, 0.35, 75.0  # skull half-widths, deg, cm, deg
+
+
+def peak_slab(m: HeadMeasures, az: np.ndarray, band_ring: np.ndarray) -> Part:
+    """The cap's peak: a thin closed slab from the band's front (azimuths within :data:`PEAK_HALF_ANGLE`)
+    outwards, longest at the middle (:data:`PEAK_LENGTH` skull half-widths), tilted down by
+    :data:`PEAK_TILT` degrees and curved down at its sides, as a visor is."""
+    half = np.radians(PEAK_HALF_ANGLE)
+    a = np.linspace(-half, half, 33)
+    # The band ring's points at these azimuths (the ring's own row, interpolated round it).
+    order = np.argsort(az)
+    inner = np.stack([np.interp(a, az[order], band_ring[order, k], period=2 * np.pi) for k in range(3)], -1)
+    inner = inner - 0.4 * _direction(a, np.zeros_like(a))  # start a little inside the cap: no seam
+    s = np.linspace(0.0, 1.0, 9)[:, None]
+    length = PEAK_LENGTH * m.half_width * np.cos(0.5 * np.pi * a / half) ** 0.5 + 0.4
+    out = _direction(a, np.zeros_like(a))
+    tilt = np.radians(PEAK_TILT)
+    droop = 0.25 * m.half_width * (a / half) ** 2  # the sides bend down
+    top = (inner[None] + (s * length)[..., None] * np.cos(tilt) * out[None]
+           - (s * length * np.sin(tilt) + s * droop)[..., None] * np.array([0.0, 1.0, 0.0]))
+    bottom = top - np.array([0.0, PEAK_THICKNESS, 0.0])
+    rows, cols = top.shape[:2]
+    grid = grid_triangles(rows, cols)
+    # The top faces up, the bottom down; the outer rim (last row of each) faces out.
+    t_top = _outward(top.reshape(-1, 3), grid, np.broadcast_to([0.0, 1.0, 0.0], (len(grid), 3)))
+    t_bot = _outward(bottom.reshape(-1, 3), grid, np.broadcast_to([0.0, -1.0, 0.0], (len(grid), 3))) + rows * cols
+    rim_v = np.stack([top[-1], bottom[-1]])  # (2, cols, 3)
+    rim = grid_triangles(2, cols) + 2 * rows * cols
+    verts = np.concatenate([top.reshape(-1, 3), bottom.reshape(-1, 3), rim_v.reshape(-1, 3)])
+    rim_dir = verts[rim].mean(axis=1) - m.skull_centre
+    rim_dir[:, 1] = 0.0
+    rim = _outward(verts, rim, rim_dir)
+    tris = np.concatenate([t_top, t_bot, rim])
+    return Part(verts, tris, ("peak",) * len(tris))
+
+
+# ------------------------------------------------------------------------------------------ the torso
+
+TORSO_HALF_WIDTH, TORSO_HALF_DEPTH, TORSO_HALF_HEIGHT = 2.6, 1.5, 4.0  # skull half-widths
+TORSO_TOP_BELOW_CHIN = 0.37  # skull half-widths from the chin down to the top of the shoulders at the neck
+SQUARENESS_V, SQUARENESS_H = 1 / 3, 0.85  # superellipsoid exponents: 2 / (vertical, horizontal) power
+SHOULDER_SLOPE, CHEST_SLOPE = 0.45, 0.6  # skull half-widths the top drops at the shoulder tips / chest front
+
+
+def _signed_power(c: np.ndarray, e: float) -> np.ndarray:
+    return np.sign(c) * np.abs(c) ** e
+
+
+def torso_mesh(head: Mesh, rows: int = 48, cols: int = 96) -> Part:
+    """Shoulders and upper chest under ``head``'s neck, with a stand collar round the neck (see the module)."""
+    m = head_measures(head)
+    hw = m.half_width
+    a, c, b = TORSO_HALF_WIDTH * hw, TORSO_HALF_DEPTH * hw, TORSO_HALF_HEIGHT * hw
+    top = m.chin[1] - TORSO_TOP_BELOW_CHIN * hw
+    neck = neck_ring(m, top)
+    centre = np.array([neck["centre"][0], top - b, neck["centre"][1] - 0.1 * c])  # the chest a little forward
+    eta = np.linspace(-np.pi / 2, np.pi / 2, rows)[:, None]  # latitude, bottom to top
+    omega = np.linspace(-np.pi, np.pi, cols, endpoint=False)[None, :]  # longitude about +y
+    ce, se = _signed_power(np.cos(eta), SQUARENESS_V), _signed_power(np.sin(eta), SQUARENESS_V)
+    x = a * ce * _signed_power(np.sin(omega), SQUARENESS_H)
+    z = c * ce * _signed_power(np.cos(omega), SQUARENESS_H)
+    y = b * se + np.zeros_like(x)
+    # The top is not flat: it drops from the neck to the shoulder tips (trapezius) and towards the chest's
+    # front (down to the breastbone's notch), both only over the upper half so the sides stay vertical.
+    upper = np.clip(se, 0, None)
+    y = y - upper * (SHOULDER_SLOPE * hw * (x / a) ** 2 + CHEST_SLOPE * hw * np.clip(z / c, 0, None) ** 2)
+    verts = np.stack([x, y, z], -1).reshape(-1, 3) + centre
+    tris = grid_triangles(rows, cols, wrap=True)
+    tris = _outward(verts, tris, verts[tris].mean(axis=1) - centre)
+    body = Part(verts, tris, ("uniform",) * len(tris))
+    return _join([body, collar_tube(m, top, neck)])
+
+
+def neck_ring(m: HeadMeasures, y: float, bins: int = 64) -> dict:
+    """The neck's axis (x, z) about height ``y`` (the middle of the head's vertices in a band above it, below
+    the chin) and the head's vertices in cylinder coordinates about it: ``azimuth`` (0 = the front),
+    ``radius``, ``height``, with the azimuth ``bins`` the collar is built on."""
+    v = m.vertices
+    hw = m.half_width
+    below_chin = v[:, 1] < m.chin[1] - 0.2 * hw
+    sel = v[below_chin & (v[:, 1] > y) & (v[:, 1] < y + 0.5 * hw) & (np.abs(v[:, 0]) < 1.2 * hw)]
+    centre = np.array([0.5 * (sel[:, 0].min() + sel[:, 0].max()), 0.5 * (sel[:, 2].min() + sel[:, 2].max())])
+    d = v[below_chin][:, [0, 2]] - centre
+    return {"centre": centre, "bins": bins, "azimuth": np.arctan2(d[:, 0], d[:, 1]), "radius": np.hypot(d[:, 0], d[:, 1]),
+            "height": v[below_chin][:, 1]}
+
+
+def neck_radius(neck: dict, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Per azimuth bin of ``neck`` (``low``, ``high``: (bins,) heights), the neck's largest radius between those
+    heights; bins no vertex fell in are interpolated round the ring, then lightly smoothed."""
+    bins = neck["bins"]
+    k = np.floor((neck["azimuth"] + np.pi) / (2 * np.pi) * bins).astype(np.int64) % bins
+    y = neck["height"]
+    sel = (y >= low[k]) & (y <= high[k])
+    radius = np.zeros(bins)
+    np.maximum.at(radius, k[sel], neck["radius"][sel])
+    ok = radius > 0
+    idx = np.flatnonzero(ok)
+    radius[~ok] = np.interp(np.flatnonzero(~ok), idx, radius[idx], period=bins)
+    return np.maximum(_smooth_periodic(radius[None, :], 0.0, 1.0)[0], radius - 0.2)
+
+
+COLLAR_HEIGHT_FRONT, COLLAR_HEIGHT_BACK = 0.05, 0.55  # skull half-widths above the shoulders' top at the neck
+COLLAR_DEPTH = 0.4  # skull half-widths the collar reaches down into the shoulders
+COLLAR_GAP = 0.7  # cm the collar stands off the neck
+
+
+def collar_tube(m: HeadMeasures, top: float, neck: dict) -> Part:
+    """A stand collar: a wall :data:`COLLAR_GAP` outside the neck (its widest over the wall's height above the shoulders) from
+    inside the torso up to its edge (lower in front, as a uniform's collar opens under the chin), and a ring
+    from that edge in to just inside the neck at the edge's height (no gap to see through)."""
+    hw = m.half_width
+    cols = neck["bins"]
+    az = -np.pi + (np.arange(cols) + 0.5) * 2 * np.pi / cols
+    front = 0.5 * (1 + np.cos(az))
+    edge = top + hw * (COLLAR_HEIGHT_BACK + (COLLAR_HEIGHT_FRONT - COLLAR_HEIGHT_BACK) * front)
+    bottom = np.full(cols, top - COLLAR_DEPTH * hw)
+    # Only over the wall's part above the shoulders: below, the neck's flare into the trapezius is in the torso.
+    wall = neck_radius(neck, np.full(cols, top), edge) + COLLAR_GAP
+    inner = np.minimum(neck_radius(neck, edge - 0.5, edge + 0.5) - 0.4, wall - 0.2)
+    levels, radii = [edge, edge, bottom], [inner, wall, wall]  # rows top to bottom: inner edge, outer edge, bottom
+    cx, cz = neck["centre"]
+    verts = np.concatenate([np.stack([cx + r * np.sin(az), y, cz + r * np.cos(az)], -1) for y, r in zip(levels, radii)])
+    tris = grid_triangles(3, cols, wrap=True)
+    out = verts[tris].mean(axis=1) - np.array([cx, 0.0, cz])
+    out[:, 1] = 0.0
+    # The top ring faces up, the wall out from the neck: each row of cells is oriented on its own.
+    row = tris.min(axis=1) // cols  # 0: the ring (inner -> outer edge), 1: the wall (edge -> bottom)
+    up = np.broadcast_to([0.0, 1.0, 0.0], (int((row == 0).sum()), 3))
+    tris = np.concatenate([_outward(verts, tris[row == 0], up), _outward(verts, tris[row == 1], out[row == 1])])
+    return Part(verts, tris, ("collar",) * len(tris))
+
+
+# ------------------------------------------------------------------------------------------ the bust
+
+def _join(parts: list[Part]) -> Part:
+    verts, tris, colours, base = [], [], [], 0
+    for p in parts:
+        verts.append(p.vertices)
+        tris.append(p.triangles + base)
+        colours.extend(p.colours)
+        base += len(p.vertices)
+    return Part(np.concatenate(verts), np.concatenate(tris), tuple(colours))
+
+
+def _head_part(head: Mesh, m: HeadMeasures) -> np.ndarray:
+    """The :data:`PARTS` index (face, scalp or neck) of each of the head's triangles, by where its centroid is:
+    the neck below the jaw line (a plane from the chin rising backwards to the ears' lobes), the face in front
+    of the ears and below the hairline, the scalp (with the ears) the rest."""
+    p = head.vertices[head.triangles].mean(axis=1)
+    hw, chin = m.half_width, m.chin
+    tall = m.crown[1] - chin[1]
+    jaw = chin[1] + 0.45 * (chin[2] - p[:, 2])  # rises 0.45 cm per cm backwards from the chin
+    neck = p[:, 1] < jaw
+    face = ~neck & (p[:, 2] > m.skull_centre[2] + 0.35 * hw) & (p[:, 1] < chin[1] + 0.72 * tall)
+    return np.where(neck, PARTS.index("neck"), np.where(face, PARTS.index("face"), PARTS.index("scalp")))
+
+
+def _palette(names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A (4, 4 * n) texture of plain colour blocks, and the uv at each block's centre: bilinear sampling
+    anywhere within a block's middle gives exactly its colour."""
+    tex = np.concatenate([np.broadcast_to(np.asarray(COLOURS[k], np.float32), (4, 4, 3)) for k in names], axis=1)
+    uv = {k: np.array([(4 * i + 2) / tex.shape[1], 0.5]) for i, k in enumerate(names)}
+    return np.ascontiguousarray(tex), uv
+
+
+def dressed_bust(identity=None, expression=None) -> DressedBust:
+    """An ICT head (:func:`~basrelief.render.heads.ict_face` of ``identity`` and ``expression``) in a peaked
+    cap and a uniform's shoulders and collar: one mesh, its head's (chin, crown) frame kept, skin, navy cap,
+    black peak, dark uniform in a palette texture, and the part of every triangle."""
+    from .heads import ict_face
+
+    head = ict_face(identity, expression)
+    m = head_measures(head)
+    props = _join([cap_mesh(head), torso_mesh(head)])
+    names = list(COLOURS)
+    tex, block = _palette(names)
+    # The head's own uvs (it has no texture, and they span several tiles) all become the skin block's centre.
+    uv = np.stack([block[k] for k in names])
+    tri_uv = np.repeat(np.array([names.index("skin")] * len(head.triangles) + [names.index(c) for c in props.colours]
+                                )[:, None], 3, axis=1)
+    nv = len(head.vertices)
+    mesh = Mesh(np.concatenate([head.vertices, props.vertices]), np.concatenate([head.triangles, props.triangles + nv]),
+                uv, tri_uv, albedo=tex, name="dressed-bust", frame=head.frame)
+    prop_part = {"cap": "cap", "peak": "cap", "uniform": "shoulders", "collar": "collar"}
+    part = np.concatenate([_head_part(head, m), [PARTS.index(prop_part[c]) for c in props.colours]]).astype(np.int8)
+    return DressedBust(mesh, part)
+
+
+def part_map(bust: DressedBust, face_index: np.ndarray) -> np.ndarray:
+    """The :data:`PARTS` index of every pixel of a render (its visible-triangle map, ``Maps.face``), -1 off it."""
+    f = np.asarray(face_index)
+    return np.where(f >= 0, bust.part[np.clip(f, 0, None)], -1).astype(np.int8)
+
+
+def bust_framing(bust: DressedBust, rotation: np.ndarray, shape: tuple[int, int], *, chest: float = 1.3,
+                 fill: float = 0.96) -> tuple[float, np.ndarray]:
+    """The camera of a bust portrait, as :func:`~basrelief.render.raster.default_framing` gives it: the part
+    from the cap's top down to ``chest`` chin-to-crown heights below the chin fills ``fill`` of the frame, and
+    the torso runs on out of the frame's bottom edge, as in a photo."""
+    from .raster import default_framing
+
+    v = bust.mesh.vertices
+    chin, crown = v[bust.mesh.frame[0], 1], v[bust.mesh.frame[1], 1]
+    keep = v[v[:, 1] >= chin - chest * (crown - chin)]
+    return default_framing(Mesh(keep, np.array([[0, 1, 2]])), rotation, shape, fill=fill)
