@@ -67,6 +67,8 @@ def steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
         ("methods", [py, str(BENCH / "experiments.py"), "--only-methods", "--out", str(out)], out / "methods.json"),
         ("portrait", [py, str(BENCH / "bench_portrait.py"), "--json", str(out / "portrait.json")]
          + (["--seeds", "5001", "--size", "351x421"] if quick else []), out / "portrait.json"),
+        ("capped_bust", [py, str(BENCH / "bench_capped_bust.py"), "--json", str(out / "capped_bust.json")]
+         + (["--seeds", "5101", "--size", "351x421"] if quick else []), out / "capped_bust.json"),
         ("fidelity", [py, str(BENCH / "bench_fidelity.py"), "--json", str(out / "fidelity.json"),
                       "--figure", str(BENCH / "figures" / "fig10_expressions_side_by_side.png")]
          + (["--seeds", "7001", "--methods", "fused"] if quick else []), out / "fidelity.json"),
@@ -163,6 +165,15 @@ def readme(res: dict, commands: list[str], notes: str) -> str:
                   f"{res['portrait']['size']}, medians; see the script's docstring for the measures. 'head' is the "
                   "whole render (face, scalp, ears, neck), 'face' the inner face oval.", "",
                   bench_portrait.markdown(res["portrait"]["summary"]), ""]
+    if res.get("capped_bust"):
+        sys.path.insert(0, str(BENCH))
+        import bench_capped_bust
+
+        parts += ["## A capped, uniformed bust against ground truth", "",
+                  f"Held-out ICT heads (seeds of `bench/bench_capped_bust.py`) in a procedural peaked cap, uniform "
+                  f"shoulders and collar (`render/props.py`), frontal and yaw 15, `--region bust` at "
+                  f"{res['capped_bust']['size']}, medians per part; see the script's docstring for the measures.", "",
+                  bench_capped_bust.markdown(res["capped_bust"]["summary"]), ""]
     if res.get("fidelity"):
         sys.path.insert(0, str(BENCH))
         import bench_fidelity
@@ -234,7 +245,8 @@ def main(argv=None) -> int:
                     "wall_s": wall, "train_total_s": (quality or {}).get("train_total_s")},
            "pipeline": _load(a.out / "pipeline.json"), "scaling": _load(a.out / "scaling.json"),
            "relight": _load(a.out / "relight_accuracy.json"), "quality": quality,
-           "portrait": _load(a.out / "portrait.json"), "fidelity": _load(a.out / "fidelity.json"),
+           "portrait": _load(a.out / "portrait.json"), "capped_bust": _load(a.out / "capped_bust.json"),
+           "fidelity": _load(a.out / "fidelity.json"),
            "methods": _load(a.out / "methods.json"),
            "stages": [{"command": command, "rows": _load(p)} for p, command in stages if p.is_file()]}
     if res["meta"]["train_total_s"] is None:

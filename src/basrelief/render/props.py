@@ -204,7 +204,7 @@ def cap_mesh(head: Mesh) -> Part:
     return _join([Part(verts, tris, ("cap",) * len(tris)), peak])
 
 
-PEAK_LENGTH, PEAK_TILT, PEAK_THICKNESS, PEAK_HALF_ANGLE = 0.85, 22.0, 0.35, 75.0  # skull half-widths, deg, cm, deg
+PEAK_LENGTH, PEAK_TILT, PEAK_THICKNESS, PEAK_HALF_ANGLE = 0.85, 22.0, 0.35, 62.0  # skull half-widths, deg, cm, deg
 
 
 def peak_slab(m: HeadMeasures, az: np.ndarray, band_ring: np.ndarray) -> Part:
@@ -221,7 +221,7 @@ def peak_slab(m: HeadMeasures, az: np.ndarray, band_ring: np.ndarray) -> Part:
     length = PEAK_LENGTH * m.half_width * np.cos(0.5 * np.pi * a / half) ** 0.5 + 0.4
     out = _direction(a, np.zeros_like(a))
     tilt = np.radians(PEAK_TILT)
-    droop = 0.25 * m.half_width * (a / half) ** 2  # the sides bend down
+    droop = 0.12 * m.half_width * (a / half) ** 2  # the sides bend down
     top = (inner[None] + (s * length)[..., None] * np.cos(tilt) * out[None]
            - (s * length * np.sin(tilt) + s * droop)[..., None] * np.array([0.0, 1.0, 0.0]))
     bottom = top - np.array([0.0, PEAK_THICKNESS, 0.0])
@@ -399,14 +399,16 @@ def part_map(bust: DressedBust, face_index: np.ndarray) -> np.ndarray:
     return np.where(f >= 0, bust.part[np.clip(f, 0, None)], -1).astype(np.int8)
 
 
-def bust_framing(bust: DressedBust, rotation: np.ndarray, shape: tuple[int, int], *, chest: float = 1.3,
+def bust_framing(bust: DressedBust, rotation: np.ndarray, shape: tuple[int, int], *, chest: float = 2.0,
                  fill: float = 0.96) -> tuple[float, np.ndarray]:
-    """The camera of a bust portrait, as :func:`~basrelief.render.raster.default_framing` gives it: the part
-    from the cap's top down to ``chest`` chin-to-crown heights below the chin fills ``fill`` of the frame, and
-    the torso runs on out of the frame's bottom edge, as in a photo."""
-    from .raster import default_framing
-
+    """The camera of a bust portrait, as (scale, centre) of :func:`~basrelief.render.raster.default_framing`:
+    the part from the cap's top down to ``chest`` chin-to-crown heights below the chin fills ``fill`` of the
+    frame's height, centred; the torso runs on out of the frame's bottom edge (and its sides, in a narrow
+    frame), as in a photo."""
     v = bust.mesh.vertices
     chin, crown = v[bust.mesh.frame[0], 1], v[bust.mesh.frame[1], 1]
-    keep = v[v[:, 1] >= chin - chest * (crown - chin)]
-    return default_framing(Mesh(keep, np.array([[0, 1, 2]])), rotation, shape, fill=fill)
+    cam = v[v[:, 1] >= chin - chest * (crown - chin)] @ np.asarray(rotation, np.float64).T
+    lo, hi = cam.min(axis=0), cam.max(axis=0)
+    scale = fill * shape[0] / max(hi[1] - lo[1], 1e-12)
+    centre_cam = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
+    return float(scale), centre_cam @ np.asarray(rotation, np.float64)  # back to the head frame

@@ -183,8 +183,8 @@ def detail_correlation(h, h_valid, truth, truth_valid, region, band: tuple[float
     return float(np.corrcoef(band_pass(h, h_valid, band)[m], band_pass(truth, truth_valid, band)[m])[0, 1])
 
 
-def render_bust_photo(bust, *, yaw: float = 0.0, light=(0.25, 0.35, 1.0), shape: tuple[int, int] = (720, 600),
-                      chest: float = 1.6) -> tuple[TruthPhoto, np.ndarray]:
+def render_bust_photo(bust, *, yaw: float = 0.0, light=(0.25, 0.35, 1.0), shape: tuple[int, int] = (720, 720),
+                      chest: float = 2.0) -> tuple[TruthPhoto, np.ndarray]:
     """A dressed bust (:func:`basrelief.render.props.dressed_bust`) as a portrait photo with its truth (as
     :func:`render_photo`), framed from the cap's top to ``chest`` chin-to-crown heights below the chin
     (:func:`~basrelief.render.props.bust_framing`; the torso runs out of the frame's bottom), and the part of

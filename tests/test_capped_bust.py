@@ -1,0 +1,70 @@
+"""A capped, uniformed bust with known geometry (render.props): the props fit the head they dress, and in a frontal
+portrait the cap and the shoulders rise with the rest, convex where the true shape is (issue 14)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from basrelief.config import FaceConfig, PipelineConfig
+from basrelief.pipeline import make_relief
+from basrelief.render.props import PARTS, dressed_bust
+from basrelief.training.groundtruth import (_interior, convex_share, mask_in_frame, render_bust_photo,
+                                            truth_in_frame)
+
+SMALL = FaceConfig(width=351, height=421)  # the default region (bust) at half the paper's frame
+SEED = 5101  # an identity held out of every training set
+
+
+@pytest.fixture(scope="module")
+def bust():
+    return dressed_bust(np.random.default_rng(SEED).standard_normal(100))
+
+
+@pytest.fixture(scope="module")
+def photo(bust):
+    return render_bust_photo(bust, shape=(480, 480))
+
+
+def test_every_pixel_of_the_bust_has_its_part_and_the_silhouette_is_solid(photo):
+    truth, parts = photo
+    assert np.array_equal(parts >= 0, truth.mask)  # the label map is the render's coverage
+    counts = {name: int(np.sum(parts == i)) for i, name in enumerate(PARTS)}
+    assert all(counts[name] > 200 for name in ("face", "cap", "collar", "shoulders")), counts
+    # Outward winding everywhere: a part wound inside out would be culled and show the background through it.
+    # (A few pixels may: the real gaps behind an ear, or between the peak's end and the temple.)
+    from basrelief.face.segment import largest_component
+
+    assert np.sum(largest_component(truth.mask) & ~truth.mask) < 1e-3 * truth.mask.sum()
+
+
+def test_the_cap_covers_the_crown_and_the_shoulders_are_a_persons(bust, photo):
+    truth, parts = photo
+    rows = np.flatnonzero(truth.mask.any(axis=1))
+    top = parts[rows[0]:rows[0] + 10]
+    assert np.all(top[top >= 0] == PARTS.index("cap"))  # nothing of the scalp pokes through at the top
+    width = lambda i: np.ptp(np.nonzero(parts == PARTS.index(i))[1])  # noqa: E731 (pixels, left to right)
+    assert width("shoulders") > 2.5 * width("face")  # a person's shoulders are about three faces wide
+    # The cap is dark and the skin light, as in a photo; the cap stands off the scalp, never inside it.
+    grey = truth.photo.mean(axis=2)
+    assert np.median(grey[parts == PARTS.index("cap")]) < 0.5 * np.median(grey[parts == PARTS.index("face")])
+    # The shell lies over the scalp: no skin shows through it (no hole in the cap's own outline).
+    from basrelief.face.segment import largest_component
+
+    cap = parts == PARTS.index("cap")
+    assert np.sum(largest_component(cap) & ~cap) < 0.005 * cap.sum()
+
+
+def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(photo):
+    """>= 90 % of the cap's and the shoulders' pixels above the field, and off the strikeable edge's ramp (5 % of
+    the frame width) convex where the true bust is. Measured at 351x421: raised 99.6 % (cap) and 100 %
+    (shoulders); convex 100 % (cap) and 78 % (shoulders; the silhouette's dome alone: 99 %, a flat plateau with
+    the same edge 33 %)."""
+    truth, parts = photo
+    r = make_relief(truth.photo, PipelineConfig(face=SMALL))
+    t, tm = truth_in_frame(truth, r.affine, SMALL.size)
+    off_rim = _interior(tm, round(0.05 * SMALL.width)) & r.mask
+    for name, convex in (("cap", 0.9), ("shoulders", 0.65)):
+        region = _interior(mask_in_frame(parts == PARTS.index(name), r.affine, SMALL.size), 3)
+        assert np.mean(r.heights[region] > 0.05 * r.depth) >= 0.9, name
+        assert convex_share(r.heights, r.mask, t, tm, region & off_rim) >= convex, name
