@@ -45,6 +45,19 @@ def test_the_template_stands_on_the_dome_with_its_own_shape():
     assert depth[100, 80] > depth[185, 80]  # the head above the shoulders' dome
 
 
+def test_a_template_cut_inside_the_subject_leaves_no_shelf():
+    """The template's neck ends inside a bust (on its collar and chest) at a level above the dome's: the join
+    spreads the difference over a band instead of creasing along the cut. Measured: the crease along the cut
+    1.6 times the surface's curvature elsewhere (6 times with a hard switch of gradients at the cut)."""
+    h, w = 400, 320
+    y, x = np.mgrid[:h, :w].astype(np.float32)
+    subject = ((y - 230) / 160) ** 2 + ((x - 160) / 140) ** 2 < 1
+    head = (((y - 150) / 110) ** 2 + ((x - 160) / 60) ** 2 < 1) & (y < 260)  # its neck cut at row 260
+    depth = portrait_depth(subject, np.where(head, 80.0 - 0.1 * (y - 150), 0.0), head, dome_height=30.0)
+    bend = np.abs(np.diff(depth[:, 160].astype(np.float64), 2))  # down the middle column, across the cut
+    assert bend[240:280].max() < 2.0 * np.r_[bend[150:230], bend[290:330]].max()
+
+
 @pytest.fixture(scope="module")
 def astronaut_bust():
     return make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=SMALL))

@@ -4,11 +4,12 @@ of the silhouette where it does not (hair, ears, neck, shoulders, a collar, an a
 The dome is :func:`~basrelief.prior.inflate.inflate` of the subject's silhouette. The two are joined in the
 gradient domain (Perez, Gangnet & Blake, "Poisson image editing", SIGGRAPH 2003): the depth's gradient is
 the template's where the template is known and not a silhouette jump (its slope under ``max_slope``), the
-dome's everywhere else, and the depth is the least-squares surface with those gradients that is 0 (the flat
-field) outside the silhouette. So the head stands on the bust at the height the dome reaches around it, and
-its own shape - forehead, nose, chin, the steps of the jaw - is the template's. The Poisson equation is
-solved on a coarse grid (the low frequencies are what a prior is for) and the template's finer detail is
-added back at full resolution where it is known.
+dome's everywhere else (blended from one to the other over a band inside the template's edge), and the
+depth is the least-squares surface with those gradients that is 0 (the flat field) outside the silhouette.
+So the head stands on the bust at the height the dome reaches around it, and its own shape - forehead, nose,
+chin, the steps of the jaw - is the template's. The Poisson equation is solved on a coarse grid (the low
+frequencies are what a prior is for) and the template's finer detail is added back at full resolution where
+it is known.
 
 Depths are pixel units, larger = nearer the viewer, 0 outside the subject; the prior relief is made from
 them by the paper's compression (:func:`basrelief.compress.compress`) like every other prior.
@@ -24,6 +25,7 @@ from ..errors import ConfigError
 from .inflate import dirichlet_laplacian, inflate
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
+BLEND_BAND = 6.0  # coarse pixels inside the template's edge over which its gradient gives way to the dome's
 
 
 def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -49,6 +51,12 @@ def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gx[:, :-1] = a[:, 1:] - a[:, :-1]
     gy[:-1, :] = a[1:, :] - a[:-1, :]
     return gx, gy
+
+
+def _edge_blend(known: np.ndarray, band: float) -> np.ndarray:
+    """Per pixel, how far (0-1, over ``band`` pixels) it lies inside the template's coverage ``known``."""
+    inside = cv2.distanceTransform(np.pad(known.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    return np.clip(inside / band, 0.0, 1.0)
 
 
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
@@ -93,8 +101,13 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     limit = max_slope / k  # a full-resolution slope, per coarse pixel
     both_x = known_small & np.roll(known_small, -1, axis=1)
     both_y = known_small & np.roll(known_small, -1, axis=0)
-    gx = np.where(both_x & (np.abs(tx) <= limit), tx, dx)
-    gy = np.where(both_y & (np.abs(ty) <= limit), ty, dy)
+    # The template's gradient blends into the dome's over a band inside its edge instead of switching there: where
+    # the two disagree in level (the template's cut neck on a bust's collar and chest), a hard switch stands as a
+    # shelf along the seam, and a blend spreads the difference over the band as a gentle slope.
+    blend = _edge_blend(known_small, BLEND_BAND)
+    wx, wy = np.minimum(blend, np.roll(blend, -1, axis=1)), np.minimum(blend, np.roll(blend, -1, axis=0))
+    gx = np.where(both_x & (np.abs(tx) <= limit), wx * tx + (1 - wx) * dx, dx)
+    gy = np.where(both_y & (np.abs(ty) <= limit), wy * ty + (1 - wy) * dy, dy)
     coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     depth = cv2.GaussianBlur(depth, (0, 0), 0.5 / k)  # the coarse grid's facets would show as terraces
