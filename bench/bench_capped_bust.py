@@ -10,6 +10,8 @@ collar, shoulders: the torso), over the part's pixels (3 px inside it, in the re
   raised   the fraction standing above the field (height > 5% of the relief's depth), as bench_portrait's;
   convex   where the truth is clearly convex (smoothed Laplacian, sigma 4 px, below -0.25 of its standard
            deviation there), the share where the relief is convex too (training.groundtruth.convex_share);
+  convex off the rim  the same more than 5% of the frame width inside the bust's silhouette, off the band where
+           the strikeable edge ramps down to the field by design (nan for a part wholly in that band);
   curv     the curvature check of both signs (training.groundtruth.curvature_agreement).
 Over the whole bust: bust_curvature, bust_off_rim_curvature (more than 5% of the frame width inside the
 silhouette, off the strikeable edge's ramp), bust_detail_r (band-passed heights, 2-6 px), and seconds.
@@ -35,16 +37,18 @@ def score(heights, mask, truth, parts, affine, size) -> dict:
 
     t, tm = truth_in_frame(truth, affine, size)
     top = heights.max()
+    off_rim = _interior(tm, round(RIM * size[0])) & mask
     out = {}
     for name in SHOWN:
         region = _interior(mask_in_frame(parts == PARTS.index(name), affine, size), 3)
         held = region & mask
         out[f"{name}_raised"] = float(np.mean(heights[region] > 0.05 * top)) if region.any() else float("nan")
         out[f"{name}_convex"] = convex_share(heights, mask, t, tm, held)
+        out[f"{name}_convex_off_rim"] = convex_share(heights, mask, t, tm, region & off_rim)
         out[f"{name}_curv"] = curvature_agreement(heights, mask, t, tm, held)
     bust = _interior(tm, 3) & mask
     out["bust_curvature"] = curvature_agreement(heights, mask, t, tm, bust)
-    out["bust_off_rim_curvature"] = curvature_agreement(heights, mask, t, tm, _interior(tm, round(RIM * size[0])) & mask)
+    out["bust_off_rim_curvature"] = curvature_agreement(heights, mask, t, tm, off_rim)
     out["bust_detail_r"] = detail_correlation(heights, mask, t, tm, bust)
     return out
 
@@ -78,10 +82,10 @@ def summary(rows: list[dict]) -> dict:
 
 
 def markdown(summ: dict) -> str:
-    lines = ["| part | raised | convex | curvature |", "|---|---|---|---|"]
+    lines = ["| part | raised | convex | convex off the rim | curvature |", "|---|---|---|---|---|"]
     for name in SHOWN:
         lines.append(f"| {name} | {summ[f'{name}_raised']:.3f} | {summ[f'{name}_convex']:.3f} | "
-                     f"{summ[f'{name}_curv']:.3f} |")
+                     f"{summ[f'{name}_convex_off_rim']:.3f} | {summ[f'{name}_curv']:.3f} |")
     lines.append("")
     lines.append(f"Whole bust (median of {summ['n']} photos): curvature {summ['bust_curvature']:.3f}, off the rim "
                  f"{summ['bust_off_rim_curvature']:.3f}, detail r {summ['bust_detail_r']:.3f}, "

@@ -57,14 +57,14 @@ def test_the_cap_covers_the_crown_and_the_shoulders_are_a_persons(bust, photo):
 
 def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(photo):
     """>= 90 % of the cap's and the shoulders' pixels above the field, and off the strikeable edge's ramp (5 % of
-    the frame width) convex where the true bust is. Measured at 351x421: raised 99.6 % (cap) and 100 %
-    (shoulders); convex 100 % (cap) and 78 % (shoulders; the silhouette's dome alone: 99 %, a flat plateau with
-    the same edge 33 %)."""
+    the frame width) convex where the true bust is. Measured at 351x421: raised 100 % (cap and shoulders);
+    convex 99.5 % (cap) and 84 % (shoulders). For scale, on the same pixels: a flat plateau with the same edge
+    76 % and 33 %, the silhouette's dome alone 100 % and 100 %."""
     truth, parts = photo
     r = make_relief(truth.photo, PipelineConfig(face=SMALL))
     t, tm = truth_in_frame(truth, r.affine, SMALL.size)
     off_rim = _interior(tm, round(0.05 * SMALL.width)) & r.mask
-    for name, convex in (("cap", 0.9), ("shoulders", 0.65)):
+    for name, convex in (("cap", 0.9), ("shoulders", 0.72)):
         region = _interior(mask_in_frame(parts == PARTS.index(name), r.affine, SMALL.size), 3)
         assert np.mean(r.heights[region] > 0.05 * r.depth) >= 0.9, name
         assert convex_share(r.heights, r.mask, t, tm, region & off_rim) >= convex, name
