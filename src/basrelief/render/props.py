@@ -248,6 +248,11 @@ SQUARENESS_V, SQUARENESS_H = 1 / 3, 0.85  # superellipsoid exponents: 2 / (verti
 SHOULDER_SLOPE, CHEST_SLOPE = 0.45, 0.6  # skull half-widths the top drops at the shoulder tips / chest front
 
 
+def shoulder_top(m: HeadMeasures) -> float:
+    """The height of the shoulders' top at the neck (the torso's highest point)."""
+    return float(m.chin[1] - TORSO_TOP_BELOW_CHIN * m.half_width)
+
+
 def _signed_power(c: np.ndarray, e: float) -> np.ndarray:
     return np.sign(c) * np.abs(c) ** e
 
@@ -257,7 +262,7 @@ def torso_mesh(head: Mesh, rows: int = 48, cols: int = 96) -> Part:
     m = head_measures(head)
     hw = m.half_width
     a, c, b = TORSO_HALF_WIDTH * hw, TORSO_HALF_DEPTH * hw, TORSO_HALF_HEIGHT * hw
-    top = m.chin[1] - TORSO_TOP_BELOW_CHIN * hw
+    top = shoulder_top(m)
     neck = neck_ring(m, top)
     centre = np.array([neck["centre"][0], top - b, neck["centre"][1] - 0.1 * c])  # the chest a little forward
     eta = np.linspace(-np.pi / 2, np.pi / 2, rows)[:, None]  # latitude, bottom to top
@@ -306,7 +311,7 @@ def neck_radius(neck: dict, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return np.maximum(_smooth_periodic(radius[None, :], 0.0, 1.0)[0], radius - 0.2)
 
 
-COLLAR_HEIGHT_FRONT, COLLAR_HEIGHT_BACK = 0.05, 0.55  # skull half-widths above the shoulders' top at the neck
+COLLAR_HEIGHT_FRONT, COLLAR_HEIGHT_BACK = 0.05, 0.3  # skull half-widths above the shoulders' top at the neck
 COLLAR_DEPTH = 0.4  # skull half-widths the collar reaches down into the shoulders
 COLLAR_GAP = 0.7  # cm the collar stands off the neck
 
@@ -378,6 +383,10 @@ def dressed_bust(identity=None, expression=None) -> DressedBust:
 
     head = ict_face(identity, expression)
     m = head_measures(head)
+    # The head's neck below the shoulders' top is inside the collar and the torso; its cut base flares out into
+    # the trapezius and would poke through the sloping shoulders beside the collar, so it is left out.
+    keep = head.vertices[head.triangles].mean(axis=1)[:, 1] >= shoulder_top(m)
+    head = Mesh(head.vertices, head.triangles[keep], head.uv, head.tri_uv[keep], name=head.name, frame=head.frame)
     props = _join([cap_mesh(head), torso_mesh(head)])
     names = list(COLOURS)
     tex, block = _palette(names)
