@@ -58,8 +58,8 @@ def test_the_cap_covers_the_crown_and_the_shoulders_are_a_persons(bust, photo):
 def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(photo):
     """>= 90 % of the cap's and the shoulders' pixels above the field, and off the strikeable edge's ramp (5 % of
     the frame width) convex where the true bust is. Measured at 351x421: raised 100 % (cap and shoulders);
-    convex 99.5 % (cap) and 84 % (shoulders). For scale, on the same pixels: a flat plateau with the same edge
-    76 % and 33 %, the silhouette's dome alone 100 % and 100 %."""
+    convex 99.7 % (cap) and 83 % (shoulders). For scale, on the same pixels: a flat plateau with the same edge
+    78 % and 34 %, the silhouette's dome alone 100 % and 100 %."""
     truth, parts = photo
     r = make_relief(truth.photo, PipelineConfig(face=SMALL))
     t, tm = truth_in_frame(truth, r.affine, SMALL.size)
