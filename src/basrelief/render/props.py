@@ -292,7 +292,8 @@ def neck_ring(m: HeadMeasures, y: float, bins: int = 64) -> dict:
     sel = v[below_chin & (v[:, 1] > y) & (v[:, 1] < y + 0.5 * hw) & (np.abs(v[:, 0]) < 1.2 * hw)]
     centre = np.array([0.5 * (sel[:, 0].min() + sel[:, 0].max()), 0.5 * (sel[:, 2].min() + sel[:, 2].max())])
     d = v[below_chin][:, [0, 2]] - centre
-    return {"centre": centre, "bins": bins, "azimuth": np.arctan2(d[:, 0], d[:, 1]), "radius": np.hypot(d[:, 0], d[:, 1]),
+    return {"centre": centre, "bins": bins, "azimuth": np.arctan2(d[:, 0], d[:, 1]),
+            "radius": np.hypot(d[:, 0], d[:, 1]),
             "height": v[below_chin][:, 1]}
 
 
@@ -317,8 +318,8 @@ COLLAR_GAP = 0.7  # cm the collar stands off the neck
 
 
 def collar_tube(m: HeadMeasures, top: float, neck: dict) -> Part:
-    """A stand collar: a wall :data:`COLLAR_GAP` outside the neck (its widest over the wall's height above the shoulders) from
-    inside the torso up to its edge (lower in front, as a uniform's collar opens under the chin), and a ring
+    """A stand collar: a wall :data:`COLLAR_GAP` outside the neck (its widest over the wall's height above the
+    shoulders) from inside the torso up to its edge (lower in front, as a uniform's collar opens under the chin), and a ring
     from that edge in to just inside the neck at the edge's height (no gap to see through)."""
     hw = m.half_width
     cols = neck["bins"]
