@@ -319,8 +319,8 @@ COLLAR_GAP = 0.7  # cm the collar stands off the neck
 
 def collar_tube(m: HeadMeasures, top: float, neck: dict) -> Part:
     """A stand collar: a wall :data:`COLLAR_GAP` outside the neck (its widest over the wall's height above the
-    shoulders) from inside the torso up to its edge (lower in front, as a uniform's collar opens under the chin), and a ring
-    from that edge in to just inside the neck at the edge's height (no gap to see through)."""
+    shoulders) from inside the torso up to its edge (lower in front, as a uniform's collar opens under the chin),
+    and a ring from that edge in to just inside the neck at the edge's height (no gap to see through)."""
     hw = m.half_width
     cols = neck["bins"]
     az = -np.pi + (np.arange(cols) + 0.5) * 2 * np.pi / cols
