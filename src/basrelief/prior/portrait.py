@@ -24,6 +24,8 @@ from ..errors import ConfigError
 from .inflate import dirichlet_laplacian, inflate
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
+BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
+CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
 
 
 def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -49,6 +51,21 @@ def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gx[:, :-1] = a[:, 1:] - a[:, :-1]
     gy[:-1, :] = a[1:, :] - a[:-1, :]
     return gx, gy
+
+
+def _cut_blend(known: np.ndarray, subject: np.ndarray, band: float) -> np.ndarray:
+    """Per coarse pixel, 0-1: how far (over ``band`` pixels) it lies inside the template's coverage ``known`` from
+    where the subject goes on beyond it. Only the subject deeper than :data:`CUT_DEPTH` pixels inside its own
+    silhouette counts as going on: the thin rim a mask leaves around a bare skull is no cut."""
+    beyond = subject & ~known & (_inside(subject) > CUT_DEPTH)
+    if not beyond.any():
+        return np.ones(known.shape, np.float64)
+    from_beyond = cv2.distanceTransform((~beyond).astype(np.uint8), cv2.DIST_L2, 3)
+    return np.clip(from_beyond / band, 0.0, 1.0)
+
+
+def _inside(mask: np.ndarray) -> np.ndarray:
+    return cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
 
 
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
@@ -88,7 +105,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     s_small = down(s) >= 0.5
     cover = down(known)
     # Trust the template a little inside its coverage: where it ends (the cut of the neck) its level is
-    # no better than the dome's, and a step there would stand as a shelf. One coarse pixel (6-7 px at 701x841):
+    # no better than the dome's, and a step there would stand as a shelf. One coarse pixel (4-5 px at 701x841):
     # two left a band of dome inside the scalp.
     known_small = cv2.erode((cover >= 0.999).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     t_small = down(template) / np.maximum(cover, 1e-6)  # the template's mean depth per coarse pixel
@@ -97,8 +114,14 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     limit = max_slope / k  # a full-resolution slope, per coarse pixel
     both_x = known_small & np.roll(known_small, -1, axis=1)
     both_y = known_small & np.roll(known_small, -1, axis=0)
-    gx = np.where(both_x, np.clip(tx, -limit, limit), dx)
-    gy = np.where(both_y, np.clip(ty, -limit, limit), dy)
+    # Where the template ends inside the subject (its cut neck on a bust's chest, its skull under hair or a cap)
+    # its level and the dome's differ, and a hard switch of gradients there stood as a shelf along the cut: its
+    # gradient gives way to the dome's over a band inside that edge. Where it ends at the silhouette (a bare
+    # skull, the cheeks) nothing lies beyond it, and it is kept whole up to its edge.
+    w_edge = _cut_blend(known_small, s_small, BLEND_BAND)
+    wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))
+    gx = np.where(both_x, wx * np.clip(tx, -limit, limit) + (1 - wx) * dx, dx)
+    gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
     coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     depth = cv2.GaussianBlur(depth, (0, 0), 0.5 / k)  # the coarse grid's facets would show as terraces
