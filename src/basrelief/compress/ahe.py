@@ -177,7 +177,9 @@ def adaptive_equalize(
     per_cell = glob.sum() / max(1, np.count_nonzero(cells.sum(axis=-1)))
 
     # The lookup is linear in the CDFs and every window size shares the cell grid, so the average of
-    # the equalised fields is one lookup of the averaged CDFs.
+    # the equalised fields is one lookup of the averaged CDFs. It reads only the cells next to a foreground
+    # one: the CDFs are made for those alone (a bust's frame is a third background).
+    used = ndimage.binary_dilation(cells.sum(axis=-1) > 0, np.ones((3, 3), bool))
     acc = np.zeros((gy, gx, bins + 1))
     for w in windows:
         k = w / cell
@@ -188,11 +190,10 @@ def adaptive_equalize(
             hist = ndimage.gaussian_filter(cells, (s, s, 0), mode="constant", truncate=3.0) * (k * k)
         else:
             hist = _box_sum_cells(cells, max(1, int(round(k))))
-        hist = hist + (_GLOBAL_SHARE * per_cell * k * k) * glob_p
-        p = hist / hist.sum(axis=-1, keepdims=True)
-        p = clip_histograms(p, clip)
-        cdf = np.concatenate([np.zeros((gy, gx, 1)), np.cumsum(p, axis=-1)], axis=-1)
+        hist = hist[used] + (_GLOBAL_SHARE * per_cell * k * k) * glob_p
+        p = clip_histograms(hist / hist.sum(axis=-1, keepdims=True), clip)
+        cdf = np.concatenate([np.zeros((len(p), 1)), np.cumsum(p, axis=-1)], axis=-1)
         cdf[..., -1] = 1.0
-        acc += cdf
+        acc[used] += cdf
     out[rows, cols] = _lookup(acc / len(windows), rows, cols, v, cell)
     return out
