@@ -53,15 +53,18 @@ def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gx, gy
 
 
-def _cut_blend(known: np.ndarray, subject: np.ndarray, band: float) -> np.ndarray:
+def _cut_blend(known: np.ndarray, subject: np.ndarray, steep: np.ndarray, band: float) -> np.ndarray:
     """Per coarse pixel, 0-1: how far (over ``band`` pixels) it lies inside the template's coverage ``known`` from
-    where the subject goes on beyond it. Only the subject deeper than :data:`CUT_DEPTH` pixels inside its own
-    silhouette counts as going on: the thin rim a mask leaves around a bare skull is no cut."""
+    a *cut* of it: an edge the subject goes on beyond (deeper than :data:`CUT_DEPTH` pixels inside its own
+    silhouette) where the template is not ``steep``. A steep edge is the template's own silhouette, its head
+    curving away (a mask around a skull may be wider than the template's skull): there it is kept whole."""
     beyond = subject & ~known & (_inside(subject) > CUT_DEPTH)
-    if not beyond.any():
+    near_steep = cv2.dilate(steep.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    cut = known & ~near_steep & cv2.dilate(beyond.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    if not cut.any():
         return np.ones(known.shape, np.float64)
-    from_beyond = cv2.distanceTransform((~beyond).astype(np.uint8), cv2.DIST_L2, 3)
-    return np.clip(from_beyond / band, 0.0, 1.0)
+    from_cut = cv2.distanceTransform((~cut).astype(np.uint8), cv2.DIST_L2, 3)
+    return np.clip(from_cut / band, 0.0, 1.0)
 
 
 def _inside(mask: np.ndarray) -> np.ndarray:
@@ -116,9 +119,11 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     both_y = known_small & np.roll(known_small, -1, axis=0)
     # Where the template ends inside the subject (its cut neck on a bust's chest, its skull under hair or a cap)
     # its level and the dome's differ, and a hard switch of gradients there stood as a shelf along the cut: its
-    # gradient gives way to the dome's over a band inside that edge. Where it ends at the silhouette (a bare
-    # skull, the cheeks) nothing lies beyond it, and it is kept whole up to its edge.
-    w_edge = _cut_blend(known_small, s_small, BLEND_BAND)
+    # gradient gives way to the dome's over a band inside that edge. Where it ends at its own silhouette (a skull,
+    # the cheeks: steep there) it is kept whole up to its edge; blended there, the dome's shallow slope stood as a
+    # concave shoulder inside the skull (held-out ICT faces' convexity 0.91 -> 0.87).
+    steep = (both_x & (np.abs(tx) > 0.5 * limit)) | (both_y & (np.abs(ty) > 0.5 * limit))
+    w_edge = _cut_blend(known_small, s_small, steep, BLEND_BAND)
     wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))
     gx = np.where(both_x, wx * np.clip(tx, -limit, limit) + (1 - wx) * dx, dx)
     gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
