@@ -37,13 +37,24 @@ def test_astronaut_mask_covers_hair_and_collar_not_the_background(astronaut):
     assert not sm.mask[:40, :40].any() and not sm.mask[:40, -40:].any()  # flag and shuttle corners
 
 
-def test_the_cat_is_a_salient_subject_not_a_person():
+def test_the_cat_close_up_is_the_whole_frame_not_a_person():
     cat = _photo("chelsea.png")
     sm = subject_mask(cat)
     assert sm.kind != "person"  # the selfie network says 91 % "person"; no human face is in it
-    assert sm.mask[110:150, 190:230].all()  # between the eyes, the head's centre
-    for corner in (sm.mask[:20, :20], sm.mask[:20, -20:], sm.mask[-20:, -20:]):
-        assert not corner.any()  # measured: the mask covers 58 % of the frame, none of these corners
+    # Its salient region (58 % of the frame) runs off the top, bottom and left sides and cut through an eye and an
+    # ear: a close-up, whose subject only the frame bounds.
+    assert sm.kind == "frame" and sm.mask.all()
+
+
+def test_a_cup_on_its_table_is_a_salient_subject():
+    from skimage import data
+
+    cup = data.coffee().astype(np.float32) / 255.0  # a cup on a saucer, the table running off the bottom edge
+    sm = subject_mask(cup)
+    assert sm.kind == "salient"
+    assert sm.mask[200:250, 220:280].all()  # the cup's middle
+    for corner in (sm.mask[:20, :20], sm.mask[:20, -20:], sm.mask[-20:, :20], sm.mask[-20:, -20:]):
+        assert not corner.any()  # measured: 45 % of the frame, touching the bottom side only
 
 
 @pytest.mark.parametrize("value", [0.0, 0.5, 1.0])

@@ -28,6 +28,7 @@ SEGMENTATION_MODEL = "selfie_segmentation.tflite"
 SEGMENTATION_SIZE = 256
 MIN_PERSON_COVER = 0.02  # a person silhouette covers at least this fraction of the frame
 MIN_CONTRAST = 0.02  # grey 1st-to-99th percentile range below which a photo is blank/uniform
+SIDE_CUT = 0.1  # a salient region covering more of a frame side than this runs off that side
 WORK_SIDE = 200  # longer side, pixels, at which saliency and GrabCut run (the mask is refined after)
 MIN_SUBJECT, MAX_SUBJECT = 0.01, 0.97  # a salient region outside these frame fractions is implausible
 
@@ -168,6 +169,15 @@ def salient_probability(rgb: np.ndarray, person: np.ndarray | None = None) -> np
     return refine_to_photo(fg.astype(np.float32), img)
 
 
+def _fills_the_frame(mask: np.ndarray) -> bool:
+    """Whether a salient region runs off three sides of the frame or more: a close-up (a cat's face, a flower),
+    whose subject only the frame bounds. Its outline inside the frame is then no silhouette, but wherever the
+    saliency ran out (measured on the cat: the cut went through an eye and an ear), so the frame is the plaque.
+    A subject standing on the bottom edge (a cup on its table, a rocket on its pad, a bust) keeps its outline."""
+    sides = (mask[0], mask[-1], mask[:, 0], mask[:, -1])
+    return sum(float(side.mean()) > SIDE_CUT for side in sides) >= 3
+
+
 def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEARCH,
                  source: str = "the photo") -> SubjectMask:
     """The subject to sculpt: a person's silhouette, else the salient object, else the whole frame.
@@ -184,7 +194,8 @@ def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEAR
     -------
     :class:`SubjectMask`: ``"person"`` when the person probability (> 0.5) covers at least
     :data:`MIN_PERSON_COVER` of the frame and holds a face the landmark model accepts; otherwise
-    ``"salient"`` when saliency-seeded GrabCut gives a region of 1-97 % of the frame; otherwise ``"frame"``.
+    ``"salient"`` when saliency-seeded GrabCut gives a region of 1-97 % of the frame that does not run off three
+    sides of it (a close-up); otherwise ``"frame"``.
 
     Raises
     ------
@@ -198,6 +209,6 @@ def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEAR
         return SubjectMask(largest_component(silhouette), "person", prob)
     prob = salient_probability(img, prob)
     mask = largest_component(prob > 0.5)
-    if MIN_SUBJECT <= mask.mean() <= MAX_SUBJECT:
+    if MIN_SUBJECT <= mask.mean() <= MAX_SUBJECT and not _fills_the_frame(mask):
         return SubjectMask(mask, "salient", prob)
     return SubjectMask(np.ones(img.shape[:2], bool), "frame", np.ones(img.shape[:2], np.float32))
