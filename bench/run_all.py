@@ -55,7 +55,7 @@ def stage_steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
 def steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
     py = sys.executable
     return [
-        ("pipeline", [py, str(BENCH / "bench_pipeline.py"), "--runs", "1" if quick else "3", "--json", str(out / "pipeline.json")],
+        ("pipeline", [py, str(BENCH / "bench_pipeline.py"), "--runs", "1" if quick else "5", "--json", str(out / "pipeline.json")],
          out / "pipeline.json"),
         *stage_steps(out, quick),
         ("scaling", [py, str(BENCH / "scaling.py"), "--json", str(out / "scaling.json")]
