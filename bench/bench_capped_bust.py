@@ -19,10 +19,10 @@ silhouette, off the strikeable edge's ramp), bust_detail_r (band-passed heights,
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -94,19 +94,10 @@ def markdown(summ: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="5101,5102,5103")
-    ap.add_argument("--size", default="701x841")
-    ap.add_argument("--json", default=None)
-    a = ap.parse_args(argv)
-    size = tuple(int(v) for v in a.size.split("x"))
-    rows = run([int(s) for s in a.seeds.split(",")], size)
-    summ = summary(rows)
-    print(markdown(summ))
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump({"rows": rows, "summary": summ, "size": a.size}, f, indent=1)
-    return 0
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_portrait import seeded_main
+
+    return seeded_main(argv, __doc__, "5101,5102,5103", run, summary, markdown)
 
 
 if __name__ == "__main__":

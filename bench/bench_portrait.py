@@ -96,9 +96,11 @@ def markdown(summ: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="5001,5002,5003")
+def seeded_main(argv, doc: str, seeds: str, run, summary, markdown) -> int:
+    """The command line of a ground-truth bench over seeded ICT heads: ``--seeds``, ``--size``, ``--json``; ``run``
+    makes the rows, ``summary`` their medians, ``markdown`` the table printed."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--seeds", default=seeds)
     ap.add_argument("--size", default="701x841")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
@@ -110,6 +112,10 @@ def main(argv=None) -> int:
         with open(a.json, "w") as f:
             json.dump({"rows": rows, "summary": summ, "size": a.size}, f, indent=1)
     return 0
+
+
+def main(argv=None) -> int:
+    return seeded_main(argv, __doc__, "5001,5002,5003", run, summary, markdown)
 
 
 if __name__ == "__main__":
