@@ -119,6 +119,7 @@ class SFSConfig:
     albedo: float = 1.0  # brightness of a surface facing the light: the cone is arccos(I / albedo)
     init_sigma: float = 2.0  # blur (pixels) of the image whose gradient gives the initial azimuths
     convexity: float = 0.01  # weight of the downhill-gradient azimuth against "face the viewer" at the start
+    integration_tol: float = 1e-5  # relative residual at which the normals' integration stops (pipeline.DETAIL_ONLY_TOL)
     # Variational refinement from a prior height field (Horn 1990, shape/variational.py); runs when an init is given.
     # Measured on held-out ICT reliefs at 701x841 from the neutral template (bench_shape.py --roundtrip, bench_sfs_prior.py).
     refine_iterations: int = 2  # Levenberg-Marquardt steps per pyramid level (0 = use the prior only as given)
@@ -137,6 +138,7 @@ class SFSConfig:
         positive("albedo", self.albedo)
         check(self.init_sigma >= 0, f"init_sigma must be >= 0, got {self.init_sigma}")
         check(self.convexity >= 0, f"convexity must be >= 0, got {self.convexity}")
+        check(0 < self.integration_tol < 1, f"integration_tol must be in (0, 1), got {self.integration_tol}")
         check(isinstance(self.refine_iterations, int) and self.refine_iterations >= 0,
                f"refine_iterations must be a whole number >= 0, got {self.refine_iterations}")
         positive("refine_levels", self.refine_levels)

@@ -5,7 +5,7 @@ times them and keeps their pictures (Wu et al., Fig. 1b).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -19,6 +19,10 @@ from .stages import Progress, StageRecorder
 from .variants import REGIONS, shape_method
 
 STAGES = ("face", "subject", "align", "npr", "relight", "mapping", "shape")
+# With a prior the recovery gives only the detail (the prior's low-pass replaces its own), and conjugate gradients
+# settle the low frequencies last: integrating the normals to a relative residual of 1e-2 instead of 1e-5 takes 3
+# iterations instead of 10 and leaves the detail band within 0.3 % (rms) of the converged one (astronaut, 701x841).
+DETAIL_ONLY_TOL = 1e-2
 
 
 @dataclass
@@ -184,6 +188,8 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
 
     with rec.stage("shape"):
         shape_cfg = cfg.sfs if method.recovery == "sfs" else cfg.ps
+        if method.prior and method.recovery == "sfs":
+            shape_cfg = replace(shape_cfg, integration_tol=max(shape_cfg.integration_tol, DETAIL_ONLY_TOL))
         start = None
         # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies, the
         # recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it, so waits for it.

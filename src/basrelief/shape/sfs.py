@@ -299,7 +299,7 @@ def sfs_relief(image: np.ndarray, light, mask: np.ndarray | None = None, cfg: SF
     img, l, m = _check_inputs(image, light, mask)
     if init is not None:
         return _refined_relief([img], [l], m, init, cfg, width_to_depth)
-    return scale_to_ratio(integrate_normals(sfs_normals(img, l, m, cfg), m), m, width_to_depth)
+    return scale_to_ratio(integrate_normals(sfs_normals(img, l, m, cfg), m, tol=cfg.integration_tol), m, width_to_depth)
 
 
 def sfs_average(images, lights=None, mask: np.ndarray | None = None, cfg: SFSConfig = SFSConfig(), *,
