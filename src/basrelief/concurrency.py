@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Callable, Iterator, TypeVar
 
@@ -56,8 +57,25 @@ def beside(call: Callable[[], T]) -> Future:
 def parts_own_the_cores() -> Iterator[None]:
     """Keep BLAS to one thread while a relief's parts run side by side: its matmuls here are small (a pixel's
     features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, took
-    cycles from the parts (the relief's CPU time 3.46 s -> 3.07 s at 701x841)."""
-    from threadpoolctl import threadpool_limits
+    cycles from the parts (the relief's CPU time 3.46 s -> 3.07 s at 701x841). The limit is the process's: with
+    several reliefs at once (the web page's workers) the first sets it and the last one out restores it."""
+    global _HOLDERS, _LIMIT
+    with _LIMIT_LOCK:
+        if _HOLDERS == 0:
+            from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1, user_api="blas"):
+            _LIMIT = threadpool_limits(limits=1, user_api="blas")
+        _HOLDERS += 1
+    try:
         yield
+    finally:
+        with _LIMIT_LOCK:
+            _HOLDERS -= 1
+            if _HOLDERS == 0:
+                _LIMIT.restore_original_limits()
+                _LIMIT = None
+
+
+_LIMIT_LOCK = threading.Lock()
+_HOLDERS = 0
+_LIMIT = None
