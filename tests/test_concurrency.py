@@ -33,20 +33,23 @@ def test_together_keeps_the_order_and_raises_what_a_part_raised():
 
 def test_the_blas_limit_is_the_last_relief_outs_to_restore():
     before = _blas_threads()
-    inside, go = [], threading.Event()
+    with parts_own_the_cores():
+        with parts_own_the_cores():  # a second relief while the first runs
+            assert _blas_threads() == [1] * len(before)
+        assert _blas_threads() == [1] * len(before)  # the first still holds it
+    assert _blas_threads() == before
+    go = threading.Event()
 
     def first():
         with parts_own_the_cores():
             go.wait(5)  # still inside when the second one leaves
-            inside.append(_blas_threads())
 
     def second():
         with parts_own_the_cores():
-            inside.append(_blas_threads())
+            pass
         go.set()
 
-    together(first, second)
-    assert all(t == [1] * len(before) for t in inside)
+    together(first, second)  # overlapping from two threads, leaving in the other order
     assert _blas_threads() == before
 
 

@@ -52,9 +52,10 @@ def test_a_cup_on_its_table_is_a_salient_subject():
     cup = data.coffee().astype(np.float32) / 255.0  # a cup on a saucer, the table running off the bottom edge
     sm = subject_mask(cup)
     assert sm.kind == "salient"
-    assert sm.mask[200:250, 220:280].all()  # the cup's middle
+    assert sm.mask[90:150, 240:340].all()  # the coffee in the cup
     for corner in (sm.mask[:20, :20], sm.mask[:20, -20:], sm.mask[-20:, :20], sm.mask[-20:, -20:]):
-        assert not corner.any()  # measured: 45 % of the frame, touching the bottom side only
+        assert not corner.any()  # measured: the cup, 20 % of the frame (GrabCut's start seeded: the same every run)
+    assert np.array_equal(subject_mask(cup).mask, sm.mask)
 
 
 @pytest.mark.parametrize("value", [0.0, 0.5, 1.0])

@@ -58,7 +58,9 @@ def parts_own_the_cores() -> Iterator[None]:
     """Keep BLAS to one thread while a relief's parts run side by side: its matmuls here are small (a pixel's
     features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, took
     cycles from the parts (the relief's CPU time 3.46 s -> 3.07 s at 701x841). The limit is the process's: with
-    several reliefs at once (the web page's workers) the first sets it and the last one out restores it."""
+    several reliefs at once (the web page's workers) the first sets it and the last one out restores it. It is
+    set from the calling thread; where threadpoolctl's setting does not reach the parts' threads (seen with three
+    OpenBLAS copies loaded), they keep theirs: a cost in speed only."""
     global _HOLDERS, _LIMIT
     with _LIMIT_LOCK:
         if _HOLDERS == 0:

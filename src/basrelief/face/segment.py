@@ -119,6 +119,9 @@ def grabcut_from_saliency(rgb_small: np.ndarray, sal: np.ndarray, iterations: in
     seeds[border & (sal <= np.median(sal[border]))] = cv2.GC_BGD
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     bgr = (np.clip(rgb_small[..., ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
+    # GrabCut starts its colour models by k-means from OpenCV's global random state: seeded here, the same photo
+    # gets the same mask whatever ran before in the process (a test suite, a web server's earlier jobs).
+    cv2.setRNGSeed(0)
     cv2.grabCut(bgr, seeds, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
     return (seeds == cv2.GC_FGD) | (seeds == cv2.GC_PR_FGD)
 
