@@ -55,7 +55,8 @@ def stage_steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
 def steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
     py = sys.executable
     return [
-        ("pipeline", [py, str(BENCH / "bench_pipeline.py"), "--runs", "1" if quick else "5", "--json", str(out / "pipeline.json")],
+        ("pipeline", [py, str(BENCH / "bench_pipeline.py"), "--runs", "1" if quick else "5",
+                      "--json", str(out / "pipeline.json")],
          out / "pipeline.json"),
         *stage_steps(out, quick),
         ("scaling", [py, str(BENCH / "scaling.py"), "--json", str(out / "scaling.json")]
@@ -138,6 +139,9 @@ def relight_md(rel: dict) -> str:
 
 def readme(res: dict, commands: list[str], notes: str) -> str:
     sys.path.insert(0, str(BENCH))
+    import bench_capped_bust
+    import bench_fidelity
+    import bench_portrait
     import experiments
     import scaling
 
@@ -157,27 +161,18 @@ def readme(res: dict, commands: list[str], notes: str) -> str:
                   "Fresh subprocess per size. The networks are trained at 701x841, so only speed is measured here.", "",
                   scaling.markdown(res["scaling"])]
     if res.get("portrait"):
-        sys.path.insert(0, str(BENCH))
-        import bench_portrait
-
         parts += ["## The portrait regions against ground truth", "",
                   f"Held-out ICT heads (seeds of `bench/bench_portrait.py`, neutral and smiling, yaw 0 and 15) at "
                   f"{res['portrait']['size']}, medians; see the script's docstring for the measures. 'head' is the "
                   "whole render (face, scalp, ears, neck), 'face' the inner face oval.", "",
                   bench_portrait.markdown(res["portrait"]["summary"]), ""]
     if res.get("capped_bust"):
-        sys.path.insert(0, str(BENCH))
-        import bench_capped_bust
-
         parts += ["## A capped, uniformed bust against ground truth", "",
                   f"Held-out ICT heads (seeds of `bench/bench_capped_bust.py`) in a procedural peaked cap, uniform "
                   f"shoulders and collar (`render/props.py`), frontal and yaw 15, `--region bust` at "
                   f"{res['capped_bust']['size']}, medians per part; see the script's docstring for the measures.", "",
                   bench_capped_bust.markdown(res["capped_bust"]["summary"]), ""]
     if res.get("fidelity"):
-        sys.path.insert(0, str(BENCH))
-        import bench_fidelity
-
         parts += ["## This person's face: held-out identities and the six expressions (issue 15's protocol)", "",
                   f"ICT identities {', '.join(map(str, sorted({r['seed'] for r in res['fidelity']['rows']})))} "
                   f"(in no training, validation or fitting set), the six Fig. 10 expressions, frontal light, "

@@ -119,7 +119,7 @@ class SFSConfig:
     albedo: float = 1.0  # brightness of a surface facing the light: the cone is arccos(I / albedo)
     init_sigma: float = 2.0  # blur (pixels) of the image whose gradient gives the initial azimuths
     convexity: float = 0.01  # weight of the downhill-gradient azimuth against "face the viewer" at the start
-    integration_tol: float = 1e-5  # relative residual at which the normals' integration stops (pipeline.DETAIL_ONLY_TOL)
+    integration_tol: float = 1e-5  # relative residual where the normals' integration stops; see DETAIL_ONLY_TOL
     # Variational refinement from a prior height field (Horn 1990, shape/variational.py); runs when an init is given.
     # Measured on held-out ICT reliefs at 701x841 from the neutral template (bench_shape.py --roundtrip, bench_sfs_prior.py).
     refine_iterations: int = 2  # Levenberg-Marquardt steps per pyramid level (0 = use the prior only as given)

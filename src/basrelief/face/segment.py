@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import FaceNotFoundError
 from .detect import _as_rgb_float, run_model
+from .mask import fill_holes
 
 SEGMENTATION_MODEL = "selfie_segmentation.tflite"
 SEGMENTATION_SIZE = 256
@@ -131,11 +132,7 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 1:
         return np.zeros_like(mask, bool)
-    keep = labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    # holes: background regions not connected to the (padded) border
-    pad = np.pad(~keep, 1, constant_values=True).astype(np.uint8)
-    _, outside = cv2.connectedComponents(pad, connectivity=4)
-    return keep | (outside[1:-1, 1:-1] != outside[0, 0])
+    return fill_holes(labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])))
 
 
 def _human_face_inside(img: np.ndarray, silhouette: np.ndarray, nose=SEARCH) -> bool:

@@ -286,16 +286,6 @@ def fitted_template_maps(fit, size: tuple[int, int] = FRAME_SIZE):
     return filled_holes(maps), np.column_stack([cols, rows, z]).astype(np.float32)
 
 
-def _filled(mask: np.ndarray) -> np.ndarray:
-    """``mask`` with its holes filled: all but the background 4-connected to the frame's border (as
-    ``scipy.ndimage.binary_fill_holes``, by one flood fill: a tenth of the time)."""
-    import cv2
-
-    outside = np.pad(~np.asarray(mask, bool), 1, constant_values=True).astype(np.uint8)
-    cv2.floodFill(outside, None, (0, 0), 2, flags=4)
-    return (outside != 2)[1:-1, 1:-1]
-
-
 def filled_holes(maps):
     """The maps with holes in the head's coverage filled (the ICT model has no mouth interior, so a parted
     mouth is a hole; a photo's teeth must get a surface, not a pit): depth, albedo and normals inpainted
@@ -309,7 +299,9 @@ def filled_holes(maps):
 
     import cv2
 
-    full = _filled(maps.mask)
+    from ..face.mask import fill_holes
+
+    full = fill_holes(maps.mask)
     hole = (full & ~maps.mask).astype(np.uint8)
     if not hole.any():
         return maps
