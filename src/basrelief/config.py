@@ -414,8 +414,11 @@ class PipelineConfig:
     # warped onto all 468 landmarks of the photo
     face_index: str | int = "largest"  # which face when there are several: "largest" or an index, largest first
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
-    edge_slope: float = 0.35  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
-    # 19 degrees at 50:1. 0.25 capped the jaw and cheeks too (held-out busts: face curvature 0.838 -> 0.904)
+    edge_slope: float = 0.45  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
+    # 24 degrees at 50:1. 0.25 capped the jaw and cheeks too (held-out busts: face curvature 0.838 -> 0.904), and
+    # with the rounded crease below 0.45 beat 0.35 (face detail 0.740 -> 0.765; tuning seeds 6101-6103)
+    edge_roll: float = 12.0  # px: the relief rolls over into that ramp across this (a sigma), as a head curves
+    # away, not at a ridge (prior.inflate.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
     npr: NPRConfig = field(default_factory=NPRConfig)
@@ -432,6 +435,7 @@ class PipelineConfig:
         check(self.width_to_depth > 0 and self.width_to_depth < 1e6,
                f"width:depth ratio must be positive and finite, got {self.width_to_depth}")
         check(0 < self.edge_slope <= 10, f"edge_slope must be in (0, 10], got {self.edge_slope}")
+        check(0 <= self.edge_roll <= 100, f"edge_roll must be in [0, 100] px, got {self.edge_roll}")
         check(self.alignment in ("similarity", "dense"), f"alignment must be 'similarity' or 'dense', got {self.alignment!r}")
         check(self.face_index == "largest" or (isinstance(self.face_index, int) and self.face_index >= 0),
                f"face must be 'largest' or an index >= 0, got {self.face_index!r}")

@@ -70,6 +70,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         maps, _ = fitted_template_maps(fit_face(frame_points), size)
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps, cfg.relight.n_objects)  # noqa: E731
+        made_here = True  # the objects are this call's own: extended in place
     else:
         bootstrap = template_bootstrap(size, cfg.relight.n_objects, face=cfg.face)
         maps, template_points = template_maps(size, face=cfg.face)
@@ -78,6 +79,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
             bootstrap = warp_bootstrap(bootstrap, warp)
         known = bootstrap.mask
         make_bootstrap = lambda: bootstrap  # noqa: E731
+        made_here = False  # the warped template's objects, or the cached template's own
     face = face_mask(frame_points, size, cfg.face) & known
     eyes = eye_regions(frame_points, size, cfg.face)
     if subject is None:
@@ -96,7 +98,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-6)
     from .relight.bootstrap import extend_bootstrap
 
-    bootstrap = extend_bootstrap(bootstrap, normals.astype(np.float32), subject)
+    bootstrap = extend_bootstrap(bootstrap, normals.astype(np.float32), subject, in_place=made_here)
     return Frame(bootstrap, subject & bootstrap.mask, face, eyes, warp, depth, subject)
 
 

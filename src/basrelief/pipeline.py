@@ -304,4 +304,4 @@ def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig) -> n
     from .prior.inflate import bounded_edge
     from .shape.scale import scale_to_ratio
 
-    return scale_to_ratio(bounded_edge(heights, mask, cfg.edge_slope), mask, cfg.width_to_depth)
+    return scale_to_ratio(bounded_edge(heights, mask, cfg.edge_slope, roll=cfg.edge_roll), mask, cfg.width_to_depth)

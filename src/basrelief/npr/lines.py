@@ -67,19 +67,21 @@ def smooth_along_flow(response: np.ndarray, flow: np.ndarray, sigma_m: float = 3
     weights = _gauss(np.arange(-n_steps, n_steps + 1) * step, sigma_m)
     out = np.float32(weights[n_steps]) * resp
     flow = np.ascontiguousarray(flow, dtype=np.float32)
+    fx, fy = cv2.split(flow)  # the tangent's planes apart: arithmetic on contiguous planes, not strided channels
     step = np.float32(step)
     for sign in (1.0, -1.0):
         x, y = xs.copy(), ys.copy()
-        d = flow * np.float32(sign)
+        dx, dy = fx * np.float32(sign), fy * np.float32(sign)
         for s in range(1, n_steps + 1):
             # Positions may leave the frame; remap's replicated border then stands in for outside.
-            x += step * d[..., 0]
-            y += step * d[..., 1]
+            x += step * dx
+            y += step * dy
             out += np.float32(weights[n_steps + s]) * _sample(resp, x, y)
             if s < n_steps:
-                t = _sample(flow, x, y, cv2.INTER_NEAREST)
-                back = t[..., 0] * d[..., 0] + t[..., 1] * d[..., 1] < 0
-                d = np.negative(t, out=t, where=back[..., None])
+                tx, ty = cv2.split(_sample(flow, x, y, cv2.INTER_NEAREST))
+                back = tx * dx + ty * dy < 0
+                dx = np.negative(tx, out=tx, where=back)
+                dy = np.negative(ty, out=ty, where=back)
     return out
 
 

@@ -80,7 +80,8 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     return np.maximum(smooth, np.minimum(d, 0.5))
 
 
-def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smooth: float = 1.5) -> np.ndarray:
+def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smooth: float = 1.5,
+                 roll: float = 0.0) -> np.ndarray:
     """A height field that meets the flat field (0 outside ``mask``) with slope at most ``max_slope``.
 
     Parameters
@@ -88,29 +89,42 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smo
     heights : (H, W) heights in pixel units, larger = nearer (values outside ``mask`` are ignored).
     mask : (H, W) bool, the relief's silhouette.
     max_slope : the largest slope (height per pixel) allowed where the relief meets the field.
-    smooth : Gaussian sigma, pixels, that rounds the crease where the cap meets the relief.
+    smooth : Gaussian sigma, pixels, of a blur of the capped relief that rounds its kinks.
+    roll : Gaussian sigma, pixels, over which the relief rolls over into the cap (0: a hard ``min``).
 
     Returns
     -------
-    (H, W) float32: ``min(heights, max_slope * d)`` with ``d`` the distance to the silhouette, its crease
-    softened, 0 outside ``mask``. Near the edge the cap is active and its gradient is ``max_slope``
-    (the distance transform's gradient has unit length); the softened field is capped again, so the bound
-    holds exactly wherever the cap is active, and a Gaussian blur of a ``max_slope``-Lipschitz ramp stays one.
-    Interior heights below the cap are unchanged except within ~2 sigma of the crease.
+    (H, W) float32: ``min(heights, max_slope * d)`` with ``d`` the distance to the silhouette, 0 outside
+    ``mask``. With ``roll``, what the cap cuts off is blurred before it is taken off (and capped again), so the
+    relief rolls over into the ramp like a head curving away, over about ``2 * roll`` pixels inside the crease,
+    instead of meeting it at a ridge; the relief's own detail stays up to there, where the hard ``min`` left a
+    straight ramp (held-out busts, tuning seeds 6101-6103, bench_portrait.py's measures: head curvature 0.844 ->
+    0.854 and face detail 0.693 -> 0.735 at ``roll`` 12). The blur is a plain one, the field's zeros included:
+    near the silhouette it spreads the cut thinner, never deeper than the cap's own (a normalised blur there
+    averaged the deeper cuts inside and sank the ramp's foot to 0, past the bound). Then the ``smooth`` blur
+    (normalised over the mask, so the field's zeros do not pull the relief down) rounds what is left, such as a
+    low step of the relief a few pixels inside its edge, and the cap is taken once more. Near the edge the cap is
+    active and its gradient is ``max_slope`` (the distance's gradient has unit length), so the bound holds
+    exactly wherever it is active; heights farther than ~``2 * roll`` from the crease change by the blur only.
     """
     h, m = as_height_field(heights, mask, dtype=np.float32)
     if m is None:
         raise ConfigError("bounded_edge needs the relief's mask")
     if not max_slope > 0:
         raise ConfigError(f"max_slope must be positive, got {max_slope}")
+    if smooth < 0 or roll < 0:
+        raise ConfigError(f"smooth and roll must be >= 0, got {smooth} and {roll}")
     cap = np.float32(max_slope) * smooth_distance_inside(m, 4 * smooth)  # wide: rounds the staircase of a pixel mask
-    out = np.where(m, np.minimum(np.maximum(h, 0.0), cap), 0.0).astype(np.float32)
+    h = np.where(m, np.maximum(h, 0.0), 0.0).astype(np.float32)
+    out = np.minimum(h, cap)
+    if roll > 0:
+        cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
+        out = np.minimum(h - cut, cap)
     if smooth > 0:
-        # normalised masked blur: the field's zeros outside must not pull the relief down
         w = cv2.GaussianBlur(m.astype(np.float32), (0, 0), smooth)
-        out = cv2.GaussianBlur(out, (0, 0), smooth) / np.maximum(w, 1e-6)
-        out = np.where(m, np.minimum(out, cap), 0.0).astype(np.float32)
-    return out
+        out = cv2.GaussianBlur(np.where(m, out, 0.0).astype(np.float32), (0, 0), smooth) / np.maximum(w, 1e-6)
+        out = np.minimum(out, cap)
+    return np.where(m, np.maximum(out, 0.0), 0.0).astype(np.float32)
 
 
 def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, smooth: float = 2.0) -> np.ndarray:

@@ -360,11 +360,13 @@ def bootstrap_from_maps(maps, n_objects: int = 8, *, seed: int = 0, lights=None,
     return basis_from_normals(np.asarray(maps.normals, np.float32), albedos, mask, lights, clamp=clamp, names=names)
 
 
-def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray) -> Bootstrap:
+def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray, *, in_place: bool = False) -> Bootstrap:
     """The bootstrap carried over all of ``mask``: where it has no object (hair, shoulders beyond the
     template head), each object keeps its own typical albedo (its median over its mask) on ``normals``
     (H, W, 3), so the quotient image is defined there too. Those pixels count as reliable for the
-    quotient; the caller decides which pixels the light is fitted on."""
+    quotient; the caller decides which pixels the light is fitted on. ``in_place``: write into
+    ``bootstrap``'s own basis (one the caller made for this alone) instead of a copy of it; the copy of
+    eight objects' planes at 701x841 (56 MB, fresh pages) cost 20-150 ms of a relief."""
     m = np.asarray(mask, bool)
     n = np.asarray(normals, np.float32)
     if m.shape != bootstrap.shape or n.shape != (*bootstrap.shape, 3):
@@ -375,11 +377,12 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
         return bootstrap
     # b_k = albedo * (n . l_k) for the 3 lights, so albedo * n = L^-1 b and the albedo is its length.
     inv = np.linalg.inv(bootstrap.lights).astype(np.float32)
-    shade = np.tensordot(bootstrap.lights.astype(np.float32), n[new], axes=(1, 1))  # (3, P): n . l_k
-    basis = bootstrap.basis.copy()
+    where = np.flatnonzero(new)
+    shade = np.tensordot(bootstrap.lights.astype(np.float32), n.reshape(-1, 3)[where], axes=(1, 1))  # (3, P): n . l_k
+    basis = bootstrap.basis if in_place else bootstrap.basis.copy()
+    flat = basis.reshape(bootstrap.n_objects, 3, -1)  # a view: every object's three planes, pixels flattened
     # A typical albedo needs no more than every 7th pixel of the object: a median of tens of thousands.
     sample = np.flatnonzero(bootstrap.mask)[::7]
-    for i in range(bootstrap.n_objects):
-        albedo = np.linalg.norm(inv @ basis[i].reshape(3, -1)[:, sample], axis=0)
-        basis[i][:, new] = float(np.median(albedo)) * shade
+    albedo = np.median(np.linalg.norm(inv @ flat[:, :, sample], axis=1), axis=1)  # (N,): each object's own
+    flat[:, :, where] = albedo.astype(np.float32)[:, None, None] * shade  # all objects in one scatter
     return Bootstrap(basis, bootstrap.lights, bootstrap.mask | m, bootstrap.reliable | new, names=bootstrap.names)

@@ -121,13 +121,46 @@ def landmark_prior(frame_points: np.ndarray, mask: np.ndarray, step: int = 8, sm
     return np.where(m, full, 0.0).astype(np.float32)
 
 
-def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:
+PRIOR_SCALE = 0.5  # the subject's prior is compressed at this fraction of the frame's resolution (see subject_prior)
+
+
+def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float = WIDTH_TO_DEPTH,
+                  scale: float = PRIOR_SCALE) -> np.ndarray:
     """The prior relief of a whole subject: its portrait depth (:func:`~basrelief.prior.portrait.portrait_depth`,
     the template head grown out of a dome of the silhouette) compressed by the paper's AHE like the
-    training data, at ``width_to_depth``: (H, W) float32, 0 off ``mask``."""
+    training data, at ``width_to_depth``: (H, W) float32, 0 off ``mask``.
+
+    The compression runs at ``scale`` of the frame's resolution (depth and AHE windows scaled with it, so every
+    slope and window covers what it does at full size) and is brought back up. The fused relief keeps only the
+    prior's low-pass (``PriorConfig.sigma``, 7 px at 701 px), which a half-resolution field holds whole: a Gaussian
+    of 7 px passes 1e-26 of the half-resolution grid's Nyquist frequency. The AHE then costs a quarter.
+    """
     from ..compress import compress
 
-    return compress(depth, mask, CompressConfig(), width_to_depth=width_to_depth)
+    d = np.asarray(depth, np.float64)
+    m = np.asarray(mask, bool)
+    if not 0 < scale <= 1:
+        raise ConfigError(f"the prior's scale must be in (0, 1], got {scale}")
+    h, w = m.shape
+    small = (max(2, round(w * scale)), max(2, round(h * scale)))
+    if scale == 1 or small == (w, h):
+        return compress(d, m, CompressConfig(), width_to_depth=width_to_depth)
+    cover = cv2.resize(m.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    m_small = cover >= 0.5
+    if not m_small.any():  # a subject thinner than two pixels: nothing to gain, compress it as it is
+        return compress(d, m, CompressConfig(), width_to_depth=width_to_depth)
+    d_small = cv2.resize(np.where(m, d, 0.0).astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    d_small = d_small / np.maximum(cover, _TINY) * np.float32(small[0] / w)  # pixel units of the small grid
+    base = CompressConfig()
+    cfg = CompressConfig(windows=tuple(max(2, round(win * small[0] / w)) for win in base.windows))
+    coarse = compress(d_small, m_small, cfg, width_to_depth=width_to_depth).astype(np.float32)
+    # Grow the coarse field two pixels past its mask, so the full mask's rim reads its own heights, not the
+    # field's 0, when it is brought back up.
+    grown = coarse
+    for _ in range(2):
+        grown = np.where(m_small | (grown > 0), grown, cv2.dilate(grown, np.ones((3, 3), np.uint8)))
+    up = cv2.resize(grown, (w, h), interpolation=cv2.INTER_LINEAR)
+    return scale_to_ratio(np.where(m, np.maximum(up, 0.0), 0.0), m, width_to_depth)
 
 
 def prior_relief(frame_points: np.ndarray, mask: np.ndarray, cfg: PriorConfig = PriorConfig(), *,
