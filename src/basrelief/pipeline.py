@@ -23,10 +23,9 @@ STAGES = ("face", "subject", "align", "npr", "relight", "mapping", "shape")
 # settle the low frequencies last: integrating the normals to a relative residual of 1e-2 instead of 1e-5 takes 3
 # iterations instead of 10 and leaves the detail band within 0.3 % (rms) of the converged one (astronaut, 701x841).
 DETAIL_ONLY_TOL = 1e-2
-# For the same reason shape from shading runs two pyramid levels, not three, and two smooth-and-project iterations at
-# the finest, not three (a third less of its work): on held-out busts (tuning seeds 6101-6103, bench_portrait.py's
-# measures) head curvature 0.868 -> 0.866, face detail 0.768 -> 0.765.
-DETAIL_ONLY_LEVELS = 2
+# For the same reason shape from shading runs two smooth-and-project iterations at its finest level, not three (a
+# fifth less of its work; held-out faces, tuning seeds 6101-6103, bench_portrait.py's measures with --region face:
+# face curvature 0.838 -> 0.837). Its coarsest level stays: without it that curvature fell to 0.832.
 DETAIL_ONLY_ITERATIONS = 2
 
 
@@ -195,7 +194,6 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         shape_cfg = cfg.sfs if method.recovery == "sfs" else cfg.ps
         if method.prior and method.recovery == "sfs":
             shape_cfg = replace(shape_cfg, integration_tol=max(shape_cfg.integration_tol, DETAIL_ONLY_TOL),
-                                levels=min(shape_cfg.levels, DETAIL_ONLY_LEVELS),
                                 iterations=min(shape_cfg.iterations, DETAIL_ONLY_ITERATIONS))
         start = None
         # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies, the
