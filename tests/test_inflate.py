@@ -74,3 +74,43 @@ def test_bad_parameters_are_refused():
     with pytest.raises(ConfigError):
         bounded_edge(np.zeros((10, 10)), np.ones((10, 10), bool), 0.0)
     assert not inflate(np.zeros((20, 20), bool)).any()
+
+
+
+
+@pytest.fixture(scope="module")
+def astronaut_relief():
+    """The astronaut's fused bust relief before its strikeable edge (a cap of slope 10 is no cap), 351x421."""
+    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.imageio import read_image
+    from basrelief.pipeline import make_relief
+    from conftest import ASTRONAUT
+
+    r = make_relief(read_image(ASTRONAUT, colour=True),
+                    PipelineConfig(face=FaceConfig(width=351, height=421), edge_slope=10.0, edge_roll=0.0))
+    return r.heights, r.mask
+
+
+def test_a_relief_rolls_over_into_its_ramp_within_the_bound(astronaut_relief):
+    """``roll`` (the pipeline's edge_roll): the cut blurred before it is taken rounds the crease where the relief
+    meets its ramp, and on a real relief (the astronaut's bust, fused, 701x841) keeps the slope bound where the
+    relief meets the field, the ramp's foot above the field, and the relief's interior."""
+    import cv2
+
+    from basrelief.config import PipelineConfig
+
+    fused, mask = astronaut_relief
+    slope = PipelineConfig().edge_slope
+    hard = bounded_edge(fused, mask, slope, smooth=0.0)
+    rolled = bounded_edge(fused, mask, slope, smooth=0.0, roll=12.0)
+    assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
+    assert _edge_slope(rolled, mask) <= slope * 1.06  # as the dome's: central differences overshoot a little
+    rim = mask & (_distance_inside(mask) < 4)
+    assert np.mean(rolled[rim] > 0) > 0.99  # the ramp starts at the silhouette, not a foot inside it
+    far = mask & (_distance_inside(mask) > 80)
+    assert np.abs(rolled - hard)[far].max() < 0.02 * hard.max()  # the interior keeps its own heights and detail
+    # the crease, the ridge where the hard min passes from the cap to the relief, is rounded: it bends less there
+    capped = (fused > hard + 1e-4).astype(np.uint8)
+    crease = (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
+    bend = lambda h: float(np.mean(-cv2.Laplacian(h.astype(np.float32), cv2.CV_32F)[crease]))  # noqa: E731
+    assert bend(rolled) < 0.6 * bend(hard)  # measured 0.47
