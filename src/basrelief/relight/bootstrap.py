@@ -366,7 +366,7 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
     (H, W, 3), so the quotient image is defined there too. Those pixels count as reliable for the
     quotient; the caller decides which pixels the light is fitted on. ``in_place``: write into
     ``bootstrap``'s own basis (one the caller made for this alone) instead of a copy of it; the copy of
-    eight objects' planes at 701x841 (56 MB, fresh pages) cost 20-150 ms of a relief."""
+    eight objects' planes at 701x841 (56 MB, fresh pages) made the extension 40-230 ms of a relief, 30-40 without."""
     m = np.asarray(mask, bool)
     n = np.asarray(normals, np.float32)
     if m.shape != bootstrap.shape or n.shape != (*bootstrap.shape, 3):
