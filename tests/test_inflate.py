@@ -76,8 +76,6 @@ def test_bad_parameters_are_refused():
     assert not inflate(np.zeros((20, 20), bool)).any()
 
 
-
-
 @pytest.fixture(scope="module")
 def astronaut_relief():
     """The astronaut's fused bust relief before its strikeable edge (a cap of slope 10 is no cap), 351x421."""
@@ -93,7 +91,7 @@ def astronaut_relief():
 
 def test_a_relief_rolls_over_into_its_ramp_within_the_bound(astronaut_relief):
     """``roll`` (the pipeline's edge_roll): the cut blurred before it is taken rounds the crease where the relief
-    meets its ramp, and on a real relief (the astronaut's bust, fused, 701x841) keeps the slope bound where the
+    meets its ramp, and on a real relief (the astronaut's bust, fused, at 351x421) keeps the slope bound where the
     relief meets the field, the ramp's foot above the field, and the relief's interior."""
     import cv2
 

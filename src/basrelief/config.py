@@ -416,7 +416,8 @@ class PipelineConfig:
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
     edge_slope: float = 0.45  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
     # 24 degrees at 50:1. 0.25 capped the jaw and cheeks too (held-out busts: face curvature 0.838 -> 0.904), and
-    # with the rounded crease below 0.45 beat 0.35 (face detail 0.740 -> 0.765; tuning seeds 6101-6103)
+    # with the roll below 0.45 beat 0.35 (tuning seeds 6101-6103: head curvature 0.857 -> 0.867, face detail
+    # 0.745 -> 0.773, before bounded_edge's 1.5 px blur was put back; 0.868 and 0.768 with it)
     edge_roll: float = 12.0  # px: the relief rolls over into that ramp across this (a sigma), as a head curves
     # away, not at a ridge (prior.inflate.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)

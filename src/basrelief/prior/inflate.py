@@ -98,16 +98,16 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smo
     ``mask``. With ``roll``, what the cap cuts off is blurred before it is taken off (and capped again), so the
     relief rolls over into the ramp like a head curving away, over about ``2 * roll`` pixels inside the crease,
     instead of meeting it at a ridge; the relief's own detail stays up to there, where the hard ``min`` left a
-    straight ramp (held-out busts, tuning seeds 6101-6103, bench_portrait.py's measures: head curvature 0.844 ->
-    0.854 and face detail 0.693 -> 0.735 at ``roll`` 12). The blur is a plain one, the field's zeros included:
-    near the silhouette it spreads the cut thinner (a normalised blur there averaged the deeper cuts inside and
-    sank the ramp's foot to 0, past the bound). That holds for a relief that rises gently at its own silhouette,
-    as a fused relief does (its prior is a masked low-pass there); on one that stands steepest at its edge (a
-    hemisphere) the cuts inside are deep enough to sink the foot all the same, so the dome of :func:`inflate`
-    takes no roll (tests/test_inflate.py checks the bound, the foot and the interior on the astronaut's
-    relief). Then the ``smooth`` blur
-    (normalised over the mask, so the field's zeros do not pull the relief down) rounds what is left, such as a
-    low step of the relief a few pixels inside its edge, and the cap is taken once more. Near the edge the cap is
+    straight ramp (held-out busts, tuning seeds 6101-6103, bench_portrait.py's measures, ramp 0.35: head
+    curvature 0.844 -> 0.857 and face detail 0.693 -> 0.745 at ``roll`` 12, without the ``smooth`` blur after it).
+    The blur is a plain one, the field's zeros included: near the silhouette it spreads the cut thinner (a
+    normalised blur there averaged the deeper cuts inside and sank the ramp's foot to 0, past the bound). That
+    holds for a relief that rises gently at its own silhouette, as a fused relief does (its prior is a masked
+    low-pass there); on one that stands steepest at its edge (a hemisphere) the cuts inside are deep enough to
+    sink the foot all the same, so the dome of :func:`inflate` takes no roll (tests/test_inflate.py checks the
+    bound, the foot and the interior on the astronaut's relief). Then the ``smooth`` blur (normalised over the
+    mask, so the field's zeros do not pull the relief down) rounds what is left, such as a low step of the relief
+    a few pixels inside its edge, and the cap is taken once more. Near the edge the cap is
     active and its gradient is ``max_slope`` (the distance's gradient has unit length), so the bound holds
     exactly wherever it is active; heights farther than ~``2 * roll`` from the crease change by the blur only.
     """

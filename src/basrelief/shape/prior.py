@@ -133,7 +133,8 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     The compression runs at ``scale`` of the frame's resolution (depth and AHE windows scaled with it, so every
     slope and window covers what it does at full size) and is brought back up. The fused relief keeps only the
     prior's low-pass (``PriorConfig.sigma``, 7 px at 701 px), which a half-resolution field holds whole: a Gaussian
-    of 7 px passes 1e-26 of the half-resolution grid's Nyquist frequency. The AHE then costs a quarter.
+    of 7 px passes 1e-26 of the half-resolution grid's Nyquist frequency. (The compression took 0.42 s of a
+    701x841 relief and now 0.19 s, cProfile with the parts in turn.)
     """
     from ..compress import compress
 
@@ -151,8 +152,7 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
         return compress(d, m, CompressConfig(), width_to_depth=width_to_depth)
     d_small = cv2.resize(np.where(m, d, 0.0).astype(np.float32), small, interpolation=cv2.INTER_AREA)
     d_small = d_small / np.maximum(cover, _TINY) * np.float32(small[0] / w)  # pixel units of the small grid
-    base = CompressConfig()
-    cfg = CompressConfig(windows=tuple(max(2, round(win * small[0] / w)) for win in base.windows))
+    cfg = CompressConfig(windows=tuple(max(2, round(win * small[0] / w)) for win in CompressConfig().windows))
     coarse = compress(d_small, m_small, cfg, width_to_depth=width_to_depth).astype(np.float32)
     # Grow the coarse field two pixels past its mask, so the full mask's rim reads its own heights, not the
     # field's 0, when it is brought back up.
