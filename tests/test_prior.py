@@ -39,6 +39,29 @@ def test_frequency_split_gives_back_prior_low_plus_recovered_detail():
     assert np.all(fused[~mask] == 0) and np.all(got_detail[~mask] == 0)
 
 
+def test_frequency_split_takes_the_finest_band_from_the_prior():
+    mask, rr, cc = _disc()
+    low = 9.0 * np.exp(-((rr - 80) ** 2 + (cc - 70) ** 2) / (2 * 70.0**2))
+    fine = 0.3 * np.sin(2 * np.pi * cc / 3.0)  # the eyelids' scale: the fitted head has it right
+    mid = 0.4 * np.sin(2 * np.pi * rr / 16.0)  # the cheeks' and brows' scale: shading has it right
+    blur = 0.3 * np.sin(2 * np.pi * (cc + 0.5) / 3.0 + 1.0)  # the recovery's finest band: not this face's
+    prior = low + fine + 0.4 * np.cos(2 * np.pi * rr / 16.0)
+    recovered = mid + blur + 0.05 * rr
+    inner = mask & ((rr - 80) ** 2 + (cc - 70) ** 2 < 40**2)
+    want = low + fine + mid
+
+    def error(fine_sigma):
+        fused, detail = frequency_split(prior, recovered, mask, sigma=8.0, fine_sigma=fine_sigma)
+        assert np.all(fused[~mask] == 0) and np.all(detail[~mask] == 0)
+        e = (fused - want)[inner]
+        return float(np.std(e))
+
+    assert error(1.0) < 0.07  # of 0.3 px and 0.4 px bands, whose wrong versions differ from them by ~0.4
+    assert error(1.0) < 0.3 * error(0.0)  # without the split the recovery's blur stands in for the eyelids
+    with pytest.raises(ConfigError):
+        PriorConfig(fine_sigma=0.02)  # not below sigma
+
+
 def test_frequency_split_fills_holes_of_the_prior():
     mask, rr, cc = _disc()
     prior = 0.02 * rr

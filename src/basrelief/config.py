@@ -217,14 +217,19 @@ class RubbingConfig:
 
 @dataclass(frozen=True)
 class PriorConfig:
-    """The fused method: a landmark-fitted face prior gives the relief's low frequencies, shape
-    recovery its detail; fused = lowpass(prior) + detail_gain * (recovered - lowpass(recovered))."""
+    """The fused method: a landmark-fitted face prior gives the relief's low frequencies and its finest band,
+    shape recovery the detail between: fused = lowpass(prior) + (prior - finepass(prior))
+    + detail_gain * (finepass(recovered) - lowpass(recovered))."""
 
     source: str = "fitted"  # "template": the mean template head warped onto the landmarks (relighting and prior);
     # "fitted": the ICT face fitted to this person's landmarks, posed, for both; "landmarks": the landmarks' own z
     compress: bool = True  # "landmarks" source: compress the interpolated z like the training data (AHE)
     sigma: float = 0.01  # low-pass sigma / frame width (7 px at 701); best of 0.005-0.05 on ICT faces (bench_prior)
     detail_gain: float = 1.0  # weight of the recovered detail on the prior's low-pass
+    # Below this sigma / frame width (3 px at 701) the detail is the prior's, not the recovery's: there the shaded
+    # relief images carry the mapping's blur, and the fitted head's eyelids, nostrils and lip lines lie closer to
+    # the truth (band 1-2 px: r 0.52 against 0.35). 0 = the recovery's whole band. See bench/README.md, issue 15.
+    fine_sigma: float = 0.0043
     sfs_start: bool = False  # shape from shading starts from the prior's low-pass (variational refinement)
 
     def __post_init__(self):
@@ -233,6 +238,8 @@ class PriorConfig:
         check(isinstance(self.compress, bool), f"prior compress must be true or false, got {self.compress!r}")
         check(0 < self.sigma <= 1, f"prior sigma must be in (0, 1] (a fraction of the frame width), got {self.sigma}")
         check(0 <= self.detail_gain <= 10, f"prior detail_gain must be in [0, 10], got {self.detail_gain}")
+        check(0 <= self.fine_sigma < self.sigma,
+              f"prior fine_sigma must be in [0, sigma) (a fraction of the frame width), got {self.fine_sigma}")
 
 
 @dataclass(frozen=True)

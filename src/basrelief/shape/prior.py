@@ -53,12 +53,18 @@ def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, sigma: float,
-                    detail_gain: float = 1.0, prior_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
+                    fine_sigma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """``(fused, detail)``: ``lowpass(prior) + gain * detail`` with ``detail = recovered - lowpass(recovered)``.
 
+    With ``fine_sigma`` (px, below ``sigma``) the band finer than it comes from the prior instead, where the prior
+    is known: ``detail = lowpass_fine(recovered) - lowpass(recovered)`` and ``fused = lowpass(prior) +
+    (prior - lowpass_fine(prior)) + gain * detail``.
+
     ``prior_mask`` (default ``mask``) is where the prior is known; its low-pass is taken over
-    ``mask & prior_mask`` and so fills any hole of the prior inside ``mask`` smoothly. Unscaled
-    (the caller scales to the width:depth ratio); both (H, W) float32, 0 off ``mask``.
+    ``mask & prior_mask`` and so fills any hole of the prior inside ``mask`` smoothly (there the detail is the
+    recovery's whole band). Unscaled (the caller scales to the width:depth ratio); both (H, W) float32, 0 off
+    ``mask``; ``detail`` is what the recovery gave.
     """
     m = np.asarray(mask, bool)
     pm = m if prior_mask is None else (m & np.asarray(prior_mask, bool))
@@ -72,7 +78,12 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
         low[hole] = (num[hole] / np.maximum(den[hole], _TINY))
     rec = np.asarray(recovered, np.float32)
     detail = np.where(m, rec - masked_lowpass(rec, m, sigma), 0.0).astype(np.float32)
-    fused = np.where(m, low + np.float32(detail_gain) * detail, 0.0).astype(np.float32)
+    fine = np.zeros_like(detail)
+    if 0 < fine_sigma < sigma:
+        known_fine = np.asarray(prior, np.float32) - masked_lowpass(prior, pm, fine_sigma)
+        detail -= np.where(pm, rec - masked_lowpass(rec, m, fine_sigma), 0.0)
+        fine = np.where(pm, known_fine, 0.0).astype(np.float32)
+    fused = np.where(m, low + fine + np.float32(detail_gain) * detail, 0.0).astype(np.float32)
     return fused, detail
 
 
@@ -121,7 +132,7 @@ def landmark_prior(frame_points: np.ndarray, mask: np.ndarray, step: int = 8, sm
     return np.where(m, full, 0.0).astype(np.float32)
 
 
-PRIOR_SCALE = 0.5  # the subject's prior is compressed at this fraction of the frame's resolution (see subject_prior)
+PRIOR_SCALE = 0.3  # the subject's prior is compressed at this fraction of the frame's resolution (see subject_prior)
 
 
 def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float = WIDTH_TO_DEPTH,
@@ -193,10 +204,11 @@ def prior_relief(frame_points: np.ndarray, mask: np.ndarray, cfg: PriorConfig = 
 
 def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, cfg: PriorConfig = PriorConfig(), *,
          prior_mask: np.ndarray | None = None, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
-    """The fused relief and the recovered detail: :func:`frequency_split` at ``cfg.sigma`` (a fraction
-    of the frame width) and ``cfg.detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
+    """The fused relief and the recovered detail: :func:`frequency_split` at ``cfg.sigma`` and ``cfg.fine_sigma``
+    (fractions of the frame width) and ``cfg.detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
     ``(fused heights, detail)``, (H, W) float32."""
     m = np.asarray(mask, bool)
     sigma = cfg.sigma * m.shape[1]
-    fused, detail = frequency_split(prior, recovered, m, sigma, cfg.detail_gain, prior_mask)
+    fused, detail = frequency_split(prior, recovered, m, sigma, cfg.detail_gain, prior_mask,
+                                    fine_sigma=cfg.fine_sigma * m.shape[1])
     return scale_to_ratio(fused, m, width_to_depth), detail

@@ -334,7 +334,25 @@ def _pool_map(fn, tasks: list, workers: int):
     import multiprocessing
 
     if workers <= 1 or len(tasks) <= 1:
-        yield from map(fn, tasks)
+        # With the workers' one OpenCV and one BLAS thread here too: with more, a value can round differently
+        # (7 float16 features in 75000 by one step, OpenCV 5.1 and NumPy 2.4), and the data must not depend on
+        # how many processes made them.
+        import contextlib
+
+        import cv2
+
+        try:
+            from threadpoolctl import threadpool_limits
+            blas = threadpool_limits(1)
+        except ImportError:
+            blas = contextlib.nullcontext()
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            with blas:
+                yield from map(fn, tasks)
+        finally:
+            cv2.setNumThreads(threads)
         return
     # Not fork: a child forked from a process whose OpenCV or BLAS thread pools have run can hang in
     # them. The fork server is a clean process with the package imported once; spawn where there is none.
