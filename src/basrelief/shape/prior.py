@@ -142,10 +142,11 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     training data, at ``width_to_depth``: (H, W) float32, 0 off ``mask``.
 
     The compression runs at ``scale`` of the frame's resolution (depth and AHE windows scaled with it, so every
-    slope and window covers what it does at full size) and is brought back up. The fused relief keeps only the
-    prior's low-pass (``PriorConfig.sigma``, 7 px at 701 px), which a half-resolution field holds whole: a Gaussian
-    of 7 px passes 1e-26 of the half-resolution grid's Nyquist frequency. (The compression took 0.42 s of a
-    701x841 relief and now 0.19 s, cProfile with the parts in turn.)
+    slope and window covers what it does at full size) and is brought back up. The fused relief keeps the prior's
+    low-pass (``PriorConfig.sigma``, 7 px at 701 px), which a coarse field holds whole (a Gaussian of 7 px passes
+    3e-10 at the Nyquist frequency of a 0.3 grid), and its band finer than 3 px, which the coarse field holds
+    better than a full-resolution one: there the AHE's bins stand as kinks (tuning faces 6101-6103, fused detail 0.598 at
+    scale 1, 0.633 at 0.5, 0.642 at 0.3; bench/README.md).
     """
     from ..compress import compress
 
