@@ -316,17 +316,25 @@ def _view_task(task):
     return view_samples(*task), time.perf_counter() - t0, time.process_time() - c0
 
 
-def _single_threaded() -> None:
-    """Pool initialiser: one BLAS and one OpenCV thread per worker, so that the workers share the cores
-    instead of each one's threads competing for all of them."""
+def _single_threaded() -> Callable[[], None]:
+    """One BLAS and one OpenCV thread in this process, so that the pool's workers share the cores instead of each
+    one's threads competing for all of them (the pool initialiser), and so that one process makes the same data as
+    they do (see :func:`_pool_map`). Returns what puts the threads back."""
     import cv2
 
+    threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
         from threadpoolctl import threadpool_limits  # comes with scikit-learn
     except ImportError:  # then BLAS keeps its threads: slower on a busy machine, not wrong
-        return
-    threadpool_limits(1)
+        return lambda: cv2.setNumThreads(threads)
+    blas = threadpool_limits(1)
+
+    def restore() -> None:
+        blas.restore_original_limits()
+        cv2.setNumThreads(threads)
+
+    return restore
 
 
 def _pool_map(fn, tasks: list, workers: int):
@@ -337,22 +345,11 @@ def _pool_map(fn, tasks: list, workers: int):
         # With the workers' one OpenCV and one BLAS thread here too: with more, a value can round differently
         # (7 float16 features in 75000 by one step, OpenCV 5.1 and NumPy 2.4), and the data must not depend on
         # how many processes made them.
-        import contextlib
-
-        import cv2
-
+        restore = _single_threaded()
         try:
-            from threadpoolctl import threadpool_limits
-            blas = threadpool_limits(1)
-        except ImportError:
-            blas = contextlib.nullcontext()
-        threads = cv2.getNumThreads()
-        cv2.setNumThreads(1)
-        try:
-            with blas:
-                yield from map(fn, tasks)
+            yield from map(fn, tasks)
         finally:
-            cv2.setNumThreads(threads)
+            restore()
         return
     # Not fork: a child forked from a process whose OpenCV or BLAS thread pools have run can hang in
     # them. The fork server is a clean process with the package imported once; spawn where there is none.
