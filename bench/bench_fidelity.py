@@ -14,7 +14,8 @@ Rows:
   integrable the ideal relief's own normals integrated again: the ceiling of any method that recovers normals
              (shading, photometric stereo), since no field of normals holds a step;
   landmarks  MediaPipe's 468 landmark depths, interpolated and compressed (prior source "landmarks");
-  fitted     the fitted ICT head's prior relief alone, before any shape recovery;
+  fitted     the ICT head fitted to the landmarks, compressed, alone (the prior without the photo's shading);
+  refined    the default prior: that head refined by the photo's shading (prior/shading.py), compressed, alone;
   fused/sfs/ps  the pipeline's methods.
 
 Measures (inner face oval, 3 px inside the render's silhouette):
@@ -50,7 +51,7 @@ from experiments import EXPRESSIONS, PHOTO_LIGHT, ict_photo  # noqa: E402
 
 SEEDS = (7001, 7002, 7003)
 POSES = ((15, 0), (-15, 0), (30, 0), (0, 12), (0, -12))  # (yaw, pitch) degrees, the neutral face; Fig. 9's kind
-ROWS = ("ideal", "integrable", "landmarks", "fitted", "fused", "sfs", "ps")
+ROWS = ("ideal", "integrable", "landmarks", "fitted", "refined", "fused", "sfs", "ps")
 
 
 def photos(seed: int, size: tuple[int, int], poses=()):
@@ -88,7 +89,10 @@ def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
         out[method] = runs[method].heights
     ref = runs[methods[0]]
     if "prior" in ref.images:
-        out["fitted"] = np.where(ref.mask, ref.images["prior"], 0.0)
+        out["refined"] = np.where(ref.mask, ref.images["prior"], 0.0)
+        fit_only = make_relief(photo, replace(base, method="fused", prior=PriorConfig(shading=False)))
+        if np.allclose(fit_only.affine, ref.affine):
+            out["fitted"] = np.where(fit_only.mask, fit_only.images["prior"], 0.0)
     lm = make_relief(photo, replace(base, method="fused", prior=PriorConfig(source="landmarks")))
     if np.allclose(lm.affine, ref.affine):
         out["landmarks"] = np.where(lm.mask, lm.images["prior"], 0.0)
@@ -178,7 +182,7 @@ def summary(rows: list[dict]) -> dict:
 
 
 LABEL = {"ideal": "ideal relief of the true face (AHE)", "integrable": "its normals, integrated (normals' ceiling)", "landmarks": "MediaPipe landmark depths, interpolated",
-         "fitted": "fitted ICT head alone (prior)", "fused": "`fused` (default)", "sfs": "`sfs`", "ps": "`ps`"}
+         "fitted": "ICT head fitted to the landmarks, alone", "refined": "that head refined by the photo's shading, alone (prior)", "fused": "`fused` (default)", "sfs": "`sfs`", "ps": "`ps`"}
 
 
 def markdown(summ: dict) -> str:
@@ -210,7 +214,7 @@ def markdown(summ: dict) -> str:
     return "\n".join(lines)
 
 
-def figure(pictures: dict, seed: int, path: str, rows=("ideal", "fitted", "fused")) -> None:
+def figure(pictures: dict, seed: int, path: str, rows=("ideal", "refined", "fused")) -> None:
     """The six expressions side by side (columns), one relief row each, shaded under the paper's light."""
     from basrelief import geometry
 

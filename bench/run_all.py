@@ -181,7 +181,7 @@ def readme(res: dict, commands: list[str], notes: str) -> str:
                   "normal error against the ideal relief; see `bench/bench_fidelity.py` for the measures.", "",
                   bench_fidelity.markdown(res["fidelity"]["summary"]), "",
                   "![the six expressions](figures/fig10_expressions_side_by_side.png)", "",
-                  "Rows of the picture: the ideal relief, the fitted head's prior, the default relief; columns: "
+                  "Rows of the picture: the ideal relief, the prior (the fitted head refined by the photo's shading), the default relief; columns: "
                   + ", ".join(bench_fidelity.EXPRESSIONS) + ".", ""]
     if res.get("relight"):
         parts += ["## Relighting against ground truth", "", "Relative RMS of the relit image against the true "

@@ -229,8 +229,12 @@ class PriorConfig:
     # Below this sigma / frame width (3 px at 701) the detail is the prior's, not the recovery's: there the shaded
     # relief images carry the mapping's blur, and the fitted head's eyelids, nostrils and lip lines lie closer to
     # the truth (band 1-2 px: r 0.52 against 0.35). 0 = the recovery's whole band. See bench/README.md, issue 15.
-    fine_sigma: float = 0.0043
+    fine_sigma: float = 0.0071
     sfs_start: bool = False  # shape from shading starts from the prior's low-pass (variational refinement)
+    # The fitted head's depth refined by the photo's own shading before it is compressed (prior/shading.py): its
+    # features where the photo shows them. Tuning faces 6104-6109, neutral: detail r 0.660 -> 0.733, convexity
+    # 92.7% -> 95.2%. Used where the frame has the fitted head's depth (source "fitted") and a face.
+    shading: bool = True
 
     def __post_init__(self):
         check(self.source in ("template", "fitted", "landmarks"),
@@ -238,6 +242,7 @@ class PriorConfig:
         check(isinstance(self.compress, bool), f"prior compress must be true or false, got {self.compress!r}")
         check(0 < self.sigma <= 1, f"prior sigma must be in (0, 1] (a fraction of the frame width), got {self.sigma}")
         check(0 <= self.detail_gain <= 10, f"prior detail_gain must be in [0, 10], got {self.detail_gain}")
+        check(isinstance(self.shading, bool), f"prior shading must be true or false, got {self.shading!r}")
         check(0 <= self.fine_sigma < self.sigma,
               f"prior fine_sigma must be in [0, sigma) (a fraction of the frame width), got {self.fine_sigma}")
 

@@ -170,7 +170,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
                       warnings=warnings)
 
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
-    prior_made = beside(lambda: _prior(frame, frame_points, cfg)) if method.prior else None
+    prior_made = beside(lambda: _prior(frame, frame_points, aligned, cfg)) if method.prior else None
 
     with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
         toned = match_tone(abstraction.result(), frame)
@@ -225,13 +225,25 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
 
 
-def _prior(frame, frame_points, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
+MOUTH_MARGIN = 0.0
+
+
+def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
     """The prior relief and where it is known: the subject's depth or the fitted head's, compressed, when the
-    frame has one; else the template's relief warped onto the landmarks."""
+    frame has one (with a face, first refined by the ``aligned`` photo's shading); else the template's relief
+    warped onto the landmarks."""
     from .shape.prior import prior_relief, subject_prior
 
     if frame.depth is not None:
-        return (subject_prior(frame.depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
+        depth = frame.depth
+        if cfg.prior.shading and frame_points is not None:
+            from .face.mask import mouth_region
+            from .prior.shading import shading_refined_depth
+
+            # The lips' pictures are colour, teeth and the dark of the mouth more than shading: left to the head.
+            skin = frame.face & ~mouth_region(frame_points, cfg.face.size, MOUTH_MARGIN)
+            depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
+        return (subject_prior(depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
                 frame.mask & frame.depth_mask)
     return prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, face=cfg.face,
                         width_to_depth=cfg.width_to_depth)

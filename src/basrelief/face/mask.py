@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from ..config import FaceConfig
-from .landmarks import FACE_OVAL, LEFT_BROW, LEFT_EYE, RIGHT_BROW, RIGHT_EYE, eye_centres
+from .landmarks import FACE_OVAL, LEFT_BROW, LEFT_EYE, LIPS, RIGHT_BROW, RIGHT_EYE, eye_centres
 
 _SHIFT = 4  # fillPoly sub-pixel bits: vertices at 1/16 pixel
 
@@ -95,6 +95,19 @@ def eye_regions(points: np.ndarray, size: tuple[int, int] | None = None, config:
     d = cv2.distanceTransform((1 - m[y0:y1, x0:x1]).astype(np.uint8), cv2.DIST_L2, 5)
     out[y0:y1, x0:x1] = d <= margin
     return out
+
+
+def mouth_region(points: np.ndarray, size: tuple[int, int], margin: float = 0.1) -> np.ndarray:
+    """The lips and what lies between them, bool (H, W): the outer lip contour's hull grown by ``margin`` times
+    the eye-centre distance. Its pictures are lipstick, teeth and the dark of an open mouth, seldom shading."""
+    w, h = size
+    p = np.asarray(points, np.float64)[:, :2]
+    _, _, dist = _face_up(p)
+    m = _fill(p[list(LIPS)], (w, h)).astype(np.uint8)
+    r = int(round(margin * dist))
+    if r > 0:
+        m = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return m.astype(bool)
 
 
 def fill_holes(mask: np.ndarray) -> np.ndarray:

@@ -149,7 +149,7 @@ def _pyramid(image: np.ndarray, mask: np.ndarray, levels: int):
     return imgs, masks
 
 
-def _filled_prior(init, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def filled_prior(init, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(heights, known)``: ``init`` with each NaN given its nearest known value, and where it was known.
 
     A prior that stops short of the mask (a template's silhouette, the gap between the lips) must not
@@ -172,7 +172,7 @@ def _filled_prior(init, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _refined_heights(images, lights, m, init, cfg: SFSConfig) -> np.ndarray:
     """Horn's variational SFS from the prior heights ``init``, one surface for all ``images`` (the
     caller has divided them by the albedo), solved at a reduced resolution (``cfg.refine_side``)."""
-    z0, known = _filled_prior(init, m)
+    z0, known = filled_prior(init, m)
     if cfg.refine_iterations == 0:
         return np.where(m, z0, 0.0).astype(np.float32)
     return refine_heights(np.stack(images), np.stack(lights), m, z0, smooth=cfg.refine_smooth, prior=cfg.refine_prior,
@@ -212,6 +212,16 @@ def _slope_excess(n: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     dp[:, :-1] = 0.5 * (p[:, :-1] + p[:, 1:]) - np.diff(zz, axis=1)
     dq[:-1, :] = 0.5 * (q[:-1, :] + q[1:, :]) + np.diff(zz, axis=0)  # q = -dz/drow
     return dp, dq
+
+
+def cone_detail(z: np.ndarray, image: np.ndarray, light, mask: np.ndarray) -> np.ndarray:
+    """``z`` (heights, pixel units) with the fine detail one unit-albedo ``image`` under ``light`` fixes: each normal
+    of ``z`` put onto its irradiance cone at full resolution (:func:`_on_cone`), and what that adds to ``z``'s slopes
+    integrated once over ``mask`` (:func:`_slope_excess`). (H, W) float64, 0 off the mask."""
+    m = np.asarray(mask, bool)
+    n = _on_cone(np.asarray(z, np.float32), np.asarray(image, np.float32), unit(light).astype(np.float32), m)
+    dp, dq = _slope_excess(n, z)
+    return np.where(m, z + integrate_gradients(dp, dq, m, sampling="forward"), 0.0)
 
 
 def _refined_relief(images, lights, m, init, cfg: SFSConfig, width_to_depth: float) -> np.ndarray:

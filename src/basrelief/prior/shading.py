@@ -1,0 +1,128 @@
+"""The fitted head's depth refined by the photo's own shading: this person's eyelids, nostrils and lips where
+the photo shows them, not where the landmarks put the model's.
+
+A head fitted to 468 landmarks has this face's proportions and expression, but its features sit where
+MediaPipe's points say, a few pixels off, and its small forms are the model's. The photo itself shows them.
+Under the light the photo was taken in, a Lambertian face is ``I = A (n . l) + B`` (``A`` the albedo times the
+light's strength, ``B`` the ambient light times the albedo). The refinement:
+
+1. the light: ``I ~ n0 . v + b`` by least squares over the face, ``n0`` the fitted head's normals, ``l = v / |v|``;
+2. the target shading: ``A`` and ``B`` fitted locally (a Gaussian window of ``GAIN_WINDOW``) to the fitted head's
+   own shading ``s0 = n0 . l``, ``A`` held near its global value (a ridge of ``GAIN_RIDGE``), and the photo
+   brought onto that shading, ``(I - B) / A``. What the window holds, the albedo's slow changes and the light's
+   error, goes into ``B``; what is finer, the face's small forms, stays in the target;
+3. Horn's variational shape from shading (:func:`~basrelief.shape.variational.refine_heights`) from the fitted
+   depth, tied to it, on the target inside the face (outside it, the target is the head's own shading, so the
+   heights stay);
+4. each normal put onto its irradiance cone at full resolution and the excess integrated
+   (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light.
+
+Pixels where the photo is far darker than the head's shading (below ``SHADOW`` of it: a cast shadow, a pupil,
+a brow) carry the head's own shading; so do the lips, whose pictures are lipstick and teeth (the caller leaves
+them out of ``face``). It works on the true depth (the head's own scale, not the relief's), so the shading is
+the photo's, not a relief's.
+
+Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
+weights below were chosen there, the held-out faces are in bench/README.md), the default fused relief's
+detail r (convexity) went from 0.660 (92.7%) to 0.738 (95.4%) for neutral faces, and from 0.624 (92.6%) to
+0.715 (94.9%) smiling. What each part gives, detail r on neutral faces (earlier settings):
+
+* the cone step (4) 0.733 against 0.698 without; a local window 0.72 at 8 px against 0.68 with global
+  ``A``, ``B``; the eyes in the data 0.69 against 0.68 without (window 25 px);
+* the shadow rule 0.740 against 0.738 (with it, the Lee Perry-Smith scan, with its own skin and brows, under
+  five lights: 0.72-0.78 against 0.69-0.76 without, and 0.70-0.73 before this step);
+* leaving the lips out 0.738 against 0.740; a robust shrinkage of large departures instead cost 0.02.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..errors import ConfigError
+from ..geometry import height_to_normals, unit
+
+GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701); detail r 0.716 at 6 px, 0.730 at 8, 0.737 at 11, 0.738 at 14
+GAIN_RIDGE = 0.1  # pull of the local gain A toward its global value (in units of the shading's local variance)
+REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth (0.68 at 3e-4, 0.70 at 3e-3, 0.71 at 1e-2, 0.71 at 3e-2)
+REFINE_SMOOTH = 1e-2  # weight of the curvature term (3e-3 and 3e-2 gave the same)
+REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (3 and 5 gave the same)
+REFINE_SIDE = 300  # longer side of the solve's finest level, pixels (450 gave the same)
+SHADOW = 0.4  # a target below this fraction of the head's shading is no shading (a cast shadow, a pupil, a brow)
+LIT = 0.15  # pixels whose fitted shading is below this (near the terminator) do not set the gain
+_TINY = 1e-6
+
+
+def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """The photo's light from the fitted head's ``normals`` over ``face``: ``(unit light, gain, offset)`` of
+    ``I ~ gain * (n . l) + offset``, or None where no light in front of the face explains the photo."""
+    f = np.asarray(face, bool) & (np.linalg.norm(normals, axis=-1) > 0.5)
+    if f.sum() < 64:
+        return None
+    x = np.column_stack([normals[f].reshape(-1, 3), np.ones(int(f.sum()))]).astype(np.float64)
+    v = np.linalg.lstsq(x, np.asarray(photo, np.float64)[f], rcond=None)[0]
+    strength = float(np.linalg.norm(v[:3]))
+    if not np.isfinite(strength) or strength < _TINY or v[2] / strength < 0.05:  # dark, flat, or lit from behind
+        return None
+    light = unit(v[:3])
+    shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
+    lit = f & (shading > LIT)
+    if lit.sum() < 64:
+        return None
+    a = np.column_stack([shading[lit], np.ones(int(lit.sum()))]).astype(np.float64)
+    gain, offset = np.linalg.lstsq(a, np.asarray(photo, np.float64)[lit], rcond=None)[0]
+    return (light, float(gain), float(offset)) if gain > _TINY else None
+
+
+def shading_target(photo: np.ndarray, shading: np.ndarray, weights: np.ndarray, window: float, gain: float,
+                   offset: float, ridge: float = GAIN_RIDGE) -> np.ndarray:
+    """The photo brought onto ``shading`` by a local gain and offset: ``(I - B) / A``, clipped to [0, 1].
+
+    ``A`` and ``B`` are the weighted least-squares line of ``I`` on ``shading`` in a Gaussian window of sigma
+    ``window`` (pixels), ``A`` pulled toward the global ``gain`` by ``ridge``; ``B`` follows the window's mean.
+    Where no weight reaches, the global ``gain`` and ``offset``."""
+    w = np.asarray(weights, np.float32)
+    i = np.asarray(photo, np.float32)
+    s = np.asarray(shading, np.float32)
+
+    def blur(a):
+        return cv2.GaussianBlur(a, (0, 0), window, borderType=cv2.BORDER_CONSTANT)
+
+    total = blur(w) + _TINY
+    mean_i, mean_s = blur(w * i) / total, blur(w * s) / total
+    cov = blur(w * i * s) / total - mean_i * mean_s
+    var = blur(w * s * s) / total - mean_s * mean_s
+    a = (cov + np.float32(ridge * gain)) / (var + np.float32(ridge))
+    reached = total > 1e-3
+    b = np.where(reached, mean_i - a * mean_s, np.float32(offset))
+    a = np.where(reached, a, np.float32(gain))
+    return np.clip((i - b) / np.maximum(a, np.float32(1e-3)), 0.0, 1.0).astype(np.float32)
+
+
+def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """The fitted depth (pixel units, larger = nearer; ``known`` where it is defined) refined by the aligned grey
+    ``photo``'s shading inside ``face`` (module docstring): (H, W) float32, 0 off ``known``. The depth as given
+    where the photo's light cannot be estimated (a face lit from behind, a black image)."""
+    from ..shape.sfs import cone_detail, filled_prior
+    from ..shape.variational import refine_heights
+
+    z0 = np.asarray(depth, np.float32)
+    k = np.asarray(known, bool)
+    i = np.asarray(photo, np.float32)
+    if not (z0.shape == k.shape == i.shape == np.shape(face)):
+        raise ConfigError(f"depth {z0.shape}, known {k.shape}, photo {i.shape} and face {np.shape(face)} differ in shape")
+    f = np.asarray(face, bool) & k
+    normals = height_to_normals(np.where(k, z0, 0.0))
+    found = estimate_light(i, normals, f)
+    if found is None:
+        return np.where(k, z0, 0.0).astype(np.float32)
+    light, gain, offset = found
+    shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
+    weights = (f & (shading > LIT)).astype(np.float32)
+    target = shading_target(i, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)
+    f &= ~(target < SHADOW * shading)
+    target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
+    start, _ = filled_prior(np.where(k, z0, np.nan), k)  # no cliff at the mask's edge for the slopes to see
+    z = refine_heights(target, light, k, start, smooth=REFINE_SMOOTH, prior=REFINE_PRIOR,
+                       iterations=REFINE_ITERATIONS, cg_iterations=10, levels=2, side=REFINE_SIDE)
+    return np.where(k, cone_detail(z, target, light, k), 0.0).astype(np.float32)
