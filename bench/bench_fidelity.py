@@ -13,7 +13,9 @@ Rows:
   ideal      the paper's target itself: the true depth through Sun et al.'s AHE at 50:1 (the ceiling);
   integrable the ideal relief's own normals integrated again: the ceiling of any method that recovers normals
              (shading, photometric stereo), since no field of normals holds a step;
-  landmarks  MediaPipe's 468 landmark depths, interpolated and compressed (prior source "landmarks");
+  landmarks  prior source "landmarks": MediaPipe's 468 landmark depths, interpolated and compressed, where the relief
+             ends at the face; in the bust and head regions the frame's portrait depth is the mean template
+             warped onto the landmarks, grown out of the silhouette's dome, and that is the prior;
   fitted     the ICT head fitted to the landmarks, compressed, alone (the prior without the photo's shading);
   refined    the default prior: that head refined by the photo's shading (prior/shading.py), compressed, alone;
   fused/sfs/ps  the pipeline's methods.
@@ -161,6 +163,47 @@ def measure(seeds, size, region: str, methods, poses=POSES) -> tuple[list[dict],
     return rows, pictures
 
 
+def measure_lps(size, region: str, methods=("fused",)) -> list[dict]:
+    """The Lee Perry-Smith scan, a real head with its own skin, brows and lips, under the paper's six Fig. 11 lights
+    (neutral, frontal pose): each row's convexity, detail and normal error as :func:`measure` scores them."""
+    from experiments import FIG11_LIGHTS, lps_photo
+
+    from basrelief.training.groundtruth import compare, curvature_agreement, detail_correlation, truth_in_frame, \
+        heights_in_frame
+
+    rows = []
+    for a, e in FIG11_LIGHTS:
+        truth = lps_photo(0, 0, (a, e), size)
+        hs, info = reliefs(truth.photo, size, region, list(methods))
+        run = info["run"]
+        t_relief, t_mask = truth_in_frame(truth, run.affine, size)
+        t_depth = heights_in_frame(truth.depth, run.affine, size)
+        m = face_region(run, t_mask, size)
+        for name, h in {"ideal": t_relief, **hs}.items():
+            v = t_mask if name == "ideal" else run.mask
+            rows.append({"light": f"az{a:+d} el{e:+d}", "row": name,
+                         "convexity": curvature_agreement(h, v, t_depth, t_mask, m),
+                         "detail": detail_correlation(h, v, t_depth, t_mask, m),
+                         "normal_deg": compare(h, t_relief, m)["median_normal_error_deg"]})
+            print(json.dumps({k: (round(x, 3) if isinstance(x, float) else x) for k, x in rows[-1].items()}),
+                  file=sys.stderr, flush=True)
+    return rows
+
+
+def lps_markdown(rows: list[dict]) -> str:
+    """Convexity / detail r per light, one line per row, and their medians."""
+    lights = list(dict.fromkeys(r["light"] for r in rows))
+    lines = ["| row | median | " + " | ".join(lights) + " |", "|---" * (len(lights) + 2) + "|"]
+    for name in ROWS:
+        sel = {r["light"]: r for r in rows if r["row"] == name}
+        if not sel:
+            continue
+        med = f"{np.median([r['convexity'] for r in sel.values()]):.1%} / {np.median([r['detail'] for r in sel.values()]):.3f}"
+        lines.append(f"| {LABEL[name]} | {med} | " + " | ".join(
+            f"{sel[k]['convexity']:.1%} / {sel[k]['detail']:.2f}" for k in lights) + " |")
+    return "\n".join(lines)
+
+
 def summary(rows: list[dict]) -> dict:
     out = {}
     for name in ROWS:
@@ -181,7 +224,7 @@ def summary(rows: list[dict]) -> dict:
     return out
 
 
-LABEL = {"ideal": "ideal relief of the true face (AHE)", "integrable": "its normals, integrated (normals' ceiling)", "landmarks": "MediaPipe landmark depths, interpolated",
+LABEL = {"ideal": "ideal relief of the true face (AHE)", "integrable": "its normals, integrated (normals' ceiling)", "landmarks": "prior source 'landmarks' (in the bust: the mean template warped onto them)",
          "fitted": "ICT head fitted to the landmarks, alone", "refined": "that head refined by the photo's shading, alone (prior)", "fused": "`fused` (default)", "sfs": "`sfs`", "ps": "`ps`"}
 
 
@@ -247,6 +290,7 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", default="fused,sfs,ps")
     ap.add_argument("--poses", default=";".join(f"{y},{p}" for y, p in POSES),
                     help="yaw,pitch pairs of the neutral face, ';'-separated ('' for none)")
+    ap.add_argument("--lps", action="store_true", help="also the Lee Perry-Smith scan under the six Fig. 11 lights")
     ap.add_argument("--json", default=None)
     ap.add_argument("--figure", default=None, help="PNG of the first seed's six expressions side by side")
     a = ap.parse_args(argv)
@@ -256,11 +300,15 @@ def main(argv=None) -> int:
     rows, pictures = measure(seeds, size, a.region, a.methods.split(","), poses)
     summ = summary(rows)
     print(markdown(summ))
+    lps = measure_lps(size, a.region) if a.lps else []
+    if lps:
+        print("\nThe Lee Perry-Smith scan under the six Fig. 11 lights, convexity / detail r:\n")
+        print(lps_markdown(lps))
     if a.figure:
         figure(pictures, seeds[0], a.figure)
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"rows": rows, "summary": summ, "size": a.size, "region": a.region}, f, indent=1)
+            json.dump({"rows": rows, "summary": summ, "size": a.size, "region": a.region, "lps": lps}, f, indent=1)
     return 0
 
 

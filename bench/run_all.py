@@ -72,7 +72,7 @@ def steps(out: Path, quick: bool) -> list[tuple[str, list[str], Path]]:
          + (["--seeds", "5101", "--size", "351x421"] if quick else []), out / "capped_bust.json"),
         ("fidelity", [py, str(BENCH / "bench_fidelity.py"), "--json", str(out / "fidelity.json"),
                       "--figure", str(BENCH / "figures" / "fig10_expressions_side_by_side.png")]
-         + (["--seeds", "7001", "--methods", "fused"] if quick else []), out / "fidelity.json"),
+         + (["--seeds", "7001", "--methods", "fused"] if quick else ["--lps"]), out / "fidelity.json"),
     ]
 
 
@@ -183,6 +183,10 @@ def readme(res: dict, commands: list[str], notes: str) -> str:
                   "![the six expressions](figures/fig10_expressions_side_by_side.png)", "",
                   "Rows of the picture: the ideal relief, the prior (the fitted head refined by the photo's shading), the default relief; columns: "
                   + ", ".join(bench_fidelity.EXPRESSIONS) + ".", ""]
+        if res["fidelity"].get("lps"):
+            parts += ["The Lee Perry-Smith scan (a real head with its own skin, brows and lips; a training head for the "
+                      "networks, but not fitted by the model) under the six Fig. 11 lights, neutral and frontal, "
+                      "convexity / detail r:", "", bench_fidelity.lps_markdown(res["fidelity"]["lps"]), ""]
     if res.get("relight"):
         parts += ["## Relighting against ground truth", "", "Relative RMS of the relit image against the true "
                   "render under the SFS lights (lower is better); held-out ICT identities.", "", relight_md(res["relight"])]

@@ -13,10 +13,10 @@ from basrelief import geometry
 from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
 from basrelief.errors import ConfigError
 from basrelief.face.align import transform_points
-from basrelief.face.mask import face_mask, mouth_region
-from basrelief.face.landmarks import LIPS, NOSE_TIP
+from basrelief.face.mask import face_mask, painted_regions
+from basrelief.face.landmarks import LEFT_BROW, LIPS, NOSE_TIP, RIGHT_BROW
 from basrelief.pipeline import make_relief
-from basrelief.prior.shading import estimate_light, shading_refined_depth, shading_target
+from basrelief.prior.shading import cast_shadow, estimate_light, shading_refined_depth, shading_target
 from basrelief.relight.bootstrap import smooth_random_albedo
 from basrelief.render.heads import ict_face
 from basrelief.training.groundtruth import (curvature_agreement, detail_correlation, heights_in_frame,
@@ -101,20 +101,37 @@ def test_the_photo_s_shading_brings_the_prior_closer_to_this_face(held_out_face)
         prior = np.where(run.mask, run.images["prior"], 0.0)
         scores[on] = (detail_correlation(prior, run.mask, t_depth, t_mask, region),
                       curvature_agreement(prior, run.mask, t_depth, t_mask, region))
-    # Measured (seed 5006): the prior's detail r 0.636 -> 0.715, convexity 89.6% -> 95.1%; the fused relief's detail
-    # 0.643 -> 0.706.
+    # Measured (seed 5006): the prior's detail r 0.636 -> 0.705, convexity 89.6% -> 95.0%; the fused relief's detail
+    # 0.643 -> 0.698.
     assert scores[True][0] > scores[False][0] + 0.05
     assert scores[True][1] > scores[False][1]
     detail = {on: detail_correlation(run.heights, run.mask, t_depth, t_mask, region) for on, run in runs.items()}
     assert detail[True] > detail[False] + 0.03  # and so the fused relief
 
 
-def test_the_mouth_region_holds_the_lips_and_not_the_nose(held_out_face):
+def test_the_painted_regions_hold_the_lips_and_brows_and_not_the_nose(held_out_face):
     run = held_out_face[0][True]
     points = transform_points(run.landmarks, run.affine)
-    m = mouth_region(points, FRAME)
-    cols, rows = np.round(points[list(LIPS), 0]).astype(int), np.round(points[list(LIPS), 1]).astype(int)
-    assert m[rows, cols].mean() > 0.9
+    m = painted_regions(points, FRAME)
+    for group in (LIPS, LEFT_BROW, RIGHT_BROW):
+        cols, rows = np.round(points[list(group), 0]).astype(int), np.round(points[list(group), 1]).astype(int)
+        assert m[rows, cols].mean() > 0.8
     nose = np.round(points[NOSE_TIP, :2]).astype(int)
     assert not m[nose[1], nose[0]]
-    assert m.sum() < 0.2 * face_mask(points, FRAME).sum()  # the mouth, not the face
+    assert m.sum() < 0.15 * face_mask(points, FRAME).sum()  # features, not the face
+    assert painted_regions(points, FRAME, brows=False).sum() < m.sum()
+
+
+def test_a_cast_shadow_is_found_and_lit_skin_is_not():
+    z, mask = _dome()
+    normals = geometry.height_to_normals(z)
+    light = geometry.unit((0.2, 0.3, 1.0))
+    shading = np.clip(normals @ light.astype(np.float32), 0, 1)
+    photo = 0.7 * shading + 0.25
+    photo[40:70] = 0.25  # a band the direct light does not reach: a cap's peak above it
+    dark = cast_shadow(photo, shading, 0.7, 0.25, margin=0)
+    lit = mask & (shading > 0.2)
+    assert dark[40:70][lit[40:70]].all()
+    outside = lit.copy()
+    outside[38:72] = False
+    assert not dark[outside].any()

@@ -226,14 +226,14 @@ class PriorConfig:
     compress: bool = True  # "landmarks" source: compress the interpolated z like the training data (AHE)
     sigma: float = 0.01  # low-pass sigma / frame width (7 px at 701); best of 0.005-0.05 on ICT faces (bench_prior)
     detail_gain: float = 1.0  # weight of the recovered detail on the prior's low-pass
-    # Below this sigma / frame width (3 px at 701) the detail is the prior's, not the recovery's: there the shaded
-    # relief images carry the mapping's blur, and the fitted head's eyelids, nostrils and lip lines lie closer to
-    # the truth (band 1-2 px: r 0.52 against 0.35). 0 = the recovery's whole band. See bench/README.md, issue 15.
+    # Below this sigma / frame width (5 px at 701) the detail is the prior's, not the recovery's: there the shaded
+    # relief images carry the mapping's blur, and the prior refined by the photo's shading lies closer to the truth
+    # (tuning faces, fused detail r 0.733 at 5 px against 0.722 at 3). 0 = the recovery's whole band. Issue 15.
     fine_sigma: float = 0.0071
     sfs_start: bool = False  # shape from shading starts from the prior's low-pass (variational refinement)
     # The fitted head's depth refined by the photo's own shading before it is compressed (prior/shading.py): its
-    # features where the photo shows them. Tuning faces 6104-6109, neutral: detail r 0.660 -> 0.733, convexity
-    # 92.7% -> 95.2%. Used where the frame has the fitted head's depth (source "fitted") and a face.
+    # features where the photo shows them. Tuning faces 6104-6109, neutral: detail r 0.660 -> 0.744, convexity
+    # 92.7% -> 95.1%. Used with source "fitted" where the photo shows a face.
     shading: bool = True
 
     def __post_init__(self):

@@ -225,23 +225,20 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
 
 
-MOUTH_MARGIN = 0.0
-
-
 def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
     """The prior relief and where it is known: the subject's depth or the fitted head's, compressed, when the
-    frame has one (with a face, first refined by the ``aligned`` photo's shading); else the template's relief
+    frame has one (the fitted head first refined by the ``aligned`` photo's shading); else the template's relief
     warped onto the landmarks."""
     from .shape.prior import prior_relief, subject_prior
 
     if frame.depth is not None:
         depth = frame.depth
-        if cfg.prior.shading and frame_points is not None:
-            from .face.mask import mouth_region
+        if cfg.prior.shading and cfg.prior.source == "fitted" and frame_points is not None:
+            from .face.mask import painted_regions
             from .prior.shading import shading_refined_depth
 
-            # The lips' pictures are colour, teeth and the dark of the mouth more than shading: left to the head.
-            skin = frame.face & ~mouth_region(frame_points, cfg.face.size, MOUTH_MARGIN)
+            # The lips' and brows' pictures are colour more than shading: there the head's own forms stay.
+            skin = frame.face & ~painted_regions(frame_points, cfg.face.size)
             depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
         return (subject_prior(depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
                 frame.mask & frame.depth_mask)

@@ -17,21 +17,25 @@ light's strength, ``B`` the ambient light times the albedo). The refinement:
 4. each normal put onto its irradiance cone at full resolution and the excess integrated
    (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light.
 
-Pixels where the photo is far darker than the head's shading (below ``SHADOW`` of it: a cast shadow, a pupil,
-a brow) carry the head's own shading; so do the lips, whose pictures are lipstick and teeth (the caller leaves
-them out of ``face``). It works on the true depth (the head's own scale, not the relief's), so the shading is
-the photo's, not a relief's.
+Pixels darker than the ambient light plus ``SHADOW`` of the direct light (:func:`cast_shadow`: a cap's or the
+nose's shadow, a pupil) carry the head's own shading, and the light is estimated again without them; so do the
+lips and brows, whose pictures are lipstick, teeth and hair (the caller leaves them out of ``face``). It works on
+the true depth (the head's own scale, not the relief's), so the shading is the photo's, not a relief's.
 
 Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
-weights below were chosen there, the held-out faces are in bench/README.md), the default fused relief's
-detail r (convexity) went from 0.660 (92.7%) to 0.738 (95.4%) for neutral faces, and from 0.624 (92.6%) to
-0.715 (94.9%) smiling. What each part gives, detail r on neutral faces (earlier settings):
+weights below were chosen there; the held-out faces are in bench/README.md), the default fused relief's
+detail r (convexity) went from 0.660 (92.7%) to 0.744 (95.1%) for neutral faces, and from 0.624 (92.6%) to
+0.719 (94.8%) smiling. What the parts give, on neutral faces, detail r:
 
-* the cone step (4) 0.733 against 0.698 without; a local window 0.72 at 8 px against 0.68 with global
-  ``A``, ``B``; the eyes in the data 0.69 against 0.68 without (window 25 px);
-* the shadow rule 0.740 against 0.738 (with it, the Lee Perry-Smith scan, with its own skin and brows, under
-  five lights: 0.72-0.78 against 0.69-0.76 without, and 0.70-0.73 before this step);
-* leaving the lips out 0.738 against 0.740; a robust shrinkage of large departures instead cost 0.02.
+* the cone step (4): 0.733 against 0.698 without; a local window: 0.72 at 8 px against 0.68 with global ``A``
+  and ``B``; the eyes in the data: 0.69 against 0.68 without (a 25 px window);
+* the shadows, and the light again without them (brows in): a share of 0.05 0.751, 0.15 0.749, 0.25 0.744,
+  0.4 0.725; with the light estimated once 0.725. On a capped bust (the peak shades the brow; seed 6104) the
+  face's convexity is 0.892 with them, 0.750 without and 0.884 with no refinement. On the held-out face of
+  tests/test_prior_shading.py no shadow rule would be better (0.737 against 0.705 at 0.05, 0.678 at 0.15): in a
+  render every dark pixel is shading; the capped bust and real photos are why the rule stays, at its lowest;
+* leaving the brows and lips out: 0.744 against 0.751. Kept, because in real photos they are hair and
+  lipstick: on the astronaut they carved the brows as grooves and twisted the smile.
 """
 
 from __future__ import annotations
@@ -42,13 +46,16 @@ import numpy as np
 from ..errors import ConfigError
 from ..geometry import height_to_normals, unit
 
-GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701); detail r 0.716 at 6 px, 0.730 at 8, 0.737 at 11, 0.738 at 14
+GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): detail r 0.716 at 6 px, 0.730 at
+# 8, 0.737 at 11, 0.738 at 14 (with the earlier shadow rule)
 GAIN_RIDGE = 0.1  # pull of the local gain A toward its global value (in units of the shading's local variance)
 REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth (0.68 at 3e-4, 0.70 at 3e-3, 0.71 at 1e-2, 0.71 at 3e-2)
 REFINE_SMOOTH = 1e-2  # weight of the curvature term (3e-3 and 3e-2 gave the same)
 REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (3 and 5 gave the same)
 REFINE_SIDE = 300  # longer side of the solve's finest level, pixels (450 gave the same)
-SHADOW = 0.4  # a target below this fraction of the head's shading is no shading (a cast shadow, a pupil, a brow)
+SHADOW = 0.05  # darker than the ambient plus this share of the direct light: no shading (a cast shadow, a pupil, a brow)
+SHADOW_MARGIN = 1  # pixels the shadows are grown by (the penumbra)
+LIGHT_PASSES = 2  # the light estimated again without the shadows the first estimate finds
 LIT = 0.15  # pixels whose fitted shading is below this (near the terminator) do not set the gain
 _TINY = 1e-6
 
@@ -72,6 +79,19 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> 
     a = np.column_stack([shading[lit], np.ones(int(lit.sum()))]).astype(np.float64)
     gain, offset = np.linalg.lstsq(a, np.asarray(photo, np.float64)[lit], rcond=None)[0]
     return (light, float(gain), float(offset)) if gain > _TINY else None
+
+
+def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float = None,
+                margin: int = None) -> np.ndarray:
+    """Where the photo is darker than the ambient light plus ``share`` of the direct light the head's ``shading``
+    would get, ``I < offset + share * gain * shading``, grown by ``margin`` pixels (the penumbra): a cast shadow
+    (a cap's peak, the nose's), or what is far darker than skin (a pupil, a brow). Bool (H, W)."""
+    share = SHADOW if share is None else share
+    margin = SHADOW_MARGIN if margin is None else margin
+    dark = (np.asarray(photo, np.float32) < np.float32(offset) + np.float32(share * gain) * shading).astype(np.uint8)
+    if margin > 0:
+        dark = cv2.dilate(dark, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+    return dark.astype(bool)
 
 
 def shading_target(photo: np.ndarray, shading: np.ndarray, weights: np.ndarray, window: float, gain: float,
@@ -114,13 +134,19 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     f = np.asarray(face, bool) & k
     normals = height_to_normals(np.where(k, z0, 0.0))
     found = estimate_light(i, normals, f)
+    for _ in range(LIGHT_PASSES - 1):  # a cast shadow is no shading: the light again without it
+        if found is None:
+            break
+        light, gain, offset = found
+        lit = f & ~cast_shadow(i, np.clip(normals @ light.astype(np.float32), 0.0, 1.0), gain, offset, margin=0)
+        found = estimate_light(i, normals, lit)
     if found is None:
         return np.where(k, z0, 0.0).astype(np.float32)
     light, gain, offset = found
     shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
+    f &= ~cast_shadow(i, shading, gain, offset)
     weights = (f & (shading > LIT)).astype(np.float32)
     target = shading_target(i, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)
-    f &= ~(target < SHADOW * shading)
     target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
     start, _ = filled_prior(np.where(k, z0, np.nan), k)  # no cliff at the mask's edge for the slopes to see
     z = refine_heights(target, light, k, start, smooth=REFINE_SMOOTH, prior=REFINE_PRIOR,
