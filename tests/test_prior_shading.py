@@ -101,8 +101,8 @@ def test_the_photo_s_shading_brings_the_prior_closer_to_this_face(held_out_face)
         prior = np.where(run.mask, run.images["prior"], 0.0)
         scores[on] = (detail_correlation(prior, run.mask, t_depth, t_mask, region),
                       curvature_agreement(prior, run.mask, t_depth, t_mask, region))
-    # Measured (seed 5006): the prior's detail r 0.636 -> 0.705, convexity 89.6% -> 95.0%; the fused relief's detail
-    # 0.643 -> 0.698.
+    # Measured (seed 5006): the prior's detail r 0.636 -> 0.706, convexity 89.6% -> 95.2%; the fused relief's detail
+    # 0.643 -> 0.700.
     assert scores[True][0] > scores[False][0] + 0.05
     assert scores[True][1] > scores[False][1]
     detail = {on: detail_correlation(run.heights, run.mask, t_depth, t_mask, region) for on, run in runs.items()}
@@ -135,3 +135,26 @@ def test_a_cast_shadow_is_found_and_lit_skin_is_not():
     outside = lit.copy()
     outside[38:72] = False
     assert not dark[outside].any()
+
+
+def test_the_refinement_changes_the_face_and_leaves_the_rest_as_it_was():
+    h, w, r = 600, 560, 260.0  # a frame about as wide as the working one: the gain's window is a share of it
+    rr, cc = np.mgrid[0:h, 0:w].astype(np.float64)
+    d2 = (rr - h / 2) ** 2 + (cc - w / 2) ** 2
+    mask = d2 < (0.92 * r) ** 2
+    smooth = np.where(mask, np.sqrt(np.maximum(r * r - d2, 0.0)), 0.0)
+    ridges = 0.5 * np.sin(2 * np.pi * cc / 6.0) * np.sin(2 * np.pi * rr / 7.0)  # the detail band's scale
+    truth = np.where(mask, smooth + ridges, 0.0)
+    light = geometry.unit((0.1, 0.2, 1.0))
+    photo = 0.7 * np.clip(geometry.height_to_normals(truth) @ light.astype(np.float32), 0, 1) + 0.2
+    face = mask & (d2 < 100.0**2)
+    out = shading_refined_depth(smooth.astype(np.float32), mask, photo.astype(np.float32), face)
+    far = mask & ((np.abs(rr - h / 2) > 160) | (np.abs(cc - w / 2) > 160))
+    assert np.array_equal(out[far], smooth[far].astype(np.float32))  # outside the face's box: untouched
+    inner = d2 < 90.0**2
+
+    def fine(a):  # the detail band: what the refinement is for (the solve also bends the dome a little)
+        return a - cv2.GaussianBlur(np.asarray(a, np.float32), (0, 0), 4.0)
+
+    # Inside, the photo's ridges come back (measured r 0.79; the dome without them 0).
+    assert np.corrcoef(fine(out - smooth)[inner], fine(ridges)[inner])[0, 1] > 0.6

@@ -15,7 +15,8 @@ light's strength, ``B`` the ambient light times the albedo). The refinement:
    depth, tied to it, on the target inside the face (outside it, the target is the head's own shading, so the
    heights stay);
 4. each normal put onto its irradiance cone at full resolution and the excess integrated
-   (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light.
+   (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light. Only where the
+   head's own shading is lit: a normal facing away from the light has no cone to be put on.
 
 Pixels darker than the ambient light plus ``SHADOW`` of the direct light (:func:`cast_shadow`: a cap's or the
 nose's shadow, a pupil) carry the head's own shading, and the light is estimated again without them; so do the
@@ -24,8 +25,8 @@ the true depth (the head's own scale, not the relief's), so the shading is the p
 
 Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
 weights below were chosen there; the held-out faces are in bench/README.md), the default fused relief's
-detail r (convexity) went from 0.660 (92.7%) to 0.744 (95.1%) for neutral faces, and from 0.624 (92.6%) to
-0.719 (94.8%) smiling. What the parts give, on neutral faces, detail r:
+detail r (convexity) went from 0.660 (92.7%) to 0.748 (95.1%) for neutral faces, and from 0.624 (92.6%) to
+0.722 (94.8%) smiling. Done on the face's box only, it takes 0.1 s at 701x841. What the parts give, on neutral faces, detail r:
 
 * the cone step (4): 0.733 against 0.698 without; a local window: 0.72 at 8 px against 0.68 with global ``A``
   and ``B``; the eyes in the data: 0.69 against 0.68 without (a 25 px window);
@@ -52,7 +53,8 @@ GAIN_RIDGE = 0.1  # pull of the local gain A toward its global value (in units o
 REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth (0.68 at 3e-4, 0.70 at 3e-3, 0.71 at 1e-2, 0.71 at 3e-2)
 REFINE_SMOOTH = 1e-2  # weight of the curvature term (3e-3 and 3e-2 gave the same)
 REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (3 and 5 gave the same)
-REFINE_SIDE = 300  # longer side of the solve's finest level, pixels (450 gave the same)
+REFINE_SCALE = 0.5  # Horn's solve at this fraction of the frame's resolution (6104-6106: detail r 0.742, 0.733 at 0.36)
+BOX_MARGIN = 0.06  # the face's box is grown by this fraction of the frame width (42 px at 701) before the work
 SHADOW = 0.05  # darker than the ambient plus this share of the direct light: no shading (a cast shadow, a pupil, a brow)
 SHADOW_MARGIN = 1  # pixels the shadows are grown by (the penumbra)
 LIGHT_PASSES = 2  # the light estimated again without the shadows the first estimate finds
@@ -119,10 +121,34 @@ def shading_target(photo: np.ndarray, shading: np.ndarray, weights: np.ndarray, 
     return np.clip((i - b) / np.maximum(a, np.float32(1e-3)), 0.0, 1.0).astype(np.float32)
 
 
+def _face_box(face: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """The face's bounding box grown by ``margin`` pixels, within the frame."""
+    rows, cols = np.nonzero(np.any(face, axis=1))[0], np.nonzero(np.any(face, axis=0))[0]
+    h, w = face.shape
+    return (slice(max(0, rows[0] - margin), min(h, rows[-1] + margin + 1)),
+            slice(max(0, cols[0] - margin), min(w, cols[-1] + margin + 1)))
+
+
+def _faded(change: np.ndarray, known: np.ndarray, margin: int) -> np.ndarray:
+    """A correction made on a box brought to 0 at the box's edge: its level along the edge taken off (the integral's
+    free constant), then faded out over ``margin`` pixels, so the refined box meets the depth around it."""
+    rim = np.zeros(change.shape, bool)
+    rim[:2], rim[-2:], rim[:, :2], rim[:, -2:] = True, True, True, True
+    rim &= known
+    level = float(np.median(change[rim])) if rim.any() else 0.0
+    h, w = change.shape
+    rows, cols = np.arange(h, dtype=np.float32)[:, None], np.arange(w, dtype=np.float32)[None, :]
+    edge = np.minimum(np.minimum(rows, h - 1 - rows), np.minimum(cols, w - 1 - cols))
+    return (change - np.float32(level)) * np.clip(edge / max(margin, 1), 0.0, 1.0)
+
+
 def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarray, face: np.ndarray) -> np.ndarray:
     """The fitted depth (pixel units, larger = nearer; ``known`` where it is defined) refined by the aligned grey
     ``photo``'s shading inside ``face`` (module docstring): (H, W) float32, 0 off ``known``. The depth as given
-    where the photo's light cannot be estimated (a face lit from behind, a black image)."""
+    where the photo's light cannot be estimated (a face lit from behind, a black image).
+
+    The work is done on the face's box (grown by ``BOX_MARGIN``), at ``REFINE_SCALE`` of the frame's resolution for
+    Horn's solve; the correction fades to nothing at the box's edge."""
     from ..shape.sfs import cone_detail, filled_prior
     from ..shape.variational import refine_heights
 
@@ -131,24 +157,33 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     i = np.asarray(photo, np.float32)
     if not (z0.shape == k.shape == i.shape == np.shape(face)):
         raise ConfigError(f"depth {z0.shape}, known {k.shape}, photo {i.shape} and face {np.shape(face)} differ in shape")
-    f = np.asarray(face, bool) & k
-    normals = height_to_normals(np.where(k, z0, 0.0))
-    found = estimate_light(i, normals, f)
+    out = np.where(k, z0, 0.0).astype(np.float32)
+    f_all = np.asarray(face, bool) & k
+    if f_all.sum() < 64:
+        return out
+    margin = max(2, int(round(BOX_MARGIN * i.shape[1])))
+    box = _face_box(f_all, margin)
+    zb, kb, ib, f = z0[box], k[box], i[box], f_all[box]
+    normals = height_to_normals(np.where(kb, zb, 0.0))
+    found = estimate_light(ib, normals, f)
     for _ in range(LIGHT_PASSES - 1):  # a cast shadow is no shading: the light again without it
         if found is None:
             break
         light, gain, offset = found
-        lit = f & ~cast_shadow(i, np.clip(normals @ light.astype(np.float32), 0.0, 1.0), gain, offset, margin=0)
-        found = estimate_light(i, normals, lit)
+        lit = f & ~cast_shadow(ib, np.clip(normals @ light.astype(np.float32), 0.0, 1.0), gain, offset, margin=0)
+        found = estimate_light(ib, normals, lit)
     if found is None:
-        return np.where(k, z0, 0.0).astype(np.float32)
+        return out
     light, gain, offset = found
     shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
-    f &= ~cast_shadow(i, shading, gain, offset)
+    f &= ~cast_shadow(ib, shading, gain, offset)
     weights = (f & (shading > LIT)).astype(np.float32)
-    target = shading_target(i, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)
+    target = shading_target(ib, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)
     target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
-    start, _ = filled_prior(np.where(k, z0, np.nan), k)  # no cliff at the mask's edge for the slopes to see
-    z = refine_heights(target, light, k, start, smooth=REFINE_SMOOTH, prior=REFINE_PRIOR,
-                       iterations=REFINE_ITERATIONS, cg_iterations=10, levels=2, side=REFINE_SIDE)
-    return np.where(k, cone_detail(z, target, light, k), 0.0).astype(np.float32)
+    start, _ = filled_prior(np.where(kb, zb, np.nan), kb)  # no cliff at the mask's edge for the slopes to see
+    side = max(8, int(round(REFINE_SCALE * max(kb.shape))))
+    z = refine_heights(target, light, kb, start, smooth=REFINE_SMOOTH, prior=REFINE_PRIOR,
+                       iterations=REFINE_ITERATIONS, cg_iterations=10, levels=2, side=side)
+    change = np.where(kb, cone_detail(z, target, light, kb, where=shading > LIT) - zb, 0.0).astype(np.float32)
+    out[box] = np.where(kb, zb + _faded(change, kb, margin), 0.0)
+    return out

@@ -214,13 +214,20 @@ def _slope_excess(n: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return dp, dq
 
 
-def cone_detail(z: np.ndarray, image: np.ndarray, light, mask: np.ndarray) -> np.ndarray:
+def cone_detail(z: np.ndarray, image: np.ndarray, light, mask: np.ndarray, where: np.ndarray | None = None) -> np.ndarray:
     """``z`` (heights, pixel units) with the fine detail one unit-albedo ``image`` under ``light`` fixes: each normal
     of ``z`` put onto its irradiance cone at full resolution (:func:`_on_cone`), and what that adds to ``z``'s slopes
-    integrated once over ``mask`` (:func:`_slope_excess`). (H, W) float64, 0 off the mask."""
+    integrated once over ``mask`` (:func:`_slope_excess`). With ``where``, only the slopes of edges that touch it
+    change (elsewhere the image says nothing). (H, W) float64, 0 off the mask."""
     m = np.asarray(mask, bool)
     n = _on_cone(np.asarray(z, np.float32), np.asarray(image, np.float32), unit(light).astype(np.float32), m)
     dp, dq = _slope_excess(n, z)
+    if where is not None:
+        w = np.asarray(where, bool)
+        dp[:, :-1] *= w[:, :-1] | w[:, 1:]
+        dp[:, -1] = 0.0
+        dq[:-1, :] *= w[:-1, :] | w[1:, :]
+        dq[-1, :] = 0.0
     return np.where(m, z + integrate_gradients(dp, dq, m, sampling="forward"), 0.0)
 
 
