@@ -97,19 +97,15 @@ def eye_regions(points: np.ndarray, size: tuple[int, int] | None = None, config:
     return out
 
 
-def painted_regions(points: np.ndarray, size: tuple[int, int], margin: float = 0.0, brows: bool = True) -> np.ndarray:
+def painted_regions(points: np.ndarray, size: tuple[int, int], brows: bool = True) -> np.ndarray:
     """Where a face's picture is its colour more than its shading, bool (H, W): the lips and what lies between them
-    (lipstick, teeth, the dark of an open mouth) and, with ``brows``, the eyebrows; each landmark contour's hull
-    grown by ``margin`` times the eye-centre distance."""
+    (lipstick, teeth, the dark of an open mouth) and, with ``brows``, the eyebrows (hair): each landmark
+    contour's hull."""
     w, h = size
     p = np.asarray(points, np.float64)[:, :2]
-    _, _, dist = _face_up(p)
     m = _fill(p[list(LIPS)], (w, h))
     if brows:
         m = m | _fill(p[list(LEFT_BROW)], (w, h)) | _fill(p[list(RIGHT_BROW)], (w, h))
-    r = int(round(margin * dist))
-    if r > 0:
-        m = cv2.dilate(m.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
     return m.astype(bool)
 
 
