@@ -114,11 +114,20 @@ def corr(a: np.ndarray, b: np.ndarray, m: np.ndarray) -> float:
     return float(np.corrcoef(a[m], b[m])[0, 1]) if m.sum() > 10 else float("nan")
 
 
+def scores(h, valid, t_depth, t_mask, t_relief, region) -> dict:
+    """A height field's convexity and detail against the raw true depth, and its normal error against the ideal
+    relief, over ``region`` (the module docstring's measures)."""
+    from basrelief.training.groundtruth import compare, curvature_agreement, detail_correlation
+
+    return {"convexity": curvature_agreement(h, valid, t_depth, t_mask, region),
+            "detail": detail_correlation(h, valid, t_depth, t_mask, region),
+            "normal_deg": compare(h, t_relief, region)["median_normal_error_deg"]}
+
+
 def measure(seeds, size, region: str, methods, poses=POSES) -> tuple[list[dict], dict]:
     from basrelief import geometry
     from basrelief.shape.integrate import integrate_normals
-    from basrelief.training.groundtruth import (band_pass, compare, curvature_agreement,
-                                                detail_correlation, heights_in_frame, mask_in_frame, truth_in_frame)
+    from basrelief.training.groundtruth import band_pass, heights_in_frame, mask_in_frame, truth_in_frame
 
     rows, pictures = [], {}
     for seed in seeds:
@@ -137,10 +146,7 @@ def measure(seeds, size, region: str, methods, poses=POSES) -> tuple[list[dict],
             back[expr, "mask"] = mask_in_frame(m, run.affine, photo_size, inverse=True)
             for name, h in hs.items():
                 v = valid.get(name, run.mask)
-                row = {"seed": seed, "expression": expr, "row": name,
-                       "convexity": curvature_agreement(h, v, t_depth, t_mask, m),
-                       "detail": detail_correlation(h, v, t_depth, t_mask, m),
-                       "normal_deg": compare(h, t_relief, m)["median_normal_error_deg"],
+                row = {"seed": seed, "expression": expr, "row": name, **scores(h, v, t_depth, t_mask, t_relief, m),
                        "seconds": info["seconds"].get(name, float("nan"))}
                 rows.append(row)
                 back[expr, name] = heights_in_frame(h, run.affine, photo_size, inverse=True), \
@@ -165,11 +171,10 @@ def measure(seeds, size, region: str, methods, poses=POSES) -> tuple[list[dict],
 
 def measure_lps(size, region: str, methods=("fused",)) -> list[dict]:
     """The Lee Perry-Smith scan, a real head with its own skin, brows and lips, under the paper's six Fig. 11 lights
-    (neutral, frontal pose): each row's convexity, detail and normal error as :func:`measure` scores them."""
+    (neutral, frontal pose): each row's :func:`scores`."""
     from experiments import FIG11_LIGHTS, lps_photo
 
-    from basrelief.training.groundtruth import compare, curvature_agreement, detail_correlation, truth_in_frame, \
-        heights_in_frame
+    from basrelief.training.groundtruth import heights_in_frame, truth_in_frame
 
     rows = []
     for a, e in FIG11_LIGHTS:
@@ -181,10 +186,7 @@ def measure_lps(size, region: str, methods=("fused",)) -> list[dict]:
         m = face_region(run, t_mask, size)
         for name, h in {"ideal": t_relief, **hs}.items():
             v = t_mask if name == "ideal" else run.mask
-            rows.append({"light": f"az{a:+d} el{e:+d}", "row": name,
-                         "convexity": curvature_agreement(h, v, t_depth, t_mask, m),
-                         "detail": detail_correlation(h, v, t_depth, t_mask, m),
-                         "normal_deg": compare(h, t_relief, m)["median_normal_error_deg"]})
+            rows.append({"light": f"az{a:+d} el{e:+d}", "row": name, **scores(h, v, t_depth, t_mask, t_relief, m)})
             print(json.dumps({k: (round(x, 3) if isinstance(x, float) else x) for k, x in rows[-1].items()}),
                   file=sys.stderr, flush=True)
     return rows

@@ -236,6 +236,11 @@ class PriorConfig:
     # 92.7% -> 95.1%. Used with source "fitted" where the photo shows a face.
     shading: bool = True
 
+    @property
+    def photo_refined(self) -> bool:
+        """Whether a face's fitted head is refined by the photo's shading (with no face there is no fitted head)."""
+        return self.shading and self.source == "fitted"
+
     def __post_init__(self):
         check(self.source in ("template", "fitted", "landmarks"),
               f"prior source must be 'template', 'fitted' or 'landmarks', got {self.source!r}")

@@ -233,7 +233,7 @@ def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tup
 
     if frame.depth is not None:
         depth = frame.depth
-        if cfg.prior.shading and cfg.prior.source == "fitted" and frame_points is not None:
+        if cfg.prior.photo_refined and frame_points is not None:
             from .face.mask import painted_regions
             from .prior.shading import shading_refined_depth
 

@@ -26,7 +26,8 @@ the true depth (the head's own scale, not the relief's), so the shading is the p
 Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
 weights below were chosen there; the held-out faces are in bench/README.md), the default fused relief's
 detail r (convexity) went from 0.660 (92.7%) to 0.748 (95.1%) for neutral faces, and from 0.624 (92.6%) to
-0.722 (94.8%) smiling. Done on the face's box only, it takes 0.1 s at 701x841. What the parts give, on neutral faces, detail r:
+0.722 (94.8%) smiling. Done on the face's box only, it takes 0.1 s at 701x841. What the parts give, on neutral
+faces, detail r:
 
 * the cone step (4): 0.733 against 0.698 without; a local window: 0.72 at 8 px against 0.68 with global ``A``
   and ``B``; the eyes in the data: 0.69 against 0.68 without (a 25 px window);
@@ -45,7 +46,7 @@ import cv2
 import numpy as np
 
 from ..errors import ConfigError
-from ..geometry import height_to_normals, unit
+from ..geometry import height_to_normals, lambert, unit
 
 GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): detail r 0.716 at 6 px, 0.730 at
 # 8, 0.737 at 11, 0.738 at 14 (with the earlier shadow rule)
@@ -74,7 +75,7 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> 
     if not np.isfinite(strength) or strength < _TINY or v[2] / strength < 0.05:  # dark, flat, or lit from behind
         return None
     light = unit(v[:3])
-    shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
+    shading = lambert(normals, light)
     lit = f & (shading > LIT)
     if lit.sum() < 64:
         return None
@@ -83,13 +84,11 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> 
     return (light, float(gain), float(offset)) if gain > _TINY else None
 
 
-def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float = None,
-                margin: int = None) -> np.ndarray:
+def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float = SHADOW,
+                margin: int = SHADOW_MARGIN) -> np.ndarray:
     """Where the photo is darker than the ambient light plus ``share`` of the direct light the head's ``shading``
     would get, ``I < offset + share * gain * shading``, grown by ``margin`` pixels (the penumbra): a cast shadow
     (a cap's peak, the nose's), or what is far darker than skin (a pupil, a brow). Bool (H, W)."""
-    share = SHADOW if share is None else share
-    margin = SHADOW_MARGIN if margin is None else margin
     dark = (np.asarray(photo, np.float32) < np.float32(offset) + np.float32(share * gain) * shading).astype(np.uint8)
     if margin > 0:
         dark = cv2.dilate(dark, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
@@ -170,12 +169,12 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
         if found is None:
             break
         light, gain, offset = found
-        lit = f & ~cast_shadow(ib, np.clip(normals @ light.astype(np.float32), 0.0, 1.0), gain, offset, margin=0)
+        lit = f & ~cast_shadow(ib, lambert(normals, light), gain, offset, margin=0)
         found = estimate_light(ib, normals, lit)
     if found is None:
         return out
     light, gain, offset = found
-    shading = np.clip(normals @ light.astype(np.float32), 0.0, 1.0)
+    shading = lambert(normals, light)
     f &= ~cast_shadow(ib, shading, gain, offset)
     weights = (f & (shading > LIT)).astype(np.float32)
     target = shading_target(ib, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)

@@ -224,10 +224,8 @@ def cone_detail(z: np.ndarray, image: np.ndarray, light, mask: np.ndarray, where
     dp, dq = _slope_excess(n, z)
     if where is not None:
         w = np.asarray(where, bool)
-        dp[:, :-1] *= w[:, :-1] | w[:, 1:]
-        dp[:, -1] = 0.0
+        dp[:, :-1] *= w[:, :-1] | w[:, 1:]  # forward differences: the last column and row have no edge
         dq[:-1, :] *= w[:-1, :] | w[1:, :]
-        dq[-1, :] = 0.0
     return np.where(m, z + integrate_gradients(dp, dq, m, sampling="forward"), 0.0)
 
 
