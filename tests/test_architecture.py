@@ -14,7 +14,7 @@ from pathlib import Path
 import basrelief
 
 PACKAGE = Path(basrelief.__file__).resolve().parent
-STAGES = ("face", "npr", "relight", "mapping", "shape", "compress", "render", "export", "prior", "frontend")
+STAGES = ("face", "npr", "relight", "mapping", "shape", "compress", "render", "design", "export", "prior", "frontend")
 ABOVE_STAGES = ("pipeline", "outputs", "options", "commands", "web", "batch", "cli", "training")
 FOUNDATION = ("errors", "geometry", "config", "variants", "files", "imageio", "stages", "version", "concurrency")
 

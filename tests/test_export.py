@@ -62,10 +62,19 @@ def test_solids_are_closed_outward_and_the_requested_size(shape, die, use_mask):
 
 def test_depth_defaults_to_the_papers_50_to_1_and_can_be_given():
     for cfg, depth in [(ExportConfig(width_mm=80.0), 80 / 50), (ExportConfig(width_mm=80.0, depth_mm=0.6), 0.6),
-                       (ExportConfig(shape="coin", diameter_mm=30.0, rim_height_mm=0.1), 30 / 50)]:
+                       (ExportConfig(shape="coin", diameter_mm=30.0, rim_height_mm=0.7), 30 / 50)]:
         solid = relief_solid(HEIGHTS, MASK, cfg)
         z = heightmap_mm(solid)
-        assert solid.depth_mm == pytest.approx(depth) and z.max() == pytest.approx(depth, abs=1e-9)
+        assert solid.depth_mm == pytest.approx(depth)
+        assert z.max() == pytest.approx(max(depth, cfg.rim_height_mm or 0), abs=1e-9)
+
+
+def test_a_coins_relief_stays_below_a_low_rim():
+    """A rim lower than the relief's depth lowers the relief: nothing stands above the rim, so coins stack."""
+    solid = relief_solid(HEIGHTS, MASK, ExportConfig(shape="coin", diameter_mm=30.0, rim_height_mm=0.1))
+    assert solid.depth_mm == pytest.approx(0.1)
+    assert solid.clearance_mm == pytest.approx(0.0, abs=1e-9)
+    assert heightmap_mm(solid).max() == pytest.approx(0.1, abs=1e-9)
 
 
 @pytest.mark.parametrize("shape", ["ellipse", "coin"])

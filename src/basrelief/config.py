@@ -356,6 +356,47 @@ class MappingConfig:
         check(int(self.chunk) >= 256, f"mapping chunk must be at least 256 pixels, got {self.chunk}")
 
 
+LEGEND_STYLES = ("raised", "incuse")
+BORDERS = ("none", "beads", "denticles", "line")
+FIELDS = ("flat", "basin")
+
+
+@dataclass(frozen=True)
+class DesignConfig:
+    """What a mint sets around a coin's portrait: legends on the arcs inside the rim, a border, the field.
+
+    Sizes are in mm; None takes the size :mod:`basrelief.design.layout` derives from the coin's diameter.
+    """
+
+    legend: str = ""  # follows the top arc inside the rim, letters' feet towards the centre
+    legend_bottom: str = ""  # follows the bottom arc, reading upright (an exergue, a date)
+    legend_mm: float | None = None  # the capitals' height
+    legend_style: str = "raised"  # raised letters, or incuse (sunk into the field)
+    legend_font: str = ""  # a TTF/OTF file; "" = the bundled Roman capitals (Quattrocento, OFL)
+    border: str = "none"  # beads, denticles or a line inside the rim
+    field: str = "flat"  # flat, or basin: dished, lowest at the centre, as mints strike large coins
+
+    def __post_init__(self):
+        check(self.legend_style in LEGEND_STYLES,
+              f"legend_style must be one of {', '.join(LEGEND_STYLES)}, got {self.legend_style!r}")
+        check(self.border in BORDERS, f"border must be one of {', '.join(BORDERS)}, got {self.border!r}")
+        check(self.field in FIELDS, f"field must be one of {', '.join(FIELDS)}, got {self.field!r}")
+        check(self.legend_mm is None or 0 < self.legend_mm < 1e6,
+              f"legend_mm must be positive, got {self.legend_mm}")
+        for name in ("legend", "legend_bottom"):
+            text = getattr(self, name)
+            check(isinstance(text, str) and "\n" not in text, f"{name} must be one line of text, got {text!r}")
+
+    @property
+    def legends(self) -> bool:
+        return bool(self.legend.strip() or self.legend_bottom.strip())
+
+    @property
+    def plain(self) -> bool:
+        """Nothing to set: no legend, no border, a flat field (the coin as before designs existed)."""
+        return not self.legends and self.border == "none" and self.field == "flat"
+
+
 @dataclass(frozen=True)
 class ExportConfig:
     """Height field to a solid for a mint, a CNC router or a slicer (sizes in millimetres)."""
@@ -375,6 +416,7 @@ class ExportConfig:
     # the top simplified while no grid point moves more than this (mm); 0 or None: every grid triangle
     max_error_mm: float | None = MAX_ERROR_MM
     triangles: int | None = None  # decimate to this many triangles
+    design: DesignConfig = DesignConfig()  # a coin's legends, border and field
 
     def __post_init__(self):
         check(self.shape in OUTLINES, f"shape must be one of {', '.join(OUTLINES)}, got {self.shape!r}")
@@ -395,6 +437,9 @@ class ExportConfig:
             side = self.size_mm / self.grid_mm
             check(side <= 8192, f"grid_mm {self.grid_mm} gives {side:.0f} grid cells across {self.size_mm} mm; "
                                  f"the finest allowed is {self.size_mm / 8192:.4g} mm (8192 cells)")
+        check(self.shape == "coin" or self.design.plain,
+              f"legends, borders and a basin field are set inside a coin's rim; a {self.shape} has none "
+              "(use shape coin)")
         if self.shape == "coin":
             check(self.diameter_mm / 2 - self.rim_mm - self.margin_mm > 0,
                    f"a {self.diameter_mm} mm coin leaves no room inside a {self.rim_mm} mm rim "

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import math
 from typing import Any, Callable, Mapping
 
-from .config import (FRAME_SIDE_LIMITS, FRAME_SIZE, MAX_PIXELS, WIDTH_TO_DEPTH, ExportConfig, FaceConfig,
-                     ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
+from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, WIDTH_TO_DEPTH,
+                     DesignConfig, ExportConfig, FaceConfig, ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
 from .errors import ConfigError
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 
@@ -133,7 +133,21 @@ OPTIONS: tuple[Option, ...] = (
     _export_option("max_error_mm", "simplify the top to few triangles, no grid point of it further than this from "
                    "the full grid (measured, in report.json); 0: every grid triangle", zero=True),
     _export_option("triangles", "decimate to N triangles (with max_error_mm: at most N)", "N", int, low=100),
+    Option("legend", str, "", "coin: a legend along the top arc inside the rim", MESH, metavar="TEXT"),
+    Option("legend_bottom", str, "", "coin: a legend along the bottom arc, reading upright (an exergue, a date)",
+           MESH, metavar="TEXT"),
+    Option("legend_mm", float, None, "coin: the legend's capital height (default 7% of the diameter)", MESH,
+           metavar="MM", low=0.0, high=LIMIT),
+    Option("legend_style", str, "raised", "coin: raised letters, or incuse (sunk into the field)", MESH,
+           LEGEND_STYLES),
+    Option("legend_font", str, "", "coin: a TTF/OTF font for the legends (default: the bundled Quattrocento, "
+           "Roman capitals)", MESH, metavar="FONT", check=lambda text: legend_font(text), web=False),
+    Option("border", str, "none", "coin: a border inside the rim: beads, denticles (teeth) or a line", MESH,
+           BORDERS),
+    Option("field", str, "flat", "coin: the field around the portrait, flat or a basin (dished, lowest at the "
+           "centre)", MESH, FIELDS),
 )
+DESIGN_FIELDS = tuple(f.name for f in dataclasses.fields(DesignConfig))
 BY_NAME = {o.name: o for o in OPTIONS}
 
 
@@ -253,6 +267,15 @@ def design_lights(text: str) -> tuple[tuple[float, float, float], ...]:
     return tuple(out)
 
 
+def legend_font(text: str) -> str:
+    """A font file's path, refused unless FreeType can read it (checked before any work)."""
+    if text:
+        from .design.lettering import font_for
+
+        font_for(text, 20)
+    return text
+
+
 def face_index(text: str) -> str | int:
     if text == "largest":
         return "largest"
@@ -281,10 +304,11 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
                               load=LoadConfig(max_pixels=max_pixels),
                               face=FaceConfig(width=width, height=height, region=v["region"]),
                               image_match=ImageMatchConfig(lights=design_lights(v["design_light"])))
-    export_fields = {f.name for f in dataclasses.fields(ExportConfig)}
+    export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     sizes = {k: val for k, val in v.items() if k in export_fields}
     sizes.update(_sized(v))
-    export = ExportConfig(width_to_depth=v["ratio"], **sizes)
+    design = DesignConfig(**{k: v[k] for k in DESIGN_FIELDS})
+    export = ExportConfig(width_to_depth=v["ratio"], design=design, **sizes)
     return RunConfig(pipeline=pipeline, export=export, mesh=v["mesh"], sheet=v["sheet"], crop=crop_box(v["crop"]))
 
 

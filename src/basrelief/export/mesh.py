@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ExportConfig
+from ..design import coin_layout, design_heights, disc, portrait_circle
 from ..errors import ConfigError
 from . import shapes
 
@@ -83,6 +84,7 @@ class ReliefSolid:
     grid_top: np.ndarray  # (rows, cols) top z at the lattice vertices that are mesh vertices, NaN elsewhere
     grid_faces: int  # the first ``grid_faces`` faces are the lattice cells' triangles
     cells: np.ndarray  # (rows - 1, cols - 1) the lattice cells the top covers
+    clearance_mm: float | None = None  # a rim's height over the highest point inside it; None without a rim
 
     @functools.cached_property
     def mesh(self):
@@ -289,15 +291,18 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
         xy, ang = _curve(cells, lattice, a, b)
         rel_o = shapes.sample(rel_img, *_image_coords(xy[:, 0], xy[:, 1], centre, s_img), outside="nearest")
         return lattice, rel, cells, (xy, rel_o, ang)
-    # coin: the foreground scaled into the field inside the rim
-    outer_r = cfg.diameter_mm / 2
-    inner_r = outer_r - cfg.rim_mm
+    # coin: the portrait scaled into its disc inside the rim (and any legend), truncated by the disc's circle
+    layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+    inner_r = layout.rim_inner
     if mask is None:
-        mask = shapes.inscribed_ellipse_mask(h.shape)
-    s_img, centre = shapes.coin_placement(mask, inner_r - cfg.margin_mm)
-    rel_img = shapes.foreground_relief(h, mask, cfg.blend_mm / s_img, border_is_edge=True)
+        mask = np.ones(h.shape, bool)
+    centre, radius_px = portrait_circle(mask)
+    s_img = layout.portrait / radius_px
+    truncated = mask & disc(h.shape, centre, radius_px)
+    rel_img = shapes.foreground_relief(h, truncated if truncated.any() else mask, cfg.blend_mm / s_img,
+                                       border_is_edge=True)
     s = cfg.grid_mm or s_img
-    n = 2 * int(np.ceil(outer_r / s)) + 1
+    n = 2 * int(np.ceil(cfg.diameter_mm / 2 / s)) + 1
     lattice = Lattice.centred(n, n, s)
     gx, gy = np.meshgrid(lattice.xs, lattice.ys)
     rel = shapes.sample(rel_img, *_image_coords(gx, gy, centre, s_img))
@@ -316,10 +321,11 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     ----------
     heights : (H, W) heights in any units, larger = nearer the viewer (row 0 at the top of the picture).
     mask : (H, W) bool foreground, optional. Outside it the top is the flat field; inside it the heights
-        fade in over ``cfg.blend_mm``. A coin fits the mask (default: the ellipse inscribed in the
-        height field) inside its rim.
+        fade in over ``cfg.blend_mm``. A coin places the mask (default: the whole field) in its
+        portrait's disc (:func:`basrelief.design.portrait_circle`), and sets its design around it.
     cfg : sizes in mm. The relief is scaled so its highest point stands ``cfg.relief_depth_mm`` above
-        its lowest; one lattice step is one height-field pixel unless ``cfg.grid_mm`` is set.
+        its lowest (on a coin, at most the rim's height); one lattice step is one height-field pixel
+        unless ``cfg.grid_mm`` is set.
 
     A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
@@ -338,21 +344,29 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     used = cell_counts(cells) > 0
     values = rel[used] if outline is None else np.concatenate([rel[used], outline[1]])
     lo, hi = float(values.min()), float(values.max())
+    rim_h = _rim_height(cfg)
     depth = cfg.relief_depth_mm if hi > lo else 0.0
+    if rim_h:  # nothing stands above the rim: a straight edge across it clears the coin, and coins stack
+        depth = min(depth, rim_h)
     scale = depth / (hi - lo) if hi > lo else 0.0
     rel = (rel - lo) * scale
-    rim_h = 0.0
-    if cfg.shape == "coin":
-        rim_h = cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm
-    top_rel = max(depth, rim_h)
+    rel_o = None if outline is None else np.clip((outline[1] - lo) * scale, 0.0, None)
+    if cfg.shape == "coin" and not cfg.design.plain:
+        layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+        gx, gy = np.meshgrid(lattice.xs, lattice.ys)
+        inside = used & (np.hypot(gx, gy) < layout.rim_inner)
+        rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), layout, cfg.design, depth,
+                                      lattice.spacing, mirror=cfg.die)
+    sunk = max(0.0, -float(rel[used].min()))  # incuse letters and a basin reach below the field
+    top_rel = max(float(rel[used].max()), rim_h)
 
     def z_of(r):
-        return cfg.base_mm + (top_rel - r if cfg.die else r)
+        return cfg.base_mm + (top_rel - r if cfg.die else r + sunk)
 
     curve, rings = None, []
     if outline is not None:
-        xy, rel_o, ang = outline
-        curve = (xy, z_of(np.clip((rel_o - lo) * scale, 0.0, None)), ang)
+        xy, _, ang = outline
+        curve = (xy, z_of(rel_o), ang)
     if cfg.shape == "coin":
         inner_r = cfg.diameter_mm / 2 - cfg.rim_mm
         for r, z in zip(*shapes.rim_rings(inner_r, cfg.diameter_mm / 2, rim_h)):
@@ -360,8 +374,16 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     z_grid = z_of(rel)
     verts, faces = assemble(lattice, z_grid, cells, curve, rings)
     return ReliefSolid(vertices=verts, faces=faces, lattice=lattice, shape=cfg.shape, die=cfg.die,
-                       base_mm=cfg.base_mm, top_mm=cfg.base_mm + top_rel, depth_mm=depth, rim_height_mm=rim_h,
-                       grid_top=np.where(used, z_grid, np.nan), grid_faces=2 * int(cells.sum()), cells=cells)
+                       base_mm=cfg.base_mm, top_mm=cfg.base_mm + top_rel + sunk, depth_mm=depth,
+                       rim_height_mm=rim_h, grid_top=np.where(used, z_grid, np.nan), grid_faces=2 * int(cells.sum()),
+                       cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None)
+
+
+def _rim_height(cfg: ExportConfig) -> float:
+    """The rim's height above the field (0 without a rim): as asked, else the relief's depth."""
+    if cfg.shape != "coin":
+        return 0.0
+    return cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm
 
 
 def simplified(solid: ReliefSolid, max_error_mm: float) -> tuple[np.ndarray, np.ndarray]:

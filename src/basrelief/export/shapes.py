@@ -49,29 +49,6 @@ def foreground_relief(heights: np.ndarray, mask: np.ndarray | None, blend_px: fl
     return np.where(mask, rel, 0.0)
 
 
-def inscribed_ellipse_mask(shape: tuple[int, int]) -> np.ndarray:
-    """The pixels inside the ellipse inscribed in an (H, W) image: a coin's default foreground (all of a
-    field too thin for the ellipse to hold a pixel centre)."""
-    h, w = shape
-    rows, cols = np.ogrid[:h, :w]
-    a, b = max((w - 1) / 2, 0.5), max((h - 1) / 2, 0.5)
-    inside = ((cols - (w - 1) / 2) / a) ** 2 + ((rows - (h - 1) / 2) / b) ** 2 <= 1.0
-    return inside if inside.any() else np.ones(shape, bool)  # a 2xN field's ellipse misses every pixel centre
-
-
-def coin_placement(mask: np.ndarray, fit_radius_mm: float) -> tuple[float, tuple[float, float]]:
-    """Scale (mm per height-field pixel) and centre (row, col) putting the whole foreground inside a circle.
-
-    The centre is the middle of the mask's bounding box; the radius reaches one pixel past the farthest
-    foreground pixel, because bilinear sampling spreads a pixel's height that far.
-    """
-    rows, cols = np.nonzero(mask)
-    rc = (rows.min() + rows.max()) / 2.0
-    cc = (cols.min() + cols.max()) / 2.0
-    radius_px = float(np.sqrt(np.max((rows - rc) ** 2 + (cols - cc) ** 2))) + 1.0
-    return fit_radius_mm / radius_px, (rc, cc)
-
-
 def sample(rel: np.ndarray, rows: np.ndarray, cols: np.ndarray, outside: str = "constant") -> np.ndarray:
     """Bilinear samples of ``rel`` at fractional (row, col); zero (``"constant"``) or clamped outside."""
     coords = np.stack([np.ravel(rows), np.ravel(cols)])
