@@ -103,11 +103,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_dir(path: str | os.PathLike, replaces: tuple[str, ...] = ()) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success its files are moved into ``path``.
 
     Used for a command's output folder, so a failed run leaves no partial folder behind. An
-    existing folder is kept and its files of the same name are replaced one by one.
+    existing folder is kept and its files of the same name are replaced one by one; the files named in
+    ``replaces`` that this run did not write are removed (they belong to an earlier run), others stay.
     """
     path = as_path(path, OutputError)
     if path.exists() and not path.is_dir():
@@ -129,6 +130,9 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         if not path.exists():
             os.replace(tmp, path)
         else:
+            written = {f.name for f in tmp.iterdir()}
+            for name in set(replaces) - written:
+                (path / name).unlink(missing_ok=True)
             for f in tmp.iterdir():
                 os.replace(f, path / f.name)
             tmp.rmdir()

@@ -30,6 +30,11 @@ from .pipeline import Relief, make_relief
 from .stages import Progress
 
 STAGES = (*PIPELINE_STAGES, "outputs")  # what a folder's progress reports, in order
+# Every file a run may write: a rerun into the same folder removes those of an earlier run that this one
+# does not write (its relief.stl beside a --no-mesh run's heights would describe another relief).
+OUTPUT_NAMES = ("height.tiff", "height.png", "height.json", "render.png", "relief_mm.png", "relief_mm.json",
+                "relief.stl", "sheet.png", "report.json")
+PAPER = (1.0, 1.0, 1.0)  # the proofs' background, outside the solid's outline (a coin's corners)
 
 
 @dataclass(frozen=True)
@@ -62,10 +67,13 @@ def shown_size(heights: np.ndarray, mask: np.ndarray | None, width: int) -> tupl
     return small, cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.5
 
 
-def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: int = 240) -> np.ndarray:
+def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: int = 240,
+                 ordered: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The paper's Fig. 3/6/7 panel: input, NPR, relit images, bas-relief images, height map,
     renders under (1/2, 1/2, 1) and (-1/2, 1/2, 1), and an oblique view (RGB float32). ``picture`` is
-    the relief's gold render under the paper's light when the caller has it already.
+    the relief's gold render under the paper's light when the caller has it already. ``ordered``: the
+    solid's top as a height field and where the solid is (:func:`basrelief.export.ordered_top`), so the
+    renders show the plaque, coin or die as ordered; by default the relief's own heights.
 
     The renders made only for the sheet are made at the size they are shown (``cell_width`` wide,
     :func:`shown_size`), not at the relief's and then shrunk: a tenth of the pixels to shade."""
@@ -75,13 +83,14 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
     from .render.views import oblique_view
     from .variants import shape_method
 
-    def shown(heights):
-        return shown_size(heights, relief.mask, cell_width)
+    def shown(heights, mask=relief.mask):
+        return shown_size(heights, mask, cell_width)
 
     im = relief.images
     method = shape_method(relief.config.method)
+    ordered = ordered or (relief.heights, None)
     if not method.relit:  # a method that takes the photo as it is: its own pictures, then the relief's
-        return _photo_method_sheet(relief, method, picture, cell_width)
+        return _photo_method_sheet(relief, method, picture, cell_width, ordered)
     panels = [("input (aligned)", im["input"]), ("NPR" if relief.config.use_npr else "no NPR", im["npr"])]
     if "subject" in im:  # what the relief holds, tinted on the photo
         tinted = np.repeat(np.asarray(im["input"], np.float32)[..., None], 3, axis=-1)
@@ -89,10 +98,10 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
         panels.append((f"subject ({relief.config.face.region})", tinted))
     panels += _grey_panels("relit", im["relit"], relief.lights)
     panels += _grey_panels("relief image", im["relief_images"], relief.lights)
-    small, small_mask = shown(relief.heights)
+    small, small_mask = shown(*ordered)
     if "prior" in im and "detail" in im:  # a method with a face prior: its two halves beside the result
         if picture is None:
-            picture = render_relief(small, small_mask, light=geometry.RENDER_LIGHT)
+            picture = render_relief(small, small_mask, light=geometry.RENDER_LIGHT, background=PAPER)
         head = "fitted head" if relief.config.prior.source == "fitted" else f"{relief.config.prior.source} head"
         if relief.config.prior.photo_refined and len(relief.landmarks):
             head = "photo-refined head"  # the fitted head refined by the photo's own shading (prior/shading.py)
@@ -103,12 +112,12 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
         panels.append(("fused relief", picture))
     panels.append(("height map", height_colormap(relief.heights, relief.mask)))
     for l in geometry.FIG8_LIGHTS:
-        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l)))
-    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver")))
+        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l, background=PAPER)))
+    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver", background=PAPER)))
     return contact_sheet(panels, columns=4 if len(panels) <= 12 else 5, cell_width=cell_width)
 
 
-def _photo_method_sheet(relief: Relief, method, picture, cell_width: int) -> np.ndarray:
+def _photo_method_sheet(relief: Relief, method, picture, cell_width: int, ordered) -> np.ndarray:
     """The sheet of image-match and rubbing: the photo, what the method made of it, the relief in the light."""
     from .render.colormap import height_colormap
     from .render.shade import render_relief
@@ -121,13 +130,13 @@ def _photo_method_sheet(relief: Relief, method, picture, cell_width: int) -> np.
         panels += _grey_panels("shading under design light", im["relief_images"], relief.lights)
     else:
         panels += [("base layer (edge-preserving)", im["relit"][0]), ("detail layer", im["relit"][1])]
+    small, small_mask = shown_size(*ordered, cell_width)  # rendered at the size shown
     if picture is None:
-        picture = render_relief(relief.heights, relief.mask, light=geometry.RENDER_LIGHT)
+        picture = render_relief(small, small_mask, light=geometry.RENDER_LIGHT, background=PAPER)
     panels += [(f"{method.name} relief, gold", picture), ("height map", height_colormap(relief.heights, relief.mask))]
-    small, small_mask = shown_size(relief.heights, relief.mask, cell_width)  # rendered at the size shown
     for l in geometry.FIG8_LIGHTS:
-        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l)))
-    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver")))
+        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l, background=PAPER)))
+    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver", background=PAPER)))
     return contact_sheet(panels, columns=4, cell_width=cell_width)
 
 
@@ -183,27 +192,37 @@ def _lap(times: dict, name: str, since: float) -> float:
 
 def _write(relief: Relief, folder, run: RunConfig, source: str | None,
            startup_s: float | None = None) -> tuple[list[Path], dict]:
-    from .export import export_relief
+    from .export import export_solid, ordered_top, relief_solid, write_heightmap
     from .render.shade import render_relief
 
     t0 = time.perf_counter()
     files: dict[str, float] = {}  # seconds per file, making its picture or mesh included
-    with atomic_dir(folder) as tmp:
-        picture = render_relief(relief.heights, relief.mask, material="gold", light=geometry.RENDER_LIGHT)
-        _lap(files, "render.png", t0)
+    with atomic_dir(folder, replaces=OUTPUT_NAMES) as tmp:
+        # The solid as ordered (outline, rim, legends; a die as a die) is built once: its proof is
+        # render.png, its top in mm is relief_mm.png, and relief.stl is made from it.
+        solid = relief_solid(relief.heights, relief.mask, run.export)
+        _lap(files, "solid", t0)
+        t = time.perf_counter()
+        ordered = ordered_top(solid)
+        picture = render_relief(*ordered, material="gold", light=geometry.RENDER_LIGHT, background=PAPER)
+        _lap(files, "render.png", t)
         scale = write_height_files(tmp, relief.heights, picture, files)
+        t = time.perf_counter()
+        mm_scale = write_heightmap(solid, tmp / "relief_mm.png")
+        _lap(files, "relief_mm.png", t)
         extra = {"npr": relief.config.use_npr, "affine_photo_to_height": np.asarray(relief.affine).tolist(),
-                 "landmarks_photo_px": np.asarray(relief.landmarks).round(2).tolist(), "mesh": None}
+                 "landmarks_photo_px": np.asarray(relief.landmarks).round(2).tolist(), "mesh": None,
+                 "relief_mm": {**mm_scale, "path": "relief_mm.png"}, "clearance_mm": solid.clearance_mm}
         if relief.config.method == "image-match":  # the lights its shading was designed for
             extra["design_lights"] = np.asarray(relief.lights, np.float64).round(6).tolist()
         if run.mesh:
             t = time.perf_counter()
-            stats = export_relief(relief.heights, relief.mask, tmp / "relief.stl", run.export)
+            stats = export_solid(solid, tmp / "relief.stl", run.export, build_s=files["solid"])
             _lap(files, "relief.stl", t)
             extra["mesh"] = {**stats, "path": "relief.stl"}  # the file's final name, not the temporary folder's
         if run.sheet:
             t = time.perf_counter()
-            write_png(tmp / "sheet.png", relief_sheet(relief, picture))
+            write_png(tmp / "sheet.png", relief_sheet(relief, picture, ordered=ordered))
             _lap(files, "sheet.png", t)
         # The whole wall time: the process's start-up (interpreter, imports, reading the photo) when the
         # caller measured it, the stages, and the outputs (report.json's own write, the last, excluded).

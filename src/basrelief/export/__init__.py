@@ -10,8 +10,8 @@ trimesh is imported only for the formats it writes and for the quadric path.
 """
 
 from .decimate import decimate, deviation, rasterize_top
-from .formats import export_relief, read_binary_stl, write_heightmap, write_mesh
+from .formats import export_relief, export_solid, ordered_top, read_binary_stl, write_heightmap, write_mesh
 from .mesh import Lattice, ReliefSolid, relief_solid, simplified, solid_checks
 
-__all__ = ["relief_solid", "simplified", "export_relief", "decimate", "deviation", "rasterize_top",
+__all__ = ["relief_solid", "simplified", "export_relief", "export_solid", "ordered_top", "decimate", "deviation", "rasterize_top",
            "write_mesh", "read_binary_stl", "write_heightmap", "solid_checks", "Lattice", "ReliefSolid"]

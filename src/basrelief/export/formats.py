@@ -110,6 +110,15 @@ def heightmap_mm(solid: ReliefSolid) -> np.ndarray:
     return np.where(np.isfinite(z), np.clip(z, 0.0, None), 0.0)
 
 
+def ordered_top(solid: ReliefSolid) -> tuple[np.ndarray, np.ndarray]:
+    """The solid's top as a height field in its lattice's pixel units (what a render shades), and where
+    the solid is: the plaque, the coin with its rim and legends, or the die, as ordered."""
+    top = reference_top(solid)
+    inside = np.isfinite(top)
+    z = np.where(inside, top - solid.base_mm, 0.0) / solid.lattice.spacing
+    return z.astype(np.float32), inside
+
+
 def heightmap_scale(solid: ReliefSolid, z: np.ndarray) -> dict:
     """The sidecar: ``min``/``max``/``per_level`` (what :func:`basrelief.imageio.read_height` maps
     16-bit levels back through) and the physical scale a CNC package asks for."""
@@ -168,22 +177,29 @@ def reduce(solid: ReliefSolid, cfg: ExportConfig) -> tuple[tuple[np.ndarray, np.
 
 def export_relief(heights: np.ndarray, mask: np.ndarray | None, path: str | os.PathLike,
                   cfg: ExportConfig = ExportConfig()) -> dict:
-    """Build the solid of ``cfg``, simplify or decimate it as asked (:func:`reduce`), and write it to
-    ``path`` (format from the extension).
-
-    Returns the stats: path, format, triangles, vertices, size_mm (bounding box), volume_mm3,
-    watertight, mm_per_pixel, depth_mm, and for a reduced mesh its measured deviation (max and RMS
-    mm on the height field's grid). A height map is written from the full-resolution surface.
-    """
-    kind = output_kind(path)
-    times: dict[str, float] = {}
+    """Build the solid of ``cfg`` (:func:`~basrelief.export.mesh.relief_solid`) and write it
+    (:func:`export_solid`); returns the stats."""
+    output_kind(path)
     t = time.perf_counter()
     solid = relief_solid(heights, mask, cfg)
-    times["build_s"] = time.perf_counter() - t
+    return export_solid(solid, path, cfg, build_s=time.perf_counter() - t)
+
+
+def export_solid(solid: ReliefSolid, path: str | os.PathLike, cfg: ExportConfig, build_s: float = 0.0) -> dict:
+    """Simplify or decimate ``solid`` as ``cfg`` asks (:func:`reduce`), and write it to ``path`` (format
+    from the extension).
+
+    Returns the stats: path, format, triangles, vertices, size_mm (bounding box), volume_mm3,
+    watertight, mm_per_pixel, depth_mm, a coin's clearance under its rim, and for a reduced mesh its
+    measured deviation (max and RMS mm on the height field's grid). A height map is written from the
+    full-resolution surface.
+    """
+    kind = output_kind(path)
+    times: dict[str, float] = {"build_s": build_s}
     stats: dict = {"path": str(path), "format": Path(path).suffix.lower().lstrip("."), "shape": cfg.shape,
                    "die": cfg.die, "mm_per_pixel": solid.lattice.spacing, "depth_mm": solid.depth_mm,
                    "base_mm": solid.base_mm, "top_mm": solid.top_mm, "rim_height_mm": solid.rim_height_mm,
-                   "deviation": None, "max_error_mm": cfg.max_error_mm}
+                   "clearance_mm": solid.clearance_mm, "deviation": None, "max_error_mm": cfg.max_error_mm}
     vertices, faces = solid.vertices, solid.faces
     if kind == "heightmap":
         t = time.perf_counter()

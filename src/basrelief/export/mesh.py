@@ -297,7 +297,7 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
     if mask is None:
         mask = np.ones(h.shape, bool)
     centre, radius_px = portrait_circle(mask)
-    s_img = layout.portrait / radius_px
+    s_img = layout.portrait / (radius_px + 1.0)  # bilinear sampling spreads the disc's edge one pixel further
     truncated = mask & disc(h.shape, centre, radius_px)
     rel_img = shapes.foreground_relief(h, truncated if truncated.any() else mask, cfg.blend_mm / s_img,
                                        border_is_edge=True)
