@@ -193,3 +193,47 @@ def test_legends_on_a_plaque_and_a_bad_font_are_usage_errors(tmp_path, capsys):
               "--legend", "X", "--legend-font", str(not_a_font)])
     assert exit_.value.code == 2
     assert "not a TrueType or OpenType font" in capsys.readouterr().err
+
+
+def _ocr_box(z: np.ndarray, spacing: float, x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
+    """A straight box (mm, +y up) of a height map in mm as dark-on-white, for OCR."""
+    rows, cols = z.shape
+    ys, xs = np.linspace(y1, y0, int(30 * (y1 - y0))), np.linspace(x0, x1, int(30 * (x1 - x0)))  # 30 px/mm
+    yy, xx = np.meshgrid(ys, xs, indexing="ij")
+    v = ndimage.map_coordinates(z, [(rows - 1) / 2 - yy / spacing, (cols - 1) / 2 + xx / spacing], order=1)
+    return np.where(v > np.median(v) + 0.1, 0.0, 1.0).astype(np.float32)
+
+
+@pytest.mark.skipif(shutil.which("tesseract") is None, reason="needs Debian's tesseract-ocr (.ci/run installs it)")
+def test_the_reverse_sets_its_lines_in_the_field_under_the_emblem(tmp_path):
+    from PIL import Image, ImageDraw
+
+    logo = Image.new("RGB", (300, 200), "white")
+    ImageDraw.Draw(logo).ellipse((40, 20, 260, 180), fill="black")
+    logo.save(tmp_path / "logo.png")
+    out = tmp_path / "reverse"
+    assert main(["reverse", "-o", str(out), "--quiet", "--text", "ONE DOLLAR", "--text", "2026",
+                 "--image", str(tmp_path / "logo.png"), "--border", "beads"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["mesh"]["watertight"] and report["mesh"]["size_mm"][0] == pytest.approx(38.6, abs=1e-6)
+    assert report["clearance_mm"] >= 0
+    z = read_height(out / "relief_mm.png")
+    s = json.loads((out / "relief_mm.json").read_text())["mm_per_pixel"]
+    layout = coin_layout(38.6, 1.5, 0.5, DesignConfig(border="beads"))
+    p = layout.portrait
+    # the two lines sit in the lower half, the emblem above the centre
+    below = _ocr_box(z, s, -0.85 * p, 0.85 * p, -0.95 * p, -0.05 * p)
+    inked = np.pad((below < 0.5).any(axis=1), 1)
+    below = np.pad(below, ((1, 1), (0, 0)), constant_values=1.0)
+    starts = np.flatnonzero(inked[1:] & ~inked[:-1]) + 1
+    ends = np.flatnonzero(~inked[1:] & inked[:-1]) + 1
+    lines = [np.pad(below[a:b], 12, constant_values=1.0) for a, b in zip(starts, ends) if b - a > 10]
+    assert [_ocr(line, tmp_path, f"line{k}") for k, line in enumerate(lines)] == ["ONE DOLLAR", "2026"]
+    rows, cols = z.shape
+    emblem = z[: rows // 2 - int(0.1 * p / s), cols // 2 - int(0.2 * p / s): cols // 2 + int(0.2 * p / s)]
+    assert np.percentile(emblem, 60) > np.median(z) + 0.5 * report["mesh"]["depth_mm"]
+
+
+def test_a_reverse_with_nothing_to_show_is_a_usage_error(tmp_path, capsys):
+    assert main(["reverse", "-o", str(tmp_path / "r")]) == 2
+    assert "--text" in capsys.readouterr().err and not (tmp_path / "r").exists()

@@ -375,6 +375,8 @@ class DesignConfig:
     legend_font: str = ""  # a TTF/OTF file; "" = the bundled Roman capitals (Quattrocento, OFL)
     border: str = "none"  # beads, denticles or a line inside the rim
     field: str = "flat"  # flat, or basin: dished, lowest at the centre, as mints strike large coins
+    inscription: tuple[str, ...] = ()  # lines set straight in the portrait's place (a reverse: ONE DOLLAR, 2026)
+    inscription_at: float = 0.0  # the inscription's middle, in radii of the portrait's disc above the centre
 
     def __post_init__(self):
         check(self.legend_style in LEGEND_STYLES,
@@ -383,18 +385,24 @@ class DesignConfig:
         check(self.field in FIELDS, f"field must be one of {', '.join(FIELDS)}, got {self.field!r}")
         check(self.legend_mm is None or 0 < self.legend_mm < 1e6,
               f"legend_mm must be positive, got {self.legend_mm}")
-        for name in ("legend", "legend_bottom"):
-            text = getattr(self, name)
-            check(isinstance(text, str) and "\n" not in text, f"{name} must be one line of text, got {text!r}")
+        for text in (self.legend, self.legend_bottom, *self.inscription):
+            check(isinstance(text, str) and "\n" not in text, f"a legend or inscription must be one line of text, "
+                                                               f"got {text!r}")
+        check(-1 < self.inscription_at < 1, f"inscription_at must be within the disc (-1, 1), got {self.inscription_at}")
 
     @property
     def legends(self) -> bool:
         return bool(self.legend.strip() or self.legend_bottom.strip())
 
     @property
+    def coin_only(self) -> bool:
+        """Legends, a border or a basin: parts of a coin's rings."""
+        return self.legends or self.border != "none" or self.field != "flat"
+
+    @property
     def plain(self) -> bool:
-        """Nothing to set: no legend, no border, a flat field (the coin as before designs existed)."""
-        return not self.legends and self.border == "none" and self.field == "flat"
+        """Nothing to set: the portrait alone on a flat field."""
+        return not self.coin_only and not any(t.strip() for t in self.inscription)
 
 
 @dataclass(frozen=True)
@@ -437,7 +445,7 @@ class ExportConfig:
             side = self.size_mm / self.grid_mm
             check(side <= 8192, f"grid_mm {self.grid_mm} gives {side:.0f} grid cells across {self.size_mm} mm; "
                                  f"the finest allowed is {self.size_mm / 8192:.4g} mm (8192 cells)")
-        check(self.shape == "coin" or self.design.plain,
+        check(self.shape == "coin" or not self.design.coin_only,
               f"legends, borders and a basin field are set inside a coin's rim; a {self.shape} has none "
               "(use shape coin)")
         if self.shape == "coin":

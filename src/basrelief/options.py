@@ -147,8 +147,8 @@ OPTIONS: tuple[Option, ...] = (
     Option("field", str, "flat", "coin: the field around the portrait, flat or a basin (dished, lowest at the "
            "centre)", MESH, FIELDS),
 )
-DESIGN_FIELDS = tuple(f.name for f in dataclasses.fields(DesignConfig))
 BY_NAME = {o.name: o for o in OPTIONS}
+DESIGN_FIELDS = tuple(f.name for f in dataclasses.fields(DesignConfig) if f.name in BY_NAME)  # reverse sets the rest
 
 
 @dataclass(frozen=True)

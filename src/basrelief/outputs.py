@@ -190,10 +190,31 @@ def _lap(times: dict, name: str, since: float) -> float:
     return now
 
 
+def write_solid_files(folder: Path, solid, cfg, times: dict, mesh: bool = True):
+    """The files of a solid as ordered: ``render.png`` (its proof in gold under the paper's light; not
+    written here, returned for the caller's other files), ``relief_mm.png`` and ``relief_mm.json`` (its top in
+    mm, for CNC), and ``relief.stl`` unless ``mesh`` is off. Returns the top as a height field and where
+    the solid is (for more pictures), the proof, and the report's entries."""
+    from .export import export_solid, ordered_top, write_heightmap
+    from .render.shade import render_relief
+
+    t = time.perf_counter()
+    ordered = ordered_top(solid)
+    picture = render_relief(*ordered, material="gold", light=geometry.RENDER_LIGHT, background=PAPER)
+    t = _lap(times, "render.png", t)
+    extra = {"relief_mm": {**write_heightmap(solid, folder / "relief_mm.png"), "path": "relief_mm.png"},
+             "clearance_mm": solid.clearance_mm, "mesh": None}
+    t = _lap(times, "relief_mm.png", t)
+    if mesh:
+        stats = export_solid(solid, folder / "relief.stl", cfg, build_s=times.get("solid", 0.0))
+        _lap(times, "relief.stl", t)
+        extra["mesh"] = {**stats, "path": "relief.stl"}  # the file's final name, not the temporary folder's
+    return ordered, picture, extra
+
+
 def _write(relief: Relief, folder, run: RunConfig, source: str | None,
            startup_s: float | None = None) -> tuple[list[Path], dict]:
-    from .export import export_solid, ordered_top, relief_solid, write_heightmap
-    from .render.shade import render_relief
+    from .export import relief_solid
 
     t0 = time.perf_counter()
     files: dict[str, float] = {}  # seconds per file, making its picture or mesh included
@@ -202,24 +223,12 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None,
         # render.png, its top in mm is relief_mm.png, and relief.stl is made from it.
         solid = relief_solid(relief.heights, relief.mask, run.export)
         _lap(files, "solid", t0)
-        t = time.perf_counter()
-        ordered = ordered_top(solid)
-        picture = render_relief(*ordered, material="gold", light=geometry.RENDER_LIGHT, background=PAPER)
-        _lap(files, "render.png", t)
+        ordered, picture, solid_extra = write_solid_files(tmp, solid, run.export, files, mesh=run.mesh)
         scale = write_height_files(tmp, relief.heights, picture, files)
-        t = time.perf_counter()
-        mm_scale = write_heightmap(solid, tmp / "relief_mm.png")
-        _lap(files, "relief_mm.png", t)
         extra = {"npr": relief.config.use_npr, "affine_photo_to_height": np.asarray(relief.affine).tolist(),
-                 "landmarks_photo_px": np.asarray(relief.landmarks).round(2).tolist(), "mesh": None,
-                 "relief_mm": {**mm_scale, "path": "relief_mm.png"}, "clearance_mm": solid.clearance_mm}
+                 "landmarks_photo_px": np.asarray(relief.landmarks).round(2).tolist(), **solid_extra}
         if relief.config.method == "image-match":  # the lights its shading was designed for
             extra["design_lights"] = np.asarray(relief.lights, np.float64).round(6).tolist()
-        if run.mesh:
-            t = time.perf_counter()
-            stats = export_solid(solid, tmp / "relief.stl", run.export, build_s=files["solid"])
-            _lap(files, "relief.stl", t)
-            extra["mesh"] = {**stats, "path": "relief.stl"}  # the file's final name, not the temporary folder's
         if run.sheet:
             t = time.perf_counter()
             write_png(tmp / "sheet.png", relief_sheet(relief, picture, ordered=ordered))

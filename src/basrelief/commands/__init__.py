@@ -33,6 +33,8 @@ COMMANDS: dict[str, Command] = {
     "render": Command("render", "Render a height map as a metal relief (or a false-colour height map) into a PNG"),
     "mesh": Command("mesh", "Turn a height map into a watertight solid (STL/OBJ/PLY/GLB/3MF) or a height map in mm, "
                             "for a mint, CNC or printer"),
+    "reverse": Command("reverse", "Make a coin's other side: lines of text and an emblem in the field, with the same "
+                                  "outline, rim, border and legends (STL, mm height map, proof)."),
     "train": Command("train", "Retrain the learned image mapping (one network per light) from rendered 3D heads; "
                               "prints validation metrics."),
     "template": Command("template", "Regenerate the template assets: assets/template/head_landmarks.npz (the template "

@@ -18,6 +18,7 @@ from .borders import BORDERS
 from .layout import BASIN_SHARE, LETTER_RELIEF, CoinLayout
 from .lettering import arc_span, on_arc, set_line
 from .profile import LETTER_DRAFT_DEG, drafted
+from .reverse import inscription_heights
 
 LETTER_PX = 2.0  # letters are drawn this many times finer than the coin's grid
 MAX_SPAN = math.radians(330)  # a lone legend may run almost all the way round
@@ -70,18 +71,24 @@ def _check_spans(reach: dict[bool, float], design: DesignConfig) -> None:
                           f"the {math.degrees(MAX_SPAN):.0f} it may have; shorten it or lower legend_mm")
 
 
-def design_heights(xy: np.ndarray, layout: CoinLayout, design: DesignConfig, depth_mm: float, grid_mm: float,
-                   mirror: bool = False) -> np.ndarray:
-    """The design's heights (mm) at the points ``xy`` (n, 2; mm from the centre, +y up the picture):
-    the field, plus the border, plus raised letters or minus incuse ones. ``mirror``: the die's,
-    evaluated at ``(-x, y)``."""
+def design_heights(xy: np.ndarray, design: DesignConfig, layout: CoinLayout | None, disc_r: float, size_mm: float,
+                   depth_mm: float, grid_mm: float, mirror: bool = False) -> np.ndarray:
+    """The design's heights (mm) at the points ``xy`` (n, 2; mm from the centre, +y up the picture): the
+    field, plus the border, plus raised letters or minus incuse ones, plus an inscription in the disc of
+    ``disc_r`` (a coin's ``layout`` gives the rings; None for a plaque's outline). ``depth_mm`` is the
+    relief's; ``mirror``: the die's, evaluated at ``(-x, y)``."""
     if mirror:
         xy = xy * np.array([-1.0, 1.0])
-    out = field_heights(xy, layout, design, depth_mm)
     height = letter_height(depth_mm)
-    if layout.border is not None:
-        out = out + BORDERS[design.border](xy, layout.border, height)
-    if layout.legend is not None:
-        letters = drafted(legend_distance(xy, layout, design, grid_mm), height, LETTER_DRAFT_DEG)
-        out = out + (letters if design.legend_style == "raised" else -letters)
+    out = np.zeros(len(xy))
+    if layout is not None:
+        out = out + field_heights(xy, layout, design, depth_mm)
+        if layout.border is not None:
+            out = out + BORDERS[design.border](xy, layout.border, height)
+        if layout.legend is not None:
+            letters = drafted(legend_distance(xy, layout, design, grid_mm), height, LETTER_DRAFT_DEG)
+            out = out + (letters if design.legend_style == "raised" else -letters)
+    if any(t.strip() for t in design.inscription):
+        out = out + inscription_heights(xy, design.inscription, disc_r, design.inscription_at, size_mm, height,
+                                        grid_mm, design.legend_font or None)
     return out

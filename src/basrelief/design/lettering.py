@@ -45,6 +45,7 @@ class SetLine:
     centres_mm: np.ndarray  # each letter's centre along the set line, from the line's middle
     baseline_px: float  # the baseline's row in the atlas
     px_per_mm: float
+    cap_mm: float
 
 
 @functools.lru_cache(maxsize=8)
@@ -87,7 +88,7 @@ def set_line(text: str, cap_mm: float, px_per_mm: float, font_path: str | Path |
     pad = PAD * cap_px
     letters = [(x + font.getlength(ch) / 2, ch) for x, ch in zip(pen, text) if not ch.isspace()]
     if not letters:
-        return SetLine(np.full((1, 1), FAR, np.float32), np.zeros((0, 2)), np.zeros(0), 0.0, px_per_mm)
+        return SetLine(np.full((1, 1), FAR, np.float32), np.zeros((0, 2)), np.zeros(0), 0.0, px_per_mm, cap_mm)
     halves = np.array([font.getlength(ch) / 2 + pad for _, ch in letters])
     starts = np.concatenate([[0.0], np.cumsum(2 * np.ceil(halves))])
     height = int(math.ceil(cap_px + 2 * pad))
@@ -103,7 +104,7 @@ def set_line(text: str, cap_mm: float, px_per_mm: float, font_path: str | Path |
     centres = np.array([c for c, _ in letters])
     cells = np.column_stack([starts[:-1] + np.ceil(halves), halves])
     return SetLine(atlas.astype(np.float32), cells, (centres - (centres[0] + centres[-1]) / 2) / px_per_mm,
-                   baseline, px_per_mm)
+                   baseline, px_per_mm, cap_mm)
 
 
 def _wrapped(a: np.ndarray) -> np.ndarray:
@@ -132,22 +133,47 @@ def on_arc(line: SetLine, xy: np.ndarray, baseline_r: float, mid_r: float, top: 
     near = np.flatnonzero((t >= angles[0] - reach) & (t <= angles[-1] + reach))
     first = np.clip(np.searchsorted(angles, t[near]) - 1, 0, n - 1)  # the letter at or before each point
     for g in (first, np.minimum(first + 1, n - 1)):
-        d = _letter_distance(line, g, xy[near], baseline_r, angles, top)
+        psi = (np.pi / 2 - angles[g]) if top else (angles[g] - np.pi / 2)  # the letter's polar angle
+        er = np.stack([np.cos(psi), np.sin(psi)], axis=1)
+        right = np.stack([np.sin(psi), -np.cos(psi)], axis=1) * (1 if top else -1)
+        up = er if top else -er
+        rel = xy[near] - baseline_r * er  # from the letter's foot, in its upright frame
+        u = rel[:, 0] * right[:, 0] + rel[:, 1] * right[:, 1]
+        v = rel[:, 0] * up[:, 0] + rel[:, 1] * up[:, 1]
+        out[near] = np.maximum(out[near], letter_distance(line, g, u, v))
+    return out
+
+
+def on_line(line: SetLine, xy: np.ndarray, baseline_y: float, centre_x: float = 0.0) -> np.ndarray:
+    """The signed distance (mm) of points ``xy`` to the line set straight, centred on ``centre_x``, its
+    baseline at ``baseline_y`` (an inscription in the field)."""
+    out = np.full(len(xy), FAR, np.float32)
+    n = len(line.centres_mm)
+    if not n:
+        return out
+    x = xy[:, 0] - centre_x
+    reach = float(line.cells_px[:, 1].max()) / line.px_per_mm
+    near = np.flatnonzero((x >= line.centres_mm[0] - reach) & (x <= line.centres_mm[-1] + reach))
+    first = np.clip(np.searchsorted(line.centres_mm, x[near]) - 1, 0, n - 1)
+    for g in (first, np.minimum(first + 1, n - 1)):
+        d = letter_distance(line, g, x[near] - line.centres_mm[g], xy[near, 1] - baseline_y)
         out[near] = np.maximum(out[near], d)
     return out
 
 
-def _letter_distance(line: SetLine, g: np.ndarray, xy: np.ndarray, baseline_r: float, angles: np.ndarray,
-                     top: bool) -> np.ndarray:
-    """The signed distance of each point to letter ``g[i]``, in that letter's upright frame on the arc."""
-    psi = (np.pi / 2 - angles[g]) if top else (angles[g] - np.pi / 2)  # the letter's polar angle
-    er = np.stack([np.cos(psi), np.sin(psi)], axis=1)
-    right = np.stack([np.sin(psi), -np.cos(psi)], axis=1) * (1 if top else -1)
-    up = er if top else -er
-    rel = xy - baseline_r * er
-    u = (rel[:, 0] * right[:, 0] + rel[:, 1] * right[:, 1]) * line.px_per_mm
-    v = (rel[:, 0] * up[:, 0] + rel[:, 1] * up[:, 1]) * line.px_per_mm
+def line_width_mm(line: SetLine) -> float:
+    """The set line's width from its first letter's left to its last letter's right side (mm)."""
+    if not len(line.centres_mm):
+        return 0.0
+    halves = line.cells_px[:, 1] / line.px_per_mm - PAD * line.cap_mm  # the cells' margins are not the letters'
+    return float(line.centres_mm[-1] - line.centres_mm[0] + halves[0] + halves[-1])
+
+
+def letter_distance(line: SetLine, g: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The signed distance of points to letter ``g[i]``, given in that letter's frame: ``u`` mm to the
+    right of its centre, ``v`` mm above its baseline."""
+    u_px, v_px = u * line.px_per_mm, v * line.px_per_mm
     centre, half = line.cells_px[g, 0], line.cells_px[g, 1]
-    d = ndimage.map_coordinates(line.atlas, np.stack([line.baseline_px - v, centre + u]), order=1,
+    d = ndimage.map_coordinates(line.atlas, np.stack([line.baseline_px - v_px, centre + u_px]), order=1,
                                 mode="constant", cval=FAR, prefilter=False)
-    return np.where(np.abs(u) < half - 1, d, FAR)  # not into the next cell of the atlas
+    return np.where(np.abs(u_px) < half - 1, d, FAR)  # not into the next cell of the atlas

@@ -35,6 +35,7 @@ CURVE_CLEARANCE = 0.3
 # A curved outline needs this many grid steps from its centre to its nearest point to be a curve at
 # all (about 20 points round it); coarser, it is refused rather than built as a polygon of a few cells.
 MIN_CURVE_STEPS = 3
+DISC_SHARE = 0.9  # a plaque's inscription is set in the disc of this share of its shorter side
 
 
 @dataclass(frozen=True)
@@ -351,11 +352,14 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     scale = depth / (hi - lo) if hi > lo else 0.0
     rel = (rel - lo) * scale
     rel_o = None if outline is None else np.clip((outline[1] - lo) * scale, 0.0, None)
-    if cfg.shape == "coin" and not cfg.design.plain:
-        layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+    if not cfg.design.plain:
         gx, gy = np.meshgrid(lattice.xs, lattice.ys)
-        inside = used & (np.hypot(gx, gy) < layout.rim_inner)
-        rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), layout, cfg.design, depth,
+        layout, disc_r, inside = None, min(lattice.extent_mm) / 2 * DISC_SHARE, used
+        if cfg.shape == "coin":
+            layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+            disc_r, inside = layout.portrait, used & (np.hypot(gx, gy) < layout.rim_inner)
+        rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), cfg.design, layout, disc_r,
+                                      cfg.size_mm, cfg.relief_depth_mm if not rim_h else min(cfg.relief_depth_mm, rim_h),
                                       lattice.spacing, mirror=cfg.die)
     sunk = max(0.0, -float(rel[used].min()))  # incuse letters and a basin reach below the field
     top_rel = max(float(rel[used].max()), rim_h)
