@@ -107,7 +107,7 @@ def test_the_die_is_the_mirrored_incuse_relief(shape):
     assert np.nanmin(zd) == pytest.approx(die.base_mm, abs=1e-9)  # cut down to the base, no deeper
     if shape == "coin":  # the rim became a groove of the rim's height
         r = np.hypot(*np.meshgrid(die.lattice.xs, die.lattice.ys))
-        groove = (r > cfg.diameter_mm / 2 - cfg.rim_mm / 2) & (r < cfg.diameter_mm / 2 - 0.05)
+        groove = (r > cfg.diameter_mm / 2 - cfg.rim_width_mm / 2) & (r < cfg.diameter_mm / 2 - 0.05)
         np.testing.assert_allclose(zd[groove], die.top_mm - 1.0, atol=1e-9)
 
 
@@ -116,7 +116,7 @@ def test_coin_field_is_flat_inside_the_rim_and_the_face_fits_inside_it():
     solid = relief_solid(HEIGHTS, MASK, cfg)
     z = rasterize_top(solid.mesh.vertices, solid.mesh.faces, solid.lattice)
     r = np.hypot(*np.meshgrid(solid.lattice.xs, solid.lattice.ys))
-    inner = cfg.diameter_mm / 2 - cfg.rim_mm
+    inner = cfg.diameter_mm / 2 - cfg.rim_width_mm
     field = (r > inner - cfg.margin_mm) & (r < inner)  # the margin: between the foreground and the rim
     np.testing.assert_allclose(z[field], cfg.base_mm, atol=1e-9)
     relief = z[r < inner] - cfg.base_mm

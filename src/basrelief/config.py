@@ -22,6 +22,7 @@ MAX_PIXELS = 40_000_000  # larger photos are refused before they are decoded
 # The mesh's default simplification bound (mm): a hundredth of a millimetre is below what a printer's
 # layer or a cutter's step resolves, and brings a 60 mm plaque from 1.19 M triangles (59 MB) to ~51 k (2.6 MB).
 MAX_ERROR_MM = 0.01
+COIN_RIM_MM = 1.5  # a coin's rim width when none is asked
 FRAME_SIDE_LIMITS = (64, 2048)  # a working frame's side, at the doors (command line, batch, web)
 
 
@@ -415,7 +416,7 @@ class ExportConfig:
     depth_mm: float | None = None  # highest relief above the field; None: width (or diameter) / width_to_depth
     width_to_depth: float = WIDTH_TO_DEPTH  # the paper's 50:1; a run sets it to its relief's ratio
     base_mm: float = 2.0  # solid below the field
-    rim_mm: float = 1.5  # coin: rim width
+    rim_mm: float | None = None  # the rim's width: a coin's (None: COIN_RIM_MM), a plaque's raised frame (None: none)
     rim_height_mm: float | None = None  # coin: rim above the field; None: the relief depth (protects it)
     margin_mm: float = 0.5  # coin: gap between the relief's foreground and the rim
     blend_mm: float = 0.5  # heights fade to the field over this distance inside the mask's silhouette (0: a step)
@@ -428,10 +429,10 @@ class ExportConfig:
 
     def __post_init__(self):
         check(self.shape in OUTLINES, f"shape must be one of {', '.join(OUTLINES)}, got {self.shape!r}")
-        for name in ("width_mm", "diameter_mm", "width_to_depth", "base_mm", "rim_mm"):
+        for name in ("width_mm", "diameter_mm", "width_to_depth", "base_mm"):
             v = getattr(self, name)
             check(v > 0 and v < 1e6, f"{name} must be positive (and finite), got {v}")
-        for name in ("depth_mm", "rim_height_mm", "grid_mm"):
+        for name in ("depth_mm", "rim_height_mm", "grid_mm", "rim_mm"):
             v = getattr(self, name)
             check(v is None or (v > 0 and v < 1e6), f"{name} must be positive (and finite), got {v}")
         v = self.max_error_mm
@@ -449,9 +450,16 @@ class ExportConfig:
               f"legends, borders and a basin field are set inside a coin's rim; a {self.shape} has none "
               "(use shape coin)")
         if self.shape == "coin":
-            check(self.diameter_mm / 2 - self.rim_mm - self.margin_mm > 0,
-                   f"a {self.diameter_mm} mm coin leaves no room inside a {self.rim_mm} mm rim "
+            check(self.diameter_mm / 2 - self.rim_width_mm - self.margin_mm > 0,
+                   f"a {self.diameter_mm} mm coin leaves no room inside a {self.rim_width_mm} mm rim "
                    f"and a {self.margin_mm} mm margin")
+
+    @property
+    def rim_width_mm(self) -> float:
+        """The rim's width: as given, else a coin's :data:`COIN_RIM_MM`; 0 for a plaque without a frame."""
+        if self.rim_mm is not None:
+            return self.rim_mm
+        return COIN_RIM_MM if self.shape == "coin" else 0.0
 
     @property
     def size_mm(self) -> float:

@@ -251,6 +251,18 @@ def _sidecar_scale(side: Path) -> tuple[float, float]:
     return lo, hi
 
 
+def mm_per_pixel(path: str | os.PathLike) -> float | None:
+    """The grid spacing a height map in millimetres declares in its ``.json`` sidecar (what ``basrelief
+    mesh -o MAP.png|.tif`` and ``relief_mm.png`` carry), or None for a map in pixel units."""
+    side = Path(path).with_suffix(".json")
+    try:
+        scale = json.loads(side.read_text())
+        step = float(scale["mm_per_pixel"]) if scale.get("units") == "mm" else None
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return None
+    return step if step is not None and np.isfinite(step) and step > 0 else None
+
+
 def read_height(path: str | os.PathLike, *, max_pixels: int = MAX_PIXELS) -> np.ndarray:
     """Read a height or depth map as float32, in its own units.
 

@@ -124,8 +124,10 @@ OPTIONS: tuple[Option, ...] = (
     _export_option("diameter_mm", "coin diameter (the same as size_mm)", web=False),
     _export_option("depth_mm", "highest relief above the field (default: the width or diameter / ratio)"),
     _export_option("base_mm", "solid below the field"),
-    _export_option("rim_mm", "coin rim width"),
-    _export_option("rim_height_mm", "coin rim height above the field (default: the relief depth)"),
+    _export_option("rim_mm", "the rim's width: a coin's (default 1.5), or a raised frame round a rectangle or an "
+                             "ellipse (default: none)"),
+    _export_option("rim_height_mm", "rim or frame height above the field (default: the relief depth); the relief "
+                                    "stays below it"),
     _export_option("margin_mm", "coin: gap between the relief and the rim", zero=True),
     _export_option("blend_mm", "the relief fades into the field over this width inside its outline", zero=True),
     _export_option("grid_mm", "top-surface grid spacing (default: one height-map pixel)"),

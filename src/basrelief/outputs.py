@@ -221,7 +221,7 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None,
     with atomic_dir(folder, replaces=OUTPUT_NAMES) as tmp:
         # The solid as ordered (outline, rim, legends; a die as a die) is built once: its proof is
         # render.png, its top in mm is relief_mm.png, and relief.stl is made from it.
-        solid = relief_solid(relief.heights, relief.mask, run.export)
+        solid = relief_solid(relief.heights, None, run.export)  # as `mesh` sizes height.tiff: shapes.standing
         _lap(files, "solid", t0)
         ordered, picture, solid_extra = write_solid_files(tmp, solid, run.export, files, mesh=run.mesh)
         scale = write_height_files(tmp, relief.heights, picture, files)

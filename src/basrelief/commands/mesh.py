@@ -17,18 +17,22 @@ HELP = COMMANDS[NAME].help
 def add_arguments(p) -> None:
     p.add_argument("height", metavar="HEIGHT", help="height map: float TIFF, or 16-bit PNG with its .json sidecar")
     p.add_argument("-o", "--output", required=True, metavar="OUT.stl",
-                   help="file to write; format from the extension: .stl .obj .ply .glb .3mf, or .png/.tif height map in mm")
+                   help="file to write; format from the extension: .stl .obj .ply .3mf (in mm, as slicers take them), "
+                        ".glb (in metres, glTF's unit), or .png/.tif height map in mm")
     add_options(p, ("mesh",))
     p.add_argument("--mask", default=None, metavar="MASK.png", help="foreground picture, white = relief")
 
 
 def _stats_lines(stats: dict) -> list[str]:
     sx, sy, sz = stats["size_mm"]
-    lines = [f"wrote {stats['path']}: {stats['triangles']:,} triangles, {sx:.3f} x {sy:.3f} x {sz:.3f} mm, "
+    lines = [f"wrote {stats['path']}: {stats['triangles']:,} triangles, {sx:.3f} x {sy:.3f} x {sz:.3f} mm"
+             + (" (stored in metres, glTF's unit)" if stats.get("format") == "glb" else "") + ", "
              f"{'watertight' if stats['watertight'] else 'NOT watertight'}, volume {stats['volume_mm3']:.1f} mm^3"]
     dev = stats.get("deviation")
     if dev:
-        how = "simplified within the bound" if stats.get("method") == "rtin" else "decimated"
+        how = ("decimated" if stats.get("method") == "quadric" else
+               f"fitted to the triangle budget on a {stats['grid_mm']:.3f} mm grid" if "grid_mm" in stats
+               else "simplified within the bound")
         lines.append(f"{how} from {stats['original_triangles']:,} triangles: deviation max {dev['max_mm']:.4f} mm, "
                      f"RMS {dev['rms_mm']:.5f} mm over {dev['points']:,} grid points"
                      + (f"; outline moved in by up to {dev['uncovered_mm']:.3f} mm" if dev["uncovered"] else ""))

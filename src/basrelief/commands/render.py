@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..config import RenderConfig
 from ..errors import ConfigError
 from ..geometry import parse_vector
@@ -13,7 +15,8 @@ HELP = COMMANDS[NAME].help
 
 
 def add_arguments(p) -> None:
-    p.add_argument("height", metavar="HEIGHT", help="height map: float TIFF, or 16-bit PNG with its .json sidecar")
+    p.add_argument("height", metavar="HEIGHT", help="height map: float TIFF, or 16-bit PNG with its .json sidecar "
+                                                    "(a map in mm, from `mesh -o MAP.png`, is read at its own scale)")
     p.add_argument("-o", "--output", required=True, metavar="PICTURE.png", help="picture to write (PNG)")
     p.add_argument("--material", choices=("gold", "silver", "bronze", "plain"), default=RenderConfig.material,
                    help="surface: Cook-Torrance metals, or 'plain' grey Lambert (default: %(default)s)")
@@ -40,7 +43,7 @@ def _view(text: str) -> tuple[float, float]:
 
 
 def run(args) -> int:
-    from ..imageio import read_height, write_png
+    from ..imageio import mm_per_pixel, read_height, write_png
     from ..render.colormap import height_colormap
     from ..render.shade import render_relief
 
@@ -50,6 +53,10 @@ def run(args) -> int:
         raise ConfigError(f"--light: {exc}") from None
     cfg = RenderConfig(material=args.material, light=light, view=_view(args.view))
     heights = read_height(args.height)
+    step = mm_per_pixel(args.height)
+    if step is not None:  # a map in mm: shaded in its own pixels, or it would be rendered ~20x too flat
+        heights = heights / np.float32(step)
+        progress(args, f"{args.height}: heights in mm, {step:.4g} mm per pixel (from its .json)")
     mask = None if args.mask is None else read_mask(args.mask, heights.shape)
     if args.colormap:
         picture = height_colormap(heights * args.exaggerate, mask, contour_step=args.contours)

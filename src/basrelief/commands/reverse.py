@@ -36,7 +36,7 @@ def emblem_scale(cfg) -> float:
     from ..design import coin_layout
 
     if cfg.shape == "coin":
-        return coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design).portrait / ((SIDE - 1) / 2 + 1)
+        return coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design).portrait / ((SIDE - 1) / 2 + 1)
     return cfg.width_mm / (SIDE - 1)
 
 
@@ -70,7 +70,7 @@ def run(args) -> int:
                    + (f": {' / '.join(lines)}" if lines else ""))
     times: dict[str, float] = {"read": time.perf_counter() - t0}
     t = time.perf_counter()
-    solid = relief_solid(heights, None, cfg)
+    solid = relief_solid(heights, np.ones(heights.shape, bool), cfg)  # the square fills the disc, as emblem_scale says
     times["solid"] = time.perf_counter() - t
     with atomic_dir(args.output, replaces=OUTPUT_NAMES) as out:
         files: dict[str, float] = {"solid": times["solid"]}

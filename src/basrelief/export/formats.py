@@ -3,8 +3,8 @@
 The one module of :mod:`basrelief.export` that touches files; every write is atomic
 (:func:`basrelief.imageio.atomic_path`). Meshes: binary STL (written here with numpy: trimesh's is
 ~5x slower on a 2M-triangle relief), OBJ, binary PLY, GLB and 3MF through trimesh. 3MF needs the
-``lxml`` package. GLB keeps the export frame, which is glTF's own: +Y up the picture, the relief
-facing +Z. Height maps: a 16-bit grey PNG or a float32 TIFF of the top surface above the base in
+``lxml`` package. STL, OBJ, PLY and 3MF are in millimetres, as slicers expect; GLB is in metres, glTF's
+unit, and keeps the export frame, which is glTF's own: +Y up the picture, the relief facing +Z. Height maps: a 16-bit grey PNG or a float32 TIFF of the top surface above the base in
 mm (0 outside the outline), with a sidecar ``<name>.json`` giving the scale.
 """
 
@@ -92,7 +92,10 @@ def write_mesh(mesh, path: str | os.PathLike) -> Path:
     vertices, faces = mesh if isinstance(mesh, tuple) else (mesh.vertices, mesh.faces)
     if ext == ".stl":
         return write_stl(path, vertices, faces)
-    if isinstance(mesh, tuple):
+    if ext == ".glb":  # glTF's unit is the metre: a 60 mm plaque must not arrive 60 m wide in a viewer or in AR
+        mesh = as_trimesh(np.asarray(vertices, np.float64) * 1e-3, faces)
+        mesh.units = "m"
+    elif isinstance(mesh, tuple):
         mesh = as_trimesh(vertices, faces)
     try:
         with atomic_path(path) as tmp:
@@ -147,10 +150,10 @@ def reduce(solid: ReliefSolid, cfg: ExportConfig) -> tuple[tuple[np.ndarray, np.
     """The mesh ``cfg`` asks for from the full ``solid``: ``((vertices, faces), stats)``.
 
     ``max_error_mm`` > 0 alone: the top simplified within that bound (:func:`~basrelief.export.mesh.simplified`,
-    an RTIN: a fraction of a second), its deviation then measured on the full grid. ``triangles``: that
-    bound's mesh if it has no more than that many triangles, else quadric decimation to the budget
-    (:func:`~basrelief.export.decimate.decimate`, seconds; the bound then only lowers the count).
-    ``max_error_mm`` 0 (or None) without ``triangles``: every lattice triangle.
+    an RTIN: a fraction of a second), its deviation then measured on the full grid. ``triangles`` is a
+    limit: that bound's mesh if it has no more triangles, else quadric decimation to the budget
+    (:func:`~basrelief.export.decimate.decimate`, seconds) if it keeps a closed solid within it, else
+    :func:`within_budget`. ``max_error_mm`` 0 (or None) without ``triangles``: every lattice triangle.
     """
     full = (solid.vertices, solid.faces)
     if not cfg.max_error_mm and cfg.triangles is None:
@@ -168,11 +171,49 @@ def reduce(solid: ReliefSolid, cfg: ExportConfig) -> tuple[tuple[np.ndarray, np.
     from .decimate import decimate
 
     mesh, dec = decimate(solid, triangles=cfg.triangles, max_error_mm=cfg.max_error_mm or None, reference=reference)
-    stats = {"deviation": dec["deviation"], "original_triangles": dec["original_triangles"], "trials": dec["trials"],
-             "method": "quadric"}
-    if "warning" in dec:
-        stats["warning"] = dec["warning"]
-    return (np.asarray(mesh.vertices), np.asarray(mesh.faces)), stats
+    if len(mesh.faces) > cfg.triangles:  # quadric collapses could not stay closed that small: a coarser RTIN can
+        (v, f), stats = within_budget(solid, cfg.triangles, reference)
+    else:
+        (v, f) = (np.asarray(mesh.vertices), np.asarray(mesh.faces))
+        stats = {"deviation": dec["deviation"], "original_triangles": dec["original_triangles"],
+                 "trials": dec["trials"], "method": "quadric"}
+    if cfg.max_error_mm and stats["deviation"]["max_mm"] > cfg.max_error_mm:
+        stats["warning"] = (f"{len(f):,} triangles (at most {cfg.triangles:,} asked) keep the top within "
+                            f"{stats['deviation']['max_mm']:.4f} mm, not the {cfg.max_error_mm} mm asked")
+    return (v, f), stats
+
+
+COARSER = 1.4  # each try of within_budget spaces the grid this much wider
+TRIES = 16
+
+
+def within_budget(solid: ReliefSolid, triangles: int, reference: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], dict]:
+    """A closed solid of at most ``triangles``: the RTIN top at the finest grid whose walls and outline
+    leave room for it, with the smallest bound that fits (bisection), its deviation measured on the full
+    grid. Every candidate is watertight by construction (:func:`~basrelief.export.mesh.simplified`)."""
+    from dataclasses import replace
+
+    heights, mask, cfg = solid.source
+    current, spacing = solid, solid.lattice.spacing
+    for _ in range(TRIES):
+        top = solid.grid_top[np.isfinite(solid.grid_top)]
+        coarsest = simplified(current, float(np.ptp(top)) + 1.0)
+        if len(coarsest[1]) <= triangles:
+            lo, hi, best = 0.0, float(np.ptp(top)) + 1.0, coarsest
+            for _ in range(12):
+                mid = (lo + hi) / 2
+                v, f = simplified(current, mid)
+                if len(f) <= triangles:
+                    hi, best = mid, (v, f)
+                else:
+                    lo = mid
+            v, f = best
+            dev = deviation(reference, v, f, solid.lattice, solid.base_mm / 2)
+            return best, {"deviation": dev, "original_triangles": int(len(solid.faces)), "method": "rtin",
+                          "grid_mm": current.lattice.spacing, "bound_mm": hi}
+        spacing *= COARSER
+        current = relief_solid(heights, mask, replace(cfg, grid_mm=spacing, max_error_mm=None, triangles=None))
+    raise ConfigError(f"{triangles:,} triangles cannot hold a closed {cfg.shape}: ask for more (--triangles)")
 
 
 def export_relief(heights: np.ndarray, mask: np.ndarray | None, path: str | os.PathLike,

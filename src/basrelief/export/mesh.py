@@ -86,6 +86,7 @@ class ReliefSolid:
     grid_faces: int  # the first ``grid_faces`` faces are the lattice cells' triangles
     cells: np.ndarray  # (rows - 1, cols - 1) the lattice cells the top covers
     clearance_mm: float | None = None  # a rim's height over the highest point inside it; None without a rim
+    source: tuple | None = None  # (heights, mask, cfg) it was built from, to build it again on another grid
 
     @functools.cached_property
     def mesh(self):
@@ -269,11 +270,44 @@ def _curve(cells: np.ndarray, lattice: Lattice, a: float, b: float) -> tuple[np.
     return pts[order], ang[order]
 
 
+def _inset(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The field padded with bare field all round, so the relief stays inside a plaque's frame and its
+    margin while the plaque keeps the width asked: ``p`` pixels a side, with ``p >= inset / spacing``
+    once the padded field's spacing is ``width / (W + 2p - 1)``."""
+    inset = cfg.rim_width_mm + cfg.margin_mm
+    if 2 * inset >= cfg.width_mm:
+        raise ConfigError(f"a {cfg.rim_width_mm:g} mm frame and a {cfg.margin_mm:g} mm margin leave no room on a "
+                          f"{cfg.width_mm:g} mm {cfg.shape}")
+    pad = int(np.ceil(inset * (h.shape[1] - 1) / (cfg.width_mm - 2 * inset)))
+    mask = np.pad(np.ones(h.shape, bool) if mask is None else mask, pad)
+    if cfg.shape == "ellipse":  # inside the frame's inner ellipse, not just its bounding box
+        rows, cols = np.ogrid[: mask.shape[0], : mask.shape[1]]
+        a, b = (mask.shape[1] - 1) / 2 - pad, (mask.shape[0] - 1) / 2 - pad
+        mask &= ((cols - (mask.shape[1] - 1) / 2) / a) ** 2 + ((rows - (mask.shape[0] - 1) / 2) / b) ** 2 <= 1.0
+    return np.pad(h, pad), mask
+
+
+def frame_heights(x: np.ndarray, y: np.ndarray, a: float, b: float, shape: str, width: float,
+                  height: float) -> np.ndarray:
+    """A plaque's raised frame (mm): ``height`` within ``width`` of the outline (a rectangle or an ellipse
+    of half sides ``a``, ``b``), its inner flank a smoothstep as a coin rim's."""
+    if shape == "rectangle":
+        d = np.minimum(a - np.abs(x), b - np.abs(y))
+    else:  # distance to the ellipse to first order: its implicit function over its gradient's length
+        rho = np.sqrt((x / a) ** 2 + (y / b) ** 2)
+        grad = np.hypot(x / a ** 2, y / b ** 2) / np.maximum(rho, 1e-12)
+        d = (1.0 - rho) / np.maximum(grad, 1e-12)
+    flank = min(height, width / 2)
+    return height * shapes.smoothstep((width - d) / flank)
+
+
 def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
     """Lattice, its heights above the field (unnormalised), kept cells, and the outline: ``(xy, heights,
     angles)`` or None for a rectangle."""
-    H, W = h.shape
     if cfg.shape in ("rectangle", "ellipse"):
+        if cfg.rim_width_mm:
+            h, mask = _inset(h, mask, cfg)
+        H, W = h.shape
         lattice, s_img, s = _flat_lattice(h, cfg)
         rel_img = shapes.foreground_relief(h, mask, cfg.blend_mm / s_img)
         centre = ((H - 1) / 2, (W - 1) / 2)
@@ -293,7 +327,7 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
         rel_o = shapes.sample(rel_img, *_image_coords(xy[:, 0], xy[:, 1], centre, s_img), outside="nearest")
         return lattice, rel, cells, (xy, rel_o, ang)
     # coin: the portrait scaled into its disc inside the rim (and any legend), truncated by the disc's circle
-    layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+    layout = coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
     inner_r = layout.rim_inner
     if mask is None:
         mask = np.ones(h.shape, bool)
@@ -332,11 +366,12 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
     """
     h, mask = shapes.check_height_field(heights, mask)
+    source = (h, mask, cfg)
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
         mask = None if mask is None else mask[:, ::-1]
     lattice, rel, cells, outline = _surface(h, mask, cfg)
-    semi_axis = (cfg.diameter_mm / 2 - cfg.rim_mm if cfg.shape == "coin" else min(lattice.extent_mm) / 2)
+    semi_axis = (cfg.diameter_mm / 2 - cfg.rim_width_mm if cfg.shape == "coin" else min(lattice.extent_mm) / 2)
     if cells.sum() < 1 or (cfg.shape != "rectangle" and semi_axis < MIN_CURVE_STEPS * lattice.spacing):
         what = ("the foreground" if cfg.shape == "coin" and cfg.grid_mm is None
                 else f"a {h.shape[1]}x{h.shape[0]} height field" if cfg.grid_mm is None else f"grid_mm={cfg.grid_mm}")
@@ -352,11 +387,17 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     scale = depth / (hi - lo) if hi > lo else 0.0
     rel = (rel - lo) * scale
     rel_o = None if outline is None else np.clip((outline[1] - lo) * scale, 0.0, None)
+    if cfg.shape != "coin" and rim_h:
+        a, b = (e / 2 for e in lattice.extent_mm)
+        gx, gy = np.meshgrid(lattice.xs, lattice.ys)
+        rel = rel + frame_heights(gx, gy, a, b, cfg.shape, cfg.rim_width_mm, rim_h)
+        if rel_o is not None:
+            rel_o = rel_o + frame_heights(outline[0][:, 0], outline[0][:, 1], a, b, cfg.shape, cfg.rim_width_mm, rim_h)
     if not cfg.design.plain:
         gx, gy = np.meshgrid(lattice.xs, lattice.ys)
         layout, disc_r, inside = None, min(lattice.extent_mm) / 2 * DISC_SHARE, used
         if cfg.shape == "coin":
-            layout = coin_layout(cfg.diameter_mm, cfg.rim_mm, cfg.margin_mm, cfg.design)
+            layout = coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
             disc_r, inside = layout.portrait, used & (np.hypot(gx, gy) < layout.rim_inner)
         rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), cfg.design, layout, disc_r,
                                       cfg.size_mm, cfg.relief_depth_mm if not rim_h else min(cfg.relief_depth_mm, rim_h),
@@ -372,7 +413,7 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
         xy, _, ang = outline
         curve = (xy, z_of(rel_o), ang)
     if cfg.shape == "coin":
-        inner_r = cfg.diameter_mm / 2 - cfg.rim_mm
+        inner_r = cfg.diameter_mm / 2 - cfg.rim_width_mm
         for r, z in zip(*shapes.rim_rings(inner_r, cfg.diameter_mm / 2, rim_h)):
             rings.append(np.column_stack([xy * (r / inner_r), np.full(len(xy), z_of(z))]))
     z_grid = z_of(rel)
@@ -380,12 +421,12 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     return ReliefSolid(vertices=verts, faces=faces, lattice=lattice, shape=cfg.shape, die=cfg.die,
                        base_mm=cfg.base_mm, top_mm=cfg.base_mm + top_rel + sunk, depth_mm=depth,
                        rim_height_mm=rim_h, grid_top=np.where(used, z_grid, np.nan), grid_faces=2 * int(cells.sum()),
-                       cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None)
+                       cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None, source=source)
 
 
 def _rim_height(cfg: ExportConfig) -> float:
-    """The rim's height above the field (0 without a rim): as asked, else the relief's depth."""
-    if cfg.shape != "coin":
+    """The rim's or frame's height above the field (0 without one): as asked, else the relief's depth."""
+    if not cfg.rim_width_mm:
         return 0.0
     return cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm
 

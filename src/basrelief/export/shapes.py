@@ -23,8 +23,18 @@ def smoothstep(t: np.ndarray) -> np.ndarray:
 
 
 def check_height_field(heights: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Heights as float64 (H, W) of at least 2x2 and finite; the mask, if any, bool, same shape, not empty."""
-    return as_height_field(heights, mask, dtype=np.float64, need_foreground=True)
+    """Heights as float64 (H, W) of at least 2x2 and finite; the mask, if any, bool, same shape, not empty.
+    Without a mask, a field whose background is 0 (what ``make`` writes) has its standing part as mask."""
+    h, mask = as_height_field(heights, mask, dtype=np.float64, need_foreground=True)
+    return h, standing(h) if mask is None else mask
+
+
+def standing(heights: np.ndarray) -> np.ndarray | None:
+    """Where a height field stands above a background of exactly 0, or None when it has no such background
+    (a depth map, a close-up's plaque): the one foreground of a height file, so ``make`` and ``mesh`` size
+    the same solid from the same heights."""
+    above = heights > 0
+    return above if above.any() and not above.all() and float(heights.min()) == 0.0 else None
 
 
 def foreground_relief(heights: np.ndarray, mask: np.ndarray | None, blend_px: float, *,
