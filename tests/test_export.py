@@ -261,7 +261,8 @@ def test_cli_writes_meshes_trimesh_loads_back(height_file, tmp_path, ext, capsys
     if ext != ".stl":  # STL stores triangle soup; trimesh merges it back on load
         mesh.merge_vertices()
     assert mesh.is_watertight and mesh.volume > 0
-    np.testing.assert_allclose(mesh.extents, [30, 30, 2 + 30 / 50], atol=1e-4)
+    unit = 1e-3 if ext == ".glb" else 1.0  # glTF's unit is the metre; the others are in mm, as slicers expect
+    np.testing.assert_allclose(mesh.extents, np.array([30, 30, 2 + 30 / 50]) * unit, atol=1e-4 * unit)
 
 
 def test_cli_die_decimation_and_quiet(height_file, tmp_path, capsys):
@@ -396,11 +397,12 @@ def test_max_error_zero_keeps_every_triangle_and_the_default_simplifies(tmp_path
     assert back.is_watertight and len(back.faces) == default["triangles"]
 
 
-def test_a_triangle_budget_below_the_bound_s_mesh_falls_back_to_quadric_decimation(tmp_path):
+def test_a_triangle_budget_below_the_bound_s_mesh_is_a_limit(tmp_path):
     heights, mask = _rough()
     stats = export_relief(heights, mask, tmp_path / "budget.stl", ExportConfig(triangles=1500))
-    assert stats["method"] == "quadric" and stats["triangles"] <= 1500 * 1.3 and stats["watertight"]
+    assert stats["triangles"] <= 1500 and stats["watertight"]  # a limit, not a wish (it was 1.3x over)
     assert "warning" in stats and "0.01" in stats["warning"]  # the budget wins, and says what it costs
+    assert f"{stats['deviation']['max_mm']:.4f}" in stats["warning"]  # as measured on the full grid
     roomy = export_relief(heights, mask, tmp_path / "roomy.stl", ExportConfig(triangles=10**6))
     assert roomy["method"] == "rtin" and roomy["deviation"]["max_mm"] <= 0.01
 
