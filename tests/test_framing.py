@@ -55,3 +55,33 @@ def test_size_mm_is_the_outlines_own_size():
         run_config({"shape": "coin", "size_mm": 30, "diameter_mm": 25})
     with pytest.raises(ConfigError, match="size_mm must be positive"):
         run_config({"size_mm": -1})
+
+
+def test_a_crop_runs_a_frame_whose_box_is_the_working_size_at_the_asked_ratio():
+    from basrelief.framing import crop_pixels, framed_config
+
+    cfg = PipelineConfig()
+    for box in [(0.1, 0.1, 0.8, 0.8), (-0.25, -0.25, 1.5, 1.5), (0.1, 0.0, 0.8, 1.0)]:
+        big, size, warning = framed_config(cfg, box)
+        assert warning is None
+        col, row, cols, rows = crop_pixels(box, (big.face.height, big.face.width), size)
+        assert (cols, rows) == (cfg.face.width, cfg.face.height)  # the files hold the working size
+        # depth = the larger frame's width / its ratio = the box's width / the ratio asked
+        assert big.face.width / big.width_to_depth == pytest.approx(cols / cfg.width_to_depth)
+    big, _, warning = framed_config(cfg, (0.3, 0.3, 0.1, 0.1))  # 7010 px: held at the largest working side
+    assert max(big.face.width, big.face.height) <= 2048 and "not 701x841" in warning
+
+
+def test_make_with_a_crop_keeps_full_resolution_and_the_ratio(tmp_path):
+    import json
+
+    from basrelief.cli import main
+    from conftest import ASTRONAUT
+
+    out = tmp_path / "zoomed"
+    assert main(["make", str(ASTRONAUT), "-o", str(out), "--quiet", "--crop", "0.1,0.1,0.8,0.8", "--no-mesh",
+                 "--no-sheet"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["size"] == {"width": 701, "height": 841}  # was 561x673: the frame cut, not the subject placed
+    assert report["width_to_depth"] == 50.0
+    assert report["depth_px"] == pytest.approx(701 / 50, rel=1e-3)  # was 40:1 written as 50

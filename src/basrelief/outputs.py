@@ -22,7 +22,7 @@ import numpy as np
 from . import geometry
 from .version import __version__
 from .files import atomic_dir, write_json
-from .framing import crop_relief
+from .framing import crop_relief, framed_config
 from .imageio import read_image, write_height_png16, write_height_tiff, write_png
 from .options import RunConfig
 from .pipeline import STAGES as PIPELINE_STAGES
@@ -272,7 +272,9 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
 
     image = read_image(photo, colour=True, max_pixels=run.pipeline.load.max_pixels)
     startup_s = None if started is None else time.perf_counter() - started
-    relief = crop_relief(make_relief(image, run.pipeline, progress=stage), run.crop)
+    pipeline, size, warning = framed_config(run.pipeline, run.crop)
+    relief = crop_relief(make_relief(image, pipeline, progress=stage), run.crop, run.pipeline.width_to_depth, size,
+                         warning)
     del image
     stage("outputs", n - 1, n)
     files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s)
