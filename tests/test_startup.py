@@ -55,7 +55,8 @@ def test_make_in_a_fresh_process_loads_only_what_it_uses_and_reports_its_whole_t
     assert list(timings)[0] == "startup" and 0 < timings["startup"] < 60
     assert abs(report["total_s"] - sum(timings.values())) < 1e-3  # the whole wall time, start-up included
     files = report["outputs_s"]
-    assert set(files) == {"render.png", "height.tiff", "height.png", "relief.stl", "sheet.png"}
+    assert set(files) == {"solid", "render.png", "height.tiff", "height.png", "relief_mm.png", "relief.stl",
+                          "sheet.png"}
     assert all(v > 0 for v in files.values()) and sum(files.values()) <= timings["outputs"]
     assert report["mesh"]["method"] == "rtin" and report["mesh"]["deviation"]["max_mm"] <= 0.01
 
@@ -71,3 +72,20 @@ def test_the_bundled_skin_texture_is_the_render_it_replaces():
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)  # bit for bit
     texture, uv = template._ict_skin_texture(FRAME_SIZE)
     assert np.array_equal(texture, fresh[0]) and np.array_equal(uv, fresh[1])
+
+
+def test_make_reports_the_wall_time_the_shell_sees(tmp_path):
+    """total_s was 0.7 s short of `time basrelief make`: untimed gaps between the stages, and the
+    interpreter's teardown after the last file. Now the gaps are the timing "other" and the console script
+    exits as soon as its files are closed."""
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(SRC), "PYTHONWARNINGS": "ignore"}
+    t = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "basrelief.cli", "make", "--example", "-o", "out", "--size",
+                          "201x241", "-q"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    wall = time.perf_counter() - t
+    assert out.returncode == 0, out.stderr
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert "other" in report["timings_s"] and report["total_s"] <= wall
+    assert report["total_s"] > 0.85 * wall, (report["total_s"], wall)

@@ -147,5 +147,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then an exit without the interpreter's teardown (freeing a run's
+    arrays and thread pools took a quarter of a second after every file was written and closed)."""
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -145,7 +145,8 @@ def report(*, command: str, source, heights: np.ndarray, mask: np.ndarray | None
            scale: dict | None, extra: dict | None = None) -> dict:
     """``report.json``: the keys every relief-making command writes, then the command's own (``extra``).
 
-    ``timings_s`` are seconds per stage; ``total_s`` is their sum; ``config`` is what was actually used.
+    ``timings_s`` are seconds per stage; ``total_s`` is their sum (for ``make`` from the command line, the
+    wall time from the process's start to this report); ``config`` is what was actually used.
     """
     h, w = heights.shape
     fg = heights[mask] if mask is not None and mask.any() else heights
@@ -212,8 +213,8 @@ def write_solid_files(folder: Path, solid, cfg, times: dict, mesh: bool = True):
     return ordered, picture, extra
 
 
-def _write(relief: Relief, folder, run: RunConfig, source: str | None,
-           startup_s: float | None = None) -> tuple[list[Path], dict]:
+def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s: float | None = None,
+           started: float | None = None) -> tuple[list[Path], dict]:
     from .export import relief_solid
 
     t0 = time.perf_counter()
@@ -234,9 +235,12 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None,
             write_png(tmp / "sheet.png", relief_sheet(relief, picture, ordered=ordered))
             _lap(files, "sheet.png", t)
         # The whole wall time: the process's start-up (interpreter, imports, reading the photo) when the
-        # caller measured it, the stages, and the outputs (report.json's own write, the last, excluded).
+        # caller measured it, the stages, the outputs (report.json's own write, the last, excluded), and
+        # "other": the time between them no stage counts, so the timings add up to the wall clock's.
         timings = {**({"startup": startup_s} if startup_s is not None else {}), **relief.timings,
                    "outputs": time.perf_counter() - t0}
+        if started is not None:
+            timings["other"] = max(0.0, time.perf_counter() - started - sum(timings.values()))
         extra["outputs_s"] = {k: round(v, 4) for k, v in files.items()}
         rep = report(command="make", source=source, heights=relief.heights, mask=relief.mask,
                      method=relief.config.method, lights=relief.lights, width_to_depth=relief.config.width_to_depth,
@@ -277,7 +281,7 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
                          warning)
     del image
     stage("outputs", n - 1, n)
-    files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s)
+    files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s, started)
     if progress is not None:
         progress("done", n, n)
     return Folder(relief=relief, files=files, report=rep)
