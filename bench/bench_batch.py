@@ -51,7 +51,7 @@ def main(argv=None) -> None:
     from basrelief.batch import batch
 
     w, h = (int(v) for v in args.size.lower().split("x"))
-    options = {"size": f"{w}x{h}", "mesh": not args.no_mesh, "sheet": not args.no_sheet}
+    options = {"frame_size": f"{w}x{h}", "mesh": not args.no_mesh, "sheet": not args.no_sheet}
     counts = [int(v) for v in args.workers.split(",")]
     print(f"{args.photos} photos at {w}x{h}, mesh {'on' if options['mesh'] else 'off'}, "
           f"sheet {'on' if options['sheet'] else 'off'}; "

@@ -48,7 +48,7 @@ def serve(workdir: str):
 def one_run(client, size: str, shape: str) -> dict:
     t0 = time.perf_counter()
     r = client.post("/api/jobs", files={"photo": ("astronaut.png", ASTRONAUT.read_bytes(), "image/png")},
-                    data={"size": size, "shape": shape})
+                    data={"frame_size": size, "shape": shape})
     r.raise_for_status()
     job = r.json()["id"]
     while True:

@@ -28,7 +28,7 @@ from basrelief.errors import BasReliefError, ConfigError, FaceNotFoundError, Inp
 from conftest import ASTRONAUT, CHELSEA
 
 EXE = Path(sys.executable).with_name("basrelief")
-FAST = ["--size", "281x337", "-q", "--no-mesh", "--no-sheet"]
+FAST = ["--frame-size", "281x337", "-q", "--no-mesh", "--no-sheet"]
 PROMISED = {"height.tiff", "height.png", "render.png", "report.json"}
 USAGE, INPUT, NO_FACE, OUTPUT = 2, 3, 4, 5
 
@@ -178,7 +178,7 @@ def test_make_without_a_face_refuses_only_when_a_face_is_required(corpus, tmp_pa
 
 def test_make_refuses_a_missing_face_index_and_names_the_count(corpus, tmp_path, capsys):
     rc, err = run_main(["make", corpus["two-faces.png"], "-o", tmp_path / "r", "--face", "2", *FAST], capsys)
-    assert_refused(rc, err, NO_FACE, "2 face(s)")
+    assert_refused(rc, err, USAGE, "2 face(s)")
     assert snapshot(tmp_path) == set()
 
 
@@ -211,9 +211,9 @@ BAD_NUMBERS = [
     ("make --ratio 0", ["make", "{photo}", "--ratio", "0"], USAGE, "--ratio"),
     ("make --ratio -5", ["make", "{photo}", "--ratio", "-5"], USAGE, "--ratio"),
     ("make --ratio nan", ["make", "{photo}", "--ratio", "nan"], USAGE, "--ratio"),
-    ("make --size 0x0", ["make", "{photo}", "--size", "0x0"], USAGE, "0x0"),
-    ("make --size 100000x100000", ["make", "{photo}", "--size", "100000x100000"], USAGE, "100000x100000"),
-    ("make --size banana", ["make", "{photo}", "--size", "banana"], USAGE, "--size"),
+    ("make --frame-size 0x0", ["make", "{photo}", "--frame-size", "0x0"], USAGE, "0x0"),
+    ("make --frame-size 100000x100000", ["make", "{photo}", "--frame-size", "100000x100000"], USAGE, "100000x100000"),
+    ("make --frame-size banana", ["make", "{photo}", "--frame-size", "banana"], USAGE, "--frame-size"),
     ("make --face -1", ["make", "{photo}", "--face", "-1"], USAGE, "--face"),
     ("from-depth --ratio 0", ["from-depth", "{dome}", "--ratio", "0"], USAGE, "--ratio"),
     ("from-depth --ratio -5", ["from-depth", "{dome}", "--ratio", "-5"], USAGE, "--ratio"),

@@ -21,7 +21,7 @@ from basrelief.options import run_config
 from conftest import ASTRONAUT
 
 
-SMALL = {"size": "281x337"}  # the method at a fifth of the paper's pixels
+SMALL = {"frame_size": "281x337"}  # the method at a fifth of the paper's pixels
 MAKE_FILES = {"height.tiff", "height.png", "height.json", "render.png", "relief.stl", "sheet.png", "report.json"}
 
 
@@ -250,7 +250,7 @@ def test_cli_batch_exit_code_and_resume(tmp_path, capsys):
     Image.open(ASTRONAUT).convert("RGB").save(folder / "face.jpg")
     (folder / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 40)
     out = tmp_path / "out"
-    argv = ["batch", str(folder), "-o", str(out), "--size", "281x337", "--workers", "2", "--no-sheet", "--shape", "coin"]
+    argv = ["batch", str(folder), "-o", str(out), "--frame-size", "281x337", "--workers", "2", "--no-sheet", "--shape", "coin"]
     assert cli.main(argv) == 3  # a photo failed
     err = capsys.readouterr().err
     assert "1 made, 0 skipped (done before), 1 failed of 2" in err and "failed: broken:" in err

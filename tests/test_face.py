@@ -98,7 +98,7 @@ def test_two_faces_largest_first_and_chosen_by_index(astronaut):
     second = find_landmarks(canvas, 1)
     # the small copy's nose: (222.6 - 100) * 0.7 + 250 = 335.8, (130.5 - 20) * 0.7 + y0
     assert abs(second.points[NOSE_TIP, 0] - 335.8) < 4 and abs(second.points[NOSE_TIP, 1] - (77.4 + y0)) < 4
-    with pytest.raises(FaceNotFoundError, match="face 2 asked for"):
+    with pytest.raises(ConfigError, match="face 2 asked for, but the photo has 2 face"):
         find_landmarks(canvas, 2)
 
 

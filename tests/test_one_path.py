@@ -31,7 +31,7 @@ def test_the_ratio_sets_the_mesh_depth_too(tmp_path):
     depth = {}
     for ratio in ("50", "20"):
         out = tmp_path / ratio
-        assert cli.main(["make", str(ASTRONAUT), "-o", str(out), "--size", "201x241", "--ratio", ratio,
+        assert cli.main(["make", str(ASTRONAUT), "-o", str(out), "--frame-size", "201x241", "--ratio", ratio,
                          "--no-sheet", "-q"]) == 0
         heights, report = _folder(out)
         assert report["width_to_depth"] == float(ratio) and report["config"]["export"]["width_to_depth"] == float(ratio)

@@ -94,7 +94,7 @@ def test_no_face_makes_the_subject_unless_a_face_is_required():
 
 def test_make_writes_every_promised_file(tmp_path, capsys):
     out = tmp_path / "relief"
-    code = cli.main(["make", str(PHOTOS / "astronaut.png"), "-o", str(out), "--size", "351x421", "--quiet"])
+    code = cli.main(["make", str(PHOTOS / "astronaut.png"), "-o", str(out), "--frame-size", "351x421", "--quiet"])
     assert code == 0
     names = {p.name for p in out.iterdir()}
     assert {"height.tiff", "height.png", "relief.stl", "render.png", "sheet.png", "report.json"} <= names
@@ -109,12 +109,12 @@ def test_make_writes_every_promised_file(tmp_path, capsys):
 
 def test_make_on_a_photo_without_a_face_makes_its_subject_or_refuses_when_asked(tmp_path, capsys):
     out = tmp_path / "cat"
-    code = cli.main(["make", str(PHOTOS / "chelsea.png"), "-o", str(out), "--size", "351x421", "--require-face"])
+    code = cli.main(["make", str(PHOTOS / "chelsea.png"), "-o", str(out), "--frame-size", "351x421", "--require-face"])
     assert code == 4
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no face" in err[0]
     assert not out.exists() and list(tmp_path.iterdir()) == []
-    code = cli.main(["make", str(PHOTOS / "chelsea.png"), "-o", str(out), "--size", "351x421", "--no-mesh"])
+    code = cli.main(["make", str(PHOTOS / "chelsea.png"), "-o", str(out), "--frame-size", "351x421", "--no-mesh"])
     assert code == 0
     report = json.loads((out / "report.json").read_text())
     assert report["landmarks_photo_px"] == [] and "main subject" in report["warnings"][0]

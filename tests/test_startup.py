@@ -45,7 +45,7 @@ def test_the_command_table_names_each_module_and_its_help():
 
 
 def test_make_in_a_fresh_process_loads_only_what_it_uses_and_reports_its_whole_time(tmp_path):
-    code = ("import json, sys\nsys.argv = ['basrelief', 'make', '--example', '-o', 'out', '--size', '201x241', '-q']\n"
+    code = ("import json, sys\nsys.argv = ['basrelief', 'make', '--example', '-o', 'out', '--frame-size', '201x241', '-q']\n"
             "from basrelief import cli\nrc = cli.main()\n"
             f"print(json.dumps([rc, [m for m in {NOT_FOR_MAKE!r} if m in sys.modules]]))")
     rc, loaded = json.loads(_python(code, tmp_path))

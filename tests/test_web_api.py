@@ -25,7 +25,7 @@ from basrelief.web.app import create_app  # noqa: E402
 from basrelief.web.jobs import JobManager, JobSpec  # noqa: E402
 from conftest import ASTRONAUT  # noqa: E402
 
-SMALL = {"size": "351x421"}
+SMALL = {"frame_size": "351x421"}
 
 
 def wait(client, job_id, timeout=90.0):
@@ -237,7 +237,7 @@ def test_the_form_comes_from_the_options_table(make_client):
 def test_bad_options_are_422(make_client):
     client, _ = make_client()
     photo = {"photo": ("a.png", ASTRONAUT.read_bytes(), "image/png")}
-    for data in [{"method": "magic"}, {"ratio": "-3"}, {"size": "9x9"}, {"size": "../../x"},
+    for data in [{"method": "magic"}, {"ratio": "-3"}, {"frame_size": "9x9"}, {"frame_size": "../../x"},
                  {"shape": "coin", "size_mm": "3"}, {"triangles": "12"}, {"crop": "3,3,1,1"}, {"die": "maybe"}]:
         r = client.post("/api/jobs", files=photo, data=data)
         assert r.status_code == 422, data

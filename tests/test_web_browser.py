@@ -188,7 +188,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
 
     s = job_status(page)
     o = s["options"]
-    assert (o["method"], o["region"], o["ratio"], o["npr"], o["size"], o["alignment"], o["face"]) == \
+    assert (o["method"], o["region"], o["ratio"], o["npr"], o["frame_size"], o["alignment"], o["face"]) == \
         ("sfs", "head", 45.0, False, "351x421", "similarity", 0)
     assert (o["shape"], o["die"], o["size_mm"], o["base_mm"], o["rim_mm"], o["depth_mm"]) == \
         ("coin", False, 38.6, 3.0, 1.5, 0.8)

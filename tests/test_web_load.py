@@ -81,7 +81,7 @@ def test_fifty_uploads_against_a_queue_of_four(server):
     def upload(i):
         with httpx.Client(base_url=base, timeout=30) as c:
             barrier.wait(10)
-            r = c.post("/api/jobs", files={"photo": (f"a{i}.png", photo, "image/png")}, data={"size": SIZE})
+            r = c.post("/api/jobs", files={"photo": (f"a{i}.png", photo, "image/png")}, data={"frame_size": SIZE})
             return r.status_code, r.headers.get("retry-after"), (r.json().get("id") if r.status_code == 202 else None)
 
     t0 = time.monotonic()
@@ -106,7 +106,7 @@ def test_fifty_uploads_against_a_queue_of_four(server):
             time.sleep(0.2)
         t_all = time.monotonic() - t0
         health = c.get("/api/health").json()
-        after = c.post("/api/jobs", files={"photo": ("late.png", photo, "image/png")}, data={"size": SIZE})
+        after = c.post("/api/jobs", files={"photo": ("late.png", photo, "image/png")}, data={"frame_size": SIZE})
     stop.set()
     sampler.join(1)
     rss_after = ps.memory_info().rss

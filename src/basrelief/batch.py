@@ -45,7 +45,7 @@ from typing import Any, Callable, Mapping
 from .version import __version__
 from .config import check
 from .errors import BasReliefError, ConfigError, InputError, OutputError
-from .options import BY_NAME, RunConfig, run_config
+from .options import BY_NAME, FORMER, RunConfig, run_config
 from .files import atomic_path, write_json
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".webp", ".bmp", ".pgm", ".ppm", ".pnm", ".gif")
@@ -57,7 +57,7 @@ _RESERVED = {"summary.csv", "summary.json"}
 #: The CSV's columns. ``photo`` is required: a path relative to the CSV's folder (or absolute); ``name`` is the
 #: output folder (default: the photo's name). The others are the options of :data:`basrelief.options.OPTIONS`;
 #: an empty cell means the batch's own setting (the command line's, or ``options=``).
-CSV_COLUMNS = ("photo", "name", *BY_NAME)
+CSV_COLUMNS = ("photo", "name", *BY_NAME)  # and an option's former name (FORMER: size), read as its name now
 
 
 @dataclass(frozen=True)
@@ -195,7 +195,7 @@ def read_csv(path: Path, options: Mapping[str, Any]) -> list[Job]:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the photo list ({exc})") from None
     reader = csv.DictReader(io.StringIO(text))
-    columns = [c.strip().lower() for c in (reader.fieldnames or [])]
+    columns = [FORMER.get(c, c) for c in (c.strip().lower() for c in (reader.fieldnames or []))]
     if "photo" not in columns:
         raise InputError(f"{path}: a photo list needs a 'photo' column (photo paths relative to the list); "
                          f"columns: {', '.join(CSV_COLUMNS)}")

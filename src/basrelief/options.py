@@ -46,6 +46,7 @@ class Option:
     web: bool = True  # a field of the web form (False: a command-line name the form says another way)
     repeat: bool = False  # the flag may be given several times; its values are joined with ";" (as a CSV cell
     # or a form field writes several)
+    former: tuple[str, ...] = ()  # names it had before: still taken (a hidden flag, a CSV column, a key), never shown
 
     @property
     def flag(self) -> str:
@@ -91,17 +92,19 @@ OPTIONS: tuple[Option, ...] = (
     Option("method", str, DEFAULT_METHOD, "how the shape is recovered: "
            + "; ".join(f"{m.name}: {m.help}" for m in SHAPE_METHODS.values()), RELIEF, tuple(SHAPE_METHODS)),
     Option("design_light", str, "0,0.5,1", "method image-match: a light X,Y,Z its shading is designed for "
-           "(repeat the flag, or separate with ';', for several; default the paper's gold light)", RELIEF,
+           "(the paper's gold light; repeat the flag, or separate with ';', for several)", RELIEF,
            metavar="X,Y,Z", check=lambda text: design_lights(text), repeat=True),
-    Option("npr", bool, True, "the NPR abstraction before relighting (without it, and with method sfs: the "
+    Option("npr", bool, True, "the NPR abstraction before relighting (with method sfs and no NPR, the relief is the "
            "paper's previous method, Wu et al. CAD 2013)", RELIEF),
     Option("ratio", float, WIDTH_TO_DEPTH, "image width : relief depth, for the height field and the mesh", RELIEF,
            metavar="R", low=0.0, high=LIMIT),
     Option("alignment", str, "dense", "dense: the template is warped onto all 468 landmarks; similarity: eyes and "
            "nose tip only (the paper's)", RELIEF, ("dense", "similarity")),
-    Option("size", str, "", f"working resolution WIDTHxHEIGHT, each side {FRAME_SIDE_LIMITS[0]} to "
-           f"{FRAME_SIDE_LIMITS[1]} (default {FRAME_SIZE[0]}x{FRAME_SIZE[1]}, the paper's)", RELIEF, metavar="WxH",
-           check=lambda text: frame_size(text)),
+    # Named for what it is, the working frame in pixels: as "size" it was taken for the solid's size (size_mm).
+    Option("frame_size", str, "", f"the working frame in pixels, WIDTHxHEIGHT, each side {FRAME_SIDE_LIMITS[0]} to "
+           f"{FRAME_SIDE_LIMITS[1]}: the height maps' resolution, not the solid's size (that is --size-mm) (default: "
+           f"{FRAME_SIZE[0]}x{FRAME_SIZE[1]}, the paper's)", RELIEF, metavar="WxH",
+           check=lambda text: frame_size(text), former=("size",)),
     Option("face", str, "largest", "which face when there are several: largest, or its index (0 = the largest)",
            RELIEF, metavar="N", check=lambda text: face_index(text)),
     Option("region", str, DEFAULT_REGION, "how much of the subject: "
@@ -116,12 +119,12 @@ OPTIONS: tuple[Option, ...] = (
     Option("sheet", bool, True, "sheet.png, the picture of every stage", FILES),
     Option("shape", str, DEFAULT_OUTLINE, "outline of the solid: "
            + "; ".join(f"{o.name}: {o.help}" for o in OUTLINES.values()), MESH, tuple(OUTLINES)),
-    Option("size_mm", float, None, "the outline's size: a plaque's or a medal's width (its height follows the "
-           "relief's aspect), a coin's diameter (default: " + ", ".join(f"{v:g} mm for a {OUTLINES[k].label.lower()}"
-                                                                      for k, v in size_defaults().items()) + ")",
+    Option("size_mm", float, None, "the solid's size in mm: a rectangle's or an ellipse's width (its height follows "
+           "the relief's aspect), a coin's diameter (default: {rectangle:g} mm for a rectangle or an ellipse, "
+           "{coin:g} mm for a coin)".format(**size_defaults()),
            MESH, metavar="MM", low=0.0, high=LIMIT),
-    _export_option("width_mm", "rectangle or ellipse width (the same as size_mm)", web=False),
-    _export_option("diameter_mm", "coin diameter (the same as size_mm)", web=False),
+    _export_option("width_mm", "rectangle or ellipse width (what --size-mm sets for these outlines)", web=False),
+    _export_option("diameter_mm", "coin diameter (what --size-mm sets for a coin)", web=False),
     _export_option("depth_mm", "highest relief above the field (default: the width or diameter / ratio)"),
     _export_option("base_mm", "solid below the field"),
     _export_option("rim_mm", "coin rim width"),
@@ -135,6 +138,20 @@ OPTIONS: tuple[Option, ...] = (
     _export_option("triangles", "decimate to N triangles (with max_error_mm: at most N)", "N", int, low=100),
 )
 BY_NAME = {o.name: o for o in OPTIONS}
+FORMER = {old: o.name for o in OPTIONS for old in o.former}  # an option's former name -> its name
+
+
+def current_names(options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` with every former name (``size``) under the option's name now (``frame_size``); both given is
+    refused rather than one silently winning."""
+    out = {k: v for k, v in options.items() if k not in FORMER}
+    for old, name in FORMER.items():
+        if old in options:
+            if name in options and options[name] not in (None, "") and options[old] not in (None, ""):
+                raise ConfigError(f"{old} is the former name of {name}; give one of them")
+            if out.get(name) in (None, ""):
+                out[name] = options[old]
+    return out
 
 
 @dataclass(frozen=True)
@@ -203,10 +220,10 @@ def frame_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise ConfigError(f"size is WIDTHxHEIGHT, e.g. 701x841, got {text!r}") from None
+        raise ConfigError(f"frame_size is WIDTHxHEIGHT in pixels, e.g. 701x841, got {text!r}") from None
     lo, hi = FRAME_SIDE_LIMITS
     if not (lo <= w <= hi and lo <= h <= hi):
-        raise ConfigError(f"size must be between {lo}x{lo} and {hi}x{hi}, got {w}x{h}")
+        raise ConfigError(f"frame_size must be between {lo}x{lo} and {hi}x{hi}, got {w}x{h}")
     return w, h
 
 
@@ -263,6 +280,7 @@ def face_index(text: str) -> str | int:
 
 def parse_all(options: Mapping[str, Any]) -> dict[str, Any]:
     """Every option's value, parsed: ``options`` over the defaults. An unknown name is refused."""
+    options = current_names(options)
     unknown = [k for k in options if k not in BY_NAME]
     if unknown:
         raise ConfigError(f"unknown option(s) {', '.join(map(str, unknown))}; known: {', '.join(BY_NAME)}")
@@ -275,7 +293,7 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
     The relief's ``ratio`` is also the mesh's, so the STL is exactly as deep as the height field says.
     """
     v = parse_all(options or {})
-    width, height = frame_size(v["size"])
+    width, height = frame_size(v["frame_size"])
     pipeline = PipelineConfig(method=v["method"], use_npr=v["npr"], width_to_depth=v["ratio"],
                               alignment=v["alignment"], face_index=face_index(v["face"]), require_face=v["require_face"],
                               load=LoadConfig(max_pixels=max_pixels),

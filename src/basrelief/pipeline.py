@@ -116,10 +116,14 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         # Everything but the face region sculpts the subject's silhouette; without a face, the subject is all.
         subject = None
         if lm is None or (region.below_chin != 0.0 and not method.whole_frame):
-            subject = subject_mask(rgb, nose=None if lm is None else lm.points[NOSE_TIP, :2])
+            subject = subject_mask(rgb, nose=None if lm is None else lm.points[NOSE_TIP, :2],
+                                   face=None if lm is None else _face_of(lm.detection),
+                                   others=() if lm is None else [_face_of(d) for d in lm.others])
         if lm is None:
             warnings.append(f"{no_face}; the relief is of the photo's main subject ({subject.kind} mask), "
                             "with no face template")
+        elif lm.faces > 1:
+            warnings.append(several_faces_warning(lm.faces, cfg.face_index))
 
     with rec.stage("align"):
         grey = _grey(rgb)
@@ -159,6 +163,9 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
             held = frame.mask if method.relit else None if method.whole_frame else in_frame
             landmarks, frame_points = np.zeros((0, 3), np.float32), None
         rec.keep("input", aligned)
+        small = magnification_warning(rgb.shape[:2], affine, size)
+        if small:
+            warnings.append(small)
         held = np.ones(aligned.shape, bool) if held is None else held
         rec.keep("subject", held)
 
@@ -280,6 +287,42 @@ def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouet
             heights = _strikeable(heights, subject, cfg)
     rec.keep("relief_images", rec.images["relit"])
     return heights, subject, lights
+
+
+def _face_of(detection) -> tuple[np.ndarray, float]:
+    """A detected face as what the subject's silhouette is parted by: its centre and size, photo pixels."""
+    return detection.centre, detection.size
+
+
+def several_faces_warning(faces: int, index) -> str:
+    """What a user is told when the photo holds more than one face: which was taken, and how to take another."""
+    taken = "face 0, the largest" if index == "largest" else f"face {index}"
+    return (f"the photo has {faces} faces; the relief is of {taken} (the others are left out of it); "
+            f"pick another with --face N, N from 0 to {faces - 1}, largest first")
+
+
+# The bundled astronaut (512x512) is magnified 2x into the default frame; past 3x the frame's pixels are mostly
+# interpolated ones and the relief shows the photo's pixels as soft steps.
+MAX_MAGNIFICATION = 3.0
+
+
+def magnification(affine: np.ndarray) -> float:
+    """How many working-frame pixels one photo pixel becomes along each side (the similarity's scale)."""
+    a = np.asarray(affine, np.float64)[:, :2]
+    return float(np.sqrt(abs(np.linalg.det(a))))
+
+
+def magnification_warning(photo_shape: tuple[int, int], affine: np.ndarray, size: tuple[int, int],
+                          limit: float = MAX_MAGNIFICATION) -> str | None:
+    """A warning when the photo is too small for the working frame (magnified more than ``limit`` times into it),
+    naming its size and the size at which it would fill the frame at the frame's own resolution; else None."""
+    s = magnification(affine)
+    if s <= limit:
+        return None
+    h, w = photo_shape
+    return (f"the photo is only {w}x{h} pixels: the {size[0]}x{size[1]} working frame magnifies it {s:.1f}x, so the "
+            f"relief shows its pixels as soft steps; the frame needs a photo of about {round(w * s)}x{round(h * s)} "
+            "pixels (give a larger photo, or a smaller --frame-size)")
 
 
 def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smooth: float = 0.004) -> np.ndarray:

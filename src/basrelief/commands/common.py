@@ -78,6 +78,9 @@ def add_options(parser, groups: tuple[str, ...], titles: dict[str, str] | None =
             continue
         sections[o.group].add_argument(o.flag, dest=o.name, default=o.default, type=typed(o), choices=o.choices,
                                        metavar=o.metavar, help=help + shown)
+        for old in o.former:  # still understood, not shown: and without it argparse would read --size as --size-mm
+            sections[o.group].add_argument(f"--{old.replace('_', '-')}", dest=o.name, default=argparse.SUPPRESS,
+                                           type=typed(o), choices=o.choices, help=argparse.SUPPRESS)
 
 
 def options_from_args(args, groups: tuple[str, ...]) -> dict:

@@ -14,7 +14,7 @@ relative to the face's centre depth.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -58,11 +58,18 @@ def eye_centres(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class Landmarks:
     """468 landmarks ``points`` (468, 3) float32 in image pixels, the ``detection`` they came from,
-    and the landmark model's face-presence ``score`` (0 for the whole-image fallback)."""
+    and the landmark model's face-presence ``score`` (0 for the whole-image fallback). ``others``: the other
+    faces the detector found in the photo (largest first), which the subject's silhouette must leave out."""
 
     points: np.ndarray
     detection: Detection
     score: float
+    others: tuple[Detection, ...] = ()
+
+    @property
+    def faces(self) -> int:
+        """How many faces the photo has: this one and the others."""
+        return 1 + len(self.others)
 
     @property
     def roll_deg(self) -> float:
@@ -173,7 +180,9 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", config: FaceCon
     Raises
     ------
     FaceNotFoundError
-        no face is detected, the landmark model rejects the face, or ``face`` is out of range.
+        no face is detected, or the landmark model rejects the face.
+    ConfigError
+        ``face`` is an index out of range of the faces found (the message says how many there are).
     """
     cfg = config or FaceConfig()
     img = _as_rgb_float(rgb)
@@ -189,10 +198,12 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", config: FaceCon
     elif isinstance(face, (int, np.integer)) and not isinstance(face, bool):
         index = int(face)
         if not 0 <= index < len(dets):
-            raise FaceNotFoundError(f"face {index} asked for, but {source} has {len(dets)} face(s), numbered 0 to {len(dets) - 1} from the largest")
+            # A face was found, only not that one: the index is a bad parameter (exit 2), not "nothing to sculpt".
+            raise ConfigError(f"--face {index} asked for, but {source} has {len(dets)} face(s), numbered 0 to "
+                              f"{len(dets) - 1} from the largest; pick one of those")
     else:
         raise ConfigError(f"face must be 'largest' or an index, got {face!r}")
-    lm = landmarks_for_detection(img, dets[index], cfg)
+    lm = replace(landmarks_for_detection(img, dets[index], cfg), others=tuple(dets[:index] + dets[index + 1:]))
     if lm.score < cfg.min_face_score:
         raise FaceNotFoundError(
             f"no face found in {source}: a face-like region was detected but the landmark model rejects it "

@@ -115,3 +115,24 @@ def fill_holes(mask: np.ndarray) -> np.ndarray:
     outside = np.pad(~np.asarray(mask, bool), 1, constant_values=True).astype(np.uint8)
     cv2.floodFill(outside, None, (0, 0), 2, flags=4)
     return (outside != 2)[1:-1, 1:-1]
+
+
+def own_share(shape: tuple[int, int], own: tuple, others: list[tuple]) -> np.ndarray:
+    """Where a photo belongs to one face rather than to any of ``others``, bool (H, W); each face is
+    ``(centre (x, y), size)`` in photo pixels.
+
+    A pixel belongs to the face whose centre is nearest in units of that face's size: a person's body
+    spans a few face sizes around the face, so a nearer (larger) person's shoulders reach further than
+    those of one further back, and touching silhouettes are parted along a curve between the two."""
+    h, w = shape
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+
+    def reach(face) -> np.ndarray:
+        (cx, cy), size = face
+        return np.hypot(xx - np.float32(cx), yy - np.float32(cy)) / np.float32(max(float(size), 1.0))
+
+    mine = reach(own)
+    keep = np.ones((h, w), bool)
+    for other in others:
+        keep &= mine <= reach(other)
+    return keep

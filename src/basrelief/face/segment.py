@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import FaceNotFoundError
 from .detect import _as_rgb_float, run_model
-from .mask import fill_holes
+from .mask import fill_holes, own_share
 
 SEGMENTATION_MODEL = "selfie_segmentation.tflite"
 SEGMENTATION_SIZE = 256
@@ -178,7 +178,18 @@ def _fills_the_frame(mask: np.ndarray) -> bool:
     return sum(float(side.mean()) > SIDE_CUT for side in sides) >= 3
 
 
-def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEARCH,
+def component_at(mask: np.ndarray, point) -> np.ndarray:
+    """The 8-connected region of ``mask`` holding ``point`` ((x, y) pixels), holes filled; the largest region
+    when the point lies outside the mask (a nose tip just beyond a ragged silhouette)."""
+    x, y = np.round(np.asarray(point, np.float64)).astype(int)
+    h, w = mask.shape
+    if not (0 <= y < h and 0 <= x < w and mask[y, x]):
+        return largest_component(mask)
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    return fill_holes(labels == labels[y, x])
+
+
+def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEARCH, face=None, others=(),
                  source: str = "the photo") -> SubjectMask:
     """The subject to sculpt: a person's silhouette, else the salient object, else the whole frame.
 
@@ -188,6 +199,9 @@ def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEAR
     person : :func:`person_probability` of ``rgb`` if already computed
     nose : the (x, y) nose tip of the face the caller found, None when it found none, or :data:`SEARCH`
         (the default) to run the landmark model here
+    face, others : the caller's face and the photo's other faces, each ``(centre (x, y), size)`` in pixels: the
+        other people are left out of a person's silhouette (:func:`~basrelief.face.mask.own_share`), which is
+        then the piece holding ``nose``
     source : how the error message names the photo
 
     Returns
@@ -206,7 +220,11 @@ def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEAR
     prob = person_probability(img) if person is None else np.asarray(person, np.float32)
     silhouette = prob > 0.5
     if silhouette.mean() >= MIN_PERSON_COVER and _human_face_inside(img, silhouette, nose):
-        return SubjectMask(largest_component(silhouette), "person", prob)
+        if face is None or not others:
+            return SubjectMask(largest_component(silhouette), "person", prob)
+        # Touching people are one piece of the selfie model's silhouette: each keeps the part nearest its face.
+        own = silhouette & own_share(silhouette.shape, face, list(others))
+        return SubjectMask(component_at(own, nose), "person", np.where(own, prob, 0.0).astype(np.float32))
     prob = salient_probability(img, prob)
     mask = largest_component(prob > 0.5)
     if MIN_SUBJECT <= mask.mean() <= MAX_SUBJECT and not _fills_the_frame(mask):

@@ -213,7 +213,7 @@ function formData() {
   fd.append("die", checked("die"));
   fd.append("npr", $("npr").checked ? "true" : "false");
   fd.append("require_face", $("require-face").checked ? "true" : "false");
-  fd.append("size", $("size").value);
+  fd.append("frame_size", $("size").value);
   fd.append("alignment", $("alignment").value);
   fd.append("face", $("face").value);
   for (const el of form.querySelectorAll("input[type=number][data-name]")) {
@@ -484,7 +484,7 @@ function applyOptions(o) {
   pick("method", o.method); pick("region", o.region); pick("shape", o.shape); pick("die", String(o.die));
   $("npr").checked = o.npr;
   $("require-face").checked = o.require_face;
-  for (const [id, v] of [["size", o.size], ["alignment", o.alignment], ["face", String(o.face)]]) {
+  for (const [id, v] of [["size", o.frame_size], ["alignment", o.alignment], ["face", String(o.face)]]) {
     if ([...$(id).options].some((x) => x.value === v)) $(id).value = v;
   }
   for (const el of form.querySelectorAll("input[type=number][data-name]")) {
