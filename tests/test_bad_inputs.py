@@ -286,7 +286,8 @@ def test_valid_photos_in_odd_encodings_make_a_relief(corpus, tmp_path, capsys, n
     assert err == []  # --quiet: nothing at all on stderr
     assert PROMISED <= snapshot(out)
     report = json.loads((out / "report.json").read_text())
-    assert report["warnings"] == []  # a real face was found: no whole-image fallback
+    # A real face was found: no whole-image fallback (two faces are only said to be two).
+    assert [w for w in report["warnings"] if not (name == "two-faces.png" and "2 faces" in w)] == []
     heights = imageio.read_height(out / "height.tiff")
     assert heights.shape == (337, 281) and np.all(np.isfinite(heights))
     # SFS averages two reliefs each scaled to 50:1 (paper section 3.4), so the mean spans at most that.

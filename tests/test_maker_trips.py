@@ -20,7 +20,7 @@ from basrelief import cli
 from basrelief.face.detect import detect_faces
 from basrelief.face.landmarks import NOSE_TIP, find_landmarks
 from basrelief.face.segment import person_probability, subject_mask
-from basrelief.imageio import read_image
+from basrelief.imageio import read_height, read_image
 from basrelief.options import run_config
 from basrelief.pipeline import make_relief
 from conftest import ASTRONAUT
@@ -108,3 +108,103 @@ def test_a_face_index_that_is_not_there_is_a_usage_error(tmp_path, capsys):
     assert rc == USAGE, err
     assert len(err) == 1 and "1 face(s)" in err[0] and "--face 3" in err[0], err
     assert not (tmp_path / "r").exists()
+
+
+# ------------------------------------------------------------------------------ 11: an output that cannot be written
+
+OUTPUT = 5
+
+
+def _unwritable(tmp_path: Path) -> list[Path]:
+    """Places no output can go (as root too): under a file, and in /proc."""
+    a_file = tmp_path / "a-file"
+    a_file.write_text("not a folder")
+    return [a_file / "sub" / "out", Path("/proc/basrelief-x/out")]
+
+
+@pytest.mark.parametrize("command", ["make", "from-depth", "shape", "batch", "mesh", "render"])
+def test_an_unwritable_output_is_refused_before_the_input_is_read(tmp_path, capsys, command):
+    # The input does not exist: reading it first would exit 3 (input missing); the output comes first.
+    missing = tmp_path / "no-such-input.png"
+    extra = {"shape": ["--light", "0,0.5,1"]}.get(command, [])
+    for out in _unwritable(tmp_path):
+        target = out.with_suffix(".stl") if command == "mesh" else out.with_suffix(".png") if command == "render" else out
+        rc, err = run_main([command, missing, "-o", target, *extra], capsys)
+        assert rc == OUTPUT, (command, out, err)
+        assert len(err) == 1 and ("a-file: is a file" in err[0] or "/proc" in err[0]), err  # names the place
+
+
+def test_make_refuses_an_unwritable_output_at_once(tmp_path, capsys):
+    import time
+
+    for out in _unwritable(tmp_path):
+        t = time.perf_counter()
+        rc, err = run_main(["make", ASTRONAUT, "-o", out, *FAST], capsys)
+        assert rc == OUTPUT and time.perf_counter() - t < 0.5, (out, err)  # the relief takes seconds
+
+
+# ------------------------------------------------------------------------------ 13: from-depth's inputs and files
+
+def _dome(h: int = 96, w: int = 128) -> np.ndarray:
+    yy, xx = np.mgrid[:h, :w]
+    return np.clip(40.0 - np.hypot(yy - h / 2, xx - w / 2), 0, None)
+
+
+def _from_depth(path: Path, out: Path, capsys, *extra) -> tuple[dict, list[str]]:
+    rc, err = run_main(["from-depth", path, "-o", out, *extra], capsys)
+    assert rc == 0, err
+    return json.loads((out / "report.json").read_text()), err
+
+
+def test_from_depth_warns_of_an_8_bit_depth_map(tmp_path, capsys):
+    d = _dome()
+    Image.fromarray((d / d.max() * 255).astype(np.uint8)).save(tmp_path / "d8.png")
+    cv2.imwrite(str(tmp_path / "d16.png"), (d / d.max() * 65535).astype(np.uint16))
+    rep, err = _from_depth(tmp_path / "d8.png", tmp_path / "r8", capsys)
+    said = [w for w in rep["warnings"] if "256 levels" in w]
+    assert len(said) == 1 and "terraces" in said[0] and any("256 levels" in line for line in err)
+    rep, _ = _from_depth(tmp_path / "d16.png", tmp_path / "r16", capsys)
+    assert not [w for w in rep["warnings"] if "levels" in w or "colour" in w], rep["warnings"]
+
+
+def test_from_depth_warns_of_a_colour_photo(astronaut, tmp_path, capsys):
+    save(tmp_path / "photo.png", cv2.resize(astronaut, (128, 128), interpolation=cv2.INTER_AREA))
+    rep, _ = _from_depth(tmp_path / "photo.png", tmp_path / "r", capsys)
+    said = [w for w in rep["warnings"] if "colour" in w]
+    assert len(said) == 1 and "red, green and blue" in said[0] and "luma" in said[0], rep["warnings"]
+    grey = np.repeat(np.asarray(Image.open(tmp_path / "photo.png").convert("L"))[..., None], 3, axis=-1)
+    Image.fromarray(grey).save(tmp_path / "grey-as-rgb.png")  # three equal channels: no photo, no colour warning
+    rep, _ = _from_depth(tmp_path / "grey-as-rgb.png", tmp_path / "g", capsys)
+    assert not [w for w in rep["warnings"] if "colour" in w], rep["warnings"]
+
+
+def test_from_depth_writes_relief_stl_as_make_does(tmp_path, capsys):
+    import tifffile
+
+    tifffile.imwrite(tmp_path / "d.tiff", _dome().astype(np.float32))
+    rep, _ = _from_depth(tmp_path / "d.tiff", tmp_path / "r", capsys, "--shape", "coin", "--size-mm", "30")
+    assert {"height.tiff", "height.png", "render.png", "relief.stl", "report.json"} <= \
+        {p.name for p in (tmp_path / "r").iterdir()}
+    assert rep["mesh"]["path"] == "relief.stl" and rep["mesh"]["watertight"] and rep["mesh"]["shape"] == "coin"
+    assert rep["mesh"]["size_mm"][0] == pytest.approx(30, abs=0.1)
+    rep, _ = _from_depth(tmp_path / "d.tiff", tmp_path / "n", capsys, "--no-mesh")
+    assert not (tmp_path / "n" / "relief.stl").exists() and rep["mesh"] is None
+
+
+# ------------------------------------------------------------------------------ 14: shape from shading without a mask
+
+def test_shape_from_shading_finds_the_relief_without_a_mask(tmp_path, capsys):
+    from basrelief.geometry import unit
+    from basrelief.training.roundtrip import exact_images, held_out_relief
+
+    relief, mask = held_out_relief(shape=(211, 176))  # a held-out ICT face at 50:1, the field around it
+    image = exact_images(relief, [unit((0.0, 0.5, 1.0))])[0]  # the paper's light
+    Image.fromarray(np.round(np.clip(image, 0, 1) * 255).astype(np.uint8)).save(tmp_path / "i.png")
+    rc, err = run_main(["shape", tmp_path / "i.png", "--light", "0,0.5,1", "-o", tmp_path / "r"], capsys)
+    assert rc == 0, err
+    got = read_height(tmp_path / "r" / "height.tiff")
+    r = float(np.corrcoef(got[mask], relief[mask])[0, 1])
+    assert r > 0.6, r  # measured 0.91 (0.90 with the true mask; -0.28 when the whole image was taken as the relief)
+    rep = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert any("found automatically" in w for w in rep["warnings"]) and any("found automatically" in l for l in err)
+    assert (tmp_path / "r" / "relief.stl").exists() and rep["mesh"]["watertight"]

@@ -69,6 +69,29 @@ def _create_file(p: Path) -> None:
     os.close(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
 
 
+def check_writable(path: str | os.PathLike, folder: bool) -> None:
+    """Raise :class:`OutputError` now, before any work, when ``path`` (an output folder with ``folder``, else a file)
+    cannot be written: a file where a folder must be, or a folder where a file must be, or a place that refuses a
+    new entry (``/proc``, a read-only mount, no permission).
+
+    The test is the one that counts: a probe folder is made and removed in the nearest folder that exists (the
+    folders still missing are made only by the write itself, so a refused run leaves none behind)."""
+    path = as_path(path, OutputError)
+    if path.exists() and path.is_dir() != folder:
+        raise OutputError(f"{path}: is a {'file' if folder else 'folder'}, the output must be a "
+                          f"{'folder' if folder else 'file'}")
+    parent = path.parent if str(path.parent) else Path(".")
+    blocker = _file_in_the_way(parent)
+    if blocker is not None:
+        raise OutputError(f"{blocker}: is a file, not a folder, so {path} cannot be written")
+    nearest = next(p for p in (parent, *parent.parents, Path(".")) if p.exists())
+    try:
+        probe = _temp_name(nearest, ".basrelief-probe-", "", lambda p: p.mkdir(0o700))
+        probe.rmdir()
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write there ({nearest} refuses a new entry: {exc.strerror or exc})") from None
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed onto ``path``, on error removed.

@@ -286,6 +286,29 @@ def _read_height(path: Path, max_pixels: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+_LEVELS = {"1": 2, "L": 256, "LA": 256, "P": 256, "PA": 256, "RGB": 256, "RGBA": 256, "CMYK": 256, "YCbCr": 256,
+           "I;16": 65536, "I;16B": 65536, "I;16L": 65536, "I;16N": 65536}  # Pillow modes; "I", "F": 32 bits
+
+
+def height_format(path: str | os.PathLike) -> tuple[int | None, int, bool]:
+    """What a height map file (one :func:`read_height` took) stores: ``(levels, channels, colour)``: its number of
+    grey levels (None for float or 32-bit samples), its colour channels (1 or 3; alpha not counted), and whether
+    those channels differ anywhere (a photo, not grey saved as RGB)."""
+    path = Path(path)
+    with _quiet_decoders():
+        if _is_tiff(path):
+            a = _read_tiff(path, MAX_PIXELS)
+            levels = None if a.dtype.kind == "f" or a.dtype.itemsize > 2 else 2 ** (8 * a.dtype.itemsize)
+        else:
+            with Image.open(path) as img:
+                levels = _LEVELS.get(img.mode)
+                a = np.asarray(img.convert("RGB")) if img.mode not in ("1", "L", "I", "F") and not \
+                    img.mode.startswith("I;16") else np.asarray(img)
+    channels = 3 if a.ndim == 3 and a.shape[-1] >= 3 else 1
+    colour = channels == 3 and bool(np.any(a[..., 0] != a[..., 1]) or np.any(a[..., 1] != a[..., 2]))
+    return levels, channels, colour
+
+
 # --------------------------------------------------------------------------------------------- writing
 
 def _to_uint8(img: np.ndarray) -> np.ndarray:

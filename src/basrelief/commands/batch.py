@@ -14,7 +14,7 @@ import sys
 
 from ..batch import BatchConfig
 from . import make
-from .common import add_options, options_from_args
+from .common import add_options, check_output, options_from_args
 from . import COMMANDS
 
 NAME = "batch"
@@ -54,6 +54,7 @@ def run(args) -> int:
     from ..batch import batch
 
     settings = BatchConfig(retries=args.retries, redo=args.redo)
+    check_output(args.output)
     summary = batch(args.input, args.output, options_from_args(args, make.GROUPS), scheduler=args.scheduler,
                     workers=args.workers, progress=not args.quiet, settings=settings)
     c = summary.counts

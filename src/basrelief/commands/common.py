@@ -41,6 +41,15 @@ def read_mask(path, shape: tuple[int, int], of: str = "the height map"):
     return mask
 
 
+def check_output(path, folder: bool = True) -> None:
+    """Refuse an output that cannot be written (exit 5) before the command reads its input or does any work:
+    every command that writes calls this first."""
+    from ..files import check_writable
+
+    if path is not None:
+        check_writable(path, folder)
+
+
 def progress(args, message: str) -> None:
     """One progress line on stderr, unless ``--quiet``."""
     if not getattr(args, "quiet", False):
@@ -92,3 +101,35 @@ def options_from_args(args, groups: tuple[str, ...]) -> dict:
         return ";".join(v) if o.repeat and v is not None else v
 
     return {o.name: value(o) for o in OPTIONS if o.group in groups}
+
+
+MESH_TITLE = "relief.stl (as `basrelief mesh`)"
+
+
+def add_mesh_outputs(parser) -> None:
+    """``relief.stl`` for a command that makes a height field (``from-depth``, ``shape``), as ``make`` writes it: its
+    ``--no-mesh`` and the mesh options of :data:`basrelief.options.OPTIONS`, under make's title."""
+    from ..options import BY_NAME
+
+    parser.add_argument("--no-mesh", dest="mesh", action="store_false", help="without " + BY_NAME["mesh"].help)
+    add_options(parser, ("mesh",), {"mesh": MESH_TITLE})
+
+
+def mesh_config(args, width_to_depth: float):
+    """The mesh's config from the :func:`add_mesh_outputs` flags (checked before any work), as deep as the relief's
+    ``width_to_depth`` says; None under ``--no-mesh``."""
+    from ..options import run_config
+
+    export = run_config({**options_from_args(args, ("mesh",)), "ratio": width_to_depth}).export
+    return export if args.mesh else None
+
+
+def write_mesh(folder, heights, mask, export) -> dict | None:
+    """``folder/relief.stl`` by the export ``make`` uses (:func:`basrelief.export.export_relief`); its stats for the
+    report, under the file's final name, or None when ``export`` is None (``--no-mesh``)."""
+    if export is None:
+        return None
+    from ..export import export_relief
+
+    stats = export_relief(heights, mask, folder / "relief.stl", export)
+    return {**stats, "path": "relief.stl"}

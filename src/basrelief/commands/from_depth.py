@@ -5,6 +5,10 @@ The depth is read in its own units and taken as pixel units (larger = nearer the
 foreground is ``--mask`` (a picture, white = foreground) or, by default, every pixel above the depth
 map's minimum: a rendered depth map stores its background as one lowest value, and such a file
 cannot hold NaN (the reader refuses it).
+
+It writes what ``make`` writes of a relief: height.tiff, height.png, render.png, relief.stl (the mesh options of
+``make``, or ``--no-mesh``) and report.json. An 8-bit file (256 levels: the relief shows them as terraces) and a
+colour picture (a photo, not a depth map: its channels are mixed as luma) are taken with a warning.
 """
 
 from __future__ import annotations
@@ -17,9 +21,10 @@ from ..compress import compress
 from ..config import WIDTH_TO_DEPTH, CompressConfig, PipelineConfig, to_dict
 from ..errors import InputError
 from ..files import atomic_dir, write_json
-from ..imageio import read_height
+from ..geometry import LUMA
+from ..imageio import height_format, read_height
 from ..outputs import report, write_height_files
-from .common import positive_float, progress, read_mask, vector
+from .common import add_mesh_outputs, check_output, mesh_config, positive_float, progress, read_mask, vector, write_mesh
 from . import COMMANDS
 
 NAME = "from-depth"
@@ -31,17 +36,34 @@ def add_arguments(p) -> None:
     p.add_argument("depth", metavar="DEPTH", help="depth map: float TIFF, or 16-bit PNG (with its .json scale if any)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
     p.add_argument("--method", choices=("ahe", "gradient"), default=d.method, help=f"compression (default {d.method})")
-    p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH,
-                   help="image width to relief depth (default 50, the paper's)")
+    p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH, metavar="R",
+                   help="image width : relief depth, for the height field and the mesh (default 50, the paper's)")
     p.add_argument("--mask", metavar="MASK", help="foreground picture, white = foreground (default: depth above its minimum)")
-    p.add_argument("--depth-scale", type=positive_float, default=1.0,
+    p.add_argument("--depth-scale", type=positive_float, default=1.0, metavar="FACTOR",
                    help="pixels per depth unit, so jumps can be told from slopes (default 1: the file is in pixels)")
     p.add_argument("--invert", action="store_true", help="the file stores distance (larger = farther)")
-    p.add_argument("--clip", type=float, default=d.clip, help=f"AHE clip limit, >= 1 (default {d.clip})")
-    p.add_argument("--mix", type=float, default=d.mix, help=f"AHE weight of the equalised heights, 0..1 (default {d.mix})")
-    p.add_argument("--light", type=vector, default=(0.0, 0.5, 1.0), help="light for render.png, X,Y,Z (default 0,0.5,1)")
+    p.add_argument("--clip", type=float, default=d.clip, metavar="LIMIT", help=f"AHE clip limit, >= 1 (default {d.clip})")
+    p.add_argument("--mix", type=float, default=d.mix, metavar="WEIGHT",
+                   help=f"AHE weight of the equalised heights, 0..1 (default {d.mix})")
+    p.add_argument("--light", type=vector, default=(0.0, 0.5, 1.0), metavar="X,Y,Z",
+                   help="light for render.png (default 0,0.5,1)")
     p.add_argument("--material", choices=("plain", "gold", "silver", "bronze"), default="plain",
                    help="material of render.png (default plain grey)")
+    add_mesh_outputs(p)
+
+
+def format_warnings(levels: int | None, channels: int, colour: bool) -> list[str]:
+    """What a user is told about a depth file that is no proper depth map (:func:`~basrelief.imageio.height_format`):
+    too few levels for a smooth relief, or a colour photo."""
+    out = []
+    if levels is not None and levels <= 256:
+        out.append(f"the depth map has only {levels} levels ({'1' if levels == 2 else '8'}-bit): the relief will show "
+                   "them as terraces; give a float TIFF or a 16-bit PNG")
+    if colour:
+        r, g, b = (float(v) for v in LUMA)
+        out.append(f"the depth map is a colour picture (a photo, not a depth map?): its red, green and blue were mixed "
+                   f"as luma, {r:.3f} R + {g:.3f} G + {b:.3f} B; give a one-channel depth map")
+    return out
 
 
 def default_mask(depth: np.ndarray) -> np.ndarray:
@@ -59,7 +81,10 @@ def run(args) -> int:
     times: dict[str, float] = {}
     warnings: list[str] = []
     t0 = time.perf_counter()
+    check_output(args.output)
+    export = mesh_config(args, args.ratio)  # the mesh's options checked before any work too
     depth = read_height(args.depth)
+    warnings += format_warnings(*height_format(args.depth))
     if args.invert:
         depth = -depth
     depth = depth * np.float32(args.depth_scale)
@@ -84,12 +109,19 @@ def run(args) -> int:
     with atomic_dir(args.output) as out:
         scale = write_height_files(out, relief, picture)
         times["write"] = time.perf_counter() - t
+        t = time.perf_counter()
+        mesh = write_mesh(out, relief, mask, export)
+        if mesh is not None:
+            times["mesh"] = time.perf_counter() - t
         write_json(out / "report.json", report(
             command=NAME, source=str(args.depth), heights=relief, mask=mask, method=cfg.method, lights=[args.light],
             width_to_depth=args.ratio, timings=times, warnings=warnings,
             config={"compress": to_dict(cfg), "depth_scale": args.depth_scale, "invert": bool(args.invert),
-                    "render": {"light": list(args.light), "material": args.material}},
+                    "render": {"light": list(args.light), "material": args.material},
+                    "export": None if export is None else to_dict(export)},
             scale=scale, extra={"mask": str(args.mask) if args.mask else "depth above its minimum",
-                                "foreground_fraction": float(mask.mean())}))
+                                "foreground_fraction": float(mask.mean()), "mesh": mesh}))
     progress(args, f"wrote {args.output} (relief depth {relief.max():.2f} px, {time.perf_counter() - t0:.2f} s)")
+    for w in warnings:
+        progress(args, f"warning: {w}")
     return 0

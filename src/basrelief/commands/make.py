@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, OutputError
-from .common import add_options, options_from_args
+from ..errors import ConfigError
+from .common import add_options, check_output, options_from_args
 from . import COMMANDS
 
 NAME = "make"
@@ -56,9 +56,8 @@ def run(args) -> int:
     out = args.output or ("astronaut-relief" if args.example else None)
     if out is None:
         raise ConfigError("no output folder given: add -o OUT/")
-    if Path(out).exists() and not Path(out).is_dir():
-        raise OutputError(f"{out}: is a file, the output must be a folder")
     run = run_config(options_from_args(args, GROUPS))  # validated before the photo is even read
+    check_output(out)  # and the folder known to be writable: a refusal after the work is the work lost
     update, close = _progress_bar(args.quiet)
     try:
         folder = make_folder(photo, run, out, progress=update, started=getattr(args, "_started", None))

@@ -44,11 +44,12 @@ def _stats_lines(stats: dict) -> list[str]:
 def run(args) -> int:
     from ..export.formats import export_relief, output_kind
     from ..imageio import read_height
-    from .common import progress, read_mask
+    from .common import check_output, progress, read_mask
     from ..options import export_config
 
     cfg = export_config(options_from_args(args, ("mesh",)))
     output_kind(args.output)  # refuse an unknown extension before reading anything
+    check_output(args.output, folder=False)
     heights = read_height(args.height)
     mask = None if args.mask is None else read_mask(args.mask, heights.shape)
     progress(args, f"meshing {args.height} ({heights.shape[1]}x{heights.shape[0]}) as "

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..config import RenderConfig
 from ..errors import ConfigError
 from ..geometry import parse_vector
-from .common import positive_float, progress, read_mask
+from .common import check_output, positive_float, progress, read_mask
 from . import COMMANDS
 
 NAME = "render"
@@ -49,6 +49,7 @@ def run(args) -> int:
     except ConfigError as exc:
         raise ConfigError(f"--light: {exc}") from None
     cfg = RenderConfig(material=args.material, light=light, view=_view(args.view))
+    check_output(args.output, folder=False)
     heights = read_height(args.height)
     mask = None if args.mask is None else read_mask(args.mask, heights.shape)
     if args.colormap:

@@ -10,6 +10,10 @@ the relief, ``W / --ratio``) and refines it variationally on the images; ``--sta
 Worthington-Hancock iteration alone. Measured on exact images of a held-out ICT relief (421x351, 10:1, one
 light, 16-bit PNG; tests/test_sfs.py): median normal error 4.0 degrees from the dome against 9.2 without it
 under the paper's light (0, 0.5, 1), 3.2 against 7.3 under (1, 1, 1).
+
+Without ``--mask`` the relief is found in the images (:func:`object_mask`): the field is what the images' border
+shows, the relief all that differs from it. It writes what ``make`` writes of a relief: height.tiff, height.png,
+render.png, relief.stl (the mesh options of ``make``, or ``--no-mesh``) and report.json.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from ..geometry import RENDER_LIGHT, unit
 from ..files import atomic_dir, write_json
 from ..imageio import read_image
 from ..outputs import report, write_height_files
-from .common import positive_float, progress, read_mask, vector
+from .common import add_mesh_outputs, check_output, mesh_config, positive_float, progress, read_mask, vector, write_mesh
 from . import COMMANDS
 
 NAME = "shape"
@@ -60,12 +64,14 @@ def add_arguments(p) -> None:
     p.add_argument("--method", choices=("sfs", "ps"), default="sfs",
                    help="sfs: shape from shading per image, averaged; ps: photometric stereo, >= 3 images (default sfs)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--mask", metavar="MASK", help="foreground picture, white = foreground (default: the whole image)")
-    p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH,
-                   help="image width to relief depth (default 50, the paper's)")
+    p.add_argument("--mask", metavar="MASK", help="foreground picture, white = foreground (default: found in the "
+                                                  "images: all that differs from the field their border shows)")
+    p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH, metavar="R",
+                   help="image width : relief depth, for the height field and the mesh (default 50, the paper's)")
     p.add_argument("--start", choices=STARTS, default="dome",
                    help="sfs only: dome = refine from a dome of the mask, as deep as the relief (default); "
                         "none = Worthington-Hancock's iteration alone, the paper's")
+    add_mesh_outputs(p)
 
 
 STARTS = ("dome", "none")
@@ -86,6 +92,70 @@ def dome_start(mask: np.ndarray | None, shape: tuple[int, int], width_to_depth: 
     return dome * np.float32(shape[1] / width_to_depth / top) if top > 0 else dome
 
 
+FIELD_BORDER = 2  # pixels of each side that show the field the relief stands on
+FIELD_TOLERANCE = 1.5 / 255  # grey (of 1) within which a pixel is the field: an 8-bit step is no outline yet
+OBJECT_LIMITS = (0.01, 0.97)  # a found relief outside these fractions of the image is no silhouette
+
+
+def field_difference(images: list[np.ndarray], border: int = FIELD_BORDER) -> np.ndarray:
+    """How far each pixel is from the field, (H, W): the largest over the images of its distance from the image's
+    border level (the median of its ``border`` outer pixels), less three times the border's own spread.
+
+    A relief stands on a flat field and the photos frame it with some field around: the field is lit alike
+    everywhere (it has one normal), so it is what the border shows, under each light."""
+    far = np.zeros(images[0].shape, np.float32)
+    for img in images:
+        a = np.asarray(img, np.float32)
+        ring = np.concatenate([a[:border].ravel(), a[-border:].ravel(), a[:, :border].ravel(), a[:, -border:].ravel()])
+        level = float(np.median(ring))
+        spread = 1.4826 * float(np.median(np.abs(ring - level)))  # a textured or noisy field's own variation
+        far = np.maximum(far, np.abs(a - level) - np.float32(3 * spread))
+    return far
+
+
+def object_mask(images: list[np.ndarray], tolerance: float = FIELD_TOLERANCE) -> np.ndarray | None:
+    """The relief in images of it, found without a mask: what differs from the field (:func:`field_difference`)
+    by more than ``tolerance``, closed over small gaps, its largest piece with its holes filled (the relief's flat
+    tops are lit as the field is, but lie inside its outline). None when that is not a plausible silhouette."""
+    import cv2
+
+    from ..face.mask import fill_holes
+    from ..face.segment import largest_component
+
+    differs = (field_difference(images) > tolerance).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    outline = largest_component(cv2.morphologyEx(differs, cv2.MORPH_CLOSE, k).astype(bool))
+    found = _filled_to_the_edges(outline)
+    lo, hi = OBJECT_LIMITS
+    return found if lo <= found.mean() <= hi else None
+
+
+def _filled_to_the_edges(outline: np.ndarray) -> np.ndarray:
+    """``outline`` with what it encloses, the image's edges counted as closing it where it runs off them (a bust's
+    neck, a relief cut by the frame): under a light from the front the relief's flat tops are lit as the field is,
+    so often only its outline differs from the field. Without that edge when it would take in almost everything."""
+    from ..face.mask import fill_holes
+
+    plain = fill_holes(outline)
+    sides = [bool(outline[0].any()), bool(outline[-1].any()), bool(outline[:, 0].any()), bool(outline[:, -1].any())]
+    if not any(sides) or all(sides):
+        return plain
+    top, bottom, left, right = (int(s) for s in sides)
+    padded = np.pad(outline, ((top, bottom), (left, right)), constant_values=False)
+    # The sides it runs off are closed; the background still reaches the others.
+    if top:
+        padded[0] = True
+    if bottom:
+        padded[-1] = True
+    if left:
+        padded[:, 0] = True
+    if right:
+        padded[:, -1] = True
+    h, w = outline.shape
+    closed = fill_holes(padded)[top:top + h, left:left + w]
+    return closed if closed.mean() <= OBJECT_LIMITS[1] else plain
+
+
 def _read_inputs(args):
     if len(args.images) != len(args.light):
         raise ConfigError(f"each image needs its --light: got {len(args.images)} images and {len(args.light)} lights")
@@ -101,6 +171,15 @@ def _read_inputs(args):
         if unit(l)[2] <= 0.05:
             raise ConfigError(f"light {l} does not shine on the front of the relief (its z must be > 0.05)")
     return images, mask
+
+
+def _found_mask_warning(mask: np.ndarray | None) -> str:
+    """What a user is told when no --mask was given: the relief's outline was found, or the whole image taken."""
+    if mask is None:
+        return ("no --mask given and no relief found apart from the field the border shows: the whole image is "
+                "taken as the relief; give --mask for a better one")
+    return (f"no --mask given: the relief's outline was found automatically ({mask.mean():.0%} of the image, all "
+            "that differs from the field its border shows); give --mask if it is wrong")
 
 
 def _render(h: np.ndarray, mask) -> np.ndarray:
@@ -124,12 +203,21 @@ def run(args) -> int:
     from ..shape import recover
 
     times: dict[str, float] = {}
+    warnings: list[str] = []
     t0 = time.perf_counter()
-    images, mask = _read_inputs(args)
+    check_output(args.output)
     PipelineConfig(width_to_depth=args.ratio)  # validates the ratio before any work
+    export = mesh_config(args, args.ratio)
+    images, mask = _read_inputs(args)
     if args.method == "ps" and len(images) < 3:
         raise ConfigError(f"photometric stereo needs at least 3 images with their lights, got {len(images)}")
     cfg = SFSConfig() if args.method == "sfs" else PSConfig()
+    found = "given"
+    if mask is None:
+        mask = object_mask(images)
+        found = "found" if mask is not None else None
+        warnings.append(_found_mask_warning(mask))
+        progress(args, f"note: {warnings[-1]}")
     times["read"] = time.perf_counter() - t0
     h, w = images[0].shape
     progress(args, f"recovering a {w}x{h} relief by {args.method} from {len(images)} image(s)")
@@ -144,12 +232,17 @@ def run(args) -> int:
     with atomic_dir(args.output) as out:
         scale = write_height_files(out, relief, picture)
         times["write"] = time.perf_counter() - t
+        t = time.perf_counter()
+        mesh = write_mesh(out, relief, mask, export)
+        if mesh is not None:
+            times["mesh"] = time.perf_counter() - t
         lights = [[float(v) for v in unit(l)] for l in args.light]
         write_json(out / "report.json", report(
             command=NAME, source=[str(p) for p in args.images], heights=relief, mask=mask, method=args.method,
-            lights=lights, width_to_depth=args.ratio, timings=times, warnings=[],
-            config={args.method: to_dict(cfg)}, scale=scale,
-            extra={"solver": _solver(args), "mask": str(args.mask) if args.mask else None,
+            lights=lights, width_to_depth=args.ratio, timings=times, warnings=warnings,
+            config={args.method: to_dict(cfg), "export": None if export is None else to_dict(export)}, scale=scale,
+            extra={"solver": _solver(args), "mesh": mesh,
+                   "mask": str(args.mask) if args.mask else ("found in the images" if found else None),
                    "start": args.start if args.method == "sfs" else None,
                    "inputs": [{"image": str(p), "light": l} for p, l in zip(args.images, lights)]}))
     progress(args, f"wrote {args.output} (relief depth {relief.max():.2f} px, {time.perf_counter() - t0:.2f} s)")
