@@ -208,3 +208,36 @@ def test_shape_from_shading_finds_the_relief_without_a_mask(tmp_path, capsys):
     rep = json.loads((tmp_path / "r" / "report.json").read_text())
     assert any("found automatically" in w for w in rep["warnings"]) and any("found automatically" in l for l in err)
     assert (tmp_path / "r" / "relief.stl").exists() and rep["mesh"]["watertight"]
+
+
+# ------------------------------------------------------------------------------ 9: an upside-down photo
+
+def test_turn_matrix_follows_numpy_rot90():
+    from basrelief.pipeline import turn_matrix
+
+    photo = np.zeros((5, 7))
+    photo[1, 4] = 1  # x 4, y 1
+    for k in range(4):
+        y, x = np.argwhere(np.rot90(photo, k))[0]
+        assert tuple(turn_matrix(k, photo.shape) @ [4, 1, 1]) == (x, y, 1), k
+
+
+def test_an_upside_down_photo_is_turned_and_its_affine_stays_the_photos(astronaut, tmp_path, capsys):
+    flipped = save(tmp_path / "flipped.png", astronaut[::-1, ::-1])
+    rc, err = run_main(["make", ASTRONAUT, "-o", tmp_path / "up", *FAST], capsys)
+    assert rc == 0, err
+    rc, err = run_main(["make", flipped, "-o", tmp_path / "down", *FAST], capsys)
+    assert rc == 0, err
+    up, down = (json.loads((tmp_path / d / "report.json").read_text()) for d in ("up", "down"))
+    said = [w for w in down["warnings"] if "turned 180 degrees" in w]
+    assert len(said) == 1 and any("turned 180" in line for line in err), down["warnings"]
+    assert not [w for w in up["warnings"] if "turned" in w]
+    h, w = astronaut.shape[:2]
+    nose = np.array(up["landmarks_photo_px"])[NOSE_TIP, :2]
+    nose_flipped = np.array([w - 1, h - 1]) - nose  # the same point in the flipped photo's pixels
+    assert np.abs(np.array(down["landmarks_photo_px"])[NOSE_TIP, :2] - nose_flipped).max() < 3
+    a_up, a_down = np.array(up["affine_photo_to_height"]), np.array(down["affine_photo_to_height"])
+    # Both affines take the nose to the same place of the height map, each from its own photo's pixels.
+    assert np.abs((a_up @ [*nose, 1]) - (a_down @ [*nose_flipped, 1])).max() < 3
+    heights = [read_height(tmp_path / d / "height.tiff") for d in ("up", "down")]
+    assert np.corrcoef(heights[0].ravel(), heights[1].ravel())[0, 1] > 0.9  # the same relief, not a pillow

@@ -103,14 +103,24 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
     size = cfg.face.size
     lights = method.lights()
 
+    photo_shape = rgb.shape[:2]
+    turn = 0  # quarter turns (counter-clockwise) that made the photo upright
     with rec.stage("face"):
         try:
             lm = find_landmarks(rgb, cfg.face_index, cfg.face)
+            if lm.detection.score < DOUBTFUL_SCORE:  # perhaps an upside-down face taken for an upright one
+                turned, turn = _turned_face(rgb, cfg, (2,), beat=lm.detection.score + TURN_MARGIN)
+                lm = turned or lm
         except FaceNotFoundError as exc:
-            if cfg.require_face or cfg.face_index != "largest":  # a face asked for by its index must be there
-                raise
-            lm = None
-            no_face = str(exc)
+            # Only now, and so at no cost to an upright photo: an upside-down or sideways one has its face found turned.
+            lm, turn = _turned_face(rgb, cfg, TURNS)
+            if lm is None:
+                if cfg.require_face or cfg.face_index != "largest":  # a face asked for by its index must be there
+                    raise
+                no_face = str(exc)
+        if turn:
+            rgb = np.ascontiguousarray(np.rot90(rgb, turn))
+            warnings.append(turn_warning(turn))
 
     with rec.stage("subject"):
         # Everything but the face region sculpts the subject's silhouette; without a face, the subject is all.
@@ -163,7 +173,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
             held = frame.mask if method.relit else None if method.whole_frame else in_frame
             landmarks, frame_points = np.zeros((0, 3), np.float32), None
         rec.keep("input", aligned)
-        small = magnification_warning(rgb.shape[:2], affine, size)
+        small = magnification_warning(photo_shape, affine, size)
         if small:
             warnings.append(small)
         held = np.ones(aligned.shape, bool) if held is None else held
@@ -172,6 +182,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
     if not method.relit:  # the earlier single-image methods (paper Fig. 13): the aligned photo as it is
         heights, mask, lights = _photo_method(method, aligned, held, subject is not None, cfg, rec)
         rec.done()
+        landmarks, affine = _in_photo(landmarks, affine, turn, photo_shape)
         return Relief(heights=heights, normals=geometry.height_to_normals(heights), mask=mask, images=rec.images,
                       lights=lights, timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg,
                       warnings=warnings)
@@ -227,7 +238,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
             heights = _strikeable(heights, frame.mask, cfg)
         normals = geometry.height_to_normals(heights)
     rec.done()
-
+    landmarks, affine = _in_photo(landmarks, affine, turn, photo_shape)
     return Relief(heights=heights, normals=normals, mask=frame.mask, images=rec.images, lights=lights,
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
 
@@ -287,6 +298,59 @@ def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouet
             heights = _strikeable(heights, subject, cfg)
     rec.keep("relief_images", rec.images["relit"])
     return heights, subject, lights
+
+
+TURNS = (2, 1, 3)  # quarter turns tried when the photo shows no face upright: upside down first, then either side
+# The detector takes an upside-down face for an upright one, and the landmark model fits it so (mouth on the eyes),
+# but scores it lower: measured 0.52-0.64 upside down against 0.79-0.96 upright (the astronaut: colour, grey, cropped,
+# 128 px; the camera man). Below DOUBTFUL_SCORE the photo turned 180 degrees is looked at too, and taken when its face
+# scores TURN_MARGIN more; an upright photo scoring above it costs nothing more.
+DOUBTFUL_SCORE = 0.75
+TURN_MARGIN = 0.15
+
+
+def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], beat: float = 0.0):
+    """``(landmarks, k)`` of the face found in the photo turned ``k`` quarter turns counter-clockwise (``np.rot90``),
+    the first of ``turns`` that shows one whose detection scores more than ``beat``; ``(None, 0)`` when none does."""
+    from .face.landmarks import find_landmarks
+
+    for k in turns:
+        try:
+            lm = find_landmarks(np.ascontiguousarray(np.rot90(rgb, k)), cfg.face_index, cfg.face)
+        except FaceNotFoundError:
+            continue
+        if lm.detection.score > beat:
+            return lm, k
+    return None, 0
+
+
+def turn_warning(turn: int) -> str:
+    """What a user is told when the face was found only in the photo turned ``turn`` quarter turns."""
+    how = {1: "90 degrees counter-clockwise", 2: "180 degrees (it was upside down)", 3: "90 degrees clockwise"}[turn]
+    return (f"the face is upright only with the photo turned {how}: the relief is of the turned photo "
+            "(report.json's affine and landmarks are still in the photo's own pixels)")
+
+
+def turn_matrix(turn: int, shape: tuple[int, int]) -> np.ndarray:
+    """The 3x3 map from a photo's pixels (x, y) to those of ``np.rot90(photo, turn)``; ``shape`` is the photo's (H, W)."""
+    h, w = shape
+    return {0: np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]),
+            1: np.array([[0.0, 1, 0], [-1, 0, w - 1], [0, 0, 1]]),  # (x, y) -> (y, W-1-x)
+            2: np.array([[-1.0, 0, w - 1], [0, -1, h - 1], [0, 0, 1]]),  # (x, y) -> (W-1-x, H-1-y)
+            3: np.array([[0.0, -1, h - 1], [1, 0, 0], [0, 0, 1]])}[turn % 4]  # (x, y) -> (H-1-y, x)
+
+
+def _in_photo(landmarks: np.ndarray, affine: np.ndarray, turn: int, shape: tuple[int, int]):
+    """The landmarks and the photo-to-frame affine of a turned photo, in the pixels of the photo as it was given."""
+    if turn == 0:
+        return landmarks, affine
+    t = turn_matrix(turn, shape)
+    back = np.linalg.inv(t)
+    points = np.array(landmarks, np.float32, copy=True)
+    if len(points):
+        xy1 = np.c_[points[:, :2].astype(np.float64), np.ones(len(points))]
+        points[:, :2] = (xy1 @ back.T)[:, :2]
+    return points, np.asarray(affine, np.float64) @ t
 
 
 def _face_of(detection) -> tuple[np.ndarray, float]:
