@@ -241,3 +241,49 @@ def test_an_upside_down_photo_is_turned_and_its_affine_stays_the_photos(astronau
     assert np.abs((a_up @ [*nose, 1]) - (a_down @ [*nose_flipped, 1])).max() < 3
     heights = [read_height(tmp_path / d / "height.tiff") for d in ("up", "down")]
     assert np.corrcoef(heights[0].ravel(), heights[1].ravel())[0, 1] > 0.9  # the same relief, not a pillow
+
+
+# ------------------------------------------------------------------------------ 17: batch
+
+@pytest.fixture(scope="module")
+def cluster():
+    import distributed
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=40) as c, distributed.Client(c) as client:
+        yield c, client
+
+
+def test_a_batch_rerun_with_other_options_says_it_replaced_the_folder(tmp_path, capsys, cluster):
+    from basrelief.batch import batch
+
+    (tmp_path / "in").mkdir()
+    Image.open(ASTRONAUT).convert("RGB").save(tmp_path / "in" / "astro.png")
+    options = {"frame_size": SMALL, "mesh": False, "sheet": False}
+    first = batch(tmp_path / "in", tmp_path / "out", {**options, "method": "ps"}, scheduler=cluster[1])
+    assert first.counts["ok"] == 1
+    err = capsys.readouterr().err
+    lines = err.replace("\r", "\n").split("\n")
+    # The dashboard's line is a line of its own, printed before the progress bar starts, not into its line.
+    assert any(line == "no dashboard (install bokeh for one)" or line.startswith("dashboard: http") for line in lines)
+    before = err[:err.index("dashboard")]
+    assert "|" not in before and "\r" not in before and "photo" not in before, err
+    assert not any("replaces" in line for line in lines)
+    second = batch(tmp_path / "in", tmp_path / "out", {**options, "method": "sfs"}, scheduler=cluster[1])
+    err = capsys.readouterr().err
+    assert second.counts["ok"] == 1
+    said = [line for line in err.replace("\r", "\n").split("\n") if "replaces the earlier run" in line]
+    assert len(said) == 1 and "method ps -> sfs" in said[0] and said[0].startswith("astro:"), err
+    assert "method ps -> sfs" in second.results[0].reason  # and in summary.csv
+    assert json.loads((tmp_path / "out" / "astro" / "report.json").read_text())["method"] == "sfs"
+    third = batch(tmp_path / "in", tmp_path / "out", {**options, "method": "sfs"}, scheduler=cluster[1])
+    assert third.counts["skipped"] == 1 and "replaces" not in capsys.readouterr().err  # the same options: kept
+
+
+def test_a_bad_option_in_a_batch_list_is_a_usage_error(tmp_path, capsys, cluster):
+    Image.open(ASTRONAUT).convert("RGB").save(tmp_path / "astro.png")
+    (tmp_path / "list.csv").write_text("photo,method,ratio\nastro.png,,40\nastro.png,magic,\n")
+    rc, err = run_main(["batch", tmp_path / "list.csv", "-o", tmp_path / "out", "-q", "--frame-size", SMALL,
+                        "--no-mesh", "--no-sheet", "--scheduler", cluster[0].scheduler_address], capsys)
+    assert rc == USAGE, err
+    assert len(err) == 1 and "line 3" in err[0] and "method" in err[0] and "magic" in err[0], err

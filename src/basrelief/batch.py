@@ -203,24 +203,25 @@ def read_csv(path: Path, options: Mapping[str, Any]) -> list[Job]:
     if unknown:
         raise InputError(f"{path}: unknown column(s) {', '.join(unknown)}; known: {', '.join(CSV_COLUMNS)}")
     reader.fieldnames = columns
-    rows = []
+    rows, lines = [], []
     for row in reader:
         photo = (row.get("photo") or "").strip()
         if not photo or photo.startswith("#"):
             continue
         rows.append(row)
+        lines.append(reader.line_num)  # the row's line in the file, the header being line 1
     root = path.parent
     photos = [(root / r["photo"].strip()) for r in rows]
     names = output_names(photos, [root] * len(photos), [(r.get("name") or "").strip() for r in rows])
     jobs = []
     base = run_config(options)  # the batch's own options are checked before any row
-    for row, photo, name in zip(rows, photos, names):
+    for row, line, photo, name in zip(rows, lines, photos, names):
         given = {k: v for k, v in row.items() if k in BY_NAME and (v or "").strip()}
         try:
             jobs.append(Job(photo=photo.absolute(), name=name, run=run_config({**options, **given})))
         except ConfigError as exc:
             jobs.append(Job(photo=photo.absolute(), name=name, run=base,
-                            error=f"{path.name}, row of {row['photo'].strip()}: {exc}"))
+                            error=f"{path.name}, line {line} ({row['photo'].strip()}): {exc}"))
     return jobs
 
 
@@ -297,6 +298,35 @@ def completed(job: Job, out_dir: Path, chash: str) -> dict | None:
         return rec if rec.get("sha256") == file_sha256(job.photo) else None
     except OSError:
         return None
+
+
+def changed_options(before: Mapping[str, Any], now: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """The settings that differ between two effective configs (:func:`effective_config`), as
+    ``"pipeline.method fused -> sfs"``, in a stable order."""
+    out = []
+    for key in sorted(set(before) | set(now)):
+        a, b = before.get(key), now.get(key)
+        if isinstance(a, Mapping) and isinstance(b, Mapping):
+            out += changed_options(a, b, f"{prefix}{key}.")
+        elif a != b and not (isinstance(a, list) and isinstance(b, tuple) and a == list(b)):
+            out.append(f"{prefix}{key} {_shown(a)} -> {_shown(b)}")
+    return out
+
+
+def _shown(value) -> str:
+    return "none" if value is None else json.dumps(value, default=str) if isinstance(value, (list, tuple, dict)) \
+        else str(value)
+
+
+def replaced_note(job: Job, out_dir: Path, chash: str) -> str | None:
+    """When a photo's folder holds an earlier run made with other options, the line that says it is replaced and
+    what changed; None when there is no earlier run or its options were these."""
+    rec = _read_record(Path(out_dir) / job.name)
+    if rec is None or rec.get("config_hash") == chash or not isinstance(rec.get("config"), dict):
+        return None
+    changes = changed_options(rec["config"], json.loads(json.dumps(effective_config(job), default=str)))
+    shown = "; ".join(changes[:4]) + (f"; and {len(changes) - 4} more" if len(changes) > 4 else "")
+    return f"{job.name}: replaces the earlier run's folder, made with other options ({shown or 'another version'})"
 
 
 def _worker_address() -> str:
@@ -487,19 +517,27 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
     hashes = {j.name: config_hash(effective_config(j)) for j in jobs}
     results: dict[str, PhotoResult] = {}
     todo: list[Job] = []
+    replaced: dict[str, str] = {}  # name -> what changed since the run its folder holds
     for job in jobs:
         rec = None if settings.redo else completed(job, out, hashes[job.name])
         if rec is None:
             todo.append(job)
+            note = None if job.error else replaced_note(job, out, hashes[job.name])
+            if note:
+                replaced[job.name] = note
         else:
             results[job.name] = PhotoResult(name=job.name, photo=str(job.photo), status="skipped", output=str(out / job.name),
                                             reason="already made from this photo with this config (done.json)",
                                             sha256=rec["sha256"], config_hash=hashes[job.name])
 
-    bar = _bar(len(jobs), len(results)) if progress is True else None
+    bar = None  # started once the cluster is up and its lines are printed, so that no line is printed inside it
     callback = progress if callable(progress) else None
 
     def record(res: PhotoResult) -> None:
+        if res.name in replaced and res.status == "ok":
+            res.reason = replaced[res.name]
+            if progress is True:
+                bar.write(replaced[res.name], file=sys.stderr)
         results[res.name] = res
         if bar is not None:
             bar.set_postfix({s: sum(r.status == s for r in results.values()) for s in ("ok", "failed", "skipped")},
@@ -520,9 +558,12 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
             summary.scheduler = client.scheduler_info().get("address")
             summary.workers = len(client.scheduler_info().get("workers", {}))
             summary.dashboard = _dashboard(client)
-            if bar is not None:
-                bar.write(f"dashboard: {summary.dashboard}" if summary.dashboard else
-                          "no dashboard (install bokeh for one)", file=sys.stderr)
+            if progress is True:
+                print(f"dashboard: {summary.dashboard}" if summary.dashboard else
+                      "no dashboard (install bokeh for one)", file=sys.stderr, flush=True)
+        if progress is True:
+            bar = _bar(len(jobs), len(results))
+        if todo:
             _run_on_cluster(client, todo, out, settings, hashes, record)
             _sweep_temporaries(out, [j.name for j in todo])
     finally:

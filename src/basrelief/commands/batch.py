@@ -4,7 +4,9 @@ A ``LocalCluster`` (one single-threaded worker process per core) by default; ``-
 runs the same batch on any running Dask cluster whose workers see the same files. The relief and mesh
 options are those of ``make`` (:data:`basrelief.options.OPTIONS`); a CSV list may change any of them per photo
 (columns in :data:`basrelief.batch.CSV_COLUMNS`).
-A second run skips the photos already made with the same config.
+A second run skips the photos already made with the same config, and says which folders it replaces because
+their options changed. Exit 2 when a row of the list gives an option a bad value (the other rows are made),
+3 when a photo failed.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ NAME = "batch"
 HELP = COMMANDS[NAME].help
 
 EXIT_SOME_FAILED = 3  # as for an input refused: at least one photo could not be made
+EXIT_BAD_ROW = 2  # as for a bad parameter: a row of the list gives an option a value it cannot take
 
 
 def _workers(text: str) -> int:
@@ -64,6 +67,11 @@ def run(args) -> int:
               f"photos in {summary.seconds:.1f} s{rate} -> {summary.out_dir}/summary.csv", file=sys.stderr)
         for r in summary.by_status("failed")[:5]:
             print(f"failed: {r.name}: {r.reason}", file=sys.stderr)
+    bad_rows = [r for r in summary.by_status("failed") if r.error == "ConfigError"]
+    if bad_rows:  # the list is at fault, not a photo: the row and the option, as for a bad flag
+        more = f" (and {len(bad_rows) - 1} more rows; all in {summary.out_dir}/summary.csv)" if len(bad_rows) > 1 else ""
+        print(f"basrelief: error: {bad_rows[0].reason}{more}", file=sys.stderr)
+        return EXIT_BAD_ROW
     if c["failed"]:
         print(f"basrelief: error: {c['failed']} of {len(summary.results)} photos failed "
               f"(reasons in {summary.out_dir}/summary.csv)", file=sys.stderr)
