@@ -287,3 +287,61 @@ def test_a_bad_option_in_a_batch_list_is_a_usage_error(tmp_path, capsys, cluster
                         "--no-mesh", "--no-sheet", "--scheduler", cluster[0].scheduler_address], capsys)
     assert rc == USAGE, err
     assert len(err) == 1 and "line 3" in err[0] and "method" in err[0] and "magic" in err[0], err
+
+
+# ------------------------------------------------------------------------------ 15: the --help texts
+
+COMMAND_NAMES = ["make", "batch", "serve", "shape", "from-depth", "render", "mesh", "train", "template"]
+
+
+def help_text(command: str) -> str:
+    """``basrelief COMMAND --help``, as printed."""
+    return cli.build_parser((command,))._subparsers._group_actions[0].choices[command].format_help()
+
+
+def help_entries(text: str) -> dict[str, str]:
+    """Each option's entry of a --help text, by its first flag, its wrapped lines joined."""
+    entries: dict[str, str] = {}
+    flag = None
+    for line in text.splitlines():
+        stripped = line.strip()
+        if line.startswith("  -"):
+            flag = stripped.split()[0].rstrip(",")
+            entries[flag] = stripped
+        elif flag and line.startswith("       ") and stripped:
+            entries[flag] += " " + stripped
+        else:
+            flag = None
+    return entries
+
+
+@pytest.mark.parametrize("command", COMMAND_NAMES)
+def test_help_has_readable_metavars_and_one_default_per_option(command):
+    entries = help_entries(help_text(command))
+    assert entries, command
+    for flag, entry in entries.items():
+        words = entry.split()
+        # argparse's own metavar is the option's name in capitals (LIGHT, DEPTH_SCALE): each is given one instead
+        if len(words) > 1 and words[1] == flag.lstrip("-").replace("-", "_").upper():
+            pytest.fail(f"{command} {flag}: metavar {words[1]} is its name in capitals")
+        assert entry.count("default") <= 1, (command, flag, entry)
+
+
+def test_make_help_names_the_frame_size_and_the_outlines_as_they_are():
+    entries = help_entries(help_text("make"))
+    assert "--size" not in entries and entries["--frame-size"].startswith("--frame-size WxH")
+    assert "pixels" in entries["--frame-size"] and "--size-mm" in entries["--frame-size"]
+    size_mm = entries["--size-mm"]
+    assert not any(word in size_mm for word in ("medal", "cameo", "plaque"))  # the outlines' own names
+    assert all(outline in size_mm for outline in ("rectangle", "ellipse", "coin")) and "mm" in size_mm
+    assert entries["--design-light"].count("0,0.5,1") == 1
+
+
+def test_the_former_size_flag_and_column_still_mean_the_frame(tmp_path):
+    args = cli.build_parser(("make",)).parse_args(["make", "x.png", "--size", "281x337"])
+    assert args.frame_size == "281x337"
+    assert run_config({"size": "281x337"}).pipeline.face.size == (281, 337)
+    from basrelief.batch import read_inputs
+
+    (tmp_path / "list.csv").write_text("photo,size\na.png,201x241\n")
+    assert read_inputs(tmp_path / "list.csv")[0].run.pipeline.face.size == (201, 241)

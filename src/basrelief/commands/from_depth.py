@@ -38,7 +38,7 @@ def add_arguments(p) -> None:
     p.add_argument("--method", choices=("ahe", "gradient"), default=d.method, help=f"compression (default {d.method})")
     p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH, metavar="R",
                    help="image width : relief depth, for the height field and the mesh (default 50, the paper's)")
-    p.add_argument("--mask", metavar="MASK", help="foreground picture, white = foreground (default: depth above its minimum)")
+    p.add_argument("--mask", metavar="MASK.png", help="foreground picture, white = foreground (default: depth above its minimum)")
     p.add_argument("--depth-scale", type=positive_float, default=1.0, metavar="FACTOR",
                    help="pixels per depth unit, so jumps can be told from slopes (default 1: the file is in pixels)")
     p.add_argument("--invert", action="store_true", help="the file stores distance (larger = farther)")

@@ -17,10 +17,10 @@ _DEFAULT = ServeConfig()
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--host", default=_DEFAULT.host, help=f"address to listen on (default {_DEFAULT.host}; 0.0.0.0 for every interface)")
-    p.add_argument("--port", type=int, default=_DEFAULT.port, help=f"port (default {_DEFAULT.port})")
-    p.add_argument("--workers", type=int, default=_DEFAULT.workers, help=f"jobs run at once (default {_DEFAULT.workers})")
-    p.add_argument("--queue", type=int, default=_DEFAULT.queue,
+    p.add_argument("--host", default=_DEFAULT.host, metavar="ADDRESS", help=f"address to listen on (default {_DEFAULT.host}; 0.0.0.0 for every interface)")
+    p.add_argument("--port", type=int, default=_DEFAULT.port, metavar="N", help=f"port (default {_DEFAULT.port})")
+    p.add_argument("--workers", type=int, default=_DEFAULT.workers, metavar="N", help=f"jobs run at once (default {_DEFAULT.workers})")
+    p.add_argument("--queue", type=int, default=_DEFAULT.queue, metavar="N",
                    help=f"jobs that may wait for a worker; more are refused with 503 (default {_DEFAULT.queue})")
     p.add_argument("--timeout", type=positive_float, default=_DEFAULT.timeout_s, metavar="S",
                    help=f"a job running longer fails (default {_DEFAULT.timeout_s:g} s)")

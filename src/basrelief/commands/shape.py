@@ -64,7 +64,7 @@ def add_arguments(p) -> None:
     p.add_argument("--method", choices=("sfs", "ps"), default="sfs",
                    help="sfs: shape from shading per image, averaged; ps: photometric stereo, >= 3 images (default sfs)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--mask", metavar="MASK", help="foreground picture, white = foreground (default: found in the "
+    p.add_argument("--mask", metavar="MASK.png", help="foreground picture, white = foreground (default: found in the "
                                                   "images: all that differs from the field their border shows)")
     p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH, metavar="R",
                    help="image width : relief depth, for the height field and the mesh (default 50, the paper's)")

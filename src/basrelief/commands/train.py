@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--install", action="store_true",
                    help="also overwrite the package's shipped weights (basrelief/assets/weights) with the new ones")
     p.add_argument("--quick", action="store_true", help="a seconds-long smoke run on tiny renders (weights not for use)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the data synthesis and the fit (default 0)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the data synthesis and the fit (default 0)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes rendering the views and fitting the networks side by side "
                         "(default 2, with --quick 1: a pool costs more than its tiny views)")
