@@ -15,7 +15,7 @@ from basrelief import cli
 from conftest import ASTRONAUT
 
 # A quick frame, and options off the defaults, so that a door which drops one shows it.
-OPTIONS = {"size": "201x241", "method": "ps", "ratio": "30", "shape": "coin", "size_mm": "30", "base_mm": "1.5"}
+OPTIONS = {"frame_size": "201x241", "method": "ps", "ratio": "30", "shape": "coin", "size_mm": "30", "base_mm": "1.5"}
 
 
 def _folder(out):
