@@ -66,10 +66,10 @@ def test_glb_is_in_metres_and_stl_obj_ply_in_millimetres(coin_run, tmp_path):
 
 def test_a_rerun_into_the_same_folder_leaves_no_file_of_the_earlier_run(tmp_path):
     out = tmp_path / "d"
-    assert main(["make", str(ASTRONAUT), "-o", str(out), "--quiet", "--size", "201x241"]) == 0
+    assert main(["make", str(ASTRONAUT), "-o", str(out), "--quiet", "--frame-size", "201x241"]) == 0
     assert (out / "relief.stl").exists() and (out / "sheet.png").exists()
     (out / "notes.txt").write_text("mine")
-    assert main(["make", str(ASTRONAUT), "-o", str(out), "--quiet", "--size", "161x193", "--no-mesh", "--no-sheet"]) == 0
+    assert main(["make", str(ASTRONAUT), "-o", str(out), "--quiet", "--frame-size", "161x193", "--no-mesh", "--no-sheet"]) == 0
     assert not (out / "relief.stl").exists() and not (out / "sheet.png").exists()
     assert (out / "notes.txt").read_text() == "mine"  # not ours: kept
     assert read_height(out / "height.tiff").shape == (193, 161)

@@ -45,7 +45,7 @@ def test_the_command_table_names_each_module_and_its_help():
 
 
 def test_make_in_a_fresh_process_loads_only_what_it_uses_and_reports_its_whole_time(tmp_path):
-    code = ("import json, sys\nsys.argv = ['basrelief', 'make', '--example', '-o', 'out', '--size', '201x241', '-q']\n"
+    code = ("import json, sys\nsys.argv = ['basrelief', 'make', '--example', '-o', 'out', '--frame-size', '201x241', '-q']\n"
             "from basrelief import cli\nrc = cli.main()\n"
             f"print(json.dumps([rc, [m for m in {NOT_FOR_MAKE!r} if m in sys.modules]]))")
     rc, loaded = json.loads(_python(code, tmp_path))
@@ -82,7 +82,7 @@ def test_make_reports_the_wall_time_the_shell_sees(tmp_path):
 
     env = {**os.environ, "PYTHONPATH": str(SRC), "PYTHONWARNINGS": "ignore"}
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "basrelief.cli", "make", "--example", "-o", "out", "--size",
+    out = subprocess.run([sys.executable, "-m", "basrelief.cli", "make", "--example", "-o", "out", "--frame-size",
                           "201x241", "-q"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     wall = time.perf_counter() - t
     assert out.returncode == 0, out.stderr

@@ -7,7 +7,7 @@ import numpy as np
 from ..config import RenderConfig
 from ..errors import ConfigError
 from ..geometry import parse_vector
-from .common import positive_float, progress, read_mask
+from .common import check_output, positive_float, progress, read_mask
 from . import COMMANDS
 
 NAME = "render"
@@ -52,6 +52,7 @@ def run(args) -> int:
     except ConfigError as exc:
         raise ConfigError(f"--light: {exc}") from None
     cfg = RenderConfig(material=args.material, light=light, view=_view(args.view))
+    check_output(args.output, folder=False)
     heights = read_height(args.height)
     step = mm_per_pixel(args.height)
     if step is not None:  # a map in mm: shaded in its own pixels, or it would be rendered ~20x too flat
