@@ -127,8 +127,8 @@ OPTIONS: tuple[Option, ...] = (
     _export_option("diameter_mm", "coin diameter (what --size-mm sets for a coin)", web=False),
     _export_option("depth_mm", "highest relief above the field (default: the width or diameter / ratio)"),
     _export_option("base_mm", "solid below the field"),
-    _export_option("rim_mm", "the rim's width: a coin's (default 1.5), or a raised frame round a rectangle or an "
-                             "ellipse (default: none)"),
+    _export_option("rim_mm", "the rim's width: a coin's (1.5 unless given), or a raised frame round a rectangle or "
+                             "an ellipse (none unless given)"),
     _export_option("rim_height_mm", "rim or frame height above the field (default: the relief depth); the relief "
                                     "stays below it"),
     _export_option("margin_mm", "coin: gap between the relief and the rim", zero=True),
