@@ -336,7 +336,9 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
     truncated = mask & disc(h.shape, centre, radius_px)
     rel_img = shapes.foreground_relief(h, truncated if truncated.any() else mask, cfg.blend_mm / s_img,
                                        border_is_edge=True)
-    s = cfg.grid_mm or s_img
+    # The grid a plain coin gets, one height-field pixel per step, whatever the design: legends shrink the
+    # portrait, but a grid as fine as its pixels would cost a fifth more points per ring of letters.
+    s = cfg.grid_mm or (inner_r - cfg.margin_mm) / (radius_px + 1.0)
     n = 2 * int(np.ceil(cfg.diameter_mm / 2 / s)) + 1
     lattice = Lattice.centred(n, n, s)
     gx, gy = np.meshgrid(lattice.xs, lattice.ys)
