@@ -380,3 +380,105 @@ def test_binary_stl_reads_back_as_the_indexed_mesh(tmp_path):
     assert len(vertices) == len(solid.vertices) and len(faces) == len(solid.faces)  # every shared corner merged
     assert np.allclose(vertices[faces], solid.vertices[solid.faces], atol=1e-5)  # the same triangles, same order
     assert trimesh.Trimesh(vertices, faces, process=False).is_watertight
+
+
+# ---- what a maker trips over (issue 28)
+
+def stepping_clock(step=1.0):
+    """A clock that moves on at every reading, as a busy server's does between two of them."""
+    now = [0.0]
+
+    def clock():
+        now[0] += step
+        return now[0]
+
+    return clock
+
+
+def test_progress_follows_the_measured_stage_times():
+    from basrelief.outputs import STAGES
+    from basrelief.web.app import STAGE_SECONDS, _status
+
+    jobs = JobManager(ServeConfig(), runner=lambda job, progress: {})
+    try:
+        job = jobs.reserve()
+        job.status, job.done, job.stage = "running", STAGES.index("mapping"), "mapping"
+        s = _status(jobs, job)
+        seconds = [STAGE_SECONDS[k] for k in STAGES]
+        assert s["done"] == 5 and s["progress"] == pytest.approx(sum(seconds[:5]) / sum(seconds), abs=1e-4)
+        assert s["progress"] < 0.4  # five quick stages of eight are not five eighths of the time
+        shares = []
+        for done in range(len(STAGES) + 1):
+            job.done = done
+            shares.append(_status(jobs, job)["progress"])
+        assert shares[0] == 0 and shares[-1] == 1 and all(a < b for a, b in zip(shares, shares[1:]))
+    finally:
+        jobs.close()
+
+
+def test_elapsed_is_never_negative():
+    import math
+
+    from basrelief.web.app import _status
+
+    jobs = JobManager(ServeConfig(), runner=lambda job, progress: {}, clock=stepping_clock())
+    try:
+        job = jobs.reserve()
+        job.status = "queued"
+        waiting = _status(jobs, job)["elapsed_s"]
+        assert waiting == 0.0 and math.copysign(1.0, waiting) == 1.0  # not -1.0, nor -0.0
+        assert json.dumps(waiting) == "0.0"
+        job.status, job.started = "running", jobs.clock()
+        assert _status(jobs, job)["elapsed_s"] > 0
+    finally:
+        jobs.close()
+
+
+def test_queued_jobs_have_their_places_in_line(make_client):
+    gate, started = threading.Event(), threading.Event()
+    client, jobs = make_client(runner=blocking_runner(gate, started), workers=1, queue=3)
+    photo = {"photo": ("a.png", ASTRONAUT.read_bytes(), "image/png")}
+    try:
+        ids = [client.post("/api/jobs", files=photo).json()["id"]]
+        assert started.wait(10)
+        ids += [client.post("/api/jobs", files=photo).json()["id"] for _ in range(3)]
+        states = [client.get(f"/api/jobs/{i}").json() for i in ids]
+        assert [s["status"] for s in states] == ["running", "queued", "queued", "queued"]
+        assert [s["queue_position"] for s in states] == [0, 1, 2, 3]
+    finally:
+        gate.set()
+    for i in ids:
+        assert wait(client, i)["status"] == "done"
+
+
+def test_a_job_gives_its_photo_back_until_it_is_deleted(make_client):
+    client, _ = make_client(runner=lambda job, progress: {"width": 1, "height": 1})
+    r = client.post("/api/jobs", files={"photo": ("me.png", ASTRONAUT.read_bytes(), "image/png")}, data=SMALL)
+    s = wait(client, r.json()["id"])
+    assert s["status"] == "done" and s["source"] == "me.png"
+    photo = client.get(s["links"]["photo"])
+    assert photo.status_code == 200 and photo.headers["content-type"] == "image/png"
+    assert photo.content == ASTRONAUT.read_bytes()  # the upload itself, for the page to make it again
+    assert client.delete(f"/api/jobs/{s['id']}").status_code == 204
+    assert client.get(s["links"]["photo"]).status_code == 404
+
+
+def test_the_result_says_whether_a_face_was_found_and_where_the_frame_is(finished, make_client):
+    from conftest import CHELSEA
+
+    _, s, _ = finished
+    assert s["result"]["face_found"] is True
+    frame = s["result"]["frame"]
+    assert (frame["width"], frame["height"]) == (351, 421) and np.asarray(frame["affine"]).shape == (2, 3)
+    # the astronaut's face (about the middle of the 512 px photo) lands inside the working frame
+    x, y = np.asarray(frame["affine"]) @ [256, 200, 1]
+    assert 0 < x < 351 and 0 < y < 421
+    client, _ = make_client()
+    r = client.post("/api/jobs", files={"photo": ("chelsea.png", CHELSEA.read_bytes(), "image/png")},
+                    data={"size": "235x281", "crop": "0.1,0.1,0.8,0.8"})
+    cat = wait(client, r.json()["id"])
+    assert cat["status"] == "done" and cat["result"]["face_found"] is False
+    report = client.get(f"/api/jobs/{cat['id']}/files/report.json").json()
+    cut = np.asarray(report["affine_photo_to_height"])  # the cut frame's affine: the whole one, shifted
+    whole = np.asarray(cat["result"]["frame"]["affine"])
+    assert np.allclose(whole[:, :2], cut[:, :2]) and np.allclose(whole[:, 2] - cut[:, 2], [24, 28], atol=1e-6)

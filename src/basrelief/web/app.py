@@ -56,6 +56,15 @@ DOWNLOADS = {
 FORM_GROUPS = ("relief", "mesh")  # the web always writes the mesh and the sheet: the page shows both
 CHUNK = 1 << 20
 
+# Seconds each stage takes in a typical job, so the progress bar moves with time, not with the count of
+# stages (the last two take two thirds of a job). Medians of three jobs through this app (the astronaut,
+# the defaults: fused, 701x841), each stage's ``timings_s`` in the job's result; "outputs" includes the
+# viewer's preview solid (``viewer_s``), written before the job is done. Measured 2026-12-20 on the shared
+# 2-core development machine; bench/README.md ("Speed per stage") has the same stages' proportions.
+STAGE_SECONDS = {"face": 0.02, "subject": 0.02, "align": 0.62, "npr": 0.04, "relight": 0.08,
+                 "mapping": 0.38, "shape": 0.51, "outputs": 1.16}
+assert tuple(STAGE_SECONDS) == STAGES, "a stage without a measured time (or out of order)"
+
 DESCRIPTION = """\
 Make a bas-relief from a frontal face photograph (after Wu et al.).
 
@@ -130,6 +139,20 @@ class BodyLimit:
 
 # --------------------------------------------------------------------------------------------- helpers
 
+def progress_of(done: int) -> float:
+    """The share of a typical job's time spent in its first ``done`` stages (see :data:`STAGE_SECONDS`)."""
+    seconds = list(STAGE_SECONDS.values())
+    return round(sum(seconds[:done]) / sum(seconds), 4)
+
+
+def elapsed(manager: JobManager, job: Job) -> float:
+    """Seconds the job has run: 0.0 while it waits (never negative, never -0.0)."""
+    if job.started is None:
+        return 0.0
+    end = job.finished if job.finished is not None else manager.clock()
+    return max(0.0, round(end - job.started, 3)) + 0.0  # + 0.0 turns a -0.0 into 0.0
+
+
 def _status(manager: JobManager, job: Job) -> dict:
     total = len(STAGES)
     done = total if job.status == "done" else job.done
@@ -141,16 +164,19 @@ def _status(manager: JobManager, job: Job) -> dict:
         "stages": list(STAGES),
         "done": done,
         "total": total,
-        "progress": round(done / total, 4),
+        "progress": progress_of(done),
         "error": job.error or None,
         "error_kind": job.error_kind or None,
         "queue_position": manager.position(job),
-        "elapsed_s": round((job.finished or manager.clock()) - (job.started or manager.clock()), 3),
+        "elapsed_s": elapsed(manager, job),
         "expires_in_s": None if job.finished is None else round(manager.expires_in(job), 1),
         "links": {"self": base, "events": f"{base}/events"},
     }
+    if job.has_photo:  # kept with the job's files, so a reopened link can make it again
+        out["links"]["photo"] = f"{base}/photo"
     if job.spec is not None:  # what was asked, from the moment the job is accepted
         out["options"] = _options_echo(job.spec)
+        out["source"] = job.spec.source
     if job.status == "done":
         out["result"] = job.result
         out["mesh"] = job.result.get("mesh")
@@ -407,6 +433,15 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
             headers["Content-Encoding"] = "gzip"  # stored compressed; every browser and httpx undo it
         return FileResponse(path, media_type=FILES[name], headers=headers)
 
+    @app.get("/api/jobs/{job_id}/photo", tags=["jobs"], summary="The photo the job was made from",
+             responses={404: {"description": "unknown job, or its photo is gone"}})
+    def job_photo(job_id: str):
+        job = _job_or_404(manager, job_id)
+        if not job.has_photo:
+            raise HTTPException(404, "this job's photo is gone")
+        return FileResponse(job.photo, media_type=_image_type(job.photo),
+                            headers={"Cache-Control": "private, max-age=3600"})
+
     @app.get("/api/jobs/{job_id}/download/{fmt}", tags=["jobs"], summary="The relief as a mesh or a height map",
              responses={404: {"description": "unknown job or format"}})
     def job_download(job_id: str, fmt: str):
@@ -426,6 +461,17 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
         return FileResponse(path, media_type=media, filename=f"basrelief-{stem}-{job.id[:8]}.{path.suffix[1:]}")
 
     return app
+
+
+def _image_type(path: Path) -> str:
+    """The upload's media type from its decoder (it was checked to be an image when it came)."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            return Image.MIME.get(img.format, "application/octet-stream")
+    except Exception:
+        return "application/octet-stream"
 
 
 def _check_image(path: Path, max_pixels: int, source: str) -> None:

@@ -96,6 +96,7 @@ class Job:
     finished: float | None = None
     deadline: float | None = None
     result: dict = field(default_factory=dict)
+    seq: int = 0  # the order of acceptance: the queue's order, where clock readings may tie
     version: int = 0  # bumped on every change, so event streams know when to send
     thread_busy: bool = False
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
@@ -107,6 +108,10 @@ class Job:
     @property
     def photo(self) -> Path:
         return self.folder / "upload"
+
+    @property
+    def has_photo(self) -> bool:
+        return self.photo.is_file()
 
     @property
     def terminal(self) -> bool:
@@ -185,7 +190,21 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
     timings = {**made.report["timings_s"], "viewer_s": round(time.perf_counter() - t1, 4)}
     return {"width": w, "height": h, "depth_px": round(relief.depth, 4), "timings_s": timings,
             "total_s": round(time.perf_counter() - t0, 4), "warnings": list(relief.warnings),
+            "face_found": len(relief.landmarks) > 0, "frame": working_frame(relief.affine, spec.run),
             "mesh": mesh_summary(made.report["mesh"], job.out / "relief.stl")}
+
+
+def working_frame(affine: np.ndarray, run: RunConfig) -> dict:
+    """The whole working frame (before the crop) and the affine from photo pixels into it: the page draws
+    the photo where the relief found its subject, and moves it as the framing sliders move the crop."""
+    from ..framing import crop_pixels
+
+    w, h = run.pipeline.face.width, run.pipeline.face.height
+    full = np.asarray(affine, np.float64).copy()
+    if run.crop is not None:  # the crop only shifted the frame's origin (framing.crop_relief)
+        col, row = crop_pixels(run.crop, (h, w))[:2]
+        full[:, 2] += (col, row)
+    return {"width": w, "height": h, "affine": full.round(6).tolist()}
 
 
 # --------------------------------------------------------------------------------------------- the queue
@@ -236,7 +255,7 @@ class JobManager:
                 raise QueueFull(self.retry_after())
             self._admitted += 1
             job_id = secrets.token_urlsafe(24)
-            job = Job(id=job_id, folder=self.workdir / job_id, created=self.clock())
+            job = Job(id=job_id, folder=self.workdir / job_id, created=self.clock(), seq=next(self._seq))
             self._jobs[job_id] = job
         job.folder.mkdir()
         return job
@@ -271,11 +290,11 @@ class JobManager:
         return {**by, "admitted": self._admitted, "capacity": self.capacity, "workers": self.config.workers}
 
     def position(self, job: Job) -> int:
-        """How many queued jobs were accepted before this one (0 = next)."""
+        """A queued job's place in the line: 1 = next to start, 2 = after that, ...; 0 when it is not waiting."""
         if job.status != "queued":
             return 0
         with self._lock:
-            return sum(1 for j in self._jobs.values() if j.status == "queued" and j.created < job.created)
+            return 1 + sum(1 for j in self._jobs.values() if j.status == "queued" and j.seq < job.seq)
 
     def delete(self, job: Job) -> None:
         """Forget a finished job now and remove its files (a running one is only marked, and goes later)."""
@@ -343,8 +362,8 @@ class JobManager:
             error = ("out of memory; try a smaller working resolution", "internal")
         except Exception as exc:  # a bug: report it as ours, keep the server up
             error = (f"internal error: {type(exc).__name__}: {exc}", "internal")
-        finally:
-            job.photo.unlink(missing_ok=True)
+        # The upload stays with the job's files (and goes with them, on delete or expiry): a reopened job
+        # link gets its photo back, so the page can make it again with other settings.
         with job.lock:
             job.thread_busy = False
             if job.terminal:  # already failed by the reaper (deadline) or deleted
