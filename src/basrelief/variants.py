@@ -55,14 +55,14 @@ def _no_lights() -> np.ndarray:
 
 
 SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
-    ShapeMethod("fused", "Portrait (recommended)", "face prior + NPR + shape from shading",
+    ShapeMethod("fused", "Best measured", "face prior + NPR + shape from shading",
                 "a face prior fitted to the landmarks gives the overall shape, shape from shading the detail "
-                "(measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True),
-    ShapeMethod("sfs", "Sharp detail", "NPR + shape from shading (Wu et al.)",
+                "(the default: measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True),
+    ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",
                 "shape from shading under two lights, averaged: the paper's method, preferred in 84% of its user study",
                 geometry.sfs_lights, "sfs"),
-    ShapeMethod("ps", "Fast", "NPR + photometric stereo (Wu et al.)",
-                "photometric stereo under three orthogonal lights: faster, softer", geometry.ps_lights, "ps"),
+    ShapeMethod("ps", "A little faster", "NPR + photometric stereo (Wu et al.)",
+                "photometric stereo under three orthogonal lights: a little faster than the others", geometry.ps_lights, "ps"),
     ShapeMethod("image-match", "Picture under one light", "reliefs as images (Alexa & Matusik 2010)",
                 "the relief's shading under the design light (--design-light) reproduces the photo's gradients; "
                 "any photo, no face needed; looks right under that light only", _no_lights, "image_match",

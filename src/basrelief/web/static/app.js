@@ -1,7 +1,6 @@
 // The page: choose a photo, send it with the options (the server's one option table, GET /api/options),
 // follow the job's stages (server-sent events, polling if they fail), then show the relief in the
 // viewer, what the mesh is, the stage pictures and the downloads.
-import { createViewer } from "/static/viewer.js";
 
 const $ = (id) => document.getElementById(id);
 const STAGE_NAMES = {
@@ -17,16 +16,11 @@ const STAGE_NAMES = {
 const form = $("form"), input = $("photo"), drop = $("drop"), go = $("go");
 let sent = null; // what the last job was asked (a failed job's JSON has no options)
 let file = null, source = null, pollTimer = null, clock = null, started = 0, current = null;
+let frameFit = null; // where the chosen photo lies in the working frame, once a job has found its subject
 let limitBytes = 25 * 1024 * 1024, table = null, sizeDefaults = { rectangle: 60, ellipse: 60, coin: 38.6 };
 
 const EMPTY_TEXT = $("viewer-empty").querySelector("p").textContent;
-let viewer = null;
-try {
-  viewer = createViewer($("view"));
-  window.basreliefViewer = viewer; // for the browser test and the curious
-} catch (e) {
-  $("viewer-empty").querySelector("p").textContent = "This browser cannot show the 3D view (" + e.message + "). The downloads and pictures still work.";
-}
+let viewer = null; // the 3D view, once three.js has loaded (see viewerReady, after the form)
 
 // ---- the form, from the server's table
 
@@ -83,6 +77,21 @@ const optionsReady = fetch("/api/options").then((r) => r.json()).then((t) => {
   updateMeshFields();
 });
 
+// three.js is a megabyte of modules and a WebGL start-up (seconds in a software renderer): the form and
+// its choices come first, and the viewer is loaded behind them.
+const viewerReady = optionsReady.catch(() => {}).then(() => import("/static/viewer.js")).then(({ createViewer, MAX_ELEVATION }) => {
+  $("light-el").max = MAX_ELEVATION;
+  viewer = createViewer($("view"));
+  window.basreliefViewer = viewer; // for the browser test and the curious
+  viewer.onlight = (az, el) => { $("light-az").value = Math.round(az); $("light-el").value = Math.round(el); showLight(az, el); };
+  viewer.setMaterial(document.querySelector(".swatch.active").dataset.material);
+  lightFromSliders();
+  return viewer;
+}).catch((e) => {
+  $("viewer-empty").querySelector("p").textContent = "This browser cannot show the 3D view (" + e.message + "). The downloads and pictures still work.";
+  return null;
+});
+
 fetch("/api/health").then((r) => r.json()).then((h) => {
   limitBytes = h.max_upload_bytes;
   $("limit-mb").textContent = String(Math.round(h.max_upload_bytes / 2 ** 20));
@@ -106,29 +115,72 @@ function setButton() {
 
 // ---- the photo
 
-function choose(f) {
-  if (!f) return;
-  if (f.size > limitBytes) {
-    say(`${f.name} is ${(f.size / 2 ** 20).toFixed(1)} MB; the limit is ${(limitBytes / 2 ** 20).toFixed(0)} MB.`);
-    return;
-  }
-  file = f;
-  say("");
+// The first bytes of the picture formats the server reads that a browser may not decode (TIFF, PNM).
+const SIGNATURES = [[0xff, 0xd8, 0xff], [0x89, 0x50, 0x4e, 0x47], [0x49, 0x49, 0x2a, 0x00], [0x4d, 0x4d, 0x00, 0x2a],
+  [0x47, 0x49, 0x46, 0x38], [0x42, 0x4d]];
+const PNM = /^P[1-7]\s/;
+
+// Whether the file is a picture, told before anything is sent: its first bytes, else the browser's decoder.
+async function isPicture(f) {
+  const head = new Uint8Array(await f.slice(0, 16).arrayBuffer());
+  if (SIGNATURES.some((sig) => sig.every((b, i) => head[i] === b))) return true;
+  const text = String.fromCharCode(...head);
+  if ((text.startsWith("RIFF") && text.slice(8, 12) === "WEBP") || PNM.test(text)) return true;
+  try { (await createImageBitmap(f)).close(); return true; } catch (e) { return false; }
+}
+
+// Why this file cannot be sent, in one sentence; "" when it can.
+async function refusal(f) {
+  if (f.size > limitBytes) return `${f.name} is ${(f.size / 2 ** 20).toFixed(1)} MB; the limit is ${(limitBytes / 2 ** 20).toFixed(0)} MB. Choose a smaller photo.`;
+  if (!(await isPicture(f))) return `${f.name} is not a picture (JPEG, PNG, TIFF or WebP). Choose a photo.`;
+  return "";
+}
+
+// No photo chosen: the old one is forgotten too, so the button cannot make it again.
+function clearPhoto() {
+  file = null;
+  input.value = "";
+  frameFit = null;
   const thumb = $("thumb");
   if (thumb.src) URL.revokeObjectURL(thumb.src);
-  thumb.onerror = () => { // not a picture the browser shows (a TIFF, or no picture at all): name it only
+  thumb.removeAttribute("src");
+  thumb.hidden = true;
+  $("drop-empty").hidden = false;
+  $("file-name").hidden = true;
+  drop.classList.remove("has-photo");
+  drawFraming();
+  setButton();
+}
+
+async function choose(f) {
+  if (!f) return;
+  const why = await refusal(f);
+  if (why) { clearPhoto(); say(why); return; }
+  say("");
+  showPhoto(f);
+  current = null;
+  setButton();
+}
+
+// The photo in the drop box and in the framing preview.
+function showPhoto(f) {
+  file = f;
+  frameFit = null;
+  const thumb = $("thumb");
+  if (thumb.src) URL.revokeObjectURL(thumb.src);
+  thumb.onerror = () => { // not a picture the browser shows (a TIFF): name it only
     thumb.hidden = true;
     drop.classList.remove("has-photo");
     $("drop-empty").hidden = false;
+    drawFraming();
   };
+  thumb.onload = drawFraming;
   thumb.src = URL.createObjectURL(f);
   thumb.hidden = false;
   $("drop-empty").hidden = true;
   $("file-name").textContent = f.name;
   $("file-name").hidden = false;
   drop.classList.add("has-photo");
-  current = null;
-  setButton();
 }
 input.addEventListener("change", () => choose(input.files[0]));
 for (const ev of ["dragenter", "dragover"])
@@ -178,6 +230,31 @@ function drawFraming() {
   for (const el of [outline, clip]) for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
   const s = 1 / w, tx = -(x + w / 2 - 0.5) * 100 * s, ty = -(y + h / 2 - 0.5) * 120 * s;
   $("frame-subject").setAttribute("transform", `translate(${tx} ${ty}) scale(${s})`);
+  drawFramePhoto();
+}
+
+// The chosen photo in the preview's frame (100 x 120 units, centred on 0): where the last job put it
+// (the server's photo-to-frame affine), or, before the subject is found, centred and filling the frame.
+function drawFramePhoto() {
+  const img = $("frame-photo"), thumb = $("thumb");
+  const shown = file && !thumb.hidden && thumb.naturalWidth > 0;
+  img.style.display = shown ? "" : "none";
+  $("frame-silhouette").style.display = shown ? "none" : "";
+  if (!shown) return;
+  const w = thumb.naturalWidth, h = thumb.naturalHeight;
+  img.setAttribute("href", thumb.src);
+  img.setAttribute("width", w);
+  img.setAttribute("height", h);
+  let m;
+  if (frameFit) {
+    const [[a, b, c], [d, e, f]] = frameFit.affine, sx = 100 / frameFit.width, sy = 120 / frameFit.height;
+    m = [a * sx, d * sy, b * sx, e * sy, c * sx - 50, f * sy - 60];
+  } else {
+    const k = Math.max(100 / w, 120 / h);
+    m = [k, 0, 0, k, (-w * k) / 2, (-h * k) / 2];
+  }
+  img.setAttribute("transform", `matrix(${m.map((v) => +v.toFixed(6)).join(" ")})`);
+  $("frame-preview").dataset.placed = frameFit ? "job" : "centred";
 }
 for (const id of ["zoom", "dx", "dy"]) $(id).addEventListener("input", drawFraming);
 $("frame-reset").addEventListener("click", () => { $("zoom").value = 100; $("dx").value = 0; $("dy").value = 0; drawFraming(); });
@@ -249,7 +326,8 @@ function render(status) {
   const stages = status.stages || Object.keys(STAGE_NAMES);
   $("bar").style.width = Math.round(status.progress * 100) + "%";
   if (status.status === "queued") {
-    $("progress-title").textContent = status.queue_position > 0 ? `Waiting: ${status.queue_position} ahead` : "Waiting for a free worker";
+    const place = status.queue_position; // 1 = next to start
+    $("progress-title").textContent = place > 1 ? `Waiting: ${place - 1} ahead in the queue` : "Waiting: next in the queue";
   } else if (status.status === "running") {
     $("progress-title").textContent = "Making the relief";
   }
@@ -318,13 +396,19 @@ function failure(s) {
     return `${s.error}. A face was asked for by its number (“Which face”, under More relief settings); ` +
       "choose “The largest” to let a photo without a face be sculpted as its main subject.";
   }
-  if (s.error_kind === "no_face") {
+  if (s.error_kind === "no_face" && /^nothing to sculpt/.test(s.error || "")) {
+    return capital(s.error) + "."; // blank, or a subject too thin: as the command line says it
+  }
+  if (s.error_kind === "no_face" && o.require_face) {
     return "No face was found in this photo, and “Refuse a photo without a face” is on. Use a photo with the whole face, " +
       "frontal and well lit, or turn that setting off (under More relief settings) to sculpt the photo's main subject.";
   }
+  if (s.error_kind === "no_face") return capital(s.error) + ".";
   if (s.error_kind === "timeout") return "The relief took longer than the server allows. Try the quick working resolution.";
   return s.error || "The job failed.";
 }
+
+const capital = (t) => t.charAt(0).toUpperCase() + t.slice(1);
 
 // ---- results
 
@@ -342,7 +426,8 @@ function describe(s) {
       (m.decimated ? `, within ${m.deviation_mm.max.toFixed(4)} mm of the full surface` : ", every triangle kept"));
     parts.push(m.watertight ? "watertight" : "NOT watertight");
   }
-  parts.push(`${method}, ${s.result.width} × ${s.result.height} heights`);
+  const face = s.result.face_found ?? !(s.result.warnings || []).some((w) => /no face found/.test(w));
+  parts.push(`${face ? "Portrait" : "Subject"}, method “${method}”, ${s.result.width} × ${s.result.height} heights`);
   parts.push(`made in ${s.elapsed_s.toFixed(1)} s`);
   const text = parts.join(" · ");
   return text.charAt(0).toUpperCase() + text.slice(1);
@@ -353,6 +438,7 @@ async function finish(s) {
   current = s;
   const base = `/api/jobs/${s.id}`;
   await optionsReady.catch(() => {});
+  await viewerReady;
   $("viewer-empty").hidden = true;
   try {
     if (viewer && s.mesh) {
@@ -373,6 +459,7 @@ async function finish(s) {
   $("sheet-img").src = `${base}/files/sheet.png`;
   $("results").hidden = false;
   $("summary").textContent = describe(s);
+  if (s.result.frame && file) { frameFit = s.result.frame; drawFraming(); }
   const warnings = s.result.warnings || [];
   $("notice").hidden = !warnings.length;
   $("notice").textContent = warnings.map((w) => (/no face found/.test(w)
@@ -416,8 +503,10 @@ form.addEventListener("submit", async (e) => {
   }
   const detail = typeof body.detail === "string" ? body.detail : "";
   if (r.status === 503) fail(`The server is busy. Try again in about ${r.headers.get("Retry-After") || "a few"} seconds.`);
-  else if (r.status === 413) fail(detail || "The photo is too large.");
-  else if (r.status === 415) fail(`That file is not a picture this server can read. ${detail}`);
+  else if (r.status === 413 || r.status === 415) { // refused: that photo cannot be made again either
+    fail(detail ? capital(detail) + "." : r.status === 413 ? "The photo is too large." : "That file is not a picture this server can read.");
+    clearPhoto();
+  }
   else if (r.status === 422) fail(`A setting is out of range: ${detail}`);
   else fail(detail || `The server refused the photo (HTTP ${r.status}).`);
 });
@@ -444,7 +533,6 @@ function lightFromSliders() {
 }
 $("light-az").addEventListener("input", lightFromSliders);
 $("light-el").addEventListener("input", lightFromSliders);
-if (viewer) viewer.onlight = (az, el) => { $("light-az").value = Math.round(az); $("light-el").value = Math.round(el); showLight(az, el); };
 $("exag").addEventListener("change", () => viewer && viewer.setExaggeration(+$("exag").value));
 $("reset").addEventListener("click", () => viewer && viewer.resetView());
 $("front").addEventListener("click", () => viewer && viewer.front());
@@ -503,13 +591,34 @@ function applyOptions(o) {
 }
 const narrow = () => window.matchMedia("(max-width: 980px)").matches;
 
+// A reopened job's photo, from the server (it keeps it with the job's files), so it can be made again.
+async function restorePhoto(s) {
+  if (!s.links.photo) return;
+  try {
+    const r = await fetch(s.links.photo);
+    if (!r.ok) return;
+    const blob = await r.blob();
+    showPhoto(new File([blob], s.source || "photo", { type: blob.type }));
+    await pictureShown();
+  } catch (e) { /* the relief is still shown; only making it again needs a photo chosen */ }
+}
+
+// Once the drop box's picture has loaded, or the browser has said it cannot show it (a TIFF).
+const pictureShown = () => new Promise((done) => {
+  const thumb = $("thumb");
+  if (thumb.complete) { done(); return; }
+  thumb.addEventListener("load", done, { once: true });
+  thumb.addEventListener("error", done, { once: true });
+});
+
 // A page opened on #job=ID shows that job again (while the server still has it).
 const m = /job=([A-Za-z0-9_-]{20,64})/.exec(location.hash);
 if (m) {
   fetch(`/api/jobs/${m[1]}`).then((r) => (r.ok ? r.json() : null)).then((s) => {
     if (!s) { say("That job link has expired: the server keeps a relief for a limited time. Choose the photo again.", "info"); return; }
-    optionsReady.then(() => {
+    optionsReady.then(async () => {
       if (s.options) applyOptions(s.options);
+      await restorePhoto(s);
       if (narrow()) $("viewer").scrollIntoView();
       if (s.status === "done" || s.status === "failed") finish(s);
       else { document.body.dataset.job = "running"; setButton(); showProgress(true); render(s); follow(s.id); }

@@ -17,6 +17,14 @@ export const METALS = {
 const MAGIC = 0x314d5242; // "BRM1" read little-endian
 const ROTATE_SPEED = 0.25; // OrbitControls' default 1.0 turns a plaque edge-on in ~230 px of drag
 const CREASE = (60 * Math.PI) / 180; // edges sharper than this stay sharp (the walls, the rim), the rest is smooth
+const KEY = 3.2; // the key light's intensity at the default elevation and below
+const KEY_FULL_EL = 35; // degrees: above this the key dims (see keyIntensity)
+// The key's highest elevation, degrees: at 90° the field, lit from the camera's side, was white all over
+// (mean colour (245, 221, 173) against (195, 172, 116) at 35°, in the browser test's view); at 70° it keeps
+// its gold and its shading.
+export const MAX_ELEVATION = 70;
+// The viewer's CSS background (app.css, .viewer), painted under a saved view so the PNG is opaque.
+const BACKDROP = { inner: "#2c2d30", outer: "#18191b", at: [0.5, 0.4], stop: 0.75 };
 
 /** The preview's bytes (see basrelief.web.jobs.preview_bytes) as an indexed BufferGeometry in mm. */
 export function parsePreview(buffer) {
@@ -28,6 +36,22 @@ export function parsePreview(buffer) {
   geometry.setAttribute("position", new THREE.BufferAttribute(new Float32Array(buffer, 12, nv * 3), 3));
   geometry.setIndex(new THREE.BufferAttribute(new Uint32Array(buffer, 12 + nv * 12, nf * 3), 1));
   return geometry;
+}
+
+/** A canvas of the given size painted with the viewer's background gradient. */
+function backdrop(w, h) {
+  const out = document.createElement("canvas");
+  out.width = w;
+  out.height = h;
+  const ctx = out.getContext("2d");
+  const cx = BACKDROP.at[0] * w, cy = BACKDROP.at[1] * h;
+  const r = Math.hypot(Math.max(cx, w - cx), Math.max(cy, h - cy)); // CSS's farthest corner
+  const g = ctx.createRadialGradient(cx, cy, 0, cx, cy, r);
+  g.addColorStop(0, BACKDROP.inner);
+  g.addColorStop(BACKDROP.stop, BACKDROP.outer);
+  ctx.fillStyle = g;
+  ctx.fillRect(0, 0, w, h);
+  return out;
 }
 
 export function createViewer(canvas) {
@@ -53,7 +77,7 @@ export function createViewer(canvas) {
   controls.minAzimuthAngle = -Math.PI * 0.45;
   controls.maxAzimuthAngle = Math.PI * 0.45;
 
-  const key = new THREE.DirectionalLight(0xfff6ea, 3.2);
+  const key = new THREE.DirectionalLight(0xfff6ea, KEY);
   scene.add(key, key.target);
   const material = new THREE.MeshStandardMaterial({ metalness: 1.0, roughness: 0.3 });
   let mesh = null, size = new THREE.Vector3(1, 1, 1), exaggeration = 1, light = { az: 135, el: 35 };
@@ -75,6 +99,15 @@ export function createViewer(canvas) {
     const d = Math.max(size.x, size.y) * 3;
     key.position.set(Math.cos(el) * Math.cos(az) * d, Math.cos(el) * Math.sin(az) * d, Math.sin(el) * d);
     key.target.position.set(0, 0, 0);
+    key.intensity = keyIntensity(light.el);
+  }
+
+  // A high key is mirrored by the flat field straight into a camera in front of it: the gold washes out
+  // to cream. Above 35° the key dims (with the square of the field's sin(elevation)), and it never goes
+  // above MAX_ELEVATION, where even a dimmed highlight covers the whole field.
+  function keyIntensity(elevation) {
+    const rad = THREE.MathUtils.degToRad;
+    return KEY * Math.min(1, (Math.sin(rad(KEY_FULL_EL)) / Math.sin(rad(elevation))) ** 2);
   }
 
   // The camera that shows the whole solid with a margin, from yaw/pitch degrees off the front.
@@ -127,7 +160,7 @@ export function createViewer(canvas) {
   }
 
   function setLight(az, el) {
-    light = { az: ((az % 360) + 360) % 360, el: Math.max(5, Math.min(90, el)) };
+    light = { az: ((az % 360) + 360) % 360, el: Math.max(5, Math.min(MAX_ELEVATION, el)) };
     placeLight();
     if (view.onlight) view.onlight(light.az, light.el);
   }
@@ -176,19 +209,20 @@ export function createViewer(canvas) {
   view.front = () => { frame(0, 0); redraw(); };
   view.resetView = () => { frame(-14, 10); redraw(); };
   view.hasRelief = false;
-  // The current view as a PNG blob, drawn at twice the canvas resolution (up to 4096 px wide).
+  // The current view as a PNG blob, drawn at twice the canvas resolution (up to 4096 px wide), on the
+  // viewer's own backdrop: the canvas is transparent (the page's gradient shows through it), a file is not.
   view.snapshot = () => new Promise((resolve) => {
     const w = canvas.clientWidth, h = canvas.clientHeight, ratio = renderer.getPixelRatio();
     const scale = Math.min(2, 4096 / w);
     renderer.setPixelRatio(scale);
     renderer.setSize(w, h, false);
     renderer.render(scene, camera);
-    canvas.toBlob((blob) => {
-      renderer.setPixelRatio(ratio);
-      renderer.setSize(w, h, false);
-      redraw();
-      resolve(blob);
-    }, "image/png");
+    const flat = backdrop(canvas.width, canvas.height);
+    flat.getContext("2d").drawImage(canvas, 0, 0); // in the same task as the render: the buffer is still there
+    renderer.setPixelRatio(ratio);
+    renderer.setSize(w, h, false);
+    redraw();
+    flat.toBlob(resolve, "image/png");
   });
   view.state = () => ({ az: light.az, el: light.el, exaggeration, size_mm: [size.x, size.y, size.z],
     camera: camera.position.toArray(), hasRelief: view.hasRelief });
