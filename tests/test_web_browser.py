@@ -137,7 +137,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert page.is_disabled("#go") and page.inner_text("#go") == "Choose a photo first"
     # plain names for the methods, the paper's in the tooltip
     labels = page.locator("#methods label")
-    assert labels.first.inner_text().startswith("Portrait") and "shape from shading" in labels.first.get_attribute("title")
+    assert labels.first.inner_text() == "Best measured" and "shape from shading" in labels.first.get_attribute("title")
     shot(page, "idle-1280")
     page.set_input_files("#photo", str(ASTRONAUT))
     assert page.is_enabled("#go")
@@ -271,7 +271,8 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     again.wait_for_function("window.basreliefViewer.state().hasRelief")
     assert not again.is_visible("#viewer-empty") and again.is_visible("#downloads")
     assert again.inner_text("#summary") == summary
-    assert again.is_disabled("#go") and again.inner_text("#go") == "Choose a photo first"  # no photo: nothing to redo
+    again.wait_for_selector("#go:enabled")  # the photo is back: it can be made again
+    assert again.inner_text("#go") == "Make it again with these settings"
     # the form shows the job's settings, not the defaults
     assert again.is_checked("input[name=shape][value=coin]") and again.is_checked("input[name=method][value=sfs]")
     assert (again.input_value("#size-mm"), again.input_value("#base-mm"), again.input_value("#zoom"),
@@ -317,20 +318,108 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert not errors, errors
 
 
-def test_the_messages_for_a_non_image_and_a_photo_without_a_face(server, browser, tmp_path):
-    errors = []
-    page = open_page(browser, server, errors)
-    text = tmp_path / "holiday.jpg"
-    text.write_text("Dear diary, today I went to the sea.\n" * 20)
-    page.set_input_files("#photo", str(text))
-    page.click("#go")
-    page.wait_for_function("document.body.dataset.job === 'failed'")
-    message = page.inner_text("#message")
-    assert "not a picture" in message and "holiday.jpg" in message
-    assert page.is_visible("#viewer-empty") and page.is_enabled("#go")
+# ---- what a maker trips over (issue 28): each on its own, waiting on the page's state, not on the clock
 
+def make_job(server, photo, **data) -> dict:
+    """A finished job made through the API (at the quick working size), for a page to reopen."""
+    import httpx
+
+    with httpx.Client(base_url=server, timeout=30) as client:
+        r = client.post("/api/jobs", files={"photo": (photo.name, photo.read_bytes(), "image/png")},
+                        data={"size": "351x421", **data})
+        assert r.status_code == 202, r.text
+        t0 = time.monotonic()
+        while (s := client.get(f"/api/jobs/{r.json()['id']}").json())["status"] not in ("done", "failed"):
+            assert time.monotonic() - t0 < 120, "the job did not finish"
+            time.sleep(0.1)
+    assert s["status"] == "done", s
+    return s
+
+
+@pytest.fixture(scope="module")
+def astronaut_job(server):
+    return make_job(server, ASTRONAUT)
+
+
+@pytest.fixture(scope="module")
+def cat_job(server):
+    return make_job(server, CHELSEA, shape="ellipse")
+
+
+def reopen(browser, server, job, errors, viewport=None):
+    """The job's link in a new page, once its relief is in the viewer."""
+    page = open_page(browser, server, errors, viewport, hash=f"#job={job['id']}")
+    page.wait_for_function("document.body.dataset.job === 'done' && window.basreliefViewer.state().hasRelief",
+                           timeout=30_000)
+    return page
+
+
+def canvas_still(page) -> np.ndarray:
+    """The viewer's picture once it has stopped changing (the damping settles, the light is drawn)."""
+    last = pixels(page.locator("#view").screenshot())
+    for _ in range(20):
+        now = pixels(page.locator("#view").screenshot())
+        if np.abs(now - last).max() < 2:
+            return now
+        last = now
+    return last
+
+
+FACE_PX = [230, 150]  # about the middle of the astronaut's face, in the photo's pixels
+
+
+def grey_png(path, size=300):
     from PIL import Image
 
+    Image.fromarray(np.full((size, size, 3), 128, np.uint8)).save(path)
+    return path
+
+
+def test_the_form_comes_before_the_viewer(server, browser):
+    """The choices are there while three.js is still on its way (here: held back until they are)."""
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    held, released = [], []
+
+    def hold(route):  # three.js's modules wait here until the form has been checked
+        if released:
+            route.continue_()
+        else:
+            held.append(route)
+
+    page.route("**/static/vendor/three/**", hold)
+    page.goto(server + "/")
+    for box in ["methods", "regions", "outlines"]:
+        page.wait_for_selector(f"#{box} input", state="attached", timeout=5_000)
+    assert page.locator("#methods input").count() >= 3 and page.locator("#outlines input").count() == 3
+    assert page.evaluate("window.basreliefViewer === undefined")  # no viewer yet: three.js has not arrived
+    assert held, "the viewer's modules were not even asked for"
+    released.append(True)
+    for route in held:
+        route.continue_()
+    page.wait_for_function("window.basreliefViewer !== undefined", timeout=30_000)
+    page.close()
+
+
+def test_a_blank_photo_is_said_to_be_blank(server, browser, tmp_path):
+    errors = []
+    page = open_page(browser, server, errors)
+    page.set_input_files("#photo", str(grey_png(tmp_path / "wall.png")))
+    page.wait_for_selector("#go:enabled")
+    assert not page.is_checked("#require-face")
+    page.click("#go")
+    page.wait_for_function("document.body.dataset.job === 'failed'", timeout=60_000)
+    message = page.inner_text("#message")
+    assert "blank" in message and message.startswith("Nothing to sculpt")  # as `basrelief make` says it
+    assert "Refuse a photo without a face" not in message and "No face was found" not in message
+    assert not errors, errors
+    page.close()
+
+
+def test_a_photo_without_a_face_when_one_is_required(server, browser, tmp_path):
+    from PIL import Image
+
+    errors = []
+    page = open_page(browser, server, errors)
     noise = np.random.default_rng(0).integers(0, 255, (300, 300, 3), dtype=np.uint8)
     Image.fromarray(noise).save(tmp_path / "noise.png")
     page.set_input_files("#photo", str(tmp_path / "noise.png"))
@@ -344,3 +433,147 @@ def test_the_messages_for_a_non_image_and_a_photo_without_a_face(server, browser
     assert message.count("no face") == 0  # said once, in words, not the detector's text twice over
     shot(page, "no-face-1280")
     assert not errors, errors
+    page.close()
+
+
+def test_a_refused_upload_clears_the_photo(server, browser, astronaut_job, tmp_path):
+    """Reopened, the job can be made again; a file over the limit then leaves nothing chosen to re-make."""
+    errors = []
+    page = reopen(browser, server, astronaut_job, errors)
+    page.wait_for_selector("#go:enabled")
+    assert page.inner_text("#go") == "Make it again with these settings"
+    big = tmp_path / "huge.png"
+    with open(big, "wb") as f:  # a PNG's signature, then 26 MB: refused on its size, before it is sent
+        f.write(b"\x89PNG\r\n\x1a\n")
+        f.truncate(26 * 2**20)
+    posts = []
+    page.on("request", lambda r: posts.append(r.url) if r.method == "POST" else None)
+    page.set_input_files("#photo", str(big))
+    page.wait_for_selector("#go:disabled")
+    assert page.inner_text("#go") == "Choose a photo first"
+    assert "huge.png is 26.0 MB; the limit is 25 MB" in page.inner_text("#message")
+    assert not page.is_visible("#thumb") and not page.is_visible("#file-name")
+    page.click("#go", force=True)  # even a click on the disabled button sends nothing
+    assert not posts and page.evaluate("document.body.dataset.job") == "done"
+    assert not errors, errors
+    page.close()
+
+
+def test_a_reopened_job_gets_its_photo_back_and_is_made_again(server, browser, astronaut_job):
+    errors = []
+    page = reopen(browser, server, astronaut_job, errors)
+    page.wait_for_selector("#go:enabled")
+    assert page.inner_text("#file-name") == "astronaut.png" and page.is_visible("#thumb")
+    page.wait_for_function("document.getElementById('thumb').naturalWidth === 512")  # the photo itself
+    page.click("#outlines label:has(input[value=coin])")  # another object from the same photo
+    page.click("#go")
+    page.wait_for_function(f"document.body.dataset.job === 'done' && !location.hash.includes('{astronaut_job['id']}')",
+                           timeout=120_000)
+    again = job_status(page)
+    assert again["id"] != astronaut_job["id"] and again["options"]["shape"] == "coin" and again["source"] == "astronaut.png"
+    assert again["options"]["size"] == "351x421"  # the reopened job's settings, kept
+    assert not errors, errors
+    page.close()
+
+
+def test_method_labels_and_the_summary_name_what_was_made(server, browser, astronaut_job, cat_job):
+    errors = []
+    page = reopen(browser, server, astronaut_job, errors)
+    labels = {page.get_attribute(f"#methods label:nth-child({i + 1}) input", "value"):
+              page.inner_text(f"#methods label:nth-child({i + 1})") for i in range(page.locator("#methods label").count())}
+    assert labels["fused"] == "Best measured" and labels["sfs"] == "The paper's method"
+    assert labels["ps"] == "A little faster"
+    page.click("#methods label:has(input[value=sfs])")
+    assert "84%" in page.inner_text("#method-help")  # the user study's preference, where the label points
+    assert "Portrait, method “Best measured”" in page.inner_text("#summary")
+    page.close()
+    cat = reopen(browser, server, cat_job, errors)
+    summary = cat.inner_text("#summary")
+    assert "Subject, method “Best measured”" in summary and "Portrait" not in summary
+    assert "No face was found" in cat.inner_text("#notice")
+    assert not errors, errors
+    cat.close()
+
+
+def test_a_file_that_is_not_a_picture_is_refused_on_choosing(server, browser, tmp_path):
+    errors = []
+    page = open_page(browser, server, errors)
+    page.set_input_files("#photo", str(ASTRONAUT))
+    page.wait_for_selector("#go:enabled")
+    text = tmp_path / "holiday.jpg"
+    text.write_text("Dear diary, today I went to the sea.\n" * 20)
+    posts = []
+    page.on("request", lambda r: posts.append(r.url) if r.method == "POST" else None)
+    page.set_input_files("#photo", str(text))
+    page.wait_for_selector("#message:not([hidden])")
+    message = page.inner_text("#message")
+    assert "holiday.jpg is not a picture" in message and message.count("not a picture") == 1
+    assert page.is_disabled("#go") and page.inner_text("#go") == "Choose a photo first"
+    assert not posts  # refused here: nothing was sent to be refused again
+    tiff = tmp_path / "scan.tiff"  # a picture the browser cannot show but the server reads: accepted
+    from PIL import Image
+
+    Image.open(ASTRONAUT).save(tiff)
+    page.set_input_files("#photo", str(tiff))
+    page.wait_for_selector("#go:enabled")
+    assert page.is_hidden("#message")
+    assert not errors, errors
+    page.close()
+
+
+def test_the_light_from_above_keeps_the_gold_and_a_saved_view_is_opaque(server, browser, astronaut_job, tmp_path):
+    from PIL import Image
+
+    errors = []
+    page = reopen(browser, server, astronaut_job, errors)
+    low = canvas_still(page)
+    on = covered(low)
+    page.fill("#light-el", "90")  # the slider's far end: as high as the light goes
+    page.dispatch_event("#light-el", "input")
+    page.wait_for_function("window.basreliefViewer.state().el > 35")
+    high = canvas_still(page)
+    assert page.evaluate("window.basreliefViewer.state().el") >= 60
+    top, side = high[on].mean(axis=0), low[on].mean(axis=0)
+    assert top[2] < side[2] + 20, f"washed out: {top.round()} from above, {side.round()} at 35°"
+    assert high[on].mean(axis=-1).std() > 0.8 * low[on].mean(axis=-1).std(), "the relief's shading is lost"
+    view = Image.open(download(page, "#save-png", tmp_path / "view.png"))
+    alpha = np.asarray(view.convert("RGBA"))[..., 3]
+    assert alpha.min() == 255, "the saved view is see-through"
+    rgb = pixels((tmp_path / "view.png").read_bytes())
+    assert rgb[:8, :8].mean() < 60 and lit(rgb).mean() > 0.2  # the viewer's dark backdrop, and the relief on it
+    assert not errors, errors
+    page.close()
+
+
+def test_the_framing_preview_shows_the_photo_where_the_job_put_it(server, browser, astronaut_job):
+    errors = []
+    page = open_page(browser, server, errors)
+    preview = page.locator("#frame-preview")
+    blank = pixels(preview.screenshot())
+    page.set_input_files("#photo", str(ASTRONAUT))
+    page.wait_for_function("document.getElementById('frame-preview').dataset.placed === 'centred'")
+    assert page.is_hidden("#frame-silhouette") and page.get_attribute("#frame-photo", "href").startswith("blob:")
+    chosen = pixels(preview.screenshot())
+    assert np.abs(chosen - blank).mean() > 10 and chosen.std() > blank.std()  # a photo, not the flat silhouette
+    page.close()
+
+    page = reopen(browser, server, astronaut_job, errors)
+    page.wait_for_function("document.getElementById('frame-preview').dataset.placed === 'job'")
+    (a, b, c), (d, e, f) = astronaut_job["result"]["frame"]["affine"]
+    sx, sy = 100 / 351, 120 / 421
+    m = [float(v) for v in page.get_attribute("#frame-photo", "transform")[7:-1].split()]
+    assert m == pytest.approx([a * sx, d * sy, b * sx, e * sy, c * sx - 50, f * sy - 60], abs=1e-5)
+    # the photo's face, where the relief found it: the frame's middle, above its centre
+    box = page.locator("#frame-preview").bounding_box()
+    on_screen = """([x, y]) => { const img = document.getElementById('frame-photo');
+        const p = new DOMPoint(x, y).matrixTransform(img.getScreenCTM()); return [p.x, p.y]; }"""
+    face = page.evaluate(on_screen, FACE_PX)
+    assert box["x"] + 0.3 * box["width"] < face[0] < box["x"] + 0.7 * box["width"]
+    assert box["y"] + 0.15 * box["height"] < face[1] < box["y"] + 0.6 * box["height"]
+    chin = page.evaluate(on_screen, [FACE_PX[0], FACE_PX[1] + 100])
+    page.fill("#zoom", "150")  # the sliders move the photo as they move the crop: closer, the chin lower
+    page.dispatch_event("#zoom", "input")
+    spread = page.evaluate(on_screen, [FACE_PX[0], FACE_PX[1] + 100])[1] - page.evaluate(on_screen, FACE_PX)[1]
+    assert spread == pytest.approx(1.5 * (chin[1] - face[1]), rel=0.02)
+    assert not errors, errors
+    page.close()
