@@ -482,3 +482,12 @@ def test_the_result_says_whether_a_face_was_found_and_where_the_frame_is(finishe
     cut = np.asarray(report["affine_photo_to_height"])  # the cut frame's affine: the whole one, shifted
     whole = np.asarray(cat["result"]["frame"]["affine"])
     assert np.allclose(whole[:, :2], cut[:, :2]) and np.allclose(whole[:, 2] - cut[:, 2], [24, 28], atol=1e-6)
+
+
+def test_the_methods_are_named_by_what_was_measured(make_client):
+    client, _ = make_client()
+    methods = {m["name"]: m for m in client.get("/api/options").json()["methods"]}
+    assert methods["fused"]["label"] == "Best measured" and "measured best on shape and detail" in methods["fused"]["help"]
+    assert methods["sfs"]["label"] == "The paper's method" and "84%" in methods["sfs"]["help"]
+    assert methods["ps"]["label"] == "A little faster"
+    assert not any(word in m["label"] for m in methods.values() for word in ("Sharp", "Fast", "Portrait"))

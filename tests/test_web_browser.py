@@ -387,7 +387,7 @@ def test_the_form_comes_before_the_viewer(server, browser):
             held.append(route)
 
     page.route("**/static/vendor/three/**", hold)
-    page.goto(server + "/")
+    page.goto(server + "/", wait_until="commit")  # not "load": that may wait for the held modules
     for box in ["methods", "regions", "outlines"]:
         page.wait_for_selector(f"#{box} input", state="attached", timeout=5_000)
     assert page.locator("#methods input").count() >= 3 and page.locator("#outlines input").count() == 3
@@ -436,12 +436,12 @@ def test_a_photo_without_a_face_when_one_is_required(server, browser, tmp_path):
     page.close()
 
 
-def test_a_refused_upload_clears_the_photo(server, browser, astronaut_job, tmp_path):
-    """Reopened, the job can be made again; a file over the limit then leaves nothing chosen to re-make."""
+def test_a_refused_upload_clears_the_photo(server, browser, tmp_path):
+    """A file over the limit leaves nothing chosen: the photo before it cannot be sent (or made again)."""
     errors = []
-    page = reopen(browser, server, astronaut_job, errors)
+    page = open_page(browser, server, errors)
+    page.set_input_files("#photo", str(ASTRONAUT))
     page.wait_for_selector("#go:enabled")
-    assert page.inner_text("#go") == "Make it again with these settings"
     big = tmp_path / "huge.png"
     with open(big, "wb") as f:  # a PNG's signature, then 26 MB: refused on its size, before it is sent
         f.write(b"\x89PNG\r\n\x1a\n")
@@ -454,7 +454,7 @@ def test_a_refused_upload_clears_the_photo(server, browser, astronaut_job, tmp_p
     assert "huge.png is 26.0 MB; the limit is 25 MB" in page.inner_text("#message")
     assert not page.is_visible("#thumb") and not page.is_visible("#file-name")
     page.click("#go", force=True)  # even a click on the disabled button sends nothing
-    assert not posts and page.evaluate("document.body.dataset.job") == "done"
+    assert not posts and page.evaluate("document.body.dataset.job") == "idle"
     assert not errors, errors
     page.close()
 

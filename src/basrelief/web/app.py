@@ -75,7 +75,8 @@ Make a bas-relief from a frontal face photograph (after Wu et al.).
 3. When `status` is `done`, the job's `mesh` describes the solid (format, size in mm, triangles, measured
    deviation, watertight). Fetch `GET /api/jobs/{id}/download/{format}`: **stl**, **3mf**, **obj**, **ply**,
    **glb** (the same triangles in each), **png** (16-bit heights) or **tiff** (float heights); or
-   `GET /api/jobs/{id}/files/{name}` for the stage sheet, the render and report.json.
+   `GET /api/jobs/{id}/files/{name}` for the stage sheet, the render and report.json, or
+   `GET /api/jobs/{id}/photo` for the photo it was made from (kept with its files, to make it again).
 4. `DELETE /api/jobs/{id}` removes the photo's results from the server at once (otherwise after the
    server's time to keep them).
 
