@@ -17,6 +17,7 @@ const form = $("form"), input = $("photo"), drop = $("drop"), go = $("go");
 let sent = null; // what the last job was asked (a failed job's JSON has no options)
 let file = null, source = null, pollTimer = null, clock = null, started = 0, current = null;
 let frameFit = null; // where the chosen photo lies in the working frame, once a job has found its subject
+let madeFrom = null; // the photo the shown job was made from
 let limitBytes = 25 * 1024 * 1024, table = null, sizeDefaults = { rectangle: 60, ellipse: 60, coin: 38.6 };
 
 const EMPTY_TEXT = $("viewer-empty").querySelector("p").textContent;
@@ -152,9 +153,12 @@ function clearPhoto() {
   setButton();
 }
 
+let choices = 0; // a slow check of an earlier file must not undo a later choice
 async function choose(f) {
   if (!f) return;
+  const mine = ++choices;
   const why = await refusal(f);
+  if (mine !== choices) return;
   if (why) { clearPhoto(); say(why); return; }
   say("");
   showPhoto(f);
@@ -392,23 +396,24 @@ function fail(text) {
 // A failed job's message, as a person needs it: what went wrong and what to do.
 function failure(s) {
   const o = s.options || sent || {};
+  if (s.error_kind === "no_face" && /^nothing to sculpt/.test(s.error || "")) {
+    return sentence(s.error); // blank, or a subject too thin: as the command line says it
+  }
   if (s.error_kind === "no_face" && o.face !== undefined && o.face !== "largest" && !o.require_face) {
     return `${s.error}. A face was asked for by its number (“Which face”, under More relief settings); ` +
       "choose “The largest” to let a photo without a face be sculpted as its main subject.";
-  }
-  if (s.error_kind === "no_face" && /^nothing to sculpt/.test(s.error || "")) {
-    return capital(s.error) + "."; // blank, or a subject too thin: as the command line says it
   }
   if (s.error_kind === "no_face" && o.require_face) {
     return "No face was found in this photo, and “Refuse a photo without a face” is on. Use a photo with the whole face, " +
       "frontal and well lit, or turn that setting off (under More relief settings) to sculpt the photo's main subject.";
   }
-  if (s.error_kind === "no_face") return capital(s.error) + ".";
+  if (s.error_kind === "no_face") return sentence(s.error);
   if (s.error_kind === "timeout") return "The relief took longer than the server allows. Try the quick working resolution.";
   return s.error || "The job failed.";
 }
 
-const capital = (t) => t.charAt(0).toUpperCase() + t.slice(1);
+// A server's message as a sentence: a capital first, one full stop last.
+const sentence = (t) => t.charAt(0).toUpperCase() + t.slice(1).replace(/\.?$/, ".");
 
 // ---- results
 
@@ -459,7 +464,7 @@ async function finish(s) {
   $("sheet-img").src = `${base}/files/sheet.png`;
   $("results").hidden = false;
   $("summary").textContent = describe(s);
-  if (s.result.frame && file) { frameFit = s.result.frame; drawFraming(); }
+  if (s.result.frame && file && file === madeFrom) { frameFit = s.result.frame; drawFraming(); }
   const warnings = s.result.warnings || [];
   $("notice").hidden = !warnings.length;
   $("notice").textContent = warnings.map((w) => (/no face found/.test(w)
@@ -489,6 +494,7 @@ form.addEventListener("submit", async (e) => {
   let r;
   try {
     const fd = formData();
+    madeFrom = file;
     sent = { face: fd.get("face"), require_face: fd.get("require_face") === "true" };
     r = await fetch("/api/jobs", { method: "POST", body: fd });
   } catch (err) {
@@ -504,7 +510,7 @@ form.addEventListener("submit", async (e) => {
   const detail = typeof body.detail === "string" ? body.detail : "";
   if (r.status === 503) fail(`The server is busy. Try again in about ${r.headers.get("Retry-After") || "a few"} seconds.`);
   else if (r.status === 413 || r.status === 415) { // refused: that photo cannot be made again either
-    fail(detail ? capital(detail) + "." : r.status === 413 ? "The photo is too large." : "That file is not a picture this server can read.");
+    fail(detail ? sentence(detail) : r.status === 413 ? "The photo is too large." : "That file is not a picture this server can read.");
     clearPhoto();
   }
   else if (r.status === 422) fail(`A setting is out of range: ${detail}`);
@@ -599,6 +605,7 @@ async function restorePhoto(s) {
     if (!r.ok) return;
     const blob = await r.blob();
     showPhoto(new File([blob], s.source || "photo", { type: blob.type }));
+    madeFrom = file;
     await pictureShown();
   } catch (e) { /* the relief is still shown; only making it again needs a photo chosen */ }
 }
