@@ -3,7 +3,10 @@
 A maker's session: every control set and sent, the stages ticking off, the relief in the three.js
 viewer (gold, lit, the light and the exaggeration changing it, the view saved as a PNG), every
 download opened (the STL watertight and of the asked size), the job link reopened, a second job that
-clears the first, and the messages for a file that is not a picture and a photo without a face.
+clears the first. Then, each on its own page and waiting on the page's state: the form before the viewer,
+the messages for a blank photo, a file over the limit, a file that is not a picture and a photo without a
+face, a reopened job made again from its photo, the methods' labels and the summary, the light from above
+and the saved view, and the photo in the framing preview (two jobs made through the API, reopened).
 ``BASRELIEF_SCREENSHOTS=folder`` keeps the screenshots (1280 px and a phone's 390 px).
 """
 
@@ -204,8 +207,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
 
     # the viewer: gold, lit, the light and the depth shown change it
     canvas = page.locator("#view")
-    page.wait_for_timeout(400)
-    before = pixels(canvas.screenshot())
+    before = canvas_still(page)
     on = lit(before)
     assert on.mean() > 0.2, "the relief covers little of the view"
     gold = before[on]
@@ -214,8 +216,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     shot(page, "done-1280")
     page.fill("#light-az", "300")
     page.dispatch_event("#light-az", "input")
-    page.wait_for_timeout(400)
-    after = pixels(canvas.screenshot())
+    after = canvas_still(page)
     assert (np.abs(after - before).sum(axis=-1) > 12)[on].mean() > 0.05, "moving the light does not change the picture"
     box = canvas.bounding_box()  # shift-drag moves the light too
     page.keyboard.down("Shift")
@@ -226,7 +227,6 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     page.keyboard.up("Shift")
     assert page.input_value("#light-az") != "300"
     page.select_option("#exag", "4")
-    page.wait_for_timeout(300)
     assert page.evaluate("window.basreliefViewer.state().exaggeration") == 4
     page.select_option("#exag", "1")
     drag = pixels(canvas.screenshot(path=f"{SHOTS}/drag.png" if SHOTS else None))
@@ -234,12 +234,12 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     page.mouse.down()
     page.mouse.move(box["x"] + box["width"] / 2 + 230, box["y"] + box["height"] / 2, steps=8)
     page.mouse.up()
-    page.wait_for_timeout(1200)
+    canvas_still(page)  # the turn's damping has settled
     turned = pixels(canvas.screenshot(path=f"{SHOTS}/turned.png" if SHOTS else None))
     assert covered(turned).mean() > 0.5 * covered(drag).mean(), "230 px of drag turned the coin (nearly) edge-on"
     assert np.abs(turned - drag).mean() > 5, "a drag does not turn it"
     page.click("#front")
-    page.wait_for_timeout(300)
+    canvas_still(page)
     assert framed(pixels(canvas.screenshot(path=f"{SHOTS}/front.png" if SHOTS else None))), "the coin runs off the view"
     png = download(page, "#save-png", tmp_path / "view.png")
     view = pixels(png.read_bytes())
@@ -303,7 +303,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert page.evaluate("window.basreliefViewer.state().hasRelief") is False
     wait_done(page)
     assert page.evaluate("document.body.dataset.job") == "done", page.inner_text("#message")
-    page.wait_for_timeout(400)
+    canvas_still(page)
     assert framed(pixels(canvas.screenshot(path=f"{SHOTS}/medal.png" if SHOTS else None))), "the medal (taller than wide) runs off the view"
     notice = page.inner_text("#notice")
     assert "No face was found" in notice and "main subject" in notice and notice.count("no face") == 0
@@ -356,6 +356,7 @@ def reopen(browser, server, job, errors, viewport=None):
 
 def canvas_still(page) -> np.ndarray:
     """The viewer's picture once it has stopped changing (the damping settles, the light is drawn)."""
+    page.evaluate("new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))")  # drawn since
     last = pixels(page.locator("#view").screenshot())
     for _ in range(20):
         now = pixels(page.locator("#view").screenshot())
