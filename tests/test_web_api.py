@@ -122,8 +122,8 @@ def test_downloads_are_the_same_solid_in_every_format(finished):
         mesh = trimesh.load(io.BytesIO(r.content), file_type=fmt, force="mesh")
         assert mesh.is_watertight, fmt
         assert len(mesh.faces) == s["mesh"]["triangles"], fmt  # converted from the STL, not rebuilt
-        # the ellipse of 50 mm asked for, 1 mm deep above its base
-        assert mesh.extents[0] == pytest.approx(50.0, rel=0.02), fmt
+        # the ellipse of 50 mm asked for, 1 mm deep above its base; GLB in metres, glTF's unit
+        assert mesh.extents[0] == pytest.approx(0.050 if fmt == "glb" else 50.0, rel=0.02), fmt
     png = client.get(f"/api/jobs/{s['id']}/download/png")
     from PIL import Image
 
@@ -132,6 +132,10 @@ def test_downloads_are_the_same_solid_in_every_format(finished):
 
     full = tifffile.imread(io.BytesIO(client.get(f"/api/jobs/{s['id']}/download/tiff").content))
     assert full.shape == (421, 351)
+    # the CNC map: the solid's top in mm, its scale beside it
+    mm = Image.open(io.BytesIO(client.get(f"/api/jobs/{s['id']}/download/mm").content))
+    scale = client.get(f"/api/jobs/{s['id']}/files/relief_mm.json").json()
+    assert mm.mode.startswith("I") and scale["units"] == "mm" and scale["width_mm"] == pytest.approx(50.0, rel=0.02)
 
 
 def test_a_coin_comes_back_with_the_sizes_asked_for(make_client):
@@ -147,7 +151,7 @@ def test_a_coin_comes_back_with_the_sizes_asked_for(make_client):
     o, m = s["options"], s["mesh"]
     assert (o["size_mm"], o["base_mm"], o["rim_mm"], o["max_error_mm"]) == (38.6, 3.0, 1.5, 0.01)
     assert o["crop"] == "0.1,0.05,0.8,0.8"
-    assert (s["result"]["width"], s["result"]["height"]) == (round(0.8 * 351), round(0.8 * 421))  # the cut frame
+    assert (s["result"]["width"], s["result"]["height"]) == (351, 421)  # the subject placed, at full resolution
     depth = 38.6 / 50
     assert m["size_mm"] == pytest.approx([38.6, 38.6, 3 + depth], rel=2e-3)
     assert m["decimated"] and m["deviation_mm"]["max"] <= 0.01 and m["triangles"] < m["original_triangles"]
@@ -475,13 +479,15 @@ def test_the_result_says_whether_a_face_was_found_and_where_the_frame_is(finishe
     assert 0 < x < 351 and 0 < y < 421
     client, _ = make_client()
     r = client.post("/api/jobs", files={"photo": ("chelsea.png", CHELSEA.read_bytes(), "image/png")},
-                    data={"size": "235x281", "crop": "0.1,0.1,0.8,0.8"})
+                    data={"frame_size": "235x281", "crop": "0.1,0.1,0.8,0.8"})
     cat = wait(client, r.json()["id"])
     assert cat["status"] == "done" and cat["result"]["face_found"] is False
     report = client.get(f"/api/jobs/{cat['id']}/files/report.json").json()
     cut = np.asarray(report["affine_photo_to_height"])  # the cut frame's affine: the whole one, shifted
     whole = np.asarray(cat["result"]["frame"]["affine"])
-    assert np.allclose(whole[:, :2], cut[:, :2]) and np.allclose(whole[:, 2] - cut[:, 2], [24, 28], atol=1e-6)
+    # the method ran on a frame 1/0.8 as large, so the crop's box is the working size (294x351), its corner (29, 35)
+    assert (cat["result"]["frame"]["width"], cat["result"]["frame"]["height"]) == (294, 351)
+    assert np.allclose(whole[:, :2], cut[:, :2]) and np.allclose(whole[:, 2] - cut[:, 2], [29, 35], atol=1e-6)
 
 
 def test_the_methods_are_named_by_what_was_measured(make_client):

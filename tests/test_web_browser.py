@@ -326,7 +326,7 @@ def make_job(server, photo, **data) -> dict:
 
     with httpx.Client(base_url=server, timeout=30) as client:
         r = client.post("/api/jobs", files={"photo": (photo.name, photo.read_bytes(), "image/png")},
-                        data={"size": "351x421", **data})
+                        data={"frame_size": "351x421", **data})
         assert r.status_code == 202, r.text
         t0 = time.monotonic()
         while (s := client.get(f"/api/jobs/{r.json()['id']}").json())["status"] not in ("done", "failed"):
@@ -472,7 +472,7 @@ def test_a_reopened_job_gets_its_photo_back_and_is_made_again(server, browser, a
                            timeout=120_000)
     again = job_status(page)
     assert again["id"] != astronaut_job["id"] and again["options"]["shape"] == "coin" and again["source"] == "astronaut.png"
-    assert again["options"]["size"] == "351x421"  # the reopened job's settings, kept
+    assert again["options"]["frame_size"] == "351x421"  # the reopened job's settings, kept
     assert not errors, errors
     page.close()
 
@@ -576,5 +576,37 @@ def test_the_framing_preview_shows_the_photo_where_the_job_put_it(server, browse
     page.dispatch_event("#zoom", "input")
     spread = page.evaluate(on_screen, [FACE_PX[0], FACE_PX[1] + 100])[1] - page.evaluate(on_screen, FACE_PX)[1]
     assert spread == pytest.approx(1.5 * (chin[1] - face[1]), rel=0.02)
+    assert not errors, errors
+    page.close()
+
+
+def test_a_coin_with_legends_is_designed_and_proofed_on_the_page(server, browser):
+    """The design's fields show for a coin only; what is typed reaches the job, the proof and the viewer show the
+    coin as ordered, and the CNC map in mm is offered."""
+    errors = []
+    page = open_page(browser, server, errors)
+    assert not page.is_visible("#legend")  # a plaque has no legend
+    page.set_input_files("#photo", str(ASTRONAUT))
+    page.wait_for_selector("#go:enabled")
+    page.click("#outlines label:has(input[value=coin])")
+    page.wait_for_selector("#legend", state="visible")
+    page.click("#relief-advanced summary")
+    page.select_option("#size", "351x421")
+    page.fill("#legend", "GRACE HOPPER")
+    page.fill("#legend-bottom", "1906 1992")
+    page.select_option("#border", "beads")
+    page.click("#go")
+    wait_done(page)
+    s = job_status(page)
+    assert s["status"] == "done", s
+    o = s["options"]
+    assert (o["legend"], o["legend_bottom"], o["border"], o["legend_style"]) == ("GRACE HOPPER", "1906 1992", "beads",
+                                                                                "raised")
+    import httpx
+
+    proof = pixels(httpx.get(f"{server}/api/jobs/{s['id']}/files/render.png", timeout=30).content)
+    assert proof.shape[0] == proof.shape[1] and np.all(proof[:3, :3] > 250)  # the coin on paper, not the frame
+    assert page.get_attribute("a.dl[data-format=mm]", "href").endswith("/download/mm")
+    assert page.is_visible("a.dl[data-format=mm]")
     assert not errors, errors
     page.close()

@@ -24,7 +24,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field, create_model
 
 from ..errors import ConfigError, InputError
-from ..options import OPTIONS, RunConfig, run_config, size_defaults
+from ..options import DESIGN_FIELDS, FORMER, OPTIONS, RunConfig, run_config, size_defaults
 from ..outputs import STAGES
 from ..variants import OUTLINES, REGIONS, SHAPE_METHODS
 from ..version import __version__
@@ -39,6 +39,8 @@ FILES = {
     "height.png": "image/png",
     "height.json": "application/json",
     "height.tiff": "image/tiff",
+    "relief_mm.png": "image/png",
+    "relief_mm.json": "application/json",
     "relief.stl": "model/stl",
     "report.json": "application/json",
     "preview.bin": "application/octet-stream",  # gzip-compressed; served with Content-Encoding: gzip
@@ -51,6 +53,7 @@ DOWNLOADS = {
     "ply": ("relief.ply", "application/octet-stream", True),
     "glb": ("relief.glb", "model/gltf-binary", True),
     "png": ("height.png", "image/png", False),
+    "mm": ("relief_mm.png", "image/png", False),  # the solid's top in mm, for CNC (relief_mm.json its scale)
     "tiff": ("height.tiff", "image/tiff", False),
 }
 FORM_GROUPS = ("relief", "mesh")  # the web always writes the mesh and the sheet: the page shows both
@@ -74,7 +77,9 @@ Make a bas-relief from a frontal face photograph (after Wu et al.).
    or poll `GET /api/jobs/{id}`.
 3. When `status` is `done`, the job's `mesh` describes the solid (format, size in mm, triangles, measured
    deviation, watertight). Fetch `GET /api/jobs/{id}/download/{format}`: **stl**, **3mf**, **obj**, **ply**,
-   **glb** (the same triangles in each), **png** (16-bit heights) or **tiff** (float heights); or
+   **glb** (the same triangles in each; STL, 3MF, OBJ and PLY in millimetres, GLB in metres, glTF's unit),
+   **png** (16-bit heights in pixel units), **mm** (the solid's top as a 16-bit map in mm, for CNC: its scale in
+   `files/relief_mm.json`) or **tiff** (float heights); or
    `GET /api/jobs/{id}/files/{name}` for the stage sheet, the render and report.json, or
    `GET /api/jobs/{id}/photo` for the photo it was made from (kept with its files, to make it again).
 4. `DELETE /api/jobs/{id}` removes the photo's results from the server at once (otherwise after the
@@ -196,6 +201,7 @@ def _options_echo(spec: JobSpec) -> dict:
             "depth_mm": round(e.relief_depth_mm, 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm,
             "rim_height_mm": e.rim_height_mm, "margin_mm": e.margin_mm, "blend_mm": e.blend_mm,
             "grid_mm": e.grid_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,
+            **{name: getattr(e.design, name) for name in DESIGN_FIELDS if name in WEB_NAMES},
             "crop": "" if crop is None else ",".join(f"{v:g}" for v in crop)}
 
 
@@ -228,7 +234,8 @@ WEB_OPTIONS = tuple(o for o in OPTIONS if o.group in FORM_GROUPS and o.web)
 #: The form of ``POST /api/jobs``: one field per option of :data:`basrelief.options.OPTIONS` (groups relief
 #: and mesh), with its type, range, choices and help, so the OpenAPI schema and the command line say the same.
 JobForm: type[BaseModel] = create_model("JobForm", **{o.name: _form_field(o) for o in WEB_OPTIONS})
-ALIASES = {o.name: "size_mm" for o in OPTIONS if o.group in FORM_GROUPS and not o.web}  # width_mm, diameter_mm
+ALIASES = {name: "size_mm" for name in ("width_mm", "diameter_mm")}  # the form says size_mm for both
+WEB_NAMES = frozenset(o.name for o in WEB_OPTIONS)
 
 
 def validation_detail(errors) -> tuple[str, list[str]]:
@@ -351,7 +358,8 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
     ):
         unknown = sorted(set((await request.form()).keys()) - set(JobForm.model_fields) - {"photo"})
         if unknown:  # an old or misspelt field would otherwise be dropped without a word
-            hint = "".join(f"; {k} is size_mm here" for k in unknown if k in ALIASES)
+            renamed = {**ALIASES, **FORMER}  # a command-line spelling, or a former name
+            hint = "".join(f"; {k} is {renamed[k]} here" for k in unknown if k in renamed)
             raise HTTPException(422, f"unknown field(s) {', '.join(unknown)}{hint}; the form takes photo, "
                                      f"{', '.join(JobForm.model_fields)}")
         source = _display_name(photo.filename)

@@ -183,7 +183,7 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
         with open(tmp, "wb") as f:
             np.savez(f, heights=relief.heights, mask=relief.mask)
     if spec.run.mesh:
-        solid = preview_solid(relief.heights, relief.mask, spec.run.export)
+        solid = preview_solid(relief.heights, None, spec.run.export)  # sized as make's and mesh's: shapes.standing
         with atomic_path(job.out / "preview.bin") as tmp:
             tmp.write_bytes(preview_bytes(solid.vertices, solid.faces))
     h, w = relief.heights.shape
@@ -197,12 +197,13 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
 def working_frame(affine: np.ndarray, run: RunConfig) -> dict:
     """The whole working frame (before the crop) and the affine from photo pixels into it: the page draws
     the photo where the relief found its subject, and moves it as the framing sliders move the crop."""
-    from ..framing import crop_pixels
+    from ..framing import crop_pixels, framed_config
 
-    w, h = run.pipeline.face.width, run.pipeline.face.height
+    pipeline, size, _ = framed_config(run.pipeline, run.crop)  # the frame the method ran on, the crop's box in it
+    w, h = pipeline.face.width, pipeline.face.height
     full = np.asarray(affine, np.float64).copy()
-    if run.crop is not None:  # the crop only shifted the frame's origin (framing.crop_relief)
-        col, row = crop_pixels(run.crop, (h, w))[:2]
+    if run.crop is not None:  # the crop only shifted that frame's origin (framing.crop_relief)
+        col, row = crop_pixels(run.crop, (h, w), size)[:2]
         full[:, 2] += (col, row)
     return {"width": w, "height": h, "affine": full.round(6).tolist()}
 

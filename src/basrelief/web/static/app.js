@@ -199,8 +199,11 @@ function updateMeshFields() {
   if (!table) return;
   const shape = checked("shape");
   $("size-label").textContent = shape === "coin" ? "Diameter" : "Width";
-  $("rim-field").classList.toggle("off", shape !== "coin");
-  $("rim-mm").disabled = shape !== "coin";
+  // a coin's rim, or a plaque's raised frame (none unless a width is given)
+  $("rim-label").firstChild.textContent = shape === "coin" ? "Rim " : "Frame ";
+  $("rim-mm").placeholder = shape === "coin" ? "1.5" : "none";
+  $("design").classList.toggle("off", shape !== "coin");
+  for (const el of $("design").querySelectorAll("input, select")) el.disabled = shape !== "coin";
   const size = parseFloat($("size-mm").value), ratio = parseFloat($("ratio").value);
   if (size > 0 && ratio > 0) $("depth-mm").placeholder = (size / ratio).toFixed(2);
   drawFraming();
@@ -299,6 +302,9 @@ function formData() {
   fd.append("face", $("face").value);
   for (const el of form.querySelectorAll("input[type=number][data-name]")) {
     if (!el.disabled && el.value !== "") fd.append(el.dataset.name, el.value);
+  }
+  for (const el of form.querySelectorAll("[data-text]")) { // the coin's legends, style, border and field
+    if (!el.disabled && el.value.trim() !== "") fd.append(el.dataset.text, el.value.trim());
   }
   const box = cropBox();
   if (box.some((v, i) => Math.abs(v - [0, 0, 1, 1][i]) > 1e-9)) fd.append("crop", box.map((v) => +v.toFixed(4)).join(","));
@@ -584,6 +590,10 @@ function applyOptions(o) {
   for (const el of form.querySelectorAll("input[type=number][data-name]")) {
     const v = o[el.dataset.name];
     if (v !== undefined) el.value = v === null ? "" : v;
+  }
+  for (const el of form.querySelectorAll("[data-text]")) {
+    const v = o[el.dataset.text];
+    if (v !== undefined && v !== null) el.value = v;
   }
   if (o.crop) {
     const [x, y, w] = o.crop.split(",").map(Number);

@@ -1,0 +1,171 @@
+"""One face, one relief (issue 31's protocol): held-out ICT identities photographed under the paper's six Fig. 11
+lights, at Fig. 9's poses, and under a hard side light with little fill, made into reliefs and compared.
+
+    .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear] [--json OUT.json]
+
+The photos are as a camera writes them: sRGB-encoded (``--linear`` leaves them linear, as earlier benchmarks
+did), with a smooth random skin tone, cast shadows and ambient light (0.35 of the key; the hard light 0.08). The
+identities (7001-7003) are in no training, fitting or tuning set (tuning: 6104-6109).
+
+Measures, over the inner face (bench_fidelity.py's region and measures):
+  convexity  the sign of the smoothed Laplacian against the raw true depth's;
+  detail     Pearson's r of band-passed heights with the true depth's;
+  stability  the six lights' reliefs of one face, brought back into the photo's pixels (one camera), their RMS
+             spread (the standard deviation across the lights, RMS over the face) as a share of the range of their
+             mean (1st to 99th percentile over the face): 0 when the light changes nothing.
+The ideal relief (the true depth through Sun et al.'s AHE) is its own row: the ceiling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_fidelity import face_region, scores  # noqa: E402
+from experiments import FIG11_LIGHTS, SKIN  # noqa: E402
+
+SEEDS = (7001, 7002, 7003)
+POSES = ((24, 0), (-24, 0), (12, 0), (-12, 0), (0, -12), (0, 12))  # (yaw, pitch) degrees, frontal light
+HARD = (40, 10)  # a window to the side, little fill
+HARD_AMBIENT = 0.08
+AMBIENT = 0.35
+SIZE = (701, 841)
+
+
+def srgb(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1's encoding, as a camera writes a photo."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).astype(np.float32)
+
+
+def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False):
+    """The identity's neutral face as a TruthPhoto: linear render, skin tone, then sRGB unless ``linear``."""
+    from basrelief import geometry
+    from basrelief.relight.bootstrap import smooth_random_albedo
+    from basrelief.render.heads import ict_face
+    from basrelief.training.groundtruth import TruthPhoto, render_photo
+
+    mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
+    t = render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*light), ambient=ambient,
+                     shape=(SIZE[1], SIZE[0]), framing=framing)
+    tone = smooth_random_albedo(t.mask.shape, np.random.default_rng(seed + 7919), mean=1.0, spread=0.12)
+    rgb = np.clip(t.photo * np.where(t.mask[..., None], tone[..., None] * SKIN, 1.0), 0.0, 1.0)
+    return TruthPhoto(rgb if linear else srgb(rgb), t.relief, t.mask, t.depth)
+
+
+def conditions(seed: int, linear: bool):
+    """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light."""
+    from basrelief import geometry
+    from basrelief.render.heads import ict_face
+    from basrelief.render.raster import default_framing
+
+    mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
+    framing = default_framing(mesh, geometry.head_rotation(0.0), (SIZE[1], SIZE[0]), fill=0.75)
+    for a, e in FIG11_LIGHTS:
+        yield "light", f"az{a:+d} el{e:+d}", photo(seed, (a, e), framing=framing, linear=linear)
+    for y, p in POSES:
+        yield "pose", f"yaw{y:+d} pitch{p:+d}", photo(seed, (0, 0), y, p, linear=linear)
+    yield "hard", f"az{HARD[0]:+d} el{HARD[1]:+d} ambient {HARD_AMBIENT}", \
+        photo(seed, HARD, ambient=HARD_AMBIENT, framing=framing, linear=linear)
+
+
+def relief(picture: np.ndarray, method: str):
+    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.pipeline import make_relief
+
+    return make_relief(picture, PipelineConfig(method=method, face=FaceConfig(width=SIZE[0], height=SIZE[1])))
+
+
+def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:
+    """RMS spread across the lights' reliefs over the pixels all of them hold, as a share of their mean's range."""
+    m = np.logical_and.reduce(masks)
+    if m.sum() < 100:
+        return float("nan")
+    h = np.stack([s[m] for s in stack])
+    h = h - np.median(h, axis=1, keepdims=True)  # a relief's level is free (the field): only its shape counts
+    mean = h.mean(axis=0)
+    span = float(np.percentile(mean, 99) - np.percentile(mean, 1))
+    return float(np.sqrt(np.mean(h.var(axis=0))) / span) if span > 0 else float("nan")
+
+
+def measure(seeds, methods, linear: bool) -> list[dict]:
+    from basrelief.training.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
+
+    rows = []
+    for seed in seeds:
+        back: dict[str, list] = {m: [] for m in (*methods, "ideal")}
+        masks: list[np.ndarray] = []
+        for kind, name, truth in conditions(seed, linear):
+            runs = {m: relief(truth.photo, m) for m in methods}
+            run = runs[methods[0]]
+            t_relief, t_mask = truth_in_frame(truth, run.affine, SIZE)
+            t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
+            region = face_region(run, t_mask, SIZE)
+            photo_size = truth.depth.shape[::-1]
+            for m, h, valid in [("ideal", t_relief, t_mask), *[(m, r.heights, r.mask) for m, r in runs.items()]]:
+                row = {"seed": seed, "kind": kind, "condition": name, "row": m,
+                       **scores(h, valid, t_depth, t_mask, t_relief, region)}
+                rows.append(row)
+                print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}),
+                      file=sys.stderr, flush=True)
+                if kind == "light":
+                    back[m].append(heights_in_frame(h, run.affine, photo_size, inverse=True))
+            if kind == "light":
+                masks.append(mask_in_frame(region, run.affine, photo_size, inverse=True))
+        for m, stack in back.items():
+            rows.append({"seed": seed, "kind": "stability", "condition": "six lights", "row": m,
+                         "stability": stability(stack, masks)})
+    return rows
+
+
+def summary(rows: list[dict]) -> dict:
+    """Medians over the identities: each condition's convexity and detail, and each row's stability."""
+    out: dict = {}
+    for r in rows:
+        key = (r["row"], r["kind"], r["condition"])
+        out.setdefault(key, []).append(r)
+    med = {}
+    for (row, kind, cond), rs in out.items():
+        vals = {k: float(np.nanmedian([x[k] for x in rs])) for k in ("convexity", "detail", "stability") if k in rs[0]}
+        med.setdefault(row, {})[f"{kind}: {cond}"] = vals
+    return med
+
+
+def markdown(med: dict) -> str:
+    rows = list(med)
+    conds = list(med[rows[0]])
+    lines = ["| condition | " + " | ".join(rows) + " |", "|---" * (len(rows) + 1) + "|"]
+    for c in conds:
+        cells = []
+        for r in rows:
+            v = med[r].get(c, {})
+            cells.append(f"{v['stability']:.2%}" if "stability" in v else f"{v['convexity']:.1%} / {v['detail']:.2f}")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
+    ap.add_argument("--methods", default="fused")
+    ap.add_argument("--linear", action="store_true", help="photos in linear light (no sRGB encoding)")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",") if s]
+    rows = measure(seeds, tuple(args.methods.split(",")), args.linear)
+    med = summary(rows)
+    print("\nMedians over identities " + ", ".join(map(str, seeds)) + " (convexity / detail r; stability):\n")
+    print(markdown(med))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"rows": rows, "summary": med}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
