@@ -67,6 +67,18 @@ def shown_size(heights: np.ndarray, mask: np.ndarray | None, width: int) -> tupl
     return small, cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.5
 
 
+def _lit_panels(small: np.ndarray, mask: np.ndarray | None) -> list[tuple[str, np.ndarray]]:
+    """The solid in gold under the paper's Fig. 8 lights, and in silver from an angle, on paper."""
+    from .render.shade import render_relief
+    from .render.views import oblique_view
+
+    panels = [(f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, mask, light=l, background=PAPER))
+              for l in geometry.FIG8_LIGHTS]
+    panels.append(("oblique view (yaw 30, pitch 20)",
+                   oblique_view(small, mask, 30.0, 20.0, material="silver", background=PAPER)))
+    return panels
+
+
 def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: int = 240,
                  ordered: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The paper's Fig. 3/6/7 panel: input, NPR, relit images, bas-relief images, height map,
@@ -80,7 +92,6 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
     from .render.colormap import height_colormap
     from .render.shade import render_relief
     from .render.sheet import contact_sheet
-    from .render.views import oblique_view
     from .variants import shape_method
 
     def shown(heights, mask=relief.mask):
@@ -111,9 +122,7 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
                                                                      light=geometry.RENDER_LIGHT, exaggerate=2.0)))
         panels.append(("fused relief", picture))
     panels.append(("height map", height_colormap(relief.heights, relief.mask)))
-    for l in geometry.FIG8_LIGHTS:
-        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l, background=PAPER)))
-    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver", background=PAPER)))
+    panels += _lit_panels(small, small_mask)
     return contact_sheet(panels, columns=4 if len(panels) <= 12 else 5, cell_width=cell_width)
 
 
@@ -122,7 +131,6 @@ def _photo_method_sheet(relief: Relief, method, picture, cell_width: int, ordere
     from .render.colormap import height_colormap
     from .render.shade import render_relief
     from .render.sheet import contact_sheet
-    from .render.views import oblique_view
 
     im = relief.images
     panels = [("input (aligned)", im["input"])]
@@ -134,9 +142,7 @@ def _photo_method_sheet(relief: Relief, method, picture, cell_width: int, ordere
     if picture is None:
         picture = render_relief(small, small_mask, light=geometry.RENDER_LIGHT, background=PAPER)
     panels += [(f"{method.name} relief, gold", picture), ("height map", height_colormap(relief.heights, relief.mask))]
-    for l in geometry.FIG8_LIGHTS:
-        panels.append((f"gold, light ({l[0]:g}, {l[1]:g}, {l[2]:g})", render_relief(small, small_mask, light=l, background=PAPER)))
-    panels.append(("oblique view (yaw 30, pitch 20)", oblique_view(small, small_mask, 30.0, 20.0, material="silver", background=PAPER)))
+    panels += _lit_panels(small, small_mask)
     return contact_sheet(panels, columns=4, cell_width=cell_width)
 
 

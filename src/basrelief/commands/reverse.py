@@ -46,17 +46,17 @@ def run(args) -> int:
     from ..design.reverse import ABOVE_EMBLEM, emblem_field
     from ..export import relief_solid
     from ..files import atomic_dir, write_json
-    from ..imageio import read_image
+    from ..imageio import read_image, write_png
     from ..options import export_config
     from ..outputs import OUTPUT_NAMES, report, write_solid_files
-    from ..imageio import write_png
 
     t0 = time.perf_counter()
     cfg = export_config(options_from_args(args, ("mesh",)))
     lines = tuple(t for t in args.text if t.strip())
     if not (lines or args.image or cfg.design.legends):
         raise ConfigError("a reverse needs something to show: --text, --image or a --legend")
-    design = dataclasses.replace(cfg.design, inscription=lines, inscription_at=ABOVE_EMBLEM if args.image and lines else 0.0)
+    design = dataclasses.replace(cfg.design, inscription=lines,
+                                 inscription_at=ABOVE_EMBLEM if args.image and lines else 0.0)
     cfg = dataclasses.replace(cfg, design=design)
     depth = cfg.relief_depth_mm
     if args.image:

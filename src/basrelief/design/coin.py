@@ -22,8 +22,8 @@ from .reverse import inscription_heights
 
 LETTER_PX = 2.0  # letters are drawn this many times finer than the coin's grid
 MAX_SPAN = math.radians(330)  # a lone legend may run almost all the way round
-GAP_BETWEEN = math.radians(10)
-BAND_PAD = 0.3  # letters are looked for this far (in letter heights) outside their band: descenders, commas  # the least gap between the top and the bottom legends, each side
+GAP_BETWEEN = math.radians(10)  # the least gap between the top and the bottom legends, each side
+BAND_PAD = 0.3  # letters are looked for this far (in letter heights) outside their band: descenders, commas
 
 
 def letter_height(depth_mm: float) -> float:

@@ -19,11 +19,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 from scipy import ndimage
 
 from ..errors import ConfigError
+from .profile import signed_distance
 
 DEFAULT_FONT = Path(__file__).resolve().parent.parent / "assets" / "fonts" / "Quattrocento-Regular.otf"
 TRACKING = 0.12  # extra space after each letter, in capital heights: coin legends are set open
@@ -97,10 +97,7 @@ def set_line(text: str, cap_mm: float, px_per_mm: float, font_path: str | Path |
     draw = ImageDraw.Draw(canvas)
     for (_, ch), x0, half in zip(letters, starts, halves):
         draw.text((x0 + np.ceil(half) - font.getlength(ch) / 2, baseline), ch, fill=255, font=font, anchor="ls")
-    inside = (np.asarray(canvas) >= 128).astype(np.uint8)
-    d_in = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    d_out = cv2.distanceTransform(1 - inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    atlas = np.where(inside > 0, d_in - 0.5, 0.5 - d_out) / px_per_mm  # from pixel centres: half a pixel in
+    atlas = signed_distance(np.asarray(canvas) >= 128) / np.float32(px_per_mm)
     centres = np.array([c for c, _ in letters])
     cells = np.column_stack([starts[:-1] + np.ceil(halves), halves])
     return SetLine(atlas.astype(np.float32), cells, (centres - (centres[0] + centres[-1]) / 2) / px_per_mm,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 
 # Flanks are laid this much further back than the mints' minimum: the top is meshed as triangles
@@ -28,3 +29,12 @@ def drafted(distance_mm: np.ndarray, height_mm: float, draft_deg: float) -> np.n
     if run <= 0:
         return np.where(distance_mm > 0, height_mm, 0.0)
     return height_mm * np.clip(distance_mm / run + 0.5, 0.0, 1.0)
+
+
+def signed_distance(inside: np.ndarray) -> np.ndarray:
+    """Signed distance (pixels, positive inside) of a bool shape's pixel centres to its outline, half a pixel
+    past the centres either side of it (exact Euclidean distance transforms)."""
+    shape = np.asarray(inside, bool).astype(np.uint8)
+    d_in = cv2.distanceTransform(shape, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d_out = cv2.distanceTransform(1 - shape, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.where(shape > 0, d_in - 0.5, 0.5 - d_out).astype(np.float32)

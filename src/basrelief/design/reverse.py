@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .lettering import line_width_mm, on_line, set_line
-from .profile import SHAPE_DRAFT_DEG, drafted
+from .profile import LETTER_DRAFT_DEG, SHAPE_DRAFT_DEG, drafted, signed_distance
 
 INSCRIPTION_SHARE = 0.09  # the capitals' height / the diameter (a 38.6 mm coin: 3.5 mm)
 LINE_SPACING = 1.7  # baseline to baseline, in capital heights
@@ -50,8 +50,6 @@ def inscription_distance(xy: np.ndarray, lines: tuple[str, ...], disc_r: float, 
 def inscription_heights(xy: np.ndarray, lines: tuple[str, ...], disc_r: float, centre_at: float,
                         diameter_mm: float, height_mm: float, grid_mm: float, font: str | None = None) -> np.ndarray:
     """The raised inscription's heights (mm), its letters drafted as a legend's are."""
-    from .profile import LETTER_DRAFT_DEG
-
     d = inscription_distance(xy, lines, disc_r, centre_at, INSCRIPTION_SHARE * diameter_mm, grid_mm, font)
     return drafted(d, height_mm, LETTER_DRAFT_DEG)
 
@@ -73,7 +71,4 @@ def emblem_field(picture: np.ndarray, side: int, mm_per_px: float, height_mm: fl
     r0 = int(round((top + bottom - size[1]) / 2))
     c0 = int(round((side - size[0]) / 2))
     canvas[r0:r0 + size[1], c0:c0 + size[0]] = small
-    d_in = cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    d_out = cv2.distanceTransform(1 - canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    distance = np.where(canvas > 0, d_in - 0.5, 0.5 - d_out) * mm_per_px
-    return drafted(distance, height_mm, SHAPE_DRAFT_DEG).astype(np.float32)
+    return drafted(signed_distance(canvas > 0) * np.float32(mm_per_px), height_mm, SHAPE_DRAFT_DEG).astype(np.float32)

@@ -4,7 +4,8 @@ The one module of :mod:`basrelief.export` that touches files; every write is ato
 (:func:`basrelief.imageio.atomic_path`). Meshes: binary STL (written here with numpy: trimesh's is
 ~5x slower on a 2M-triangle relief), OBJ, binary PLY, GLB and 3MF through trimesh. 3MF needs the
 ``lxml`` package. STL, OBJ, PLY and 3MF are in millimetres, as slicers expect; GLB is in metres, glTF's
-unit, and keeps the export frame, which is glTF's own: +Y up the picture, the relief facing +Z. Height maps: a 16-bit grey PNG or a float32 TIFF of the top surface above the base in
+unit, and keeps the export frame, which is glTF's own: +Y up the picture, the relief facing +Z.
+Height maps: a 16-bit grey PNG or a float32 TIFF of the top surface above the base in
 mm (0 outside the outline), with a sidecar ``<name>.json`` giving the scale.
 """
 

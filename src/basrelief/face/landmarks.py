@@ -131,14 +131,56 @@ def _crop(img: np.ndarray, crop_to_img: np.ndarray) -> np.ndarray:
                           borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
 
 
-def _run_landmarks(img: np.ndarray, centre: np.ndarray, side: float, roll_deg: float) -> tuple[np.ndarray, float]:
-    m = _rect_affine(centre, side, roll_deg)
-    crop = _crop(img, m)
+# The model's points move with the photo's light and with its crop by a few pixels, and the fitted head
+# follows them: the relief changed with the light more than with anything else (bench/bench_light.py). The
+# mean over crops a little smaller and larger, each also mirrored (the model's left-right leanings cancel), of
+# the crop with its contrast equalised (CLAHE on the lightness: a side light's dark cheek shows its forms)
+# moves a quarter less between the paper's six Fig. 11 lights.
+CROP_SCALES = (1.0, 0.93, 1.07)
+CLAHE_CLIP, CLAHE_TILES = 2.0, 4
+
+
+@functools.lru_cache(maxsize=None)
+def mirror_pairs() -> np.ndarray:
+    """Each landmark's mirror image across the face's midline: index ``i``'s partner (the canonical model is
+    symmetric: its x-mirrored vertex is another of its vertices exactly)."""
+    v = canonical_mesh()[0][:N_LANDMARKS]
+    d = (((v * [-1.0, 1.0, 1.0])[:, None, :] - v[None, :, :]) ** 2).sum(-1)
+    return d.argmin(axis=1)
+
+
+def equalised(crop: np.ndarray) -> np.ndarray:
+    """The RGB crop with its lightness's contrast equalised locally (CLAHE), its colours kept."""
+    u8 = (np.clip(crop, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    lab = cv2.cvtColor(u8, cv2.COLOR_RGB2LAB)
+    lab[..., 0] = cv2.createCLAHE(CLAHE_CLIP, (CLAHE_TILES, CLAHE_TILES)).apply(lab[..., 0])
+    return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB).astype(np.float32) / np.float32(255.0)
+
+
+def _model_points(crop: np.ndarray) -> tuple[np.ndarray, float]:
+    """The model's points (crop pixels) on ``crop`` and on its mirror image (mapped back), averaged; the
+    larger of the two face scores."""
     raw, flag = run_model("face_landmark.tflite", crop[None])
+    raw_m, flag_m = run_model("face_landmark.tflite", np.ascontiguousarray(crop[:, ::-1])[None])
     pts = raw.reshape(N_LANDMARKS, 3).astype(np.float64)
-    xy = pts[:, :2] @ m[:, :2].T + m[:, 2]
-    z = -pts[:, 2] * (side / INPUT_SIZE)
-    return np.column_stack([xy, z]).astype(np.float32), float(sigmoid(flag.ravel()[0]))
+    mirrored = raw_m.reshape(N_LANDMARKS, 3).astype(np.float64)
+    mirrored[:, 0] = INPUT_SIZE - mirrored[:, 0]
+    score = float(sigmoid(max(flag.ravel()[0], flag_m.ravel()[0])))
+    return (pts + mirrored[mirror_pairs()]) / 2, score
+
+
+def _run_landmarks(img: np.ndarray, centre: np.ndarray, side: float, roll_deg: float) -> tuple[np.ndarray, float]:
+    """The landmarks (image pixels) of the crop ``side`` wide round ``centre``: the mean over
+    :data:`CROP_SCALES` of :func:`_model_points` on the equalised crop; the face score of the crop as asked."""
+    points, score = [], 0.0
+    for k, scale in enumerate(CROP_SCALES):
+        m = _rect_affine(centre, side * scale, roll_deg)
+        pts, s = _model_points(equalised(_crop(img, m)))
+        if k == 0:
+            score = s
+        xy = pts[:, :2] @ m[:, :2].T + m[:, 2]
+        points.append(np.column_stack([xy, -pts[:, 2] * (side * scale / INPUT_SIZE)]))
+    return np.mean(points, axis=0).astype(np.float32), score
 
 
 def _rect_from_points(points: np.ndarray, scale: float) -> tuple[np.ndarray, float, float]:
