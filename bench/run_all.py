@@ -35,7 +35,8 @@ PAPER["fused"] = PAPER["sfs"]  # fused runs the paper's SFS and adds the prior: 
 #: the slow ones.
 STAGES = (("shape", [], False), ("compress", [], False), ("raster", [], False), ("npr", [], False),
           ("relight", [], False), ("face", [], False), ("mapping", [], False), ("methods", [], False),
-          ("export", [], True), ("batch", ["--photos", "8"], True), ("web", [], True), ("coldstart", [], False))
+          ("export", [], True), ("batch", ["--photos", "8"], True), ("web", [], True), ("coldstart", [], False),
+          ("design", [], False))
 QUICK_RUNS = 2
 
 
