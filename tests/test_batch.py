@@ -13,6 +13,7 @@ import pytest
 from PIL import Image, ImageEnhance, ImageOps
 
 from basrelief import cli
+from basrelief.outputs import OUTPUT_NAMES
 from basrelief.batch import (DONE, Job, batch, config_hash, effective_config, file_sha256, output_names, read_inputs,
                              scan_folder)
 from basrelief.batch import BatchConfig
@@ -22,7 +23,7 @@ from conftest import ASTRONAUT
 
 
 SMALL = {"frame_size": "281x337"}  # the method at a fifth of the paper's pixels
-MAKE_FILES = {"height.tiff", "height.png", "height.json", "render.png", "relief.stl", "sheet.png", "report.json"}
+MAKE_FILES = set(OUTPUT_NAMES)  # every file make writes (outputs.OUTPUT_NAMES)
 
 
 def _variants(folder: Path) -> dict[str, Path]:

@@ -250,8 +250,9 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
         path = download(page, f".dl[data-format='{fmt}']", tmp_path / f"relief.{fmt}")
         mesh = trimesh.load(path, file_type=fmt, force="mesh")
         assert mesh.is_watertight and len(mesh.faces) == m["triangles"], fmt
-        assert mesh.extents[:2] == pytest.approx([38.6, 38.6], rel=2e-3), fmt
-        assert mesh.extents[2] == pytest.approx(3 + 1.0, rel=2e-3), fmt  # base + rim height (above the 0.8 relief)
+        unit = 1e-3 if fmt == "glb" else 1.0  # glTF's unit is the metre; the slicers' formats are in mm
+        assert mesh.extents[:2] == pytest.approx([38.6 * unit, 38.6 * unit], rel=2e-3), fmt
+        assert mesh.extents[2] == pytest.approx((3 + 1.0) * unit, rel=2e-3), fmt  # base + rim height (the 0.8 relief below)
     from PIL import Image
     import tifffile
 

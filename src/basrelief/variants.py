@@ -57,7 +57,7 @@ def _no_lights() -> np.ndarray:
 SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
     ShapeMethod("fused", "Best measured", "face prior + NPR + shape from shading",
                 "a face prior fitted to the landmarks gives the overall shape, shape from shading the detail "
-                "(the default: measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True),
+                "(measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True),
     ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",
                 "shape from shading under two lights, averaged: the paper's method, preferred in 84% of its user study",
                 geometry.sfs_lights, "sfs"),
