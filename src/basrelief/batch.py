@@ -338,18 +338,88 @@ def _worker_address() -> str:
         return ""
 
 
-def run_job(job: Job, out_dir: str, chash: str) -> dict:
+def _address_host(address: str) -> str:
+    """The machine part of a worker's address (``tcp://10.0.0.5:40123`` -> ``10.0.0.5``)."""
+    from distributed.comm import get_address_host
+
+    return get_address_host(address)
+
+
+# Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to the system at once.
+# Setting it also stops glibc from raising its mmap threshold, and every array over 128 KiB is then mapped afresh,
+# its pages faulted in and zeroed on first touch, and unmapped when freed: a relief costs 2.5 times the CPU it
+# costs in a plain process (bench/README.md, the batch section). A worker instead serves arrays below
+# MALLOC_MMAP_THRESHOLD (glibc's own ceiling for its moving threshold) from memory it keeps, and gives back the
+# top of its heap only past MALLOC_TRIM_THRESHOLD: a little more memory held, a relief's peak being ~0.6 GB.
+MALLOC_MMAP_THRESHOLD = 32 * 2**20
+MALLOC_TRIM_THRESHOLD = 256 * 2**20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc's malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Set this process's glibc malloc thresholds as above; False where the C library has no ``mallopt``."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc (macOS, Windows): nothing to undo there
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, MALLOC_TRIM_THRESHOLD))
+
+
+_PREPARED: int | None = None  # the cores this worker process was prepared for (prepare_worker)
+
+
+def prepare_worker(cores: int) -> None:
+    """Ready this process to make photo after photo: malloc as a long-running maker needs it (keep_freed_memory),
+    and its reliefs held to ``cores`` cores (:func:`basrelief.concurrency.share_cores`), so that the workers
+    beside it on the machine keep theirs. Done once per process (again only when ``cores`` changes); the models
+    and the template's assets, loaded on first use and cached by the stages, then stay for every later task."""
+    global _PREPARED
+    if _PREPARED == cores:
+        return
+    from .concurrency import share_cores
+
+    keep_freed_memory()
+    share_cores(cores)
+    _PREPARED = cores
+
+
+def _host() -> str:
+    import socket
+
+    return socket.gethostname()
+
+
+def check_visible(photo: Path, out_dir: Path) -> None:
+    """Refuse, naming this machine, a photo or output folder this worker cannot see: on a cluster the photos and
+    ``OUT/`` must be on a file system every worker sees at the paths the batch was given."""
+    shared = ("on a cluster, the photos and the output folder must be on a file system every worker sees, "
+              "at the same paths as where the batch was started")
+    if not out_dir.is_dir():
+        raise OutputError(f"{out_dir}: the output folder is not there on the worker's machine ({_host()}); {shared}")
+    if not photo.is_file():
+        raise InputError(f"{photo}: no such file on the worker's machine ({_host()}); {shared}")
+    if not os.access(photo, os.R_OK):
+        raise InputError(f"{photo}: the worker on {_host()} may not read it (permissions); {shared}")
+
+
+def run_job(job: Job, out_dir: str, chash: str, cores: int | Mapping[str, int] = 1) -> dict:
     """The task: make one photo's folder, then its completion record. Never raises for a bad photo: the
-    failure and its reason come back in the result."""
+    failure and its reason come back in the result. ``cores``: how many cores each relief may use, or that
+    per worker host (:func:`task_cores`; a host not named: 1)."""
     from .outputs import make_folder
 
+    address = _worker_address()
+    prepare_worker(cores if isinstance(cores, int) else cores.get(_address_host(address) if address else "", 1))
     t0 = time.perf_counter()
     folder = Path(out_dir) / job.name
     res = PhotoResult(name=job.name, photo=str(job.photo), status="ok", output=str(folder), config_hash=chash,
-                      worker=_worker_address())
+                      worker=address)
     try:
         if job.error:
             raise ConfigError(job.error)
+        check_visible(job.photo, Path(out_dir))
         previous = _read_record(folder)
         # The old record goes first: from here until the new one is written the folder counts as unfinished.
         if folder.is_dir():
@@ -381,6 +451,20 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:
         return max(1, os.cpu_count() or 1)
+
+
+def task_cores(client) -> dict[str, int]:
+    """The cores each relief may use on each machine of the cluster: the machine's cores shared among the tasks
+    its workers run at once (their threads), at least one. A LocalCluster of one worker on 2 cores gives its
+    reliefs both; of two workers, one each; a worker of 8 threads on 8 cores, one per relief."""
+    from .concurrency import machine_cores
+
+    threads: dict[str, int] = {}
+    for address, info in client.scheduler_info(n_workers=-1).get("workers", {}).items():
+        host = _address_host(address)
+        threads[host] = threads.get(host, 0) + int(info.get("nthreads", 1))
+    have = {_address_host(a): n for a, n in client.run(machine_cores).items()}
+    return {host: max(1, have.get(host, 1) // max(1, n)) for host, n in threads.items()}
 
 
 def _has_bokeh() -> bool:
@@ -436,13 +520,14 @@ def _run_on_cluster(client, jobs: list[Job], out: Path, settings: BatchConfig, h
                     record: Callable[[PhotoResult], None]) -> None:
     from distributed import as_completed
 
+    cores = task_cores(client)
     token = uuid.uuid4().hex[:8]
     pending: dict = {}
     queue = as_completed()
 
     def submit(i: int, attempt: int) -> None:
         job = jobs[i]
-        fut = client.submit(run_job, job, str(out), hashes[job.name], key=f"basrelief-{token}-{i}-{attempt}",
+        fut = client.submit(run_job, job, str(out), hashes[job.name], cores, key=f"basrelief-{token}-{i}-{attempt}",
                             pure=False)
         pending[fut.key] = (i, attempt)
         queue.add(fut)

@@ -18,12 +18,32 @@ from typing import Callable, Iterator, TypeVar
 T = TypeVar("T")
 
 
-def cores() -> int:
-    """The cores this process may run on."""
+def machine_cores() -> int:
+    """The cores this process may run on (its CPU affinity)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+def cores() -> int:
+    """The cores a relief made in this process may use: the machine's, or this process's share of them
+    (:func:`share_cores`)."""
+    return machine_cores() if _SHARE is None else max(1, min(machine_cores(), _SHARE))
+
+
+def share_cores(n: int) -> None:
+    """Let every relief this process makes use at most ``n`` cores: its parts side by side, OpenCV's threads and
+    BLAS's. For a process that is one of several making reliefs on one machine (a batch's workers): without it
+    each would run a thread per core for its parts, OpenCV and BLAS, and the processes would take the cores from
+    each other. Process-wide and lasting; a later call replaces it."""
+    global _SHARE
+    import cv2
+    from threadpoolctl import threadpool_limits
+
+    _SHARE = max(1, int(n))
+    cv2.setNumThreads(_SHARE)
+    threadpool_limits(limits=_SHARE)  # not restored: the limit is this process's from now on
 
 
 def together(*calls: Callable[[], T]) -> list[T]:
@@ -78,6 +98,7 @@ def parts_own_the_cores() -> Iterator[None]:
                 _LIMIT = None
 
 
+_SHARE: int | None = None  # share_cores's limit; None: the machine's cores
 _LIMIT_LOCK = threading.Lock()
 _HOLDERS = 0
 _LIMIT = None

@@ -217,6 +217,12 @@ def _read_image(path: Path, colour: bool, max_pixels: int) -> np.ndarray:
     else:
         a, alpha = _to_float(img)
         a, floating = _over_white(a, alpha), img.mode == "F"
+    return _finish(path, a, floating, colour)
+
+
+def _finish(path: Path, a: np.ndarray, floating: bool, colour: bool) -> np.ndarray:
+    """Decoded samples as :func:`read_image` gives them: finite, a float image's range mapped into [0, 1], grey
+    or RGB as asked, float32."""
     if not np.all(np.isfinite(a)):
         raise InputError(f"{path}: the image holds NaN or infinite values")
     if floating:  # float images carry their own range; map it into [0, 1]
@@ -228,6 +234,107 @@ def _read_image(path: Path, colour: bool, max_pixels: int) -> np.ndarray:
     elif not colour and a.ndim == 3:
         a = a @ LUMA
     return np.ascontiguousarray(np.clip(a, 0.0, 1.0), dtype=np.float32)
+
+
+# libjpeg's DCT scaling: a JPEG decodes at 1/2, 1/4 or 1/8 of its size for a fraction of a full decode's time and
+# memory (each output pixel is the mean of the r x r block it covers, taken from the DCT coefficients).
+JPEG_REDUCTIONS = (8, 4, 2, 1)
+_SWAPS_AXES = (5, 6, 7, 8)  # EXIF orientations that turn the picture a quarter turn (its width becomes its height)
+# Modes whose samples cannot be averaged as they are (palette indices, bits, a 16-bit mode Pillow cannot reduce).
+_AVERAGEABLE = {"1": "L", "P": "RGB", "PA": "RGBA", "I;16": "I", "I;16B": "I", "I;16L": "I", "I;16N": "I"}
+
+
+def _reducible(img: Image.Image) -> Image.Image:
+    if img.mode == "P" and "transparency" in img.info:
+        return img.convert("RGBA")
+    return img.convert(_AVERAGEABLE[img.mode]) if img.mode in _AVERAGEABLE else img
+
+
+class Photo:
+    """A photograph opened and checked (it exists, it is an image, its pixel count is within the limit) but not
+    decoded: :meth:`picture` decodes it at a whole-number reduction, a JPEG by DCT scaling (only the reduced
+    picture is ever in memory), any other format whole once and then averaged over r x r blocks.
+
+    ``size`` is its (width, height) as shown, EXIF orientation applied. Reduced picture pixel ``(i, j)`` covers
+    the photo's pixels ``[r*i, r*i + r)`` (before the orientation is applied): its centre is at photo pixel
+    ``r*i + (r - 1) / 2``, within one reduced pixel also after a flip of a side that ``r`` does not divide.
+    """
+
+    def __init__(self, path: str | os.PathLike, max_pixels: int = MAX_PIXELS):
+        self.path = as_path(path, InputError)
+        self.max_pixels = max_pixels
+        self._whole: Image.Image | None = None  # a non-JPEG, decoded once
+        self._float_tiff = False  # a TIFF only tifffile reads: read whole by read_image, never reduced
+        with _quiet_decoders():
+            try:
+                img = _open_checked(self.path, max_pixels)
+            except InputError:
+                if not _is_tiff(self.path) or not self.path.is_file() or self.path.stat().st_size == 0:
+                    raise
+                self._float_tiff, self.format, raw, orientation = True, "TIFF", None, 1
+            else:
+                with img:
+                    self.format, raw = img.format, img.size
+                    try:
+                        orientation = img.getexif().get(0x0112, 1)
+                    except Exception:  # noqa: BLE001 - damaged EXIF: _decode says what it makes of it
+                        orientation = 1
+        self._raw = raw  # (width, height) as stored, before the orientation
+        if raw is None:
+            self.size = None
+        else:
+            self.size = (raw[1], raw[0]) if orientation in _SWAPS_AXES else raw
+
+    @property
+    def reductions(self) -> tuple[int, ...]:
+        """The reductions this photo decodes at cheaply, largest first (1 only: decoded whole, then averaged)."""
+        return JPEG_REDUCTIONS if self.format == "JPEG" else (1,)
+
+    def reduction_for(self, at_least: tuple[int, int]) -> int:
+        """The largest reduction that keeps the picture at least ``at_least`` (width, height) pixels; any whole
+        number for a photo decoded whole, one of :data:`JPEG_REDUCTIONS` for a JPEG."""
+        if self.size is None:
+            return 1
+        fit = max(1, min(self.size[0] // max(1, at_least[0]), self.size[1] // max(1, at_least[1])))
+        if self.format == "JPEG":
+            return next(r for r in JPEG_REDUCTIONS if r <= fit)
+        return fit
+
+    def picture(self, reduction: int = 1, *, colour: bool = True) -> tuple[np.ndarray, int]:
+        """The photo as :func:`read_image` gives it, reduced ``reduction`` times along each side (a JPEG: to the
+        nearest of its DCT scalings not smaller than asked); and the reduction it was decoded at."""
+        with _quiet_decoders():
+            if self._float_tiff:
+                return _read_image(self.path, colour, self.max_pixels), 1
+            img, got = self._decoded(max(1, int(reduction)))
+            a, alpha = _to_float(img)
+            a, floating = _over_white(a, alpha), img.mode == "F"
+            del img
+        return _finish(self.path, a, floating, colour), got
+
+    def _decoded(self, r: int) -> tuple[Image.Image, int]:
+        if self.format == "JPEG":
+            img = _open_checked(self.path, self.max_pixels)
+            if r > 1:
+                # draft() takes the smallest DCT scaling whose picture is at least this big: W // r keeps r itself.
+                img.draft(None, (max(1, self._raw[0] // r), max(1, self._raw[1] // r)))
+            got = max(1, round(self._raw[0] / img.size[0]))
+            return _decode(img, self.path), got
+        if self._whole is None:
+            self._whole = _decode(_open_checked(self.path, self.max_pixels), self.path)
+        if r == 1:
+            return self._whole, 1
+        return _reducible(self._whole).reduce(r), r
+
+    def close(self) -> None:
+        """Let go of a whole decoded picture (a non-JPEG's) before the photo itself is let go of."""
+        self._whole = None
+
+    def __enter__(self) -> "Photo":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def _tiff_as_picture(path: Path, max_pixels: int) -> np.ndarray:

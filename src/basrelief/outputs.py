@@ -23,8 +23,9 @@ from . import geometry
 from .version import __version__
 from .files import atomic_dir, write_json
 from .framing import crop_relief, framed_config
-from .imageio import read_image, write_height_png16, write_height_tiff, write_png
+from .imageio import write_height_png16, write_height_tiff, write_png
 from .options import RunConfig
+from .photo import in_photo_pixels, read_for_frame
 from .pipeline import STAGES as PIPELINE_STAGES
 from .pipeline import Relief, make_relief
 from .stages import Progress
@@ -274,11 +275,12 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
         if progress is not None and name != "done":
             progress(name, done, n)
 
-    image = read_image(photo, colour=True, max_pixels=run.pipeline.load.max_pixels)
-    startup_s = None if started is None else time.perf_counter() - started
     pipeline, size, warning = framed_config(run.pipeline, run.crop)
-    relief = crop_relief(make_relief(image, pipeline, progress=stage), run.crop, run.pipeline.width_to_depth, size,
-                         warning)
+    # As reduced as the working frame allows (a large photo is mostly pixels the frame never samples).
+    image, reduced = read_for_frame(photo, pipeline, max_pixels=run.pipeline.load.max_pixels)
+    startup_s = None if started is None else time.perf_counter() - started
+    relief = in_photo_pixels(make_relief(image, pipeline, progress=stage), reduced)
+    relief = crop_relief(relief, run.crop, run.pipeline.width_to_depth, size, warning)
     del image
     stage("outputs", n - 1, n)
     files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s, started)
