@@ -54,17 +54,19 @@ def test_a_jpeg_decodes_reduced_by_dct_scaling_as_the_mean_of_its_blocks(big):
 
 def test_a_big_jpegs_relief_is_the_relief_of_its_whole_decode(big):
     image, r = read_for_frame(big / "big.jpg", CFG)
-    assert r == 2 and image.shape == (SIDE // 2, SIDE // 2, 3)
+    assert r == 4 and image.shape == (SIDE // 4, SIDE // 4, 3)  # the search copy (1/2) is more than needed
     reduced = in_photo_pixels(make_relief(image, CFG), r)
     whole = make_relief(read_image(big / "big.jpg", colour=True), CFG)
     both = reduced.mask & whole.mask
     d = np.abs(reduced.heights - whole.heights)[both]
-    # Measured: RMS 0.02 px, max 0.2 px of a relief 5.6 px deep; the masks differ on 0.1 % of the frame (a pixel
-    # at the silhouette's edge). The bounds leave room for other BLAS and OpenCV builds.
-    assert np.sqrt(np.mean(d ** 2)) < 0.05 and d.max() < 0.6
-    assert np.mean(reduced.mask != whole.mask) < 0.005
-    # The landmarks and the affine are the photo's own pixels again, as report.json promises.
-    assert np.abs(reduced.landmarks[:, :2] - whole.landmarks[:, :2]).max() < 2 * r
+    # Measured: RMS 0.062 px, max 0.23 px of a relief 5.6 px deep, the masks differing on 0.1 % of the frame. The
+    # JPEG itself moves the relief as much: the same photo saved as PNG and as this JPEG, both decoded whole, give
+    # reliefs RMS 0.046 px, max 0.18 px apart. The bounds are about twice the measures.
+    assert np.sqrt(np.mean(d ** 2)) < 0.12 and d.max() < 0.5
+    assert np.mean(reduced.mask != whole.mask) < 0.003
+    # The landmarks and the affine are the photo's own pixels again, as report.json promises (measured: the
+    # landmarks 2.5 photo pixels apart at most, a reduced pixel being 4).
+    assert np.abs(reduced.landmarks[:, :2] - whole.landmarks[:, :2]).max() < 5.0
     corners = np.array([[0.0, 0.0, 1.0], [SIDE - 1.0, SIDE - 1.0, 1.0]])
     assert np.abs(corners @ reduced.affine.T - corners @ whole.affine.T).max() < 1.0  # frame pixels
 
@@ -80,7 +82,7 @@ def test_exif_orientation_is_applied_to_the_reduced_decoding(big, tmp_path):
     assert photo.size == (2048, 2560)
     a, ra = read_for_frame(tmp_path / "sideways.jpg", CFG)
     b, rb = read_for_frame(tmp_path / "upright.jpg", CFG)
-    assert ra == rb == 2 and a.shape == b.shape == (1280, 1024, 3)
+    assert ra == rb == 4 and a.shape == b.shape == (640, 512, 3)
     assert np.abs(a - b).mean() < 0.01
 
 
