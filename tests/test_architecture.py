@@ -1,9 +1,9 @@
 """The import contract: dependencies point down, and no two files import each other (even lazily).
 
 Layers, from the bottom up: the foundation (errors, geometry, config, variants, files, imageio, stages, concurrency,
-version) -> the stage packages -> pipeline (one photo) -> outputs and options (one folder) -> the doors
-(commands, web, batch, cli). Offline training sits beside the doors. Read from the source with ``ast``,
-function-level imports included, so a lazy import cannot hide a cycle or an upward dependency.
+version) -> the stage packages -> pipeline (one photo) and photo (its reading) -> outputs and options (one
+folder) -> the doors (commands, web, batch, cli). Offline training sits beside the doors. Read from the source
+with ``ast``, function-level imports included, so a lazy import cannot hide a cycle or an upward dependency.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import basrelief
 
 PACKAGE = Path(basrelief.__file__).resolve().parent
 STAGES = ("face", "npr", "relight", "mapping", "shape", "compress", "render", "design", "export", "prior", "frontend")
-ABOVE_STAGES = ("pipeline", "outputs", "options", "commands", "web", "batch", "cli", "training")
+ABOVE_STAGES = ("pipeline", "photo", "outputs", "options", "commands", "web", "batch", "cli", "training")
 FOUNDATION = ("errors", "geometry", "config", "variants", "files", "imageio", "stages", "version", "concurrency")
 
 

@@ -15,7 +15,8 @@ from PIL import Image, ImageEnhance, ImageOps
 from basrelief import cli
 from basrelief.batch import (DONE, Job, batch, config_hash, effective_config, file_sha256, output_names, read_inputs,
                              scan_folder)
-from basrelief.batch import BatchConfig
+from basrelief.batch import BatchConfig, keep_freed_memory, run_job, task_cores
+from basrelief.concurrency import machine_cores
 from basrelief.errors import InputError
 from basrelief.options import run_config
 from conftest import ASTRONAUT
@@ -179,6 +180,44 @@ def test_batch_records_the_bad_photo_skips_what_is_done_and_redoes_what_changed(
         assert json.loads((out / name / "report.json").read_text())["width_to_depth"] == 40.0
         assert json.loads((out / name / DONE).read_text())["config_hash"] != by_name[name]["config_hash"]
         assert MAKE_FILES - {"relief.stl", "sheet.png"} | {DONE} == {f.name for f in (out / name).iterdir()}
+
+
+def _worker_state() -> dict:
+    """What a worker holds after its photos: its cores, and how often its face models were loaded and reused."""
+    from basrelief import batch as batch_module, concurrency
+    from basrelief.face.detect import _interpreter
+
+    info = _interpreter.cache_info()
+    return {"cores": concurrency.cores(), "prepared": batch_module._PREPARED, "loads": info.misses, "reuses": info.hits}
+
+
+def test_workers_share_the_cores_and_keep_their_models(tmp_path, cluster):
+    client = cluster[1]
+    _variants(tmp_path / "in")
+    summary = batch(tmp_path / "in", tmp_path / "out", {**SMALL, "sheet": False, "mesh": False}, scheduler=client,
+                    progress=False)
+    assert summary.counts["ok"] == 5
+    share = max(1, machine_cores() // 2)  # two single-threaded workers on this machine: half its cores each
+    assert set(task_cores(client).values()) == {share}
+    states = [s for s in client.run(_worker_state).values() if s["prepared"] is not None]  # the workers that made one
+    assert states and all(s["cores"] == share for s in states)
+    # Each model file (of four: two detectors, the landmarks, the selfie segmentation) is loaded once per worker
+    # and reused by every later photo: loaded per photo, the five photos would have loaded 15 or more.
+    assert all(s["loads"] <= 4 and s["reuses"] > 0 for s in states) and sum(s["loads"] for s in states) <= 8
+    assert all(client.run(keep_freed_memory).values())  # glibc's malloc, as on Linux
+
+
+def test_a_photo_or_folder_a_worker_cannot_see_fails_naming_the_shared_file_system(tmp_path, cluster):
+    client = cluster[1]
+    (tmp_path / "out").mkdir()
+    job = Job(photo=tmp_path / "not-shared" / "a.jpg", name="a", run=run_config(SMALL))
+    res = client.submit(run_job, job, str(tmp_path / "out"), "hash", pure=False).result()
+    assert res["status"] == "failed" and res["error"] == "InputError"
+    assert "no such file on the worker's machine" in res["reason"] and "at the same paths" in res["reason"]
+    job = Job(photo=ASTRONAUT, name="a", run=run_config(SMALL))
+    res = client.submit(run_job, job, str(tmp_path / "not-shared"), "hash", pure=False).result()
+    assert res["error"] == "OutputError" and "output folder is not there on the worker's machine" in res["reason"]
+    assert not (tmp_path / "not-shared").exists()
 
 
 def test_a_worker_killed_mid_batch_loses_nothing(tmp_path, cluster):

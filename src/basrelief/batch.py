@@ -12,7 +12,19 @@ and a task whose workers kept dying (Dask's ``KilledWorker``) is resubmitted ``B
 
 On a real cluster, workers read the photos and write the outputs themselves, so ``OUT/`` and the photos
 must be on a file system every worker sees at the same paths (as on an HPC cluster), and every worker needs
-basrelief installed. The client only lists the photos, checks completion records and writes the summary.
+basrelief installed. The client only lists the photos, checks completion records and writes the summary; a
+photo or ``OUT/`` a worker cannot see fails that photo with a reason naming the worker's machine and this
+requirement (:func:`check_visible`). Each task sends a photo's path and options and gets back its summary line:
+no pixels travel between the client and the workers.
+
+A worker process makes photo after photo: its models (the face detector and landmark interpreters, the mapping
+networks, the template's assets) are loaded by the first task that needs them, cached by the stages and reused
+by every later task. Its first task also prepares it (:func:`prepare_worker`): glibc's malloc set to keep freed
+memory (Dask's workers give it back at once, which made a relief 2.5 times slower), and its reliefs held to the
+cores its machine has for each of the tasks running on it at once (:func:`task_cores`: a LocalCluster of two
+workers on two cores, one each, with single-threaded OpenCV and BLAS). On a cluster of your own, start one
+single-threaded worker process per core (``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``, N the
+machine's cores): each photo is one task, and the tasks spread over the workers as they free up.
 
 Per-photo options come from a CSV file whose columns are ``photo``, ``name`` and any of the options of
 :data:`basrelief.options.OPTIONS` (the flags of ``basrelief make`` with underscores: ``method``, ``npr``,

@@ -1,7 +1,8 @@
 """``basrelief batch INPUT_DIR|LIST.csv -o OUT/``: every photo of a folder or a list, one folder each, on Dask.
 
 A ``LocalCluster`` (one single-threaded worker process per core) by default; ``--scheduler tcp://HOST:8786``
-runs the same batch on any running Dask cluster whose workers see the same files. The relief and mesh
+runs the same batch on any running Dask cluster whose workers see the photos and the output folder at the same
+paths (one single-threaded worker per core: ``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``). The relief and mesh
 options are those of ``make`` (:data:`basrelief.options.OPTIONS`); a CSV list may change any of them per photo
 (columns in :data:`basrelief.batch.CSV_COLUMNS`).
 A second run skips the photos already made with the same config, and says which folders it replaces because
@@ -43,7 +44,8 @@ def add_arguments(p) -> None:
                         "(method, npr, ratio, shape, width_mm, depth_mm, ...)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder: one folder per photo, summary.csv/json")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
-                   help="a running Dask cluster's scheduler (default: a local cluster on this machine)")
+                   help="a running Dask cluster's scheduler (default: a local cluster on this machine); its workers "
+                        "must see the photos and OUT at the same paths")
     p.add_argument("--workers", type=_workers, default=None, metavar="N",
                    help="local worker processes (default: one per core); with --scheduler: wait for N workers")
     p.add_argument("--retries", type=int, default=BatchConfig.retries, metavar="N",
