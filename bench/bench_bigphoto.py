@@ -11,8 +11,8 @@ medians are printed with the big photo's ratio to the small one's.
 
 Unless ``--no-compare``: the relief of the big JPEG made as ``make`` makes it (``photo.read_for_frame``) and made
 from its whole decode (``imageio.read_image``), in this process: the heights' RMS and largest difference in
-pixel units over the pixels both masks hold, the share of pixels whose mask differs, and the relief's depth
-for scale.
+pixel units over the pixels both masks hold, the share of pixels whose mask differs, and the relief's depth;
+for scale, the same between the reliefs of the JPEG and of a PNG of the same pixels, both decoded whole.
 """
 
 from __future__ import annotations
@@ -41,7 +41,10 @@ def make_photos(folder: Path, side: int) -> dict[str, Path]:
     out = {"512": folder / "astronaut-512.jpg", f"{side}": folder / f"astronaut-{side}.jpg",
            "40MP-jpeg": folder / "astronaut-40mp.jpg", "40MP-png": folder / "astronaut-40mp.png"}
     src.save(out["512"], quality=92)
-    src.resize((side, side), Image.LANCZOS).save(out[f"{side}"], quality=92)
+    big = src.resize((side, side), Image.LANCZOS)
+    big.save(out[f"{side}"], quality=92)
+    big.save(folder / f"astronaut-{side}.png", compress_level=1)  # for compare(), not timed
+    del big
     forty = src.resize((FORTY_MP_SIDE, FORTY_MP_SIDE), Image.LANCZOS)
     forty.save(out["40MP-jpeg"], quality=92)
     forty.save(out["40MP-png"], compress_level=1)
@@ -60,24 +63,32 @@ def time_make(photo: Path, out: Path) -> tuple[float, float]:
     return wall, usage.ru_maxrss / 1024.0  # kilobytes on Linux
 
 
-def compare(photo: Path) -> dict:
-    """The relief as make reads the photo against the relief of its whole decode (see the module's docstring)."""
+def _apart(a, b) -> dict:
+    """How far two reliefs' heights are, in pixel units, over the pixels both masks hold."""
     import numpy as np
 
+    both = a.mask & b.mask
+    d = (a.heights - b.heights)[both]
+    return {"rms_px": float(np.sqrt(np.mean(d ** 2))), "max_px": float(np.abs(d).max()),
+            "mask_differs": float(np.mean(a.mask != b.mask))}
+
+
+def compare(jpeg: Path, png: Path) -> dict:
+    """The relief as make reads the JPEG against the relief of its whole decode; and, for scale, the reliefs of the
+    JPEG and of the PNG of the same pixels, both decoded whole (what the JPEG's own compression moves)."""
     from basrelief.config import PipelineConfig
     from basrelief.imageio import read_image
     from basrelief.photo import read_for_frame
     from basrelief.pipeline import make_relief
 
     cfg = PipelineConfig()
-    reduced, r = read_for_frame(photo, cfg)
-    a = make_relief(reduced, cfg)
+    reduced, r = read_for_frame(jpeg, cfg)
+    fast = make_relief(reduced, cfg)
     del reduced
-    b = make_relief(read_image(photo, colour=True), cfg)
-    both = a.mask & b.mask
-    d = (a.heights - b.heights)[both]
-    return {"reduction": r, "rms_px": float(np.sqrt(np.mean(d ** 2))), "max_px": float(np.abs(d).max()),
-            "mask_differs": float(np.mean(a.mask != b.mask)), "depth_px": float(b.depth)}
+    whole = make_relief(read_image(jpeg, colour=True), cfg)
+    lossless = make_relief(read_image(png, colour=True), cfg)
+    return {"reduction": r, "depth_px": float(whole.depth), "reduced": _apart(fast, whole),
+            "jpeg": _apart(whole, lossless)}
 
 
 def main(argv=None) -> None:
@@ -101,21 +112,28 @@ def main(argv=None) -> None:
                 walls[k].append(wall)
                 peaks[k].append(peak)
                 print(f"  round {r + 1}: {k} {wall:.2f} s, peak RSS {peak:.0f} MB", flush=True)
-        diff = None if args.no_compare else compare(photos[f"{args.side}"])
+        big = photos[f"{args.side}"]
+        diff = None if args.no_compare else compare(big, big.with_suffix(".png"))
     small = statistics.median(walls["512"])
+    if diff is not None:
+        red, jpg = diff["reduced"], diff["jpeg"]
+        apart = (f"relief from the {args.side} px JPEG decoded at 1/{diff['reduction']} against its whole decode: "
+                 f"RMS {red['rms_px']:.3f} px, max {red['max_px']:.3f} px, masks differ on "
+                 f"{100 * red['mask_differs']:.2f} % (relief {diff['depth_px']:.1f} px deep; the same pixels as PNG "
+                 f"against the JPEG, both whole: RMS {jpg['rms_px']:.3f} px, max {jpg['max_px']:.3f} px)")
     rows = []
     print(f"{'photo':>12} {'wall s':>7} {'vs 512':>7} {'peak RSS MB':>12}")
     for k in photos:
         wall, peak = statistics.median(walls[k]), max(peaks[k])
         print(f"{k:>12} {wall:>7.2f} {wall / small:>6.2f}x {peak:>12.0f}")
-        rows.append(stagejson.row(f"make, astronaut {k}", walls[k], "701x841",
-                                  f"{wall / small:.2f}x the 512 px photo, peak RSS {peak:.0f} MB",
-                                  peak_rss_mb=peak, vs_512=wall / small))
+        note = f"cold make, {wall / small:.2f}x the 512 px photo, peak RSS {peak:.0f} MB"
+        compared = diff is not None and k == f"{args.side}"
+        if compared:
+            note += f"; {apart}"
+        rows.append(stagejson.row(f"make, astronaut {k}", walls[k], "701x841", note, peak_rss_mb=peak,
+                                  vs_512=wall / small, **({"compare": diff} if compared else {})))
     if diff is not None:
-        print(f"relief from the {args.side} px JPEG decoded at 1/{diff['reduction']} against its whole decode: "
-              f"RMS {diff['rms_px']:.4f} px, max {diff['max_px']:.4f} px (relief depth {diff['depth_px']:.2f} px), "
-              f"mask differs on {100 * diff['mask_differs']:.3f} % of the frame")
-        rows.append({"stage": "reduced against whole decode", "size": "701x841", **diff})
+        print(apart)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     stagejson.write(args.json, rows)
 

@@ -5,7 +5,7 @@ bench/results.json and their tables into bench/README.md.
 
     .venv/bin/python bench/run_all.py [--quick] [--reuse] [--out bench/out]
 
-``--quick``: fewer runs and sizes, and no bench_export / bench_batch (the slow stage benches).
+``--quick``: fewer runs and sizes, and no bench_export / bench_batch / bench_bigphoto (the slow stage benches).
 ``--reuse`` skips the runs whose JSON is already in OUT (OUT/stages/<name>.json for the stage benches) and
 only rebuilds results.json and README.md.
 The README's hand-written reading of the numbers (between the notes markers) survives a rebuild.
@@ -35,7 +35,8 @@ PAPER["fused"] = PAPER["sfs"]  # fused runs the paper's SFS and adds the prior: 
 #: the slow ones.
 STAGES = (("shape", [], False), ("compress", [], False), ("raster", [], False), ("npr", [], False),
           ("relight", [], False), ("face", [], False), ("mapping", [], False), ("methods", [], False),
-          ("export", [], True), ("batch", ["--photos", "8"], True), ("web", [], True), ("coldstart", [], False))
+          ("export", [], True), ("batch", ["--photos", "4"], True), ("bigphoto", [], True), ("web", [], True),
+          ("coldstart", [], False))
 QUICK_RUNS = 2
 
 

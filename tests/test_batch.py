@@ -23,7 +23,8 @@ from conftest import ASTRONAUT
 
 
 SMALL = {"frame_size": "281x337"}  # the method at a fifth of the paper's pixels
-MAKE_FILES = {"height.tiff", "height.png", "height.json", "render.png", "relief.stl", "sheet.png", "report.json"}
+MAKE_FILES = {"height.tiff", "height.png", "height.json", "render.png", "relief_mm.png", "relief_mm.json", "relief.stl",
+              "sheet.png", "report.json"}
 
 
 def _variants(folder: Path) -> dict[str, Path]:

@@ -501,14 +501,42 @@ def _connect(scheduler, workers: int | None, n_jobs: int):
         if workers:
             client.wait_for_workers(workers)
         return client, None, True
+    import dask
+
     n = max(1, min(workers or default_workers(), n_jobs))
-    with warnings.catch_warnings():
+    start = _worker_start()
+    with warnings.catch_warnings(), dask.config.set({"distributed.worker.multiprocessing-method": start}):
         # A busy 8787 moves the dashboard to a free port; the address printed is the one that holds.
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         # Without bokeh there is no dashboard, only the scheduler's small HTTP server: any free port will do.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":8787" if _has_bokeh() else ":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster, True
+
+
+# What a local worker imports before its first photo. Spawned, every worker imported them itself, each paying the
+# same seconds of CPU; multiprocessing's fork server imports them once and forks every worker (and any that
+# replaces a dead one) with them loaded. Only modules: nothing that starts a thread or loads a model, which a fork
+# would not carry over whole.
+WORKER_PRELOAD = ("distributed", "basrelief.batch", "basrelief.outputs", "basrelief.frontend", "basrelief.shape",
+                  "basrelief.face.align", "basrelief.face.segment", "basrelief.mapping", "basrelief.export")
+
+
+def _worker_start() -> str:
+    """How the local workers start: forked from a fork server that has imported :data:`WORKER_PRELOAD`, where the
+    system has one (Linux, macOS); else spawned, Dask's default."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    import dask
+
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        ctx = get_mp_context()  # Dask sets its own preload list on its first call; ours replaces it
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return "forkserver"
 
 
 def _dashboard(client) -> str | None:
