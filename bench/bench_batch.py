@@ -114,7 +114,9 @@ def main(argv=None) -> None:
         per = f"{statistics.median(in_task[k]):.2f}" if k != "loop" else "-"
         name = "loop of make" if k == "loop" else f"batch, {k} worker{'s' if k > 1 else ''}"
         print(f"{name:>18} {wall:>7.1f} {rate:>11.1f} {ratio:>8} {per:>16}")
-        note = f"{rate:.1f} photos/min" + (f", {wall / loop:.2f}x the loop of make's wall" if loop and k != "loop" else "")
+        note = f"{rate:.1f} photos/min"
+        if loop and k != "loop":
+            note += f", {wall / loop:.2f}x the loop of make's wall"
         note += (f", {statistics.median(in_task[k]):.2f} s/photo in its task" if k != "loop" else
                  ", one fresh process per photo") + f", {what}"
         rows.append(stagejson.row(f"{args.photos} photos: {name}", walls[k], f"{w}x{h}", note, photos_per_min=rate,

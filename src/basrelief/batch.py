@@ -20,7 +20,7 @@ no pixels travel between the client and the workers.
 A worker process makes photo after photo: its models (the face detector and landmark interpreters, the mapping
 networks, the template's assets) are loaded by the first task that needs them, cached by the stages and reused
 by every later task. Its first task also prepares it (:func:`prepare_worker`): glibc's malloc set to keep freed
-memory (Dask's workers give it back at once, which made a relief 2.5 times slower), and its reliefs held to the
+memory (Dask's workers give it back at once, which made a relief several times slower), and its reliefs held to the
 cores its machine has for each of the tasks running on it at once (:func:`task_cores`: a LocalCluster of two
 workers on two cores, one each, with single-threaded OpenCV and BLAS). On a cluster of your own, start one
 single-threaded worker process per core (``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``, N the
@@ -359,10 +359,10 @@ def _address_host(address: str) -> str:
 
 # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to the system at once.
 # Setting it also stops glibc from raising its mmap threshold, and every array over 128 KiB is then mapped afresh,
-# its pages faulted in and zeroed on first touch, and unmapped when freed: a relief costs 2.5 times the CPU it
-# costs in a plain process (bench/README.md, the batch section). A worker instead serves arrays below
+# its pages faulted in and zeroed on first touch, and unmapped when freed: a relief costs several times the CPU it
+# costs in a plain process (bench/README.md, issue 30's notes). A worker instead serves arrays below
 # MALLOC_MMAP_THRESHOLD (glibc's own ceiling for its moving threshold) from memory it keeps, and gives back the
-# top of its heap only past MALLOC_TRIM_THRESHOLD: a little more memory held, a relief's peak being ~0.6 GB.
+# top of its heap only past MALLOC_TRIM_THRESHOLD: a little more memory held between photos.
 MALLOC_MMAP_THRESHOLD = 32 * 2**20
 MALLOC_TRIM_THRESHOLD = 256 * 2**20
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc's malloc.h)
@@ -374,9 +374,10 @@ def keep_freed_memory() -> bool:
 
     try:
         mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):  # not glibc (macOS, Windows): nothing to undo there
+    except (OSError, AttributeError, TypeError):  # not glibc (macOS, Windows): nothing to undo there
         return False
-    return bool(mallopt(_M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, MALLOC_TRIM_THRESHOLD))
+    mapped = mallopt(_M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)
+    return bool(mapped) and bool(mallopt(_M_TRIM_THRESHOLD, MALLOC_TRIM_THRESHOLD))
 
 
 _PREPARED: int | None = None  # the cores this worker process was prepared for (prepare_worker)
