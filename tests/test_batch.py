@@ -208,6 +208,25 @@ def test_workers_share_the_cores_and_keep_their_models(tmp_path, cluster):
     assert all(client.run(keep_freed_memory).values())  # glibc's malloc, as on Linux
 
 
+def _imported() -> dict:
+    import sys
+
+    return {m: m in sys.modules for m in ("basrelief.pipeline", "basrelief.shape", "basrelief.export")}
+
+
+def test_local_workers_start_with_what_a_relief_imports():
+    """Forked from a fork server that imported them once: no worker imports them again for its first photo."""
+    from basrelief.batch import _connect
+
+    client, cluster, _ = _connect(None, 2, 2)
+    try:
+        assert len(client.scheduler_info()["workers"]) == 2
+        assert all(all(found.values()) for found in client.run(_imported).values())  # before any task ran
+    finally:
+        client.close()
+        cluster.close()
+
+
 def test_a_photo_or_folder_a_worker_cannot_see_fails_naming_the_shared_file_system(tmp_path, cluster):
     client = cluster[1]
     (tmp_path / "out").mkdir()
