@@ -52,6 +52,16 @@ def test_a_jpeg_decodes_reduced_by_dct_scaling_as_the_mean_of_its_blocks(big):
     assert one == 1
 
 
+def test_a_cameras_mpo_jpeg_decodes_reduced_too(big, tmp_path):
+    """Many cameras write MPO: a JPEG with its previews after it; Pillow names the format apart."""
+    img = Image.open(big / "big.jpg")
+    img.save(tmp_path / "camera.jpg", format="MPO", save_all=True, append_images=[img.resize((160, 160))])
+    photo = Photo(tmp_path / "camera.jpg")
+    assert photo.format == "MPO" and photo.reductions == (8, 4, 2, 1)
+    small, r = photo.picture(4)
+    assert r == 4 and small.shape == (SIDE // 4, SIDE // 4, 3)
+
+
 def test_a_big_jpegs_relief_is_the_relief_of_its_whole_decode(big):
     image, r = read_for_frame(big / "big.jpg", CFG)
     assert r == 4 and image.shape == (SIDE // 4, SIDE // 4, 3)  # the search copy (1/2) is more than needed

@@ -239,6 +239,7 @@ def _finish(path: Path, a: np.ndarray, floating: bool, colour: bool) -> np.ndarr
 # libjpeg's DCT scaling: a JPEG decodes at 1/2, 1/4 or 1/8 of its size for a fraction of a full decode's time and
 # memory (each output pixel is the mean of the r x r block it covers, taken from the DCT coefficients).
 JPEG_REDUCTIONS = (8, 4, 2, 1)
+_DCT_FORMATS = ("JPEG", "MPO")  # MPO: a camera's JPEG with its previews after it, decoded as a JPEG
 _SWAPS_AXES = (5, 6, 7, 8)  # EXIF orientations that turn the picture a quarter turn (its width becomes its height)
 # Modes whose samples cannot be averaged as they are (palette indices, bits, a 16-bit mode Pillow cannot reduce).
 _AVERAGEABLE = {"1": "L", "P": "RGB", "PA": "RGBA", "I;16": "I", "I;16B": "I", "I;16L": "I", "I;16N": "I"}
@@ -288,7 +289,7 @@ class Photo:
     @property
     def reductions(self) -> tuple[int, ...]:
         """The reductions this photo decodes at cheaply, largest first (1 only: decoded whole, then averaged)."""
-        return JPEG_REDUCTIONS if self.format == "JPEG" else (1,)
+        return JPEG_REDUCTIONS if self.format in _DCT_FORMATS else (1,)
 
     def reduction_for(self, at_least: tuple[int, int]) -> int:
         """The largest reduction that keeps the picture at least ``at_least`` (width, height) pixels; any whole
@@ -296,7 +297,7 @@ class Photo:
         if self.size is None:
             return 1
         fit = max(1, min(self.size[0] // max(1, at_least[0]), self.size[1] // max(1, at_least[1])))
-        if self.format == "JPEG":
+        if self.format in _DCT_FORMATS:
             return next(r for r in JPEG_REDUCTIONS if r <= fit)
         return fit
 
@@ -313,7 +314,7 @@ class Photo:
         return _finish(self.path, a, floating, colour), got
 
     def _decoded(self, r: int) -> tuple[Image.Image, int]:
-        if self.format == "JPEG":
+        if self.format in _DCT_FORMATS:
             img = _open_checked(self.path, self.max_pixels)
             if r > 1:
                 # draft() takes the smallest DCT scaling whose picture is at least this big: W // r keeps r itself.
