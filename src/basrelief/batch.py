@@ -12,7 +12,19 @@ and a task whose workers kept dying (Dask's ``KilledWorker``) is resubmitted ``B
 
 On a real cluster, workers read the photos and write the outputs themselves, so ``OUT/`` and the photos
 must be on a file system every worker sees at the same paths (as on an HPC cluster), and every worker needs
-basrelief installed. The client only lists the photos, checks completion records and writes the summary.
+basrelief installed. The client only lists the photos, checks completion records and writes the summary; a
+photo or ``OUT/`` a worker cannot see fails that photo with a reason naming the worker's machine and this
+requirement (:func:`check_visible`). Each task sends a photo's path and options and gets back its summary line:
+no pixels travel between the client and the workers.
+
+A worker process makes photo after photo: its models (the face detector and landmark interpreters, the mapping
+networks, the template's assets) are loaded by the first task that needs them, cached by the stages and reused
+by every later task. Its first task also prepares it (:func:`prepare_worker`): glibc's malloc set to keep freed
+memory (Dask's workers give it back at once, which made a relief several times slower), and its reliefs held to the
+cores its machine has for each of the tasks running on it at once (:func:`task_cores`: a LocalCluster of two
+workers on two cores, one each, with single-threaded OpenCV and BLAS). On a cluster of your own, start one
+single-threaded worker process per core (``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``, N the
+machine's cores): each photo is one task, and the tasks spread over the workers as they free up.
 
 Per-photo options come from a CSV file whose columns are ``photo``, ``name`` and any of the options of
 :data:`basrelief.options.OPTIONS` (the flags of ``basrelief make`` with underscores: ``method``, ``npr``,
@@ -338,18 +350,89 @@ def _worker_address() -> str:
         return ""
 
 
-def run_job(job: Job, out_dir: str, chash: str) -> dict:
+def _address_host(address: str) -> str:
+    """The machine part of a worker's address (``tcp://10.0.0.5:40123`` -> ``10.0.0.5``)."""
+    from distributed.comm import get_address_host
+
+    return get_address_host(address)
+
+
+# Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to the system at once.
+# Setting it also stops glibc from raising its mmap threshold, and every array over 128 KiB is then mapped afresh,
+# its pages faulted in and zeroed on first touch, and unmapped when freed: a relief costs several times the CPU it
+# costs in a plain process (bench/README.md, issue 30's notes). A worker instead serves arrays below
+# MALLOC_MMAP_THRESHOLD (glibc's own ceiling for its moving threshold) from memory it keeps, and gives back the
+# top of its heap only past MALLOC_TRIM_THRESHOLD: a little more memory held between photos.
+MALLOC_MMAP_THRESHOLD = 32 * 2**20
+MALLOC_TRIM_THRESHOLD = 256 * 2**20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc's malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Set this process's glibc malloc thresholds as above; False where the C library has no ``mallopt``."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, TypeError):  # not glibc (macOS, Windows): nothing to undo there
+        return False
+    mapped = mallopt(_M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)
+    return bool(mapped) and bool(mallopt(_M_TRIM_THRESHOLD, MALLOC_TRIM_THRESHOLD))
+
+
+_PREPARED: int | None = None  # the cores this worker process was prepared for (prepare_worker)
+
+
+def prepare_worker(cores: int) -> None:
+    """Ready this process to make photo after photo: malloc as a long-running maker needs it (keep_freed_memory),
+    and its reliefs held to ``cores`` cores (:func:`basrelief.concurrency.share_cores`), so that the workers
+    beside it on the machine keep theirs. Done once per process (again only when ``cores`` changes); the models
+    and the template's assets, loaded on first use and cached by the stages, then stay for every later task."""
+    global _PREPARED
+    if _PREPARED == cores:
+        return
+    from .concurrency import share_cores
+
+    keep_freed_memory()
+    share_cores(cores)
+    _PREPARED = cores
+
+
+def _host() -> str:
+    import socket
+
+    return socket.gethostname()
+
+
+def check_visible(photo: Path, out_dir: Path) -> None:
+    """Refuse, naming this machine, a photo or output folder this worker cannot see: on a cluster the photos and
+    ``OUT/`` must be on a file system every worker sees at the paths the batch was given."""
+    shared = ("on a cluster, the photos and the output folder must be on a file system every worker sees, "
+              "at the same paths as where the batch was started")
+    if not out_dir.is_dir():
+        raise OutputError(f"{out_dir}: the output folder is not there on the worker's machine ({_host()}); {shared}")
+    if not photo.is_file():
+        raise InputError(f"{photo}: no such file on the worker's machine ({_host()}); {shared}")
+    if not os.access(photo, os.R_OK):
+        raise InputError(f"{photo}: the worker on {_host()} may not read it (permissions); {shared}")
+
+
+def run_job(job: Job, out_dir: str, chash: str, cores: int | Mapping[str, int] = 1) -> dict:
     """The task: make one photo's folder, then its completion record. Never raises for a bad photo: the
-    failure and its reason come back in the result."""
+    failure and its reason come back in the result. ``cores``: how many cores each relief may use, or that
+    per worker host (:func:`task_cores`; a host not named: 1)."""
     from .outputs import make_folder
 
+    address = _worker_address()
+    prepare_worker(cores if isinstance(cores, int) else cores.get(_address_host(address) if address else "", 1))
     t0 = time.perf_counter()
     folder = Path(out_dir) / job.name
     res = PhotoResult(name=job.name, photo=str(job.photo), status="ok", output=str(folder), config_hash=chash,
-                      worker=_worker_address())
+                      worker=address)
     try:
         if job.error:
             raise ConfigError(job.error)
+        check_visible(job.photo, Path(out_dir))
         previous = _read_record(folder)
         # The old record goes first: from here until the new one is written the folder counts as unfinished.
         if folder.is_dir():
@@ -383,6 +466,20 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def task_cores(client) -> dict[str, int]:
+    """The cores each relief may use on each machine of the cluster: the machine's cores shared among the tasks
+    its workers run at once (their threads), at least one. A LocalCluster of one worker on 2 cores gives its
+    reliefs both; of two workers, one each; a worker of 8 threads on 8 cores, one per relief."""
+    from .concurrency import machine_cores
+
+    threads: dict[str, int] = {}
+    for address, info in client.scheduler_info(n_workers=-1).get("workers", {}).items():
+        host = _address_host(address)
+        threads[host] = threads.get(host, 0) + int(info.get("nthreads", 1))
+    have = {_address_host(a): n for a, n in client.run(machine_cores).items()}
+    return {host: max(1, have.get(host, 1) // max(1, n)) for host, n in threads.items()}
+
+
 def _has_bokeh() -> bool:
     import importlib.util
 
@@ -405,14 +502,42 @@ def _connect(scheduler, workers: int | None, n_jobs: int):
         if workers:
             client.wait_for_workers(workers)
         return client, None, True
+    import dask
+
     n = max(1, min(workers or default_workers(), n_jobs))
-    with warnings.catch_warnings():
+    start = _worker_start()
+    with warnings.catch_warnings(), dask.config.set({"distributed.worker.multiprocessing-method": start}):
         # A busy 8787 moves the dashboard to a free port; the address printed is the one that holds.
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         # Without bokeh there is no dashboard, only the scheduler's small HTTP server: any free port will do.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":8787" if _has_bokeh() else ":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster, True
+
+
+# What a local worker imports before its first photo. Spawned, every worker imported them itself, each paying the
+# same seconds of CPU; multiprocessing's fork server imports them once and forks every worker (and any that
+# replaces a dead one) with them loaded. Only modules: nothing that starts a thread or loads a model, which a fork
+# would not carry over whole.
+WORKER_PRELOAD = ("distributed", "basrelief.batch", "basrelief.outputs", "basrelief.frontend", "basrelief.shape",
+                  "basrelief.face.align", "basrelief.face.segment", "basrelief.mapping", "basrelief.export")
+
+
+def _worker_start() -> str:
+    """How the local workers start: forked from a fork server that has imported :data:`WORKER_PRELOAD`, where the
+    system has one (Linux, macOS); else spawned, Dask's default."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    import dask
+
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        ctx = get_mp_context()  # Dask sets its own preload list on its first call; ours replaces it
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return "forkserver"
 
 
 def _dashboard(client) -> str | None:
@@ -436,13 +561,14 @@ def _run_on_cluster(client, jobs: list[Job], out: Path, settings: BatchConfig, h
                     record: Callable[[PhotoResult], None]) -> None:
     from distributed import as_completed
 
+    cores = task_cores(client)
     token = uuid.uuid4().hex[:8]
     pending: dict = {}
     queue = as_completed()
 
     def submit(i: int, attempt: int) -> None:
         job = jobs[i]
-        fut = client.submit(run_job, job, str(out), hashes[job.name], key=f"basrelief-{token}-{i}-{attempt}",
+        fut = client.submit(run_job, job, str(out), hashes[job.name], cores, key=f"basrelief-{token}-{i}-{attempt}",
                             pure=False)
         pending[fut.key] = (i, attempt)
         queue.add(fut)
