@@ -69,10 +69,11 @@ def test_a_big_jpegs_relief_is_the_relief_of_its_whole_decode(big):
     whole = make_relief(read_image(big / "big.jpg", colour=True), CFG)
     both = reduced.mask & whole.mask
     d = np.abs(reduced.heights - whole.heights)[both]
-    # Measured: RMS 0.062 px, max 0.23 px of a relief 5.6 px deep, the masks differing on 0.1 % of the frame. The
-    # JPEG itself moves the relief as much: the same photo saved as PNG and as this JPEG, both decoded whole, give
-    # reliefs RMS 0.046 px, max 0.18 px apart. The bounds are about twice the measures.
-    assert np.sqrt(np.mean(d ** 2)) < 0.12 and d.max() < 0.5
+    # Measured: RMS 0.062 px, max 0.23 px of a relief 5.6 px deep, the masks differing on 0.1 % of the frame; with
+    # the landmarks averaged over crops and mirrors (face/landmarks.py), RMS 0.055 px, max 0.77 px. The JPEG itself
+    # moves the relief as much: the same photo saved as PNG and as this JPEG, both decoded whole, give reliefs RMS
+    # 0.046 px, max 0.18 px apart. The bounds are about twice the measures.
+    assert np.sqrt(np.mean(d ** 2)) < 0.12 and d.max() < 1.5
     assert np.mean(reduced.mask != whole.mask) < 0.003
     # The landmarks and the affine are the photo's own pixels again, as report.json promises (measured: the
     # landmarks 2.5 photo pixels apart at most, a reduced pixel being 4).
