@@ -152,6 +152,14 @@ def test_the_bust_ends_in_a_curve_not_the_frames_straight_edge():
     assert z[ring].max() < 1e-9
 
 
+def _has_raqm() -> bool:
+    from PIL import features
+
+    return bool(features.check("raqm"))
+
+
+@pytest.mark.skipif(not _has_raqm(), reason="OpenType kerning needs Pillow's libraqm, which loads the system's "
+                                            "FriBiDi (Debian: libfribidi0; .ci/run installs it)")
 def test_kerning_and_letter_spacing_come_from_the_font():
     font = font_for(None, 200)
     kerned = pen_positions(font, "AV", 0.0, 0.0)[1]
