@@ -143,7 +143,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert labels.first.inner_text() == "Best measured" and "shape from shading" in labels.first.get_attribute("title")
     shot(page, "idle-1280")
     page.set_input_files("#photo", str(ASTRONAUT))
-    assert page.is_enabled("#go")
+    page.wait_for_selector("#go:enabled")  # the file's first bytes are checked before the button opens
 
     # every control of the form, each to a value that is not its default
     page.click("#methods label:has(input[value=sfs])")
