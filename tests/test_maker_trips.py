@@ -134,6 +134,12 @@ def test_an_unwritable_output_is_refused_before_the_input_is_read(tmp_path, caps
         assert len(err) == 1 and ("a-file: is a file" in err[0] or "/proc" in err[0]), err  # names the place
 
 
+def test_reverse_refuses_an_unwritable_output_before_reading_its_picture(tmp_path, capsys):
+    for out in _unwritable(tmp_path):
+        rc, err = run_main(["reverse", "-o", out, "--text", "ONE", "--image", tmp_path / "no-such.png"], capsys)
+        assert rc == OUTPUT and len(err) == 1 and ("a-file: is a file" in err[0] or "/proc" in err[0]), err
+
+
 def test_make_refuses_an_unwritable_output_at_once(tmp_path, capsys):
     import time
 
@@ -291,7 +297,7 @@ def test_a_bad_option_in_a_batch_list_is_a_usage_error(tmp_path, capsys, cluster
 
 # ------------------------------------------------------------------------------ 15: the --help texts
 
-COMMAND_NAMES = ["make", "batch", "serve", "shape", "from-depth", "render", "mesh", "train", "template"]
+COMMAND_NAMES = ["make", "batch", "serve", "shape", "from-depth", "render", "mesh", "reverse", "train", "template"]
 
 
 def help_text(command: str) -> str:

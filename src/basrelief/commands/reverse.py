@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from ..errors import ConfigError
-from .common import add_options, options_from_args, progress
+from .common import add_options, check_output, options_from_args, progress
 from . import COMMANDS
 
 NAME = "reverse"
@@ -23,7 +23,7 @@ SIDE = 701  # the emblem's square, in pixels: the obverse's working width, so bo
 
 def add_arguments(p) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--text", action="append", default=[], metavar="TEXT",
+    p.add_argument("--text", action="append", default=[], metavar="LINE",
                    help="a line of the inscription, set straight in the field (repeat for more lines, top first)")
     p.add_argument("--image", metavar="LOGO.png", help="an emblem above the text: the picture's dark parts raised")
     add_options(p, ("mesh",))
@@ -52,6 +52,7 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     cfg = export_config(options_from_args(args, ("mesh",)))
+    check_output(args.output)  # before the picture is read or the coin set
     lines = tuple(t for t in args.text if t.strip())
     if not (lines or args.image or cfg.design.legends):
         raise ConfigError("a reverse needs something to show: --text, --image or a --legend")
