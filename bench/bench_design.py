@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from basrelief import make_relief, read_image
-from basrelief.config import DesignConfig
-from basrelief.design import coin_layout, design_heights
+from basrelief.design import design_heights, layout_for
 from basrelief.export import relief_solid
 from basrelief.options import run_config
 from basrelief.outputs import _write
@@ -71,14 +70,13 @@ def main(argv=None) -> None:
             medians[name] = statistics.median(times)
             rows.append(stagejson.row(name, times, size))
             print(f"{name:<46} {medians[name]:7.3f} s  ({min(times):.3f}..{max(times):.3f})")
-    design = DesignConfig(**CASES["coin + legends + beads"])
     cfg = run_config({**COIN, **CASES["coin + legends + beads"]}).export
     solid = relief_solid(relief.heights, None, cfg)
-    layout = coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, design)
+    layout = layout_for(cfg)
     gx, gy = np.meshgrid(solid.lattice.xs, solid.lattice.ys)
     inside = np.hypot(gx, gy) < layout.rim_inner
     points = np.column_stack([gx[inside], gy[inside]])
-    times = timed(lambda: design_heights(points, design, layout, layout.portrait, cfg.size_mm, solid.depth_mm,
+    times = timed(lambda: design_heights(points, cfg.design, layout, layout.portrait, cfg.size_mm, solid.depth_mm,
                                          solid.lattice.spacing), args.runs)
     rows.append(stagejson.row("design_heights alone", times, f"{len(points)} points"))
     print(f"{'design_heights alone (' + str(len(points)) + ' points)':<46} {statistics.median(times):7.3f} s")

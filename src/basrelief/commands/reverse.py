@@ -33,10 +33,10 @@ def add_arguments(p) -> None:
 def emblem_scale(cfg) -> float:
     """mm per pixel of the emblem's square as the solid will place it (the field fills the portrait's disc
     on a coin, the plaque's width otherwise)."""
-    from ..design import coin_layout
+    from ..design import layout_for
 
     if cfg.shape == "coin":
-        return coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design).portrait / ((SIDE - 1) / 2 + 1)
+        return layout_for(cfg).portrait / ((SIDE - 1) / 2 + 1)
     return cfg.width_mm / (SIDE - 1)
 
 

@@ -4,7 +4,7 @@ the field, all with the draft a die needs (:mod:`.profile`), composed by :mod:`.
 inscription side (:mod:`.reverse`)."""
 
 from .coin import design_heights
-from .layout import CoinLayout, coin_layout
+from .layout import CoinLayout, coin_layout, layout_for
 from .placement import disc, portrait_circle
 
-__all__ = ["design_heights", "coin_layout", "CoinLayout", "portrait_circle", "disc"]
+__all__ = ["design_heights", "coin_layout", "layout_for", "CoinLayout", "portrait_circle", "disc"]

@@ -33,6 +33,11 @@ class CoinLayout:
     letter_mm: float  # the capitals' height (0 without a legend)
 
 
+def layout_for(cfg) -> CoinLayout:
+    """The layout of an :class:`~basrelief.config.ExportConfig`'s coin: its diameter, rim, margin and design."""
+    return coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
+
+
 def coin_layout(diameter_mm: float, rim_mm: float, margin_mm: float, design: DesignConfig) -> CoinLayout:
     """The rings of a ``diameter_mm`` coin with a ``rim_mm`` rim, from the outside in (see the module notes).
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ExportConfig
-from ..design import coin_layout, design_heights, disc, portrait_circle
+from ..design import CoinLayout, design_heights, disc, layout_for, portrait_circle
 from ..errors import ConfigError
 from . import shapes
 
@@ -301,9 +301,9 @@ def frame_heights(x: np.ndarray, y: np.ndarray, a: float, b: float, shape: str, 
     return height * shapes.smoothstep((width - d) / flank)
 
 
-def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
+def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: CoinLayout | None):
     """Lattice, its heights above the field (unnormalised), kept cells, and the outline: ``(xy, heights,
-    angles)`` or None for a rectangle."""
+    angles)`` or None for a rectangle. ``layout``: a coin's rings."""
     if cfg.shape in ("rectangle", "ellipse"):
         if cfg.rim_width_mm:
             h, mask = _inset(h, mask, cfg)
@@ -327,7 +327,6 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig):
         rel_o = shapes.sample(rel_img, *_image_coords(xy[:, 0], xy[:, 1], centre, s_img), outside="nearest")
         return lattice, rel, cells, (xy, rel_o, ang)
     # coin: the portrait scaled into its disc inside the rim (and any legend), truncated by the disc's circle
-    layout = coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
     inner_r = layout.rim_inner
     if mask is None:
         mask = np.ones(h.shape, bool)
@@ -372,8 +371,9 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
         mask = None if mask is None else mask[:, ::-1]
-    lattice, rel, cells, outline = _surface(h, mask, cfg)
-    semi_axis = (cfg.diameter_mm / 2 - cfg.rim_width_mm if cfg.shape == "coin" else min(lattice.extent_mm) / 2)
+    layout = layout_for(cfg) if cfg.shape == "coin" else None
+    lattice, rel, cells, outline = _surface(h, mask, cfg, layout)
+    semi_axis = layout.rim_inner if layout is not None else min(lattice.extent_mm) / 2
     if cells.sum() < 1 or (cfg.shape != "rectangle" and semi_axis < MIN_CURVE_STEPS * lattice.spacing):
         what = ("the foreground" if cfg.shape == "coin" and cfg.grid_mm is None
                 else f"a {h.shape[1]}x{h.shape[0]} height field" if cfg.grid_mm is None else f"grid_mm={cfg.grid_mm}")
@@ -383,27 +383,24 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     values = rel[used] if outline is None else np.concatenate([rel[used], outline[1]])
     lo, hi = float(values.min()), float(values.max())
     rim_h = _rim_height(cfg)
-    depth = cfg.relief_depth_mm if hi > lo else 0.0
-    if rim_h:  # nothing stands above the rim: a straight edge across it clears the coin, and coins stack
-        depth = min(depth, rim_h)
+    # nothing stands above the rim: a straight edge across it clears the coin, and coins stack
+    asked = min(cfg.relief_depth_mm, rim_h) if rim_h else cfg.relief_depth_mm
+    depth = asked if hi > lo else 0.0
     scale = depth / (hi - lo) if hi > lo else 0.0
     rel = (rel - lo) * scale
     rel_o = None if outline is None else np.clip((outline[1] - lo) * scale, 0.0, None)
+    gx, gy = np.meshgrid(lattice.xs, lattice.ys)
     if cfg.shape != "coin" and rim_h:
         a, b = (e / 2 for e in lattice.extent_mm)
-        gx, gy = np.meshgrid(lattice.xs, lattice.ys)
         rel = rel + frame_heights(gx, gy, a, b, cfg.shape, cfg.rim_width_mm, rim_h)
         if rel_o is not None:
             rel_o = rel_o + frame_heights(outline[0][:, 0], outline[0][:, 1], a, b, cfg.shape, cfg.rim_width_mm, rim_h)
-    if not cfg.design.plain:
-        gx, gy = np.meshgrid(lattice.xs, lattice.ys)
-        layout, disc_r, inside = None, min(lattice.extent_mm) / 2 * DISC_SHARE, used
-        if cfg.shape == "coin":
-            layout = coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
+    if not cfg.design.plain:  # the design's heights follow the depth asked, even round a flat field (a reverse)
+        disc_r, inside = min(lattice.extent_mm) / 2 * DISC_SHARE, used
+        if layout is not None:
             disc_r, inside = layout.portrait, used & (np.hypot(gx, gy) < layout.rim_inner)
         rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), cfg.design, layout, disc_r,
-                                      cfg.size_mm, cfg.relief_depth_mm if not rim_h else min(cfg.relief_depth_mm, rim_h),
-                                      lattice.spacing, mirror=cfg.die)
+                                      cfg.size_mm, asked, lattice.spacing, mirror=cfg.die)
     sunk = max(0.0, -float(rel[used].min()))  # incuse letters and a basin reach below the field
     top_rel = max(float(rel[used].max()), rim_h)
 
@@ -414,8 +411,8 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     if outline is not None:
         xy, _, ang = outline
         curve = (xy, z_of(rel_o), ang)
-    if cfg.shape == "coin":
-        inner_r = cfg.diameter_mm / 2 - cfg.rim_width_mm
+    if layout is not None:
+        inner_r = layout.rim_inner
         for r, z in zip(*shapes.rim_rings(inner_r, cfg.diameter_mm / 2, rim_h)):
             rings.append(np.column_stack([xy * (r / inner_r), np.full(len(xy), z_of(z))]))
     z_grid = z_of(rel)
