@@ -77,9 +77,9 @@ def compare(jpeg: Path, png: Path) -> dict:
     """The relief as make reads the JPEG against the relief of its whole decode; and, for scale, the reliefs of the
     JPEG and of the PNG of the same pixels, both decoded whole (what the JPEG's own compression moves)."""
     from basrelief.config import PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.photo import read_for_frame
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.photo import read_for_frame
+    from basrelief.relief.pipeline import make_relief
 
     cfg = PipelineConfig()
     reduced, r = read_for_frame(jpeg, cfg)

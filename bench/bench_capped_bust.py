@@ -9,10 +9,10 @@ Per photo (frontal and yaw 15), per part (face, scalp: the head's bare skin and 
 collar, shoulders: the torso), over the part's pixels (3 px inside it, in the relief's frame):
   raised   the fraction standing above the field (height > 5% of the relief's depth), as bench_portrait's;
   convex   where the truth is clearly convex (smoothed Laplacian, sigma 4 px, below -0.25 of its standard
-           deviation there), the share where the relief is convex too (training.groundtruth.convex_share);
+           deviation there), the share where the relief is convex too (support.groundtruth.convex_share);
   convex off the rim  the same more than 5% of the frame width inside the bust's silhouette, off the band where
            the strikeable edge ramps down to the field by design (nan for a part wholly in that band);
-  curv     the curvature check of both signs (training.groundtruth.curvature_agreement).
+  curv     the curvature check of both signs (support.groundtruth.curvature_agreement).
 Over the whole bust: bust_curvature, bust_off_rim_curvature (more than 5% of the frame width inside the
 silhouette, off the strikeable edge's ramp), bust_detail_r (band-passed heights, 2-6 px), and seconds.
 """
@@ -31,8 +31,8 @@ SHOWN = ("cap", "face", "scalp", "neck", "collar", "shoulders")
 
 
 def score(heights, mask, truth, parts, affine, size) -> dict:
-    from basrelief.render.props import PARTS
-    from basrelief.training.groundtruth import (_interior, convex_share, curvature_agreement, detail_correlation,
+    from support.props import PARTS
+    from support.groundtruth import (_interior, convex_share, curvature_agreement, detail_correlation,
                                                 mask_in_frame, truth_in_frame)
 
     t, tm = truth_in_frame(truth, affine, size)
@@ -55,9 +55,9 @@ def score(heights, mask, truth, parts, affine, size) -> dict:
 
 def run(seeds, size, yaws=(0.0, 15.0)) -> list[dict]:
     from basrelief.config import FaceConfig, PipelineConfig
-    from basrelief.pipeline import make_relief
-    from basrelief.render.props import dressed_bust
-    from basrelief.training.groundtruth import render_bust_photo
+    from basrelief.relief.pipeline import make_relief
+    from support.props import dressed_bust
+    from support.groundtruth import render_bust_photo
 
     rows = []
     cfg = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region="bust"))

@@ -6,7 +6,7 @@ warm ``make_relief`` of the same photo in one process, and ``basrelief --help``.
 Cold: ``python -m basrelief.cli make --example -o TMP -q`` as a subprocess, every output written (heights,
 render, STL, sheet, report), timed from the outside (wall clock, interpreter start-up included), the median
 of ``--runs`` runs, each into a fresh folder; the report's own stage timings of the median run are printed
-too. Warm: :func:`basrelief.pipeline.make_relief` of the same photo in this process after one warm-up run
+too. Warm: :func:`basrelief.relief.pipeline.make_relief` of the same photo in this process after one warm-up run
 (models loaded, caches filled), median of ``--runs``. The issue's target: cold <= 2x warm. ``--help``: the
 median of 5 fresh processes (target <= 0.3 s). The 1-min load average is printed: the machine is shared.
 ``--src SRC`` times another checkout's sources (e.g. the main branch's, for a before/after on one machine).
@@ -45,8 +45,8 @@ def fresh(args: list[str], cwd) -> float:
 def warm(runs: int) -> list[float]:
     from basrelief.commands.make import EXAMPLE_PHOTO
     from basrelief.config import PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
 
     image = read_image(EXAMPLE_PHOTO, colour=True)
     make_relief(image, PipelineConfig())  # warm-up

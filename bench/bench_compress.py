@@ -67,8 +67,8 @@ def inputs(synthetic_only: bool):
     if synthetic_only:
         return
     try:
-        from basrelief.render.heads import lee_perry_smith
-        from basrelief.render.raster import rasterize
+        from basrelief.heads.models import lee_perry_smith
+        from basrelief.heads.raster import rasterize
     except ImportError:
         return
     maps = rasterize(lee_perry_smith(), np.eye(3), (841, 701))

@@ -31,8 +31,8 @@ from basrelief.export.formats import write_stl
 from basrelief.export.formats import export_relief
 from basrelief.export.mesh import relief_solid, simplified, solid_checks
 from basrelief.export.decimate import deviation
-from basrelief.render.heads import lee_perry_smith
-from basrelief.render.raster import rasterize
+from basrelief.heads.models import lee_perry_smith
+from basrelief.heads.raster import rasterize
 
 import stagejson  # bench/: the --json rows
 

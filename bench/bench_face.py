@@ -18,7 +18,7 @@ from basrelief.face import (canonical_landmarks, canonical_mesh, detect_faces, e
                             landmarks_for_detection, piecewise_affine_warp, similarity_from_landmarks,
                             transform_points, warp_image)
 from basrelief.face.landmarks import _run_landmarks
-from basrelief.imageio import read_image
+from basrelief.core.imageio import read_image
 
 import stagejson  # bench/: the --json rows
 

@@ -59,9 +59,9 @@ ROWS = ("ideal", "integrable", "landmarks", "fitted", "refined", "fused", "sfs",
 def photos(seed: int, size: tuple[int, int], poses=()):
     """The identity's six expressions as TruthPhotos (one camera, one skin), ``size = (W, H)``, and its neutral
     face turned to each (yaw, pitch) of ``poses`` (named like "yaw+15 pitch+0")."""
-    from basrelief import geometry
-    from basrelief.render.heads import ict_face
-    from basrelief.render.raster import default_framing
+    from basrelief.core import geometry
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import default_framing
 
     identity = np.random.default_rng(seed).standard_normal(100)
     framing = default_framing(ict_face(identity), geometry.head_rotation(0.0), (size[1], size[0]), fill=0.75)
@@ -80,7 +80,7 @@ def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
     from dataclasses import replace
 
     from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
-    from basrelief.pipeline import make_relief
+    from basrelief.relief.pipeline import make_relief
 
     base = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region=region))
     out, seconds, runs = {}, {}, {}
@@ -104,7 +104,7 @@ def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
 def face_region(run, truth_mask: np.ndarray, size) -> np.ndarray:
     from basrelief.face.align import transform_points
     from basrelief.face.mask import face_mask
-    from basrelief.training.groundtruth import _interior
+    from support.groundtruth import _interior
 
     pts = transform_points(run.landmarks, run.affine)
     return _interior(face_mask(pts, size), 3) & _interior(truth_mask, 3) & run.mask
@@ -117,7 +117,7 @@ def corr(a: np.ndarray, b: np.ndarray, m: np.ndarray) -> float:
 def scores(h, valid, t_depth, t_mask, t_relief, region) -> dict:
     """A height field's convexity and detail against the raw true depth, and its normal error against the ideal
     relief, over ``region`` (the module docstring's measures)."""
-    from basrelief.training.groundtruth import compare, curvature_agreement, detail_correlation
+    from support.groundtruth import compare, curvature_agreement, detail_correlation
 
     return {"convexity": curvature_agreement(h, valid, t_depth, t_mask, region),
             "detail": detail_correlation(h, valid, t_depth, t_mask, region),
@@ -125,9 +125,9 @@ def scores(h, valid, t_depth, t_mask, t_relief, region) -> dict:
 
 
 def measure(seeds, size, region: str, methods, poses=POSES) -> tuple[list[dict], dict]:
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.shape.integrate import integrate_normals
-    from basrelief.training.groundtruth import band_pass, heights_in_frame, mask_in_frame, truth_in_frame
+    from support.groundtruth import band_pass, heights_in_frame, mask_in_frame, truth_in_frame
 
     rows, pictures = [], {}
     for seed in seeds:
@@ -174,7 +174,7 @@ def measure_lps(size, region: str, methods=("fused",)) -> list[dict]:
     (neutral, frontal pose): each row's :func:`scores`."""
     from experiments import FIG11_LIGHTS, lps_photo
 
-    from basrelief.training.groundtruth import heights_in_frame, truth_in_frame
+    from support.groundtruth import heights_in_frame, truth_in_frame
 
     rows = []
     for a, e in FIG11_LIGHTS:
@@ -261,7 +261,7 @@ def markdown(summ: dict) -> str:
 
 def figure(pictures: dict, seed: int, path: str, rows=("ideal", "refined", "fused")) -> None:
     """The six expressions side by side (columns), one relief row each, shaded under the paper's light."""
-    from basrelief import geometry
+    from basrelief.core import geometry
 
     light = np.array((0.0, 0.5, 1.0)) / np.linalg.norm((0.0, 0.5, 1.0))
     tiles = []

@@ -7,11 +7,11 @@ Held-out faces: ICT identities ``ict_face(default_rng(seed).standard_normal(100)
 (the landmark response table was learned on seeds 0-23 and 1000-1007, the defaults of
 :class:`~basrelief.prior.fit.FitConfig` chosen by ``--tune``: response from 0-23, scored on 1000-1003), each wearing
 the expressions of the paper's Fig. 10 (:data:`EXPRESSIONS`), at yaw 0 and 15 degrees, rendered as a
-512x512 photo (:func:`basrelief.training.groundtruth.render_photo`); the landmark model runs on the render; the
+512x512 photo (:func:`support.groundtruth.render_photo`); the landmark model runs on the render; the
 points are moved into the 701x841 working frame by the alignment's similarity and fitted.
 
 Figures per case: ``base`` the RMS depth error (px, mean offset removed, over the face oval less the
-mouth, :mod:`basrelief.training.fit_truth`) of the mean face placed by the landmarks (the same fit with no
+mouth, :mod:`support.fit_truth`) of the mean face placed by the landmarks (the same fit with no
 identity and no expression modes and the points at face value: pose only, :data:`MEAN_FACE`), ``base_r``
 the mean face posed with the learned landmark response (pose only), ``old`` the fit before the learned
 response (:data:`OLD_FIT`), ``fit`` the default fit, ``ratio`` fit / base, ``expr`` the fitted weights of
@@ -39,13 +39,13 @@ OLD_FIT = FitConfig(learned_response=False, identity_prior=1.0, oval_weight=0.5,
 
 def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
     """Landmarks in the working frame and the true head rendered there, for one face, expression and pose."""
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.face.align import similarity_from_landmarks, transform_points
     from basrelief.face.landmarks import find_landmarks
-    from basrelief.training.groundtruth import render_photo
-    from basrelief.training.fit_truth import truth_in_frame
-    from basrelief.render.heads import ict_face
-    from basrelief.render.raster import default_framing, rasterize
+    from support.groundtruth import render_photo
+    from support.fit_truth import truth_in_frame
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import default_framing, rasterize
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), expression)
     photo = render_photo(mesh, yaw=yaw, shape=size)
@@ -58,7 +58,7 @@ def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
 
 
 def score(points, truth, config) -> tuple[float, object]:
-    from basrelief.training.fit_truth import depth_error, face_region
+    from support.fit_truth import depth_error, face_region
     from basrelief.prior.fit import fit_face, fitted_maps
 
     fit = fit_face(points, config)
@@ -66,7 +66,7 @@ def score(points, truth, config) -> tuple[float, object]:
 
 
 def quality(seeds, config) -> list[dict]:
-    from basrelief.render.heads import ict_expression_names
+    from basrelief.heads.models import ict_expression_names
 
     names = ict_expression_names()
     rows = []
@@ -159,7 +159,7 @@ def expression_recovery(fitted: np.ndarray, true: dict) -> float:
     """Pearson's r of the face's displacement by the fitted expression weights with its displacement by the
     true ones (the ICT model is linear, so the expression's own part of the shape), over the vertices any
     expression moves."""
-    from basrelief.render.heads import ict_expression_names, ict_model
+    from basrelief.heads.models import ict_expression_names, ict_model
 
     modes = ict_model()["expression_modes"]  # (57, V, 3)
     names = ict_expression_names()

@@ -31,12 +31,12 @@ YAWS = (0.0, 12.0)
 
 def view(seed: int, expression: dict, yaw: float, light_a, albedo_seed: int):
     """A held-out face as a grey photo on the canonical frame: ``(photo, albedo, normals, mask)``."""
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.relight.bootstrap import smooth_random_albedo
     from basrelief.relight.template import canonical_placement, landmark_vertices
-    from basrelief.render.heads import ict_face
-    from basrelief.geometry import LUMA
-    from basrelief.render.raster import rasterize
+    from basrelief.heads.models import ict_face
+    from basrelief.core.geometry import LUMA
+    from basrelief.heads.raster import rasterize
 
     w, h = SIZE
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), expression or None)
@@ -54,7 +54,7 @@ def view(seed: int, expression: dict, yaw: float, light_a, albedo_seed: int):
 def frames(points: np.ndarray, cfg):
     """The mean template's frame (dense alignment) and the fitted template's, for the same landmarks."""
     from basrelief.face.mask import eye_regions, face_mask
-    from basrelief.frontend import Frame, face_frame
+    from basrelief.relief.frontend import Frame, face_frame
     from basrelief.prior.fit import fit_face
     from basrelief.relight.bootstrap import bootstrap_from_maps
     from basrelief.relight.template import fitted_template_maps
@@ -67,10 +67,10 @@ def frames(points: np.ndarray, cfg):
 
 
 def run(seeds) -> list[dict]:
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.config import PipelineConfig
     from basrelief.face.landmarks import find_landmarks
-    from basrelief.frontend import relight_to
+    from basrelief.relief.frontend import relight_to
     from basrelief.training.fit_observations import FIG10_EXPRESSIONS
 
     cfg = PipelineConfig(alignment="dense")

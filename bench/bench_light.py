@@ -45,10 +45,10 @@ def srgb(linear: np.ndarray) -> np.ndarray:
 
 def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False):
     """The identity's neutral face as a TruthPhoto: linear render, skin tone, then sRGB unless ``linear``."""
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.relight.bootstrap import smooth_random_albedo
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import TruthPhoto, render_photo
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import TruthPhoto, render_photo
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
     t = render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*light), ambient=ambient,
@@ -60,9 +60,9 @@ def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, l
 
 def conditions(seed: int, linear: bool):
     """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light."""
-    from basrelief import geometry
-    from basrelief.render.heads import ict_face
-    from basrelief.render.raster import default_framing
+    from basrelief.core import geometry
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import default_framing
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
     framing = default_framing(mesh, geometry.head_rotation(0.0), (SIZE[1], SIZE[0]), fill=0.75)
@@ -76,7 +76,7 @@ def conditions(seed: int, linear: bool):
 
 def relief(picture: np.ndarray, method: str):
     from basrelief.config import FaceConfig, PipelineConfig
-    from basrelief.pipeline import make_relief
+    from basrelief.relief.pipeline import make_relief
 
     return make_relief(picture, PipelineConfig(method=method, face=FaceConfig(width=SIZE[0], height=SIZE[1])))
 
@@ -94,7 +94,7 @@ def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:
 
 
 def measure(seeds, methods, linear: bool) -> list[dict]:
-    from basrelief.training.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
+    from support.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
 
     rows = []
     for seed in seeds:

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.config import PipelineConfig
-from basrelief.imageio import read_image
-from basrelief.pipeline import make_relief
+from basrelief.core.imageio import read_image
+from basrelief.relief.pipeline import make_relief
 from basrelief.shape import image_match_relief, rubbing_relief
 
 import stagejson  # bench/: the --json rows

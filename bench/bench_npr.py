@@ -30,7 +30,7 @@ import numpy as np
 from skimage import morphology as skm
 
 from basrelief.config import NPRConfig
-from basrelief.imageio import read_image
+from basrelief.core.imageio import read_image
 from basrelief.npr.abstract import abstract_face, abstract_face_stages
 from basrelief.npr.setmorph import area_closing, area_opening
 

@@ -31,8 +31,8 @@ def _one_method(method: str, runs: int) -> dict:
 
     from basrelief.commands.make import EXAMPLE_PHOTO
     from basrelief.config import PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
 
     image = read_image(EXAMPLE_PHOTO, colour=True)
     cfg = PipelineConfig(method=method)

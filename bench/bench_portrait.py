@@ -7,9 +7,9 @@ the whole head and over the inner face against the paper's target, the AHE relie
 Per photo and region:
   raised    fraction of the head's pixels (the render's coverage: face, scalp, ears, neck) standing above the
             field (height > 5% of the relief's depth);
-  convexity the five landmark checks of training.groundtruth, and the curvature check: how often the sign of
+  convexity the five landmark checks of support.groundtruth, and the curvature check: how often the sign of
             the smoothed Laplacian (sigma 4 px) agrees with the truth's where the truth's is clearly non-zero
-            (training.groundtruth.curvature_agreement; masked blurs, so the field's 0 does not leak in);
+            (support.groundtruth.curvature_agreement; masked blurs, so the field's 0 does not leak in);
             (head_off_rim_curvature: the same over the head more than 5 % of the frame width inside its
             silhouette, off the band where the relief's bounded edge ramps down to the field by design);
   detail    Pearson's r of the band-passed heights (difference of masked Gaussians, 2 and 6 px) with the truth's;
@@ -31,7 +31,7 @@ RIM = 0.05  # of the frame width: the band along the silhouette where the strike
 
 def score(heights, mask, points, truth, affine, size) -> dict:
     from basrelief.face.mask import face_mask
-    from basrelief.training.groundtruth import (_interior, compare, convexity, curvature_agreement, detail_correlation,
+    from support.groundtruth import (_interior, compare, convexity, curvature_agreement, detail_correlation,
                                                 truth_in_frame)
 
     t, tm = truth_in_frame(truth, affine, size)
@@ -54,9 +54,9 @@ def score(heights, mask, points, truth, affine, size) -> dict:
 def run(seeds, size, regions=("bust", "face"), yaws=(0.0, 15.0)) -> list[dict]:
     from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.face.align import transform_points
-    from basrelief.pipeline import make_relief
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import render_photo
+    from basrelief.relief.pipeline import make_relief
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import render_photo
 
     rows = []
     for seed in seeds:

@@ -3,10 +3,10 @@
     .venv/bin/python bench/bench_prior.py [--faces lps,1004,1005,1006,1007] [--sigmas 0.005,0.01,...]
                                           [--cache bench/out/prior_cache] [--json bench/out/prior.json]
 
-Each case is a head rendered as a photo (:func:`basrelief.training.groundtruth.render_photo`) at a pose and a
+Each case is a head rendered as a photo (:func:`support.groundtruth.render_photo`) at a pose and a
 light; the pipeline runs once with ``sfs`` and once with ``ps`` (cached in ``--cache``, keyed by face,
 yaw and light), and the fused variants are made from those runs' reliefs exactly as the pipeline's
-``method="fused"`` makes them (:func:`basrelief.shape.prior.prior_relief` then :func:`~basrelief.shape.prior.fuse`),
+``method="fused"`` makes them (:func:`basrelief.prior.relief.prior_relief` then :func:`~basrelief.prior.relief.fuse`),
 for each prior source, detail source and sigma.
 
 Figures per relief, against the true relief (the head's depth AHE-compressed, in the pipeline's frame):
@@ -43,7 +43,7 @@ EXPRESSIONS = {"smile": {"mouthSmile_L": 0.9, "mouthSmile_R": 0.9, "cheekRaiser_
 
 
 def _mesh(face: str):
-    from basrelief.render.heads import ict_face, lee_perry_smith
+    from basrelief.heads.models import ict_face, lee_perry_smith
 
     if face == "lps":
         return lee_perry_smith()
@@ -55,8 +55,8 @@ def _case(face: str, yaw: float, light, cache: Path) -> dict:
     """Pipeline runs (sfs, ps) and the truth for one rendered photo, from ``cache`` when there."""
     from basrelief.config import PipelineConfig
     from basrelief.face.align import transform_points
-    from basrelief.training.groundtruth import render_photo, truth_in_frame
-    from basrelief.pipeline import make_relief
+    from support.groundtruth import render_photo, truth_in_frame
+    from basrelief.relief.pipeline import make_relief
 
     path = cache / f"d_{face}_{yaw:g}_{','.join(f'{v:g}' for v in light)}.npz"
     if path.is_file():
@@ -76,8 +76,8 @@ def _case(face: str, yaw: float, light, cache: Path) -> dict:
 
 def dog_correlation(h: np.ndarray, t: np.ndarray, mask: np.ndarray, s1: float = 1.0, s2: float = 4.0) -> float:
     """Correlation of the difference-of-Gaussians (``s1`` - ``s2`` px, mask-aware) of two reliefs."""
-    from basrelief.training.groundtruth import _interior
-    from basrelief.shape.prior import masked_lowpass
+    from support.groundtruth import _interior
+    from basrelief.prior.relief import masked_lowpass
 
     inner = _interior(mask, 6)
     a = masked_lowpass(h, mask, s1) - masked_lowpass(h, mask, s2)
@@ -86,7 +86,7 @@ def dog_correlation(h: np.ndarray, t: np.ndarray, mask: np.ndarray, s1: float = 
 
 
 def figures(h: np.ndarray, d: dict) -> dict:
-    from basrelief.training.groundtruth import compare, convexity
+    from support.groundtruth import compare, convexity
 
     m = d["mask"] & d["tmask"]
     c = compare(h, d["truth"], m)
@@ -98,7 +98,7 @@ def figures(h: np.ndarray, d: dict) -> dict:
 def variants(d: dict, sources, sigmas, gains) -> dict[str, np.ndarray]:
     """Every relief of one case by name: sfs, ps, each prior alone, each fused variant."""
     from basrelief.config import PriorConfig
-    from basrelief.shape.prior import fuse, prior_relief
+    from basrelief.prior.relief import fuse, prior_relief
 
     out = {"sfs": d["sfs_h"], "ps": d["ps_h"]}
     for src in sources:

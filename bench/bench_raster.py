@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from basrelief.render import heads as head
-from basrelief.render import raster
+from basrelief.heads import models as head
+from basrelief.heads import raster
 
 import stagejson  # bench/: the --json rows
 

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.config import FRAME_SIZE as CANONICAL_FRAME
 from basrelief.relight import basis_from_normals, fit_quotient, relight
-from basrelief.training.faces import synthetic_face_albedo, synthetic_face_height
+from support.faces import synthetic_face_albedo, synthetic_face_height
 
 import stagejson  # bench/: the --json rows
 

@@ -9,8 +9,9 @@ import cv2
 import numpy as np
 
 from basrelief.face.segment import person_probability, subject_mask
-from basrelief.imageio import read_image
-from basrelief.prior.inflate import bounded_edge, inflate
+from basrelief.core.imageio import read_image
+from basrelief.prior.inflate import inflate
+from basrelief.shape.edge import bounded_edge
 
 
 def median_ms(fn, runs=7):

@@ -14,7 +14,7 @@ images, mask and lights then go through three shape routes:
 - ``init/light``, ``fused+init/light``: the same with one refined surface per image, then their mean
   (``SFSConfig(refine_joint=False)``, the paper's averaging).
 
-Each is scored against the true relief in the frame (training/groundtruth.py ``compare`` and
+Each is scored against the true relief in the frame (tests/support/groundtruth.py ``compare`` and
 ``convexity``, as bench/experiments.py scores its methods) and by the correlation of the band-passed
 heights (difference of two mask-aware Gaussians, ``--band``, pixels), the detail a relief is made
 for. Also the seconds of the SFS step alone, with and without the start.
@@ -34,14 +34,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/: experiments.
 
 def band_pass(h: np.ndarray, mask: np.ndarray, fine: float, coarse: float) -> np.ndarray:
     """The heights between two scales: mask-aware Gaussian at ``fine`` minus the one at ``coarse``."""
-    from basrelief.shape.prior import masked_lowpass
+    from basrelief.prior.relief import masked_lowpass
 
     return masked_lowpass(h, mask, fine) - masked_lowpass(h, mask, coarse)
 
 
 def detail_correlation(h: np.ndarray, truth: np.ndarray, mask: np.ndarray, band: tuple[float, float]) -> float:
     """Pearson r of the band-passed heights of a relief and of the truth over the mask's interior."""
-    from basrelief.training.groundtruth import _interior
+    from support.groundtruth import _interior
 
     m = _interior(mask, 6)
     a, b = band_pass(h, mask, *band)[m], band_pass(truth, mask, *band)[m]
@@ -57,7 +57,7 @@ def shape_routes(r, cfg) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     from basrelief.config import WIDTH_TO_DEPTH, replace
     from basrelief.face.align import transform_points
     from basrelief.shape import recover
-    from basrelief.shape.prior import fuse, prior_relief
+    from basrelief.prior.relief import fuse, prior_relief
 
     mapped, mask, lights = list(r.images["relief_images"]), r.mask, [tuple(l) for l in r.lights]
     points = transform_points(r.landmarks, r.affine)
@@ -85,8 +85,8 @@ def shape_routes(r, cfg) -> tuple[dict[str, np.ndarray], dict[str, float]]:
 def main(argv=None) -> int:
     from basrelief.config import PipelineConfig
     from basrelief.face.align import transform_points
-    from basrelief.pipeline import make_relief
-    from basrelief.training.groundtruth import compare, convexity, truth_in_frame
+    from basrelief.relief.pipeline import make_relief
+    from support.groundtruth import compare, convexity, truth_in_frame
 
     import experiments
 
@@ -137,7 +137,7 @@ def main(argv=None) -> int:
 
 def save_pictures(stem: Path, routes: dict, truth: np.ndarray, mask: np.ndarray) -> None:
     """Renders of each route and of the truth side by side, one PNG."""
-    from basrelief.imageio import write_png
+    from basrelief.core.imageio import write_png
     from basrelief.render.shade import render_relief
 
     tiles = [render_relief(np.where(mask, h, 0.0).astype(np.float32), mask) for h in [*routes.values(), truth]]

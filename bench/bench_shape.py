@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from basrelief.config import PSConfig, SFSConfig
-from basrelief.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, sfs_lights, unit
+from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, sfs_lights, unit
 from basrelief.shape import integrate_normals, ps_relief, sfs_average, sfs_normals
-from basrelief.training.roundtrip import (HELD_OUT_SEED, ROUNDTRIP_LIGHTS, exact_images, exaggerate, held_out_relief,
+from support.roundtrip import (HELD_OUT_SEED, ROUNDTRIP_LIGHTS, exact_images, exaggerate, held_out_relief,
                                           median_normal_error)
-from basrelief.training.synthetic import face_like
+from support.synthetic import face_like
 
 import stagejson  # bench/: the --json rows
 
@@ -43,8 +43,8 @@ def _median_time(fn, runs: int) -> tuple[list[float], object]:
 def template_relief(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """The neutral ICT template's AHE relief (50:1) and mask at ``shape`` (H, W): the face prior."""
     from basrelief.compress import compress
-    from basrelief.render.heads import ict_face
-    from basrelief.render.raster import rasterize
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import rasterize
 
     t = rasterize(ict_face(), shape=shape)
     return compress(t.depth, t.mask), t.mask

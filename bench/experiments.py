@@ -25,7 +25,7 @@ photo taken as height (what lithophane tools do), scaled to the same depth over 
 Figures: median angle between the relief's and the truth's normals (both at the same depth);
 Pearson r of the heights; the spread across lights (RMS deviation of each relief from the mean relief
 of the same face under the set's lights, over the masks' intersection, / relief depth); and the share
-of the landmark convexity checks (:data:`basrelief.training.groundtruth.CONVEXITY_CHECKS`) a relief passes.
+of the landmark convexity checks (:data:`support.groundtruth.CONVEXITY_CHECKS`) a relief passes.
 Writes ``OUT/quality.json`` and ``OUT/quality.md`` (printed too) and ``FIGURES/fig*.png``.
 """
 
@@ -46,7 +46,7 @@ YALE = Path(os.environ.get("BASRELIEF_YALE", ROOT.parent / "shared" / "data" / "
 
 FIG11_LIGHTS = ((0, 0), (0, 20), (-15, 20), (15, 20), (-25, 0), (25, 0))  # (azimuth, elevation) degrees
 FIG9_POSES = ((0, 0), (12, 0), (-12, 0), (0, 12), (0, -12), (24, 0), (-24, 0), (0, 24), (0, -24))  # yaw, pitch
-# Fig. 10's six expressions as ICT blend-shape weights (names from render.heads.ict_expression_names()).
+# Fig. 10's six expressions as ICT blend-shape weights (names from heads.models.ict_expression_names()).
 EXPRESSIONS = {
     "neutral": {},
     "happy": {"mouthSmile_L": 0.8, "mouthSmile_R": 0.8, "cheekSquint_L": 0.4, "cheekSquint_R": 0.4,
@@ -76,9 +76,9 @@ FIG13_METHODS = {"image_match": "image-match", "rubbing": "rubbing"}
 
 def lps_photo(yaw: float, pitch: float, light: tuple[float, float], size: tuple[int, int]):
     """The Lee Perry-Smith head with its colour map as a photo (``size = (W, H)``) with its true relief."""
-    from basrelief import geometry
-    from basrelief.training.groundtruth import render_photo
-    from basrelief.render.heads import lee_perry_smith
+    from basrelief.core import geometry
+    from support.groundtruth import render_photo
+    from basrelief.heads.models import lee_perry_smith
 
     return render_photo(lee_perry_smith(), yaw=yaw, pitch=pitch, light=geometry.yale_light(*light),
                         shape=(size[1], size[0]))
@@ -89,11 +89,11 @@ def ict_photo(seed: int, expression: str, light: tuple[float, float], size: tupl
     """An ICT identity (``default_rng(seed)`` weights, as training draws them) under a Fig. 10
     expression, its constant albedo replaced by a smooth random skin tone (exact: the render is albedo
     times shading, so multiplying the foreground by a field multiplies the albedo). ``framing``: see
-    :func:`~basrelief.training.groundtruth.render_photo`."""
-    from basrelief import geometry
-    from basrelief.training.groundtruth import TruthPhoto, render_photo
+    :func:`~support.groundtruth.render_photo`."""
+    from basrelief.core import geometry
+    from support.groundtruth import TruthPhoto, render_photo
     from basrelief.relight.bootstrap import smooth_random_albedo
-    from basrelief.render.heads import ict_face
+    from basrelief.heads.models import ict_face
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), EXPRESSIONS[expression] or None)
     t = render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*light), shape=(size[1], size[0]),
@@ -109,7 +109,7 @@ def yale_photo(light: tuple[float, float]) -> np.ndarray | None:
 and chin lie in the flat surround, as they do in every Yale crop); None when the file is not there."""
     import cv2
 
-    from basrelief.imageio import read_image
+    from basrelief.core.imageio import read_image
 
     a, e = light
     f = YALE / f"yaleB01_P00A{a:+04d}E{e:+03d}.pgm"
@@ -140,7 +140,7 @@ def method_configs(face, methods=None) -> dict:
     """PipelineConfigs by method name at the working frame ``face`` (``naive`` needs none: it is
     made from the sfs run's aligned photo). ``fused`` only where the pipeline accepts it."""
     from basrelief.config import PipelineConfig
-    from basrelief.errors import ConfigError
+    from basrelief.core.errors import ConfigError
 
     wanted = methods or ("sfs", "ps", "no_npr", "fused", "naive", "image_match", "rubbing")
     out = {}
@@ -163,7 +163,7 @@ def naive_relief(aligned: np.ndarray, mask: np.ndarray, depth: float) -> np.ndar
 
 
 def _score(run: Run, truth, affine, size) -> Run:
-    from basrelief.training.groundtruth import compare, convexity, truth_in_frame
+    from support.groundtruth import compare, convexity, truth_in_frame
 
     run.convexity = convexity(run.heights, run.points) if len(run.points) else {}  # a subject without a face has no landmarks
     if truth is not None:
@@ -176,8 +176,8 @@ def _score(run: Run, truth, affine, size) -> Run:
 def flat_error(truth: np.ndarray, mask: np.ndarray) -> float:
     """The normal error a flat relief would score: the median tilt of the truth's normals (the scale
     against which the small angles of a 50:1 relief are to be read)."""
-    from basrelief import geometry
-    from basrelief.training.groundtruth import _interior
+    from basrelief.core import geometry
+    from support.groundtruth import _interior
 
     n = geometry.height_to_normals(truth)
     m = _interior(mask)
@@ -188,8 +188,8 @@ def run_photo(image: np.ndarray, truth, cfgs: dict, naive: bool = True, keep_ima
     """Every method on one photo: ``{method: Run}``, plus ``naive`` (from the first run) and ``truth``
     (the true relief over the first run's mask, for the figures) when there is one."""
     from basrelief.face.align import transform_points
-    from basrelief.training.groundtruth import convexity, truth_in_frame
-    from basrelief.pipeline import make_relief
+    from support.groundtruth import convexity, truth_in_frame
+    from basrelief.relief.pipeline import make_relief
 
     runs: dict[str, Run] = {}
     first = None
@@ -302,7 +302,7 @@ def save_figure(path: Path, panels, columns: int, cell: int = 150) -> Path:
     """A contact sheet as an 8-bit PNG, halved until it is under 400 KB."""
     import cv2
 
-    from basrelief.imageio import write_png
+    from basrelief.core.imageio import write_png
     from basrelief.render.sheet import contact_sheet
 
     sheet = contact_sheet(panels, columns=columns, cell_width=cell, label_size=12, padding=8)
@@ -317,7 +317,7 @@ def save_figure(path: Path, panels, columns: int, cell: int = 150) -> Path:
 def figures(store: dict, photos: dict, out: Path, methods: list[str]) -> list[Path]:
     """Figs. 7-12 of the paper from the kept tiles: ``store[(set, key)][method] -> Tile``,
     ``photos[(set, key)] -> picture``."""
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.render.colormap import height_colormap
     from basrelief.render.views import oblique_view
 
@@ -417,7 +417,7 @@ def _with_truth(t):
 
 def _bundled(name: str) -> np.ndarray:
     from basrelief import cli
-    from basrelief.imageio import read_image
+    from basrelief.core.imageio import read_image
 
     return read_image(Path(cli.__file__).parent / "assets" / "photos" / name, colour=True)
 
@@ -563,8 +563,8 @@ COMPARED = ("image_match", "rubbing", "no_npr", "sfs", "fused")  # Fig. 13's col
 def head_shading(seed: int, light, size: tuple[int, int]):
     """The true head's picture under ``light`` (a direction): the ICT head of ``seed`` rendered with its
     constant albedo, so the picture is its shading alone (what a relief of one metal can show)."""
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import render_photo
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import render_photo
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
     t = render_photo(mesh, light=np.asarray(light, np.float64), shape=(size[1], size[0]))
@@ -581,7 +581,7 @@ def fine_share(heights: np.ndarray, mask: np.ndarray, sigma: float = 0.01) -> fl
     which would be difficult to manufacture" and "lacks depth")."""
     import cv2
 
-    from basrelief.training.groundtruth import _interior
+    from support.groundtruth import _interior
 
     m = _interior(mask)
     h = np.asarray(heights, np.float32)
@@ -592,7 +592,7 @@ def fine_share(heights: np.ndarray, mask: np.ndarray, sigma: float = 0.01) -> fl
 
 def appearance_lights() -> dict[str, np.ndarray]:
     """The lights the appearance is measured under, other than the design light: the six of Fig. 11."""
-    from basrelief import geometry
+    from basrelief.core import geometry
 
     return {f"az{a:+d} el{e:+d}": geometry.yale_light(a, e) for a, e in FIG11_LIGHTS}
 
@@ -605,8 +605,8 @@ def appearance(heights, mask, affine, references: dict, size, photo: np.ndarray 
     photo, image-match's own goal."""
     import cv2
 
-    from basrelief import geometry
-    from basrelief.training.groundtruth import _interior
+    from basrelief.core import geometry
+    from support.groundtruth import _interior
 
     out = {}
     normals = geometry.height_to_normals(heights)
@@ -631,8 +631,8 @@ def run_methods(size: tuple[int, int] = (701, 841), figures_dir: Path | None = N
     ICT head, the held-out expressions of one ICT head, the astronaut), the appearance of every compared
     method under lights other than the design light, and Fig. 13."""
     from basrelief.config import FaceConfig
-    from basrelief.pipeline import make_relief
-    from basrelief.training.groundtruth import truth_in_frame
+    from basrelief.relief.pipeline import make_relief
+    from support.groundtruth import truth_in_frame
 
     t0 = time.perf_counter()
     face = FaceConfig(width=size[0], height=size[1], region="face")
@@ -688,7 +688,7 @@ def replace_region(cfg, region: str):
 def figure13(store: dict, photos: dict, out: Path, width: int) -> Path:
     """The paper's Fig. 13: [5], [6], [7] (no NPR), NPR+SFS and the default side by side on the same photos,
     each in gold under the paper's light, and again under a light from the side (az +25)."""
-    from basrelief import geometry
+    from basrelief.core import geometry
 
     side = geometry.yale_light(25, 0)
     panels = []

@@ -39,9 +39,9 @@ TEMPLATES = ("similarity", "dense", "fitted")  # the mean template moved by the 
 def rendered(template: str) -> list[dict]:
     import dataclasses
 
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
-    from basrelief.frontend import face_frame, relight_to
+    from basrelief.relief.frontend import face_frame, relight_to
     from basrelief.training import mapping as T
 
     source, alignment = ("fitted", "dense") if template == "fitted" else ("template", template)
@@ -67,7 +67,7 @@ def rendered(template: str) -> list[dict]:
 
 def yale(root: Path) -> list[dict]:
     """Leave-one-light-out on the Yale person: basis fitted without the input and target photos."""
-    from basrelief import geometry
+    from basrelief.core import geometry
     from basrelief.config import RelightConfig
     from basrelief.relight.bootstrap import Bootstrap, load_yale_folder, read_yale_folder
     from basrelief.relight.quotient import fit_quotient, relight

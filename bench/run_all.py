@@ -170,7 +170,7 @@ def readme(res: dict, commands: list[str], notes: str) -> str:
     if res.get("capped_bust"):
         parts += ["## A capped, uniformed bust against ground truth", "",
                   f"Held-out ICT heads (seeds of `bench/bench_capped_bust.py`) in a procedural peaked cap, uniform "
-                  f"shoulders and collar (`render/props.py`), frontal and yaw 15, `--region bust` at "
+                  f"shoulders and collar (`tests/support/props.py`), frontal and yaw 15, `--region bust` at "
                   f"{res['capped_bust']['size']}, medians per part; see the script's docstring for the measures.", "",
                   bench_capped_bust.markdown(res["capped_bust"]["summary"]), ""]
     if res.get("fidelity"):

@@ -36,8 +36,8 @@ def _one(method: str, width: int, height: int, runs: int) -> dict:
 
     from basrelief.commands.make import EXAMPLE_PHOTO
     from basrelief.config import FaceConfig, PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
 
     image = read_image(EXAMPLE_PHOTO, colour=True)
     cfg = PipelineConfig(method=method, face=FaceConfig(width=width, height=height))

@@ -23,8 +23,9 @@ import pytest
 import tifffile
 from PIL import Image
 
-from basrelief import cli, geometry, imageio
-from basrelief.errors import BasReliefError, ConfigError, FaceNotFoundError, InputError
+from basrelief import cli
+from basrelief.core import geometry, imageio
+from basrelief.core.errors import BasReliefError, ConfigError, FaceNotFoundError, InputError
 from conftest import ASTRONAUT, CHELSEA
 
 EXE = Path(sys.executable).with_name("basrelief")
@@ -367,7 +368,7 @@ def test_a_broken_png_sidecar_is_named(tmp_path, sidecar):
                                                ("noise.png", True), ("cat.png", True)])
 def test_make_relief_raises_a_basrelief_error(corpus, name, require_face):
     from basrelief.config import PipelineConfig
-    from basrelief.pipeline import make_relief
+    from basrelief.relief.pipeline import make_relief
 
     with pytest.raises(FaceNotFoundError):
         make_relief(imageio.read_image(corpus[name], colour=True), PipelineConfig(require_face=require_face))
@@ -376,7 +377,7 @@ def test_make_relief_raises_a_basrelief_error(corpus, name, require_face):
 @pytest.mark.parametrize("array", [np.zeros((0, 0)), np.zeros(5), np.zeros((4, 4, 4)), np.zeros((0, 7, 3))],
                          ids=["0x0", "1-D", "4 channels", "0x7 RGB"])
 def test_make_relief_refuses_arrays_that_are_not_pictures(array):
-    from basrelief.pipeline import make_relief
+    from basrelief.relief.pipeline import make_relief
 
     with pytest.raises(ConfigError):
         make_relief(array)
@@ -384,7 +385,7 @@ def test_make_relief_refuses_arrays_that_are_not_pictures(array):
 
 def test_make_relief_of_the_subject_answers_every_degenerate_photo(corpus):
     from basrelief.config import PipelineConfig, replace
-    from basrelief.pipeline import make_relief
+    from basrelief.relief.pipeline import make_relief
 
     cfg = PipelineConfig()
     cfg = replace(cfg, face=replace(cfg.face, width=141, height=169))

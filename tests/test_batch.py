@@ -17,8 +17,8 @@ from basrelief.outputs import OUTPUT_NAMES
 from basrelief.batch import (DONE, Job, batch, config_hash, effective_config, file_sha256, output_names, read_inputs,
                              scan_folder)
 from basrelief.batch import BatchConfig, keep_freed_memory, run_job, task_cores
-from basrelief.concurrency import machine_cores
-from basrelief.errors import InputError
+from basrelief.core.concurrency import machine_cores
+from basrelief.core.errors import InputError
 from basrelief.options import run_config
 from conftest import ASTRONAUT
 
@@ -185,7 +185,8 @@ def test_batch_records_the_bad_photo_skips_what_is_done_and_redoes_what_changed(
 
 def _worker_state() -> dict:
     """What a worker holds after its photos: its cores, and how often its face models were loaded and reused."""
-    from basrelief import batch as batch_module, concurrency
+    from basrelief import batch as batch_module
+    from basrelief.core import concurrency
     from basrelief.face.detect import _interpreter
 
     info = _interpreter.cache_info()
@@ -211,7 +212,7 @@ def test_workers_share_the_cores_and_keep_their_models(tmp_path, cluster):
 def _imported() -> dict:
     import sys
 
-    return {m: m in sys.modules for m in ("basrelief.pipeline", "basrelief.shape", "basrelief.export")}
+    return {m: m in sys.modules for m in ("basrelief.relief.pipeline", "basrelief.shape", "basrelief.export")}
 
 
 def test_local_workers_start_with_what_a_relief_imports():

@@ -9,10 +9,10 @@ import pytest
 from PIL import Image
 
 from basrelief.config import FaceConfig, PipelineConfig
-from basrelief.errors import InputError
-from basrelief.imageio import Photo, read_image
-from basrelief.photo import in_photo_pixels, read_for_frame, reduction_allowed, search_size
-from basrelief.pipeline import make_relief
+from basrelief.core.errors import InputError
+from basrelief.core.imageio import Photo, read_image
+from basrelief.relief.photo import in_photo_pixels, read_for_frame, reduction_allowed, search_size
+from basrelief.relief.pipeline import make_relief
 from conftest import ASTRONAUT
 
 SIDE = 2560  # 6.6 MP: reduced twice for the face search; big enough to show the path, small enough for a test

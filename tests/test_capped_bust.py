@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from basrelief.config import FaceConfig, PipelineConfig
-from basrelief.pipeline import make_relief
-from basrelief.render.props import PARTS, dressed_bust
-from basrelief.training.groundtruth import (_interior, convex_share, mask_in_frame, render_bust_photo,
+from basrelief.relief.pipeline import make_relief
+from support.props import PARTS, dressed_bust
+from support.groundtruth import (_interior, convex_share, mask_in_frame, render_bust_photo,
                                             truth_in_frame)
 
 SMALL = FaceConfig(width=351, height=421)  # the default region (bust) at half the paper's frame

@@ -19,8 +19,8 @@ from basrelief.cli import main
 from basrelief.compress import adaptive_equalize, compress, linear_shape, synthetic_head
 from basrelief.compress.ahe import clip_histograms
 from basrelief.config import CompressConfig
-from basrelief.errors import ConfigError
-from basrelief.imageio import read_height, write_height_png16, write_height_tiff, write_png
+from basrelief.core.errors import ConfigError
+from basrelief.core.imageio import read_height, write_height_png16, write_height_tiff, write_png
 
 H, W = 280, 234
 

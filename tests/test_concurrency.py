@@ -8,8 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from basrelief import concurrency
-from basrelief.concurrency import beside, parts_own_the_cores, together
+from basrelief.core import concurrency
+from basrelief.core.concurrency import beside, parts_own_the_cores, together
 from conftest import ASTRONAUT
 
 
@@ -55,8 +55,8 @@ def test_the_blas_limit_is_the_last_relief_outs_to_restore():
 
 def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):
     from basrelief.config import FaceConfig, PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
 
 
     image = read_image(ASTRONAUT, colour=True)

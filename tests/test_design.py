@@ -18,10 +18,10 @@ from basrelief.config import DesignConfig, ExportConfig
 from basrelief.design import coin_layout
 from basrelief.design.lettering import font_for, pen_positions, set_line
 from basrelief.design.profile import drafted
-from basrelief.errors import ConfigError
+from basrelief.core.errors import ConfigError
 from basrelief.export import read_binary_stl, relief_solid
 from basrelief.export.formats import heightmap_mm
-from basrelief.imageio import read_height, read_image, write_png
+from basrelief.core.imageio import read_height, read_image, write_png
 
 from conftest import ASTRONAUT
 

@@ -69,7 +69,7 @@ def test_the_naive_baseline_takes_intensity_as_height(experiments):
 
 def test_appearance_scores_a_relief_against_the_heads_pictures(experiments):
     """A relief scored against its own renders is a perfect likeness; a flat one is none."""
-    from basrelief import geometry
+    from basrelief.core import geometry
 
     yy, xx = np.mgrid[0:60, 0:50].astype(np.float64)
     h = 4 * np.exp(-((xx - 25) ** 2 + (yy - 30) ** 2) / 200.0) + 0.05 * xx

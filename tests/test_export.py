@@ -11,10 +11,10 @@ import trimesh
 
 from basrelief.cli import main
 from basrelief.config import ExportConfig
-from basrelief.errors import ConfigError
+from basrelief.core.errors import ConfigError
 from basrelief.export import decimate, export_relief, rasterize_top, relief_solid, solid_checks
 from basrelief.export.formats import heightmap_mm
-from basrelief.imageio import read_height, write_height_tiff, write_png
+from basrelief.core.imageio import read_height, write_height_tiff, write_png
 
 H, W = 70, 84
 
@@ -410,8 +410,8 @@ def test_a_triangle_budget_below_the_bound_s_mesh_is_a_limit(tmp_path):
 def test_a_60_mm_plaque_of_a_real_photo_is_small_and_within_a_hundredth(tmp_path):
     """The default mesh of the bundled photo's relief at the default 60 mm: <= 0.01 mm, <= 15 MB (issue 16)."""
     from basrelief.config import PipelineConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
     from conftest import ASTRONAUT
 
     relief = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig())

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from basrelief.config import FaceConfig
-from basrelief.errors import ConfigError, FaceNotFoundError
+from basrelief.core.errors import ConfigError, FaceNotFoundError
 from basrelief.face import (CHIN, FOREHEAD, LEFT_EYE, MOUTH_LEFT, MOUTH_RIGHT, NOSE_TIP, RIGHT_EYE, align_face,
                             canonical_landmarks, canonical_mesh, dense_maps, detect_faces, eye_centres, eye_regions,
                             face_mask, find_landmarks, invert_affine, piecewise_affine_warp, rasterise_triangles,
                             similarity_from_landmarks, soft_face_mask, transform_points, warp_image)
 from basrelief.face.align import fit_similarity
-from basrelief.imageio import read_image
+from basrelief.core.imageio import read_image
 from conftest import PHOTOS
 
 SIZE = (701, 841)
@@ -271,8 +271,8 @@ def test_face_config_is_validated():
 # ------------------------------------------------------------------------------------ harder detections
 
 def _side_lit_ict(azimuth_deg, *, background, exposure=1.0):
-    from basrelief.training.groundtruth import render_photo
-    from basrelief.render.heads import ict_face
+    from support.groundtruth import render_photo
+    from basrelief.heads.models import ict_face
 
     a = np.radians(azimuth_deg)
     tp = render_photo(ict_face(), light=(np.sin(a), 0.0, np.cos(a)), ambient=0.0, background=background)

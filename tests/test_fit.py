@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 from scipy.ndimage import binary_fill_holes
 
-from basrelief import geometry
-from basrelief.errors import ConfigError
+from basrelief.core import geometry
+from basrelief.core.errors import ConfigError
 from basrelief.face.align import similarity_from_landmarks, transform_points
 from basrelief.face.landmarks import find_landmarks
-from basrelief.training.groundtruth import render_photo
-from basrelief.training.fit_truth import depth_error, face_region, truth_in_frame
+from support.groundtruth import render_photo
+from support.fit_truth import depth_error, face_region, truth_in_frame
 from basrelief.prior.fit import FitConfig, fit_face, fitted_maps, fitted_mesh
 from basrelief.prior.landmark_response import landmark_response
 from basrelief.relight.template import fitted_template_maps, landmark_vertices, template_maps
-from basrelief.render.heads import ict_expression_names, ict_face
-from basrelief.render.raster import default_framing, rasterize
+from basrelief.heads.models import ict_expression_names, ict_face
+from basrelief.heads.raster import default_framing, rasterize
 
 FRAME = (701, 841)
 EXPRESSION = {"jawOpen": 0.6, "mouthSmile_L": 0.6, "mouthSmile_R": 0.6}

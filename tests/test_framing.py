@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from basrelief.config import PipelineConfig
-from basrelief.errors import ConfigError
-from basrelief.framing import crop_relief
+from basrelief.core.errors import ConfigError
+from basrelief.relief.framing import crop_relief
 from basrelief.options import crop_box, run_config
-from basrelief.pipeline import Relief
+from basrelief.relief.pipeline import Relief
 
 
 def relief(h=40, w=30) -> Relief:
@@ -58,7 +58,7 @@ def test_size_mm_is_the_outlines_own_size():
 
 
 def test_a_crop_runs_a_frame_whose_box_is_the_working_size_at_the_asked_ratio():
-    from basrelief.framing import crop_pixels, framed_config
+    from basrelief.relief.framing import crop_pixels, framed_config
 
     cfg = PipelineConfig()
     for box in [(0.1, 0.1, 0.8, 0.8), (-0.25, -0.25, 1.5, 1.5), (0.1, 0.0, 0.8, 1.0)]:

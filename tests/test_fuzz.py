@@ -33,8 +33,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from basrelief import cli, imageio
-from basrelief.errors import BasReliefError
+from basrelief import cli
+from basrelief.core import imageio
+from basrelief.core.errors import BasReliefError
 
 # Subcommands whose run is quick on the tiny inputs below; the rest (train, serve, batch...) are parsed only.
 RUNNABLE = {"render", "from-depth", "mesh", "shape", "make"}

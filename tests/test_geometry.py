@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from basrelief import geometry as g
-from basrelief.errors import ConfigError
+from basrelief.core import geometry as g
+from basrelief.core.errors import ConfigError
 from basrelief.shape.scale import scale_to_ratio
 
 

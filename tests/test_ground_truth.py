@@ -7,10 +7,10 @@ Measured on this machine at 421x351 (scripted in this file; see each threshold's
 import numpy as np
 import pytest
 
-from basrelief import geometry as g
+from basrelief.core import geometry as g
 from basrelief.compress import compress
-from basrelief.render.heads import lee_perry_smith
-from basrelief.render.raster import rasterize
+from basrelief.heads.models import lee_perry_smith
+from basrelief.heads.raster import rasterize
 from basrelief.shape import recover
 
 
@@ -76,8 +76,8 @@ def test_single_light_sfs_is_worse_than_the_average(head_relief):
 @pytest.fixture(scope="module")
 def ict_truth():
     """A held-out ICT identity rendered as a photo, with its raw depth and its ideal (AHE) relief."""
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import render_photo
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import render_photo
 
     return render_photo(ict_face(np.random.default_rng(7001).standard_normal(100)), shape=(421, 351))
 
@@ -85,7 +85,7 @@ def ict_truth():
 def test_the_ideal_relief_keeps_the_depths_convexity_and_detail(ict_truth):
     """Sun et al.'s AHE relief of the true depth is the paper's target: the measures that compression does not
     change must score it near 1 against the raw depth, and a flipped or flat relief low."""
-    from basrelief.training.groundtruth import _interior, curvature_agreement, detail_correlation
+    from support.groundtruth import _interior, curvature_agreement, detail_correlation
 
     t = ict_truth
     m = _interior(t.mask, 3)
@@ -101,7 +101,7 @@ def test_the_ideal_relief_keeps_the_depths_convexity_and_detail(ict_truth):
 def test_masked_measures_ignore_the_field_beyond_the_mask(ict_truth):
     """The 0 off a height field's mask must not leak into its band-pass: the same heights on a raised field
     (a different off-mask value) score the same."""
-    from basrelief.training.groundtruth import _interior, band_pass, detail_correlation
+    from support.groundtruth import _interior, band_pass, detail_correlation
 
     t = ict_truth
     m = _interior(t.mask, 3)

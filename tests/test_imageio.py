@@ -8,8 +8,8 @@ import pytest
 import tifffile
 from PIL import Image
 
-from basrelief import files, geometry, imageio
-from basrelief.errors import InputError, OutputError
+from basrelief.core import files, geometry, imageio
+from basrelief.core.errors import InputError, OutputError
 from conftest import ASTRONAUT
 
 

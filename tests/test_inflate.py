@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from basrelief.errors import ConfigError
-from basrelief.prior.inflate import _distance_inside, bounded_edge, inflate, poisson_inflation
+from basrelief.core.errors import ConfigError
+from basrelief.prior.inflate import inflate, poisson_inflation
+from basrelief.shape.edge import _distance_inside, bounded_edge
 
 
 def _disc(h=300, w=300, r=110, cy=150, cx=150):
@@ -58,7 +59,7 @@ def test_bounded_edge_on_a_real_subject_mask():
     from importlib import resources
 
     from basrelief.face.segment import subject_mask
-    from basrelief.imageio import read_image
+    from basrelief.core.imageio import read_image
 
     rgb = read_image(resources.files("basrelief") / "assets" / "photos" / "astronaut.png", colour=True)
     m = subject_mask(rgb).mask
@@ -83,8 +84,8 @@ def astronaut_relief():
     is deeper, so at the same 50:1 the rim of the bust lies lower and the default bound caps it only within 3 px
     of the silhouette: no crease to see. Even this relief's crease is thin (a few pixels): a weak test."""
     from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
-    from basrelief.imageio import read_image
-    from basrelief.pipeline import make_relief
+    from basrelief.core.imageio import read_image
+    from basrelief.relief.pipeline import make_relief
     from conftest import ASTRONAUT
 
     r = make_relief(read_image(ASTRONAUT, colour=True),

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from basrelief.errors import ConfigError
-from basrelief.geometry import height_gradients, height_to_normals
+from basrelief.core.errors import ConfigError
+from basrelief.core.geometry import height_gradients, height_to_normals
 from basrelief.shape.integrate import integrate_gradients, integrate_normals
 
 

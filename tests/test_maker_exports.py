@@ -9,7 +9,7 @@ import pytest
 
 from basrelief.cli import main
 from basrelief.export import read_binary_stl
-from basrelief.imageio import read_height, read_image
+from basrelief.core.imageio import read_height, read_image
 
 from conftest import ASTRONAUT
 
@@ -84,7 +84,7 @@ def test_render_reads_a_mm_maps_scale(coin_run, tmp_path):
     heights = read_height(tmp_path / "coin.png")
     (tmp_path / "coin.json").unlink()  # the same levels as if they were pixels: what render did before
     np.save(tmp_path / "h.npy", heights)
-    from basrelief.imageio import write_height_tiff
+    from basrelief.core.imageio import write_height_tiff
     from basrelief.render.shade import render_relief
 
     write_height_tiff(tmp_path / "px.tiff", heights / np.float32(scale["mm_per_pixel"]))

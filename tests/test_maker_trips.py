@@ -20,9 +20,9 @@ from basrelief import cli
 from basrelief.face.detect import detect_faces
 from basrelief.face.landmarks import NOSE_TIP, find_landmarks
 from basrelief.face.segment import person_probability, subject_mask
-from basrelief.imageio import read_height, read_image
+from basrelief.core.imageio import read_height, read_image
 from basrelief.options import run_config
-from basrelief.pipeline import make_relief
+from basrelief.relief.pipeline import make_relief
 from conftest import ASTRONAUT
 
 SMALL = "281x337"  # a small working frame: the same code, a fifth of the pixels
@@ -200,8 +200,8 @@ def test_from_depth_writes_relief_stl_as_make_does(tmp_path, capsys):
 # ------------------------------------------------------------------------------ 14: shape from shading without a mask
 
 def test_shape_from_shading_finds_the_relief_without_a_mask(tmp_path, capsys):
-    from basrelief.geometry import unit
-    from basrelief.training.roundtrip import exact_images, held_out_relief
+    from basrelief.core.geometry import unit
+    from support.roundtrip import exact_images, held_out_relief
 
     relief, mask = held_out_relief(shape=(211, 176))  # a held-out ICT face at 50:1, the field around it
     image = exact_images(relief, [unit((0.0, 0.5, 1.0))])[0]  # the paper's light
@@ -219,7 +219,7 @@ def test_shape_from_shading_finds_the_relief_without_a_mask(tmp_path, capsys):
 # ------------------------------------------------------------------------------ 9: an upside-down photo
 
 def test_turn_matrix_follows_numpy_rot90():
-    from basrelief.pipeline import turn_matrix
+    from basrelief.relief.pipeline import turn_matrix
 
     photo = np.zeros((5, 7))
     photo[1, 4] = 1  # x 4, y 1

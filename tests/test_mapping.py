@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from basrelief.errors import ConfigError, InputError
+from basrelief.core.errors import ConfigError, InputError
 from basrelief.mapping import LIGHT_NAMES, FeatureSpec, MappingNetwork, load_default, named_light, neighbourhood_features
 from basrelief.mapping.features import fill_background
 

@@ -16,10 +16,10 @@ import json
 import numpy as np
 import pytest
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.config import FaceConfig, ImageMatchConfig, PipelineConfig, RubbingConfig, replace
-from basrelief.errors import ConfigError
-from basrelief.pipeline import make_relief
+from basrelief.core.errors import ConfigError
+from basrelief.relief.pipeline import make_relief
 from basrelief.shape import recover
 from basrelief.shape.image_match import image_match_relief, radiance
 from basrelief.shape.rubbing import rubbing_layers, rubbing_relief
@@ -45,8 +45,8 @@ def relit_likeness(relief, light) -> float:
 def ict_relief():
     """A held-out ICT head (seed 1005: neither trained nor validated on, and not tuned on) as a photo."""
     from basrelief.relight.bootstrap import smooth_random_albedo
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import render_photo
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import render_photo
 
     t = render_photo(ict_face(np.random.default_rng(1005).standard_normal(100)), light=geometry.yale_light(10, 10),
                      shape=(841, 701))
@@ -95,7 +95,7 @@ def test_an_oblique_design_light_is_matched_too():
 
 
 def test_image_match_needs_no_face():
-    from basrelief.imageio import read_image
+    from basrelief.core.imageio import read_image
     from conftest import CHELSEA
 
     r = make_relief(read_image(CHELSEA, colour=True), PipelineConfig(method="image-match",

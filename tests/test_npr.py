@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from basrelief.config import NPRConfig, replace
-from basrelief.imageio import read_image
+from basrelief.core.imageio import read_image
 from basrelief.npr.abstract import abstract_face, abstract_face_stages, match_midtone
 from basrelief.npr.flow import edge_tangent_flow
 from basrelief.npr.lines import fdog_lines

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from basrelief.config import PSConfig
-from basrelief.errors import ConfigError
-from basrelief.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, unit
+from basrelief.core.errors import ConfigError
+from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, unit
 from basrelief.shape import enhance_gradients, enhance_normals, photometric_stereo, ps_least_squares, ps_orthogonal, ps_relief, recover
 from basrelief.shape.photometric import is_orthonormal
-from basrelief.training.synthetic import face_like, sphere_cap
+from support.synthetic import face_like, sphere_cap
 
 H, W = 240, 200
 

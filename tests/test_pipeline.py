@@ -8,12 +8,12 @@ import pytest
 
 from basrelief import cli
 from basrelief.config import FaceConfig, PipelineConfig
-from basrelief.errors import FaceNotFoundError
+from basrelief.core.errors import FaceNotFoundError
 from basrelief.face.align import transform_points
-from basrelief.training.groundtruth import compare, convexity, render_photo, truth_in_frame
-from basrelief.imageio import read_height, read_image
-from basrelief.pipeline import make_relief
-from basrelief.render.heads import ict_face
+from support.groundtruth import compare, convexity, render_photo, truth_in_frame
+from basrelief.core.imageio import read_height, read_image
+from basrelief.relief.pipeline import make_relief
+from basrelief.heads.models import ict_face
 from conftest import PHOTOS
 
 SMALL = FaceConfig(width=351, height=421)  # half the paper's frame: the same method, 4x fewer pixels

@@ -8,8 +8,8 @@ import pytest
 
 from basrelief.config import FaceConfig, PipelineConfig
 from basrelief.face.align import transform_points
-from basrelief.imageio import read_image
-from basrelief.pipeline import make_relief
+from basrelief.core.imageio import read_image
+from basrelief.relief.pipeline import make_relief
 from basrelief.prior.portrait import poisson_from_gradients, portrait_depth
 from conftest import ASTRONAUT, CHELSEA
 
@@ -84,8 +84,8 @@ def test_the_bust_holds_hair_and_collar_and_meets_the_field_without_a_cliff(astr
 def test_a_held_out_head_is_raised_whole_and_convex(tmp_path):
     """ICT seed 5003 (never in training): >= 90% of the head (face, scalp, ears, neck) above the field, every
     landmark convexity check right. Measured at 351x421: 99.5% raised, 5/5 checks, curvature 74%."""
-    from basrelief.render.heads import ict_face
-    from basrelief.training.groundtruth import _interior, convexity, render_photo, truth_in_frame
+    from basrelief.heads.models import ict_face
+    from support.groundtruth import _interior, convexity, render_photo, truth_in_frame
 
     truth = render_photo(ict_face(np.random.default_rng(5003).standard_normal(100)), yaw=10.0,
                          light=(0.25, 0.35, 1.0))
@@ -104,7 +104,7 @@ def test_a_cat_is_sculpted_without_a_human_face():
     assert not r.mask[2, 2] and not r.mask[2, w - 3]  # the corners are field
     # No human template anywhere: the low frequencies are the dome of the cat's own silhouette.
     from basrelief.prior.inflate import inflate
-    from basrelief.training.groundtruth import _interior
+    from support.groundtruth import _interior
 
     inner = _interior(r.mask, 5)
     dome = inflate(r.mask, height=1.0)

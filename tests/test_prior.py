@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
-from basrelief.errors import ConfigError
-from basrelief.shape.prior import frequency_split, fuse, masked_lowpass
+from basrelief.core.errors import ConfigError
+from basrelief.prior.relief import frequency_split, fuse, masked_lowpass
 
 
 def _disc(h=160, w=140, r=62):
@@ -92,9 +92,9 @@ def test_fuse_scales_to_the_exact_ratio():
 def ict_runs():
     """One held-out ICT identity (seed 5001: not among the faces sigma was chosen on) turned 15 degrees,
     where SFS drifts most, the pipeline's sfs and fused reliefs, and the truth in the pipeline's frame."""
-    from basrelief.training.groundtruth import render_photo, truth_in_frame
-    from basrelief.pipeline import make_relief
-    from basrelief.render.heads import ict_face
+    from support.groundtruth import render_photo, truth_in_frame
+    from basrelief.relief.pipeline import make_relief
+    from basrelief.heads.models import ict_face
 
     tp = render_photo(ict_face(np.random.default_rng(5001).standard_normal(100)), yaw=15.0, light=(0.3, 0.3, 1.0))
     face = FaceConfig(region="face")  # the truth is the head's own relief
@@ -105,7 +105,7 @@ def ict_runs():
 
 
 def test_fused_relief_beats_sfs_on_a_rendered_ict_head(ict_runs):
-    from basrelief.training.groundtruth import compare
+    from support.groundtruth import compare
 
     sfs, fused, truth, tmask = ict_runs
     m = fused.mask & tmask

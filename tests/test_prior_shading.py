@@ -9,17 +9,17 @@ import cv2
 import numpy as np
 import pytest
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
-from basrelief.errors import ConfigError
+from basrelief.core.errors import ConfigError
 from basrelief.face.align import transform_points
 from basrelief.face.mask import face_mask, painted_regions
 from basrelief.face.landmarks import LEFT_BROW, LIPS, NOSE_TIP, RIGHT_BROW
-from basrelief.pipeline import make_relief
+from basrelief.relief.pipeline import make_relief
 from basrelief.prior.shading import cast_shadow, estimate_light, shading_refined_depth, shading_target
 from basrelief.relight.bootstrap import smooth_random_albedo
-from basrelief.render.heads import ict_face
-from basrelief.training.groundtruth import (curvature_agreement, detail_correlation, heights_in_frame,
+from basrelief.heads.models import ict_face
+from support.groundtruth import (curvature_agreement, detail_correlation, heights_in_frame,
                                             mask_in_frame, render_photo)
 
 FRAME = (701, 841)

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.compress import compress
 from basrelief.config import CompressConfig
-from basrelief.errors import BasReliefError, ConfigError
+from basrelief.core.errors import BasReliefError, ConfigError
 from basrelief.render.shade import render_relief
 from basrelief.shape.integrate import integrate_gradients
 from basrelief.shape.scale import scale_to_ratio

@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from basrelief import geometry
-from basrelief.errors import InputError
-from basrelief.render import heads as head
-from basrelief.render import mesh as meshes
-from basrelief.render import obj, raster
-from basrelief.render.mesh import Mesh
+from basrelief.core import geometry
+from basrelief.core.errors import InputError
+from basrelief.heads import models as head
+from basrelief.heads import mesh as meshes
+from basrelief.heads import obj, raster
+from basrelief.heads.mesh import Mesh
 
 
 def uv_sphere(radius=1.0, n_lat=96, n_lon=192) -> Mesh:

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from basrelief import geometry
+from basrelief.core import geometry
 from basrelief.config import RelightConfig
-from basrelief.errors import ConfigError, InputError
+from basrelief.core.errors import ConfigError, InputError
 from basrelief.relight import (Bootstrap, basis_from_normals, bootstrap_from_maps, fit_lambertian_basis, fit_quotient,
                                load_yale_folder, relight, relight_many)
 from basrelief.relight.bootstrap import parse_yale_name
-from basrelief.training.faces import synthetic_face_albedo, synthetic_face_height
+from support.faces import synthetic_face_albedo, synthetic_face_height
 
 SIZE = (168, 192)  # (width, height), the Yale B crop size
 A = geometry.unit((1, 1, 1))
@@ -105,7 +105,7 @@ def test_shadows_grow_the_error_but_nothing_explodes(scene):
     measured relB rrms, robust vs naive (no shadow handling): az 0: 0.002/0.002, az 50: 0.004/0.030,
     az 70: 0.012/0.219, az 85: 0.015/0.110.
     """
-    raster = pytest.importorskip("basrelief.render.raster")
+    raster = pytest.importorskip("basrelief.heads.raster")
     m, n = scene["m"], scene["n"]
     maps = raster.Maps(scene["h"], n * m[..., None], np.repeat(scene["novel"][..., None], 3, -1), m,
                        np.where(m, 0, -1).astype(np.int32), np.eye(3), 1.0, np.zeros(3))
@@ -206,8 +206,8 @@ def test_rendered_bootstrap_relights_the_template_head():
     measured at 701x841 with 8 smooth/blurred albedos: rrms 0.059 (no cast shadows), 0.177 with cast
     shadows (the relit image has none: the quotient image cannot make them). Here at 140x168.
     """
-    from basrelief.render import raster
-    from basrelief.render.heads import lee_perry_smith
+    from basrelief.heads import raster
+    from basrelief.heads.models import lee_perry_smith
 
     maps = raster.rasterize(lee_perry_smith(), np.eye(3), (168, 140))
     bs = bootstrap_from_maps(maps, 4, lights=geometry.ps_lights())

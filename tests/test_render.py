@@ -6,10 +6,10 @@ from PIL import Image
 from scipy import ndimage
 
 from basrelief import cli
-from basrelief.errors import ConfigError
-from basrelief.geometry import height_to_normals, lambert, unit
-from basrelief.geometry import LUMA
-from basrelief.imageio import write_height_tiff
+from basrelief.core.errors import ConfigError
+from basrelief.core.geometry import height_to_normals, lambert, unit
+from basrelief.core.geometry import LUMA
+from basrelief.core.imageio import write_height_tiff
 from basrelief.render.colormap import colormap, contour_lines, height_colormap
 from basrelief.render.metal import cast_shadow
 from basrelief.render.shade import render_relief

@@ -5,10 +5,10 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from basrelief.errors import FaceNotFoundError
+from basrelief.core.errors import FaceNotFoundError
 from basrelief.face import find_landmarks
 from basrelief.face.segment import person_probability, subject_mask
-from basrelief.imageio import read_image
+from basrelief.core.imageio import read_image
 
 
 def _photo(name):

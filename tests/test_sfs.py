@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from basrelief import imageio
+from basrelief.core import imageio
 from basrelief.cli import main
 from basrelief.config import SFSConfig
-from basrelief.errors import ConfigError
-from basrelief.geometry import angular_error_deg, height_to_normals, lambert, sfs_lights, unit
+from basrelief.core.errors import ConfigError
+from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, sfs_lights, unit
 from basrelief.shape import recover, sfs_average, sfs_normals, sfs_relief
-from basrelief.training.synthetic import face_like, sphere_cap
+from support.synthetic import face_like, sphere_cap
 
 H, W = 240, 200
 
@@ -114,9 +114,9 @@ def test_cli_sfs_and_ps(tmp_path, face):
 @pytest.fixture(scope="module")
 def held_out():
     from basrelief.compress import compress
-    from basrelief.render.heads import ict_face
-    from basrelief.render.raster import rasterize
-    from basrelief.training.roundtrip import exaggerate, held_out_relief
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import rasterize
+    from support.roundtrip import exaggerate, held_out_relief
 
     size = (211, 176)
     rel, m = held_out_relief(shape=size)
@@ -126,7 +126,7 @@ def held_out():
 
 
 def test_variational_sfs_from_a_prior_recovers_a_held_out_relief(held_out):
-    from basrelief.training.roundtrip import exact_images, median_normal_error
+    from support.roundtrip import exact_images, median_normal_error
 
     h, m, prior, _ = held_out
     l = unit((0.0, 0.5, 1.0))
@@ -140,7 +140,7 @@ def test_variational_sfs_from_a_prior_recovers_a_held_out_relief(held_out):
     assert np.abs((ns @ l)[m] - img[m]).max() < 1e-5  # still on the cone
     # Concave eye sockets, convex nose: the sign of the smoothed Laplacian agrees with the truth.
     import cv2
-    from basrelief.training.roundtrip import interior
+    from support.roundtrip import interior
 
     from basrelief.shape import integrate_normals
 
@@ -153,7 +153,7 @@ def test_variational_sfs_from_a_prior_recovers_a_held_out_relief(held_out):
 def test_the_refinement_at_a_reduced_resolution_keeps_its_accuracy(held_out):
     # The pipeline's frame is solved at a quarter of its size (refine_side 200 of a ~640-pixel box);
     # here the 211-pixel box at half its size: the correction is upsampled, the cones give the detail.
-    from basrelief.training.roundtrip import exact_images, median_normal_error
+    from support.roundtrip import exact_images, median_normal_error
 
     h, m, prior, _ = held_out
     l = unit((1.0, 1.0, 1.0))
@@ -171,7 +171,7 @@ def test_two_lights_from_a_prior_unknown_in_places_make_one_surface_better_than_
     # nearest known height. Were it 0 there, the cliff would set the relief's depth (measured at
     # 701x841: the face came out 3x too shallow, 7.7 degrees at 10:1).
     from basrelief.shape import ps_relief
-    from basrelief.training.roundtrip import exact_images, exaggerate, interior, median_normal_error
+    from support.roundtrip import exact_images, exaggerate, interior, median_normal_error
 
     h10, m, prior10, known = held_out
     h, prior = exaggerate(h10, m, 50.0), np.where(known, exaggerate(prior10, known, 50.0), np.nan)
@@ -213,7 +213,7 @@ def test_refine_settings_are_checked():
 def test_cli_sfs_recovers_a_held_out_relief_from_one_exact_image(tmp_path):
     """Issue 15's roundtrip through the command: a held-out ICT relief at 10:1 (so that angles mean
     something), one exact Lambertian image under the paper's light, ``basrelief shape --method sfs``."""
-    from basrelief.training.roundtrip import exact_images, exaggerate, held_out_relief, median_normal_error
+    from support.roundtrip import exact_images, exaggerate, held_out_relief, median_normal_error
 
     rel, m = held_out_relief(shape=(421, 351))
     h = exaggerate(rel, m, 10.0)

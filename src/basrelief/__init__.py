@@ -11,13 +11,13 @@ The public API::
 command line, by name). The names are imported on first use, so ``import basrelief`` stays light.
 """
 
-from .errors import BasReliefError, ConfigError, FaceNotFoundError, InputError, OutputError
+from .core.errors import BasReliefError, ConfigError, FaceNotFoundError, InputError, OutputError
 from .version import __version__
 
 _API = {
-    "make_relief": "pipeline", "Relief": "pipeline",
+    "make_relief": "relief.pipeline", "Relief": "relief.pipeline",
     "write_outputs": "outputs", "make_folder": "outputs",
-    "read_image": "imageio",
+    "read_image": "core.imageio",
     "run_config": "options", "RunConfig": "options",
     "PipelineConfig": "config", "ExportConfig": "config",
 }

@@ -56,9 +56,9 @@ from typing import Any, Callable, Mapping
 
 from .version import __version__
 from .config import check
-from .errors import BasReliefError, ConfigError, InputError, OutputError
+from .core.errors import BasReliefError, ConfigError, InputError, OutputError
 from .options import BY_NAME, FORMER, RunConfig, run_config
-from .files import atomic_path, write_json
+from .core.files import atomic_path, write_json
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".webp", ".bmp", ".pgm", ".ppm", ".pnm", ".gif")
 DONE = "done.json"  # the completion record, written last in each photo's folder
@@ -385,13 +385,13 @@ _PREPARED: int | None = None  # the cores this worker process was prepared for (
 
 def prepare_worker(cores: int) -> None:
     """Ready this process to make photo after photo: malloc as a long-running maker needs it (keep_freed_memory),
-    and its reliefs held to ``cores`` cores (:func:`basrelief.concurrency.share_cores`), so that the workers
+    and its reliefs held to ``cores`` cores (:func:`basrelief.core.concurrency.share_cores`), so that the workers
     beside it on the machine keep theirs. Done once per process (again only when ``cores`` changes); the models
     and the template's assets, loaded on first use and cached by the stages, then stay for every later task."""
     global _PREPARED
     if _PREPARED == cores:
         return
-    from .concurrency import share_cores
+    from .core.concurrency import share_cores
 
     keep_freed_memory()
     share_cores(cores)
@@ -470,7 +470,7 @@ def task_cores(client) -> dict[str, int]:
     """The cores each relief may use on each machine of the cluster: the machine's cores shared among the tasks
     its workers run at once (their threads), at least one. A LocalCluster of one worker on 2 cores gives its
     reliefs both; of two workers, one each; a worker of 8 threads on 8 cores, one per relief."""
-    from .concurrency import machine_cores
+    from .core.concurrency import machine_cores
 
     threads: dict[str, int] = {}
     for address, info in client.scheduler_info(n_workers=-1).get("workers", {}).items():
@@ -519,7 +519,7 @@ def _connect(scheduler, workers: int | None, n_jobs: int):
 # same seconds of CPU; multiprocessing's fork server imports them once and forks every worker (and any that
 # replaces a dead one) with them loaded. Only modules: nothing that starts a thread or loads a model, which a fork
 # would not carry over whole.
-WORKER_PRELOAD = ("distributed", "basrelief.batch", "basrelief.outputs", "basrelief.frontend", "basrelief.shape",
+WORKER_PRELOAD = ("distributed", "basrelief.batch", "basrelief.outputs", "basrelief.relief.frontend", "basrelief.shape",
                   "basrelief.face.align", "basrelief.face.segment", "basrelief.mapping", "basrelief.export")
 
 

@@ -35,7 +35,7 @@ import warnings
 
 from .version import __version__
 from .commands import COMMANDS, load
-from .errors import BasReliefError, ConfigError, FaceNotFoundError, InputError, OutputError
+from .core.errors import BasReliefError, ConfigError, FaceNotFoundError, InputError, OutputError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_INPUT, EXIT_NO_FACE, EXIT_OUTPUT = 0, 1, 2, 3, 4, 5
 _EXIT_FOR = ((ConfigError, EXIT_USAGE), (InputError, EXIT_INPUT), (FaceNotFoundError, EXIT_NO_FACE), (OutputError, EXIT_OUTPUT))

@@ -2,7 +2,7 @@
 
 A parameter exists here and nowhere else: the command line and the web form are built from, or
 checked against, these classes. Each class validates itself in ``__post_init__`` and raises
-:class:`~basrelief.errors.ConfigError` with a message naming the parameter.
+:class:`~basrelief.core.errors.ConfigError` with a message naming the parameter.
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import ConfigError
+from .core.errors import ConfigError
 from .variants import DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 
 # The one source of each of the paper's working constants.
 WIDTH_TO_DEPTH = 50.0  # image width : relief depth (paper section 3.4)
 FRAME_SIZE = (701, 841)  # (width, height) of the working frame, the paper's image size (section 6.5)
-MAX_PIXELS = 40_000_000  # larger photos are refused before they are decoded
+from .core.imageio import MAX_PIXELS  # noqa: F401  (the limit the doors publish)
 # The mesh's default simplification bound (mm): a hundredth of a millimetre is below what a printer's
 # layer or a cutter's step resolves, and brings a 60 mm plaque from 1.19 M triangles (59 MB) to ~51 k (2.6 MB).
 MAX_ERROR_MM = 0.01
@@ -497,7 +497,7 @@ class PipelineConfig:
     # with the roll below 0.45 beat 0.35 (tuning seeds 6101-6103: head curvature 0.857 -> 0.867, face detail
     # 0.745 -> 0.773, before bounded_edge's 1.5 px blur was put back; 0.868 and 0.768 with it)
     edge_roll: float = 12.0  # px: the relief rolls over into that ramp across this (a sigma), as a head curves
-    # away, not at a ridge (prior.inflate.bounded_edge)
+    # away, not at a ridge (shape.edge.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
     npr: NPRConfig = field(default_factory=NPRConfig)

@@ -6,7 +6,7 @@ form's fields are all built from :data:`OPTIONS`, and all of them hand what they
 ``ratio`` column of 20 and a form field ``ratio=20`` make the same relief *and* the same mesh.
 
 Values may be given as text (a command-line argument, a CSV cell, a form field) or as Python values;
-an empty or missing one takes the default. A bad value is a :class:`~basrelief.errors.ConfigError`
+an empty or missing one takes the default. A bad value is a :class:`~basrelief.core.errors.ConfigError`
 naming the option.
 """
 
@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 
 from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, WIDTH_TO_DEPTH,
                      DesignConfig, ExportConfig, FaceConfig, ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
-from .errors import ConfigError
+from .core.errors import ConfigError
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 
 RELIEF, FILES, MESH = "relief", "files", "mesh"  # the groups, as --help and the web form show them
@@ -269,7 +269,7 @@ def crop_box(text: str) -> tuple[float, float, float, float] | None:
 
 def design_lights(text: str) -> tuple[tuple[float, float, float], ...]:
     """``X,Y,Z[;X,Y,Z...]`` as unit design lights, each shining from in front (z > 0)."""
-    from .geometry import parse_vector
+    from .core.geometry import parse_vector
 
     parts = [t for t in str(text).split(";") if t.strip()]
     if not parts:

@@ -19,16 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import geometry
+from .core import geometry
 from .version import __version__
-from .files import atomic_dir, write_json
-from .framing import crop_relief, framed_config
-from .imageio import write_height_png16, write_height_tiff, write_png
+from .core.files import atomic_dir, write_json
+from .relief.framing import crop_relief, framed_config
+from .core.imageio import write_height_png16, write_height_tiff, write_png
 from .options import RunConfig
-from .photo import in_photo_pixels, read_for_frame
-from .pipeline import STAGES as PIPELINE_STAGES
-from .pipeline import Relief, make_relief
-from .stages import Progress
+from .relief.photo import in_photo_pixels, read_for_frame
+from .relief.pipeline import STAGES as PIPELINE_STAGES
+from .relief.pipeline import Relief, make_relief
+from .core.stages import Progress
 
 STAGES = (*PIPELINE_STAGES, "outputs")  # what a folder's progress reports, in order
 # Every file a run may write: a rerun into the same folder removes those of an earlier run that this one

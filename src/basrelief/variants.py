@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import geometry
+from .core import geometry
 
 
 @dataclass(frozen=True)
@@ -119,8 +119,8 @@ def network_lights() -> dict[str, np.ndarray]:
 
 
 def shape_method(name: str) -> ShapeMethod:
-    """The table's entry for ``name``; a :class:`~basrelief.errors.ConfigError` naming the choices otherwise."""
-    from .errors import ConfigError
+    """The table's entry for ``name``; a :class:`~basrelief.core.errors.ConfigError` naming the choices otherwise."""
+    from .core.errors import ConfigError
 
     try:
         return SHAPE_METHODS[name]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import ConfigError
-from ..geometry import parse_vector
+from ..core.errors import ConfigError
+from ..core.geometry import parse_vector
 
 
 def vector(text: str):
@@ -30,8 +30,8 @@ def positive_float(text: str) -> float:
 def read_mask(path, shape: tuple[int, int], of: str = "the height map"):
     """A foreground picture (white = foreground) as bool, refused unless it matches ``shape`` and has
     foreground: the one ``--mask`` reader of every command."""
-    from ..errors import InputError
-    from ..imageio import read_image
+    from ..core.errors import InputError
+    from ..core.imageio import read_image
 
     mask = read_image(path) > 0.5
     if mask.shape != tuple(shape):
@@ -44,7 +44,7 @@ def read_mask(path, shape: tuple[int, int], of: str = "the height map"):
 def check_output(path, folder: bool = True) -> None:
     """Refuse an output that cannot be written (exit 5) before the command reads its input or does any work:
     every command that writes calls this first."""
-    from ..files import check_writable
+    from ..core.files import check_writable
 
     if path is not None:
         check_writable(path, folder)

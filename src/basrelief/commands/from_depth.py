@@ -19,10 +19,10 @@ import numpy as np
 
 from ..compress import compress
 from ..config import WIDTH_TO_DEPTH, CompressConfig, PipelineConfig, to_dict
-from ..errors import InputError
-from ..files import atomic_dir, write_json
-from ..geometry import LUMA
-from ..imageio import height_format, read_height
+from ..core.errors import InputError
+from ..core.files import atomic_dir, write_json
+from ..core.geometry import LUMA
+from ..core.imageio import height_format, read_height
 from ..outputs import report, write_height_files
 from .common import add_mesh_outputs, check_output, mesh_config, positive_float, progress, read_mask, vector, write_mesh
 from . import COMMANDS
@@ -53,7 +53,7 @@ def add_arguments(p) -> None:
 
 
 def format_warnings(levels: int | None, channels: int, colour: bool) -> list[str]:
-    """What a user is told about a depth file that is no proper depth map (:func:`~basrelief.imageio.height_format`):
+    """What a user is told about a depth file that is no proper depth map (:func:`~basrelief.core.imageio.height_format`):
     too few levels for a smooth relief, or a colour photo."""
     out = []
     if levels is not None and levels <= 256:

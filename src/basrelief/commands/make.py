@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .common import add_options, check_output, options_from_args
 from . import COMMANDS
 

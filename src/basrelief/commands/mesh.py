@@ -47,7 +47,7 @@ def _stats_lines(stats: dict) -> list[str]:
 
 def run(args) -> int:
     from ..export.formats import export_relief, output_kind
-    from ..imageio import read_height
+    from ..core.imageio import read_height
     from .common import check_output, progress, read_mask
     from ..options import export_config
 

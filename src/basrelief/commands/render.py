@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import RenderConfig
-from ..errors import ConfigError
-from ..geometry import parse_vector
+from ..core.errors import ConfigError
+from ..core.geometry import parse_vector
 from .common import check_output, positive_float, progress, read_mask
 from . import COMMANDS
 
@@ -43,7 +43,7 @@ def _view(text: str) -> tuple[float, float]:
 
 
 def run(args) -> int:
-    from ..imageio import mm_per_pixel, read_height, write_png
+    from ..core.imageio import mm_per_pixel, read_height, write_png
     from ..render.colormap import height_colormap
     from ..render.shade import render_relief
 

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .common import add_options, check_output, options_from_args, progress
 from . import COMMANDS
 
@@ -45,8 +45,8 @@ def run(args) -> int:
 
     from ..design.reverse import ABOVE_EMBLEM, emblem_field
     from ..export import relief_solid
-    from ..files import atomic_dir, write_json
-    from ..imageio import read_image, write_png
+    from ..core.files import atomic_dir, write_json
+    from ..core.imageio import read_image, write_png
     from ..options import export_config
     from ..outputs import OUTPUT_NAMES, report, write_solid_files
 

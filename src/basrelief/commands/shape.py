@@ -23,10 +23,10 @@ import time
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, PipelineConfig, PSConfig, SFSConfig, to_dict
-from ..errors import ConfigError, InputError
-from ..geometry import RENDER_LIGHT, unit
-from ..files import atomic_dir, write_json
-from ..imageio import read_image
+from ..core.errors import ConfigError, InputError
+from ..core.geometry import RENDER_LIGHT, unit
+from ..core.files import atomic_dir, write_json
+from ..core.imageio import read_image
 from ..outputs import report, write_height_files
 from .common import add_mesh_outputs, check_output, mesh_config, positive_float, progress, read_mask, vector, write_mesh
 from . import COMMANDS

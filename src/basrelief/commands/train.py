@@ -7,7 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, OutputError
+from ..core.errors import ConfigError, OutputError
 from .common import progress
 from . import COMMANDS
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, CompressConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from ..shape.scale import scale_to_ratio
 from .ahe import adaptive_equalize
 from .gradient import gradient_compress

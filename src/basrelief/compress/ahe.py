@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from ..geometry import height_gradients
+from ..core.geometry import height_gradients
 
 # Weight of the foreground's global histogram in every window, relative to a full window's weight:
 # enough that a window of a few foreground pixels at the silhouette has a defined, smooth mapping,

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..config import DesignConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .borders import BORDERS
 from .layout import BASIN_SHARE, LETTER_RELIEF, CoinLayout
 from .lettering import arc_span, on_arc, set_line

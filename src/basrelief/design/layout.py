@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..config import DesignConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 LEGEND_SHARE = 0.07  # the capitals' height / the diameter (a 38.6 mm crown: 2.7 mm letters)
 BORDER_SHARE = 0.03  # the border band's width / the diameter

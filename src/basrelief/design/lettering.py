@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .profile import signed_distance
 
 DEFAULT_FONT = Path(__file__).resolve().parent.parent / "assets" / "fonts" / "Quattrocento-Regular.otf"

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .mesh import Lattice, ReliefSolid, as_trimesh, solid_checks
 
 RASTER_CHUNK = 4_000_000  # (triangle, lattice point) pairs per vectorised pass: ~0.2 GB peak

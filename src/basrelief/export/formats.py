@@ -1,7 +1,7 @@
 """Writing what a slicer, a mint or a CNC router takes: meshes, and height maps in millimetres.
 
 The one module of :mod:`basrelief.export` that touches files; every write is atomic
-(:func:`basrelief.imageio.atomic_path`). Meshes: binary STL (written here with numpy: trimesh's is
+(:func:`basrelief.core.imageio.atomic_path`). Meshes: binary STL (written here with numpy: trimesh's is
 ~5x slower on a 2M-triangle relief), OBJ, binary PLY, GLB and 3MF through trimesh. 3MF needs the
 ``lxml`` package. STL, OBJ, PLY and 3MF are in millimetres, as slicers expect; GLB is in metres, glTF's
 unit, and keeps the export frame, which is glTF's own: +Y up the picture, the relief facing +Z.
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from ..config import ExportConfig
-from ..errors import ConfigError, OutputError
-from ..files import atomic_path, write_json
-from ..imageio import write_height_png16, write_height_tiff
+from ..core.errors import ConfigError, OutputError
+from ..core.files import atomic_path, write_json
+from ..core.imageio import write_height_png16, write_height_tiff
 from .decimate import deviation, reference_top
 from .mesh import ReliefSolid, as_trimesh, relief_solid, simplified, solid_checks
 
@@ -124,7 +124,7 @@ def ordered_top(solid: ReliefSolid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def heightmap_scale(solid: ReliefSolid, z: np.ndarray) -> dict:
-    """The sidecar: ``min``/``max``/``per_level`` (what :func:`basrelief.imageio.read_height` maps
+    """The sidecar: ``min``/``max``/``per_level`` (what :func:`basrelief.core.imageio.read_height` maps
     16-bit levels back through) and the physical scale a CNC package asks for."""
     lo, hi = float(z.min()), float(z.max())
     w, h = solid.lattice.extent_mm

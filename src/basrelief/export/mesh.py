@@ -1,6 +1,6 @@
 """A height field to a closed, outward-wound solid in millimetres: relief on top, base, walls, flat bottom.
 
-The frame is the camera frame of :mod:`basrelief.geometry` turned into a workpiece lying on a table:
+The frame is the camera frame of :mod:`basrelief.core.geometry` turned into a workpiece lying on a table:
 x right, y up the picture (``y = -row``), z up out of the relief; the outline is centred on the
 origin and the bottom is the plane ``z = 0``.
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from ..config import ExportConfig
 from ..design import CoinLayout, design_heights, disc, layout_for, portrait_circle
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from . import shapes
 
 # A cell is kept when its corners are this many lattice steps inside a curved outline, so the band

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..geometry import as_height_field
+from ..core.geometry import as_height_field
 
 RIM_FLANK_STEPS = 6  # rings across the rim's inner flank: enough for the smoothstep to read as a curve
 

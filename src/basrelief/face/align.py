@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..config import FaceConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .landmarks import CHIN, FOREHEAD, NOSE_TIP, canonical_mesh, eye_centres
 
 

@@ -31,8 +31,8 @@ import cv2
 import numpy as np
 
 from ..config import FaceConfig
-from ..imageio import native_stderr_silenced
-from ..errors import ConfigError
+from ..core.imageio import native_stderr_silenced
+from ..core.errors import ConfigError
 
 INPUT_SIZE = 128  # the short-range model's input side
 KEYPOINT_NAMES = ("right_eye", "left_eye", "nose_tip", "mouth", "right_ear", "left_ear")

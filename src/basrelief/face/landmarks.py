@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from ..config import FaceConfig
-from ..errors import ConfigError, FaceNotFoundError
+from ..core.errors import ConfigError, FaceNotFoundError
 from .detect import Detection, _as_rgb_float, detect_faces, eye_roll_deg, model_path, run_model, sigmoid
 
 INPUT_SIZE = 192

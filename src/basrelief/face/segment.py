@@ -21,7 +21,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from ..errors import FaceNotFoundError
+from ..core.errors import FaceNotFoundError
 from .detect import _as_rgb_float, run_model
 from .mask import fill_holes, own_share
 

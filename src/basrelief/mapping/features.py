@@ -23,7 +23,7 @@ import threading
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 
 @dataclass(frozen=True)

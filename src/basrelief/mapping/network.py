@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, InputError
-from ..geometry import unit
+from ..core.errors import ConfigError, InputError
+from ..core.geometry import unit
 from ..variants import network_lights
 from .features import FeatureSpec, _check_inputs, features_at, prepare
 
@@ -138,7 +138,7 @@ class MappingNetwork:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the network as a compressed ``.npz`` of plain arrays (no pickles), atomically."""
-        from ..files import atomic_path
+        from ..core.files import atomic_path
 
         arrays = {f"w{i}": w for i, w in enumerate(self.weights)}
         arrays.update({f"b{i}": b for i, b in enumerate(self.biases)})

@@ -1,9 +1,9 @@
 """Shape priors, where a relief's low frequencies come from: a 3D face model fitted to this person's
-landmarks (:mod:`.fit`) and refined by the photo's own shading (:mod:`.shading`), and inflation of a
-silhouette where no face template reaches, with the bounded slope where a relief meets the flat field
-(:mod:`.inflate`)."""
+landmarks (:mod:`.fit`) and refined by the photo's own shading (:mod:`.shading`), the whole subject's depth
+(:mod:`.portrait`), inflation of a silhouette where no face template reaches (:mod:`.inflate`), and the prior as a
+relief, fused with the recovered detail (:mod:`.relief`)."""
 
 from .fit import FitConfig, FittedFace, fit_face, fitted_maps, fitted_mesh
-from .inflate import bounded_edge, inflate
+from .inflate import inflate
 
-__all__ = ["FitConfig", "FittedFace", "fit_face", "fitted_maps", "fitted_mesh", "bounded_edge", "inflate"]
+__all__ = ["FitConfig", "FittedFace", "fit_face", "fitted_maps", "fitted_mesh", "inflate"]

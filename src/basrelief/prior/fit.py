@@ -34,7 +34,7 @@ from scipy.linalg import cho_factor, cho_solve
 from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
 from ..config import FRAME_SIZE
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 N_LANDMARKS = 468
 
@@ -125,7 +125,7 @@ class FittedFace:
 
     def expression_weights(self) -> dict[str, float]:
         """The expression as ``{name: weight}`` for the blend shapes in use (weight > 0.01)."""
-        from ..render.heads import ict_expression_names
+        from ..heads.models import ict_expression_names
 
         return {n: float(v) for n, v in zip(ict_expression_names(), self.expression) if v > 0.01}
 
@@ -155,7 +155,7 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
                     learned_response: bool = False) -> _LandmarkModel:
     from ..face.landmarks import FACE_OVAL
     from ..relight.template import landmark_vertices
-    from ..render.heads import ict_model
+    from ..heads.models import ict_model
     from .landmark_response import landmark_response
 
     d = ict_model()
@@ -190,7 +190,7 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
 
 
 def yaw_of(rotation: np.ndarray) -> float:
-    """The head's yaw (radians, :func:`~basrelief.geometry.head_rotation`'s sign: the face turned to
+    """The head's yaw (radians, :func:`~basrelief.core.geometry.head_rotation`'s sign: the face turned to
     +x is positive) from a head -> camera rotation: the angle of its forward axis out of the y-z plane."""
     return float(np.arcsin(np.clip(rotation[0, 2], -1.0, 1.0)))
 
@@ -408,15 +408,15 @@ def _fit(p: np.ndarray, config: FitConfig) -> FittedFace:
 
 def fitted_mesh(fit: FittedFace, *, eyeballs: bool = True):
     """The fitted head as a :class:`~basrelief.render.head.Mesh` in the head frame (cm)."""
-    from ..render.heads import ict_face
+    from ..heads.models import ict_face
 
     return ict_face(fit.identity, fit.expression, eyeballs=eyeballs)
 
 
 def fitted_maps(fit: FittedFace, size: tuple[int, int] = FRAME_SIZE, *, eyeballs: bool = True):
-    """Raster :class:`~basrelief.render.raster.Maps` (depth, normals, mask...) of the fitted head posed as
+    """Raster :class:`~basrelief.heads.raster.Maps` (depth, normals, mask...) of the fitted head posed as
     in the image the landmarks came from (``size = (W, H)`` of that image, e.g. the working frame), so
     its projected landmarks fall on the fitted ones (``fit.landmarks``)."""
-    from ..render.raster import posed_maps
+    from ..heads.raster import posed_maps
 
     return posed_maps(fitted_mesh(fit, eyeballs=eyeballs), fit.rotation, fit.scale, fit.translation, size)

@@ -62,7 +62,7 @@ def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray,
     Parameters
     ----------
     offsets : (N, 468, 3) observed minus true landmark positions, head frame, cm
-    yaw : (N,) the cases' true yaw, degrees (:func:`~basrelief.geometry.head_rotation`'s)
+    yaw : (N,) the cases' true yaw, degrees (:func:`~basrelief.core.geometry.head_rotation`'s)
     expression : (N, 57) the cases' true expression weights
     ridge : Tikhonov weight on ``D`` (in units of cases): a blend shape seen in few cases keeps a
         small response rather than one fitted to their noise
@@ -101,7 +101,7 @@ def landmark_response() -> LandmarkResponse | None:
 
 def save_response(response: LandmarkResponse, path: str | Path = RESPONSE_FILE) -> Path:
     """Write the table (atomically); ``expression_delta`` as float16 (its values are < 2 cm: 1e-3 cm steps)."""
-    from ..files import atomic_path
+    from ..core.files import atomic_path
 
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:

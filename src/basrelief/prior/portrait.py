@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .inflate import dirichlet_laplacian, inflate
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on

@@ -45,8 +45,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import height_to_normals, lambert, unit
+from ..core.errors import ConfigError
+from ..core.geometry import height_to_normals, lambert, unit
 
 GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): detail r 0.716 at 6 px, 0.730 at
 # 8, 0.737 at 11, 0.738 at 14 (with the earlier shadow rule)

@@ -37,8 +37,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from .. import geometry
-from ..errors import ConfigError, InputError
+from ..core import geometry
+from ..core.errors import ConfigError, InputError
 
 YALE_NAME = re.compile(r"^(?P<person>.+?)_P(?P<pose>\d+)A(?P<az>[+-]\d{3})E(?P<el>[+-]\d{2})\.pgm$", re.IGNORECASE)
 
@@ -52,7 +52,7 @@ class Bootstrap:
     basis : (N, 3, H, W) float32
         ``basis[i, k]`` is object ``i`` under ``lights[k]`` (unclamped Lambertian images may be < 0).
     lights : (3, 3) float64
-        The three basis light directions as rows (unit, camera frame of :mod:`basrelief.geometry`).
+        The three basis light directions as rows (unit, camera frame of :mod:`basrelief.core.geometry`).
     mask : (H, W) bool
         The foreground of the frame: where the bootstrap objects are.
     reliable : (H, W) bool
@@ -219,7 +219,7 @@ def read_yale_folder(path: str | os.PathLike, size: tuple[int, int] | None = Non
     Returns ``{person: (images (k, H, W) float32, azimuth_elevation (k, 2), lights (k, 3))}``, persons and
     images in name order; ``size=(width, height)`` resizes every image (area interpolation).
     """
-    from ..imageio import read_image
+    from ..core.imageio import read_image
 
     root = Path(path)
     if not root.is_dir():
@@ -351,7 +351,7 @@ def _random_albedo_fields(shape: tuple[int, int], n_objects: int, seed: int) -> 
 
 
 def bootstrap_from_maps(maps, n_objects: int = 8, *, seed: int = 0, lights=None, clamp: bool = False) -> Bootstrap:
-    """A bootstrap from one rendered head (:class:`~basrelief.render.raster.Maps`): its normals with
+    """A bootstrap from one rendered head (:class:`~basrelief.heads.raster.Maps`): its normals with
     :func:`albedo_variants` of its colour map's luma."""
     mask = np.asarray(maps.mask, dtype=bool)
     albedo_rgb = np.asarray(maps.albedo, dtype=np.float32)

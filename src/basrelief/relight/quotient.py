@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .. import geometry
+from ..core import geometry
 from ..config import RelightConfig
-from ..errors import ConfigError, InputError
+from ..core.errors import ConfigError, InputError
 from .bootstrap import Bootstrap
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import FRAME_SIZE
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .bootstrap import Bootstrap, bootstrap_from_maps
 
 HEADS = ("lps", "ict")
@@ -40,7 +40,7 @@ SKIN_FILE = LANDMARK_FILE.with_name(f"ict_skin_{FRAME_SIZE[0]}x{FRAME_SIZE[1]}.n
 
 
 def _mesh(head: str):
-    from ..render.heads import ict_face, lee_perry_smith
+    from ..heads.models import ict_face, lee_perry_smith
 
     if head not in HEADS:
         raise ConfigError(f"template head must be one of {HEADS}, got {head!r}")
@@ -50,7 +50,7 @@ def _mesh(head: str):
 def find_landmark_vertices(head: str) -> np.ndarray:
     """Run the landmark model on a frontal render of ``head``; the nearest visible vertex per landmark."""
     from ..face.landmarks import find_landmarks
-    from ..render.raster import lambert_rgb, rasterize
+    from ..heads.raster import lambert_rgb, rasterize
 
     mesh = _mesh(head)
     w, h = FRAME_SIZE
@@ -114,7 +114,7 @@ def check_assets() -> list[str]:
 
 
 def _write_npz(path, arrays: dict) -> None:
-    from ..files import atomic_path
+    from ..core.files import atomic_path
 
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
@@ -129,7 +129,7 @@ def _anchors(points: np.ndarray) -> np.ndarray:
 
 def canonical_placement(mesh, vertex_of_landmark: np.ndarray, rotation: np.ndarray, size: tuple[int, int],
                         zoom: float = 1.0, face=None) -> tuple[float, np.ndarray]:
-    """Scale (pixels per mesh unit) and head-frame centre for :func:`~basrelief.render.raster.rasterize`
+    """Scale (pixels per mesh unit) and head-frame centre for :func:`~basrelief.heads.raster.rasterize`
     that put the rotated head's eye centres and nose tip where the alignment puts a photo's
     (least squares over scale and shift; ``size = (W, H)``)."""
     from ..face.align import canonical_landmarks
@@ -147,7 +147,7 @@ def canonical_placement(mesh, vertex_of_landmark: np.ndarray, rotation: np.ndarr
 
 def render_in_frame(mesh, vertex_of_landmark, size: tuple[int, int], rotation=np.eye(3), zoom: float = 1.0, face=None):
     """Rasterise ``mesh`` placed on the canonical frame (``size = (W, H)``); its landmarks projected too."""
-    from ..render.raster import rasterize
+    from ..heads.raster import rasterize
 
     w, h = size
     s, centre = canonical_placement(mesh, vertex_of_landmark, rotation, size, zoom, face)
@@ -274,8 +274,8 @@ def fitted_template_maps(fit, size: tuple[int, int] = FRAME_SIZE):
     """
     import dataclasses
 
-    from ..render.heads import ict_face
-    from ..render.raster import posed_maps
+    from ..heads.models import ict_face
+    from ..heads.raster import posed_maps
 
     w, h = (int(v) for v in size)
     texture, uv = _ict_skin_texture((w, h))

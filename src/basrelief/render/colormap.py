@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 # viridis at 0, 1/8, ..., 1 (sRGB, 0-255).
 _VIRIDIS = np.array([

@@ -8,7 +8,7 @@ Karis' 2013 analytic split-sum approximation. The moderate roughness is what mak
 freshly struck medal, rather than a mirror or plastic. ``"plain"`` is the grey Lambert picture the
 pipeline's stages are compared with.
 
-Light and view directions are in the frame of :mod:`basrelief.geometry` (x right, y up, z to the viewer).
+Light and view directions are in the frame of :mod:`basrelief.core.geometry` (x right, y up, z to the viewer).
 Everything here is a pure function of arrays; shading happens in linear light and is tone-mapped and
 sRGB-encoded only at the end.
 """
@@ -21,8 +21,8 @@ from typing import Iterable
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import RENDER_LIGHT, lambert, unit
+from ..core.errors import ConfigError
+from ..core.geometry import RENDER_LIGHT, lambert, unit
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from typing import Iterable
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import RENDER_LIGHT, as_height_field, height_to_normals
+from ..core.errors import ConfigError
+from ..core.geometry import RENDER_LIGHT, as_height_field, height_to_normals
 from .metal import DEFAULT_AMBIENT, DEFAULT_EXPOSURE, DEFAULT_INTENSITY, Material, cast_shadow, shade_normals, to_display
 from .views import oblique_view
 

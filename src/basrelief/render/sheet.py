@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 SHEET_BACKGROUND = (0.96, 0.96, 0.95)
 TEXT_COLOUR = (30, 30, 30)

@@ -15,8 +15,8 @@ from typing import Iterable
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import RENDER_LIGHT, as_height_field, height_to_normals, rot_x, rot_y
+from ..core.errors import ConfigError
+from ..core.geometry import RENDER_LIGHT, as_height_field, height_to_normals, rot_x, rot_y
 from .metal import DEFAULT_AMBIENT, DEFAULT_EXPOSURE, DEFAULT_INTENSITY, Material, cast_shadow, shade_normals, to_display
 
 DEFAULT_BACKGROUND = (0.13, 0.13, 0.14)  # sRGB: a neutral dark cloth behind the tilted relief
@@ -123,7 +123,7 @@ def oblique_view(heights: np.ndarray, mask: np.ndarray | None, yaw: float, pitch
     """Picture (H, W, 3) float32 sRGB in [0, 1] of the relief seen from ``yaw``, ``pitch`` degrees.
 
     ``light`` is fixed to the relief (its frame at yaw = pitch = 0 is the camera frame of
-    :mod:`basrelief.geometry`). Rays that miss the field show :data:`DEFAULT_BACKGROUND`; with a
+    :mod:`basrelief.core.geometry`). Rays that miss the field show :data:`DEFAULT_BACKGROUND`; with a
     ``mask`` and a ``background`` colour, the field outside the mask shows that colour instead of metal.
     ``exaggerate`` multiplies the heights, to judge the relief's shape from the side.
     ``auto_exposure`` does what a photographer would: a metal seen obliquely reflects a darker part of

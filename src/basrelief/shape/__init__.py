@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, ImageMatchConfig, PSConfig, RubbingConfig, SFSConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .enhance import enhance_gradients, enhance_normals
 from .image_match import image_match_relief
 from .rubbing import rubbing_layers, rubbing_relief

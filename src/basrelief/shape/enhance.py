@@ -14,8 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import gradients_to_normals, normals_to_gradients
+from ..core.errors import ConfigError
+from ..core.geometry import gradients_to_normals, normals_to_gradients
 
 
 def _masked_blur(a: np.ndarray, weight: np.ndarray, sigma: float) -> np.ndarray:

@@ -4,7 +4,7 @@ The relief is designed so that its diffuse shading under the given directional l
 image: not the image's grey values (an unknown albedo and light strength make those meaningless), but
 its *gradients*, which is what the eye reads. With ``R_l(h) = k (l_z - l_x p - l_y q)`` the Lambertian
 radiance of the height field under light ``l`` (``p, q`` its camera-frame slopes by the central differences
-the renderer uses, :func:`basrelief.geometry.height_gradients`; ``k = 1 / sqrt(1 + p^2 + q^2)``), the
+the renderer uses, :func:`basrelief.core.geometry.height_gradients`; ``k = 1 / sqrt(1 + p^2 + q^2)``), the
 heights minimise
 
     sum_l || grad R_l(h) - C(grad I_l) ||^2  +  mu ||h||^2  +  lam ||Lap h||^2
@@ -38,8 +38,8 @@ import scipy.fft as sfft
 from scipy.sparse.linalg import LinearOperator, cg
 
 from ..config import WIDTH_TO_DEPTH, ImageMatchConfig
-from ..errors import ConfigError
-from ..geometry import unit
+from ..core.errors import ConfigError
+from ..core.geometry import unit
 from .scale import scale_to_ratio
 
 _WORKERS = 2

@@ -25,8 +25,8 @@ import numpy as np
 import scipy.fft as sfft
 from scipy import ndimage
 
-from ..errors import ConfigError
-from ..geometry import normals_to_gradients
+from ..core.errors import ConfigError
+from ..core.geometry import normals_to_gradients
 
 _WORKERS = 2  # scipy.fft threads; the machines this runs on have few cores and many users
 
@@ -144,7 +144,7 @@ def integrate_gradients(
     Parameters
     ----------
     p, q : (H, W) arrays
-        Gradients in the conventions of :mod:`basrelief.geometry`. Values outside ``mask`` are ignored.
+        Gradients in the conventions of :mod:`basrelief.core.geometry`. Values outside ``mask`` are ignored.
     mask : (H, W) bool, optional
         Foreground. Only the edges between two foreground pixels are integrated (Neumann boundary
         on the silhouette, no bleeding). None: the whole frame, solved by one DCT pair.

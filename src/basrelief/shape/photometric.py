@@ -14,8 +14,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, PSConfig
-from ..errors import ConfigError
-from ..geometry import normals_to_gradients, ps_lights, unit
+from ..core.errors import ConfigError
+from ..core.geometry import normals_to_gradients, ps_lights, unit
 from .enhance import enhance_gradients
 from .integrate import integrate_gradients
 from .scale import scale_to_ratio

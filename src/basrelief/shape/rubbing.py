@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, RubbingConfig
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .image_match import compress_gradients
 from .integrate import integrate_gradients
 from .scale import scale_to_ratio

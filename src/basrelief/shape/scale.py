@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 
 def scale_to_ratio(h: np.ndarray, mask: np.ndarray | None = None, width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:

@@ -27,10 +27,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..concurrency import together
+from ..core.concurrency import together
 from ..config import WIDTH_TO_DEPTH, SFSConfig
-from ..errors import ConfigError
-from ..geometry import height_to_normals, normals_to_gradients, sfs_lights, unit
+from ..core.errors import ConfigError
+from ..core.geometry import height_to_normals, normals_to_gradients, sfs_lights, unit
 from .integrate import integrate_gradients, integrate_normals
 from .variational import refine_heights
 from .scale import scale_to_ratio
@@ -267,7 +267,7 @@ def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, cfg: S
     image : (H, W) float array in [0, 1]
         Brightness; ``cfg.albedo`` is the brightness of a surface facing the light.
     light : three numbers
-        Light direction in the camera frame of :mod:`basrelief.geometry`; normalised here.
+        Light direction in the camera frame of :mod:`basrelief.core.geometry`; normalised here.
     mask : (H, W) bool, optional
         Foreground. Outside it the normals are 0 and nothing outside influences the inside.
     cfg : SFSConfig

@@ -9,7 +9,7 @@ the height the unknown, so integrability holds by construction, and minimises
 
 (the data term summed over the images when there are several of one surface under several
 lights), where ``n(z)`` is the unit normal of the central-difference gradient of ``z`` (the one
-:func:`basrelief.geometry.height_to_normals` renders with), ``L`` the 5-point Laplacian (a
+:func:`basrelief.core.geometry.height_to_normals` renders with), ``L`` the 5-point Laplacian (a
 curvature penalty, which unlike a slope penalty does not flatten the relief) and ``z_prior`` the
 start. One image fixes only the slope along the light; the rest comes from the start: measured on
 held-out ICT reliefs, the data term alone, from Worthington-Hancock's surface, reaches a residual

@@ -2,7 +2,7 @@
 data of :mod:`basrelief.prior.landmark_response`, and :func:`regenerate_response`, which makes its table.
 
 For each case (an identity, an expression, a yaw) the head is rendered as a photo
-(:func:`~basrelief.training.groundtruth.render_photo`), MediaPipe's 468 landmarks are found on it, and
+(:func:`~basrelief.heads.photo.render_head_photo`), MediaPipe's 468 landmarks are found on it, and
 they are brought back into the head frame with the render's *true* pose, so that what remains is the
 landmark model's own error, landmark by landmark, in the face's canonical frame (centimetres).
 
@@ -67,20 +67,15 @@ def random_expression(rng: np.random.Generator, names: list[str]) -> np.ndarray:
 
 def observe(seed: int, expression: np.ndarray, yaw: float, size: tuple[int, int] = (512, 512)):
     """One case: ``(observed, true)`` (468, 3) each, head frame, cm (see the module docstring)."""
-    from .. import geometry
     from ..face.landmarks import find_landmarks
     from ..relight.template import landmark_vertices
-    from ..render.heads import ict_face
-    from ..render.raster import default_framing, rasterize
-    from .groundtruth import render_photo
+    from ..heads.models import ict_face
+    from ..heads.photo import render_head_photo
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), expression)
-    photo = render_photo(mesh, yaw=yaw, shape=size)
-    rot = geometry.head_rotation(yaw)
-    scale, centre = default_framing(mesh, rot, size, fill=0.75)  # as render_photo frames it
-    maps = rasterize(mesh, rot, size, scale=scale, center=centre)
+    photo, maps = render_head_photo(mesh, yaw=yaw, shape=size)
     true = mesh.vertices[landmark_vertices("ict")].astype(np.float64)
-    p = np.asarray(find_landmarks(photo.photo).points, np.float64)
+    p = np.asarray(find_landmarks(photo).points, np.float64)
     cols, rows, depth = maps.project(true)
     # The camera-frame offsets in pixels (x = col, y = -row), z less its arbitrary per-face origin.
     d = np.column_stack([p[:, 0] - cols, -(p[:, 1] - rows), p[:, 2] - depth])
@@ -92,7 +87,7 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
     """Observe every identity in ``seeds`` wearing the ``fixed`` expressions (name -> {blend shape:
     weight}) and ``n_random`` random ones (:func:`random_expression`), each at every yaw in ``yaws``
     (a negative yaw turns the head the other way)."""
-    from ..render.heads import ict_expression_names
+    from ..heads.models import ict_expression_names
 
     names = ict_expression_names()
     rng = np.random.default_rng(rng_seed)

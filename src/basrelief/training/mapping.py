@@ -25,11 +25,11 @@ from typing import Callable
 
 import numpy as np
 
-from .. import geometry
+from ..core import geometry
 from ..config import WIDTH_TO_DEPTH
-from ..errors import ConfigError
-from ..files import write_json
-from ..geometry import LUMA
+from ..core.errors import ConfigError
+from ..core.files import write_json
+from ..core.geometry import LUMA
 from ..mapping.features import FeatureSpec, features_at, prepare
 from ..mapping.network import LIGHT_NAMES, MappingNetwork, named_light
 from ..relight.template import canonical_placement, landmark_vertices
@@ -127,7 +127,7 @@ QUICK = TrainSettings(size=(141, 169), n_train_ict=2, n_val_ict=1, lps_views=1, 
 
 @functools.lru_cache(maxsize=64)
 def _mesh(head: str, seed: int, expression: str):
-    from ..render.heads import ict_face, lee_perry_smith
+    from ..heads.models import ict_face, lee_perry_smith
 
     if head == "lps":
         return lee_perry_smith()
@@ -153,7 +153,7 @@ def render_view(scene: Scene, size: tuple[int, int] = CANONICAL_SIZE) -> View:
     """Render ``scene`` in a frame of ``size = (W, H)`` and make the bas-relief of its depth."""
     from ..compress import compress
     from ..face.mask import eye_regions, face_mask
-    from ..render.raster import rasterize
+    from ..heads.raster import rasterize
 
     w, h = size
     mesh = _mesh(scene.head, scene.seed, scene.expression)
@@ -196,8 +196,8 @@ def _albedo(scene: Scene, maps, size) -> np.ndarray:
 @functools.lru_cache(maxsize=16)
 def render_lps_albedo(yaw: float, pitch: float, roll: float, zoom: float, size: tuple[int, int]) -> np.ndarray:
     """The Lee Perry-Smith colour map's luma rendered in the canonical frame at a pose (0 outside)."""
-    from ..render.heads import lee_perry_smith
-    from ..render.raster import rasterize
+    from ..heads.models import lee_perry_smith
+    from ..heads.raster import rasterize
 
     mesh = lee_perry_smith()
     rot = geometry.head_rotation(yaw, pitch, roll)
@@ -212,13 +212,13 @@ def input_images(view: View, lights: dict[str, np.ndarray]) -> tuple[dict[str, n
     The paper abstracts a render of the head under each light; here the rendered head is treated as
     the pipeline treats a photo - NPR abstraction, mid-tone matched to the bootstrap set, quotient-image
     relighting against the (dense-aligned) template to each fixed light - through the front end's
-    functions (:mod:`basrelief.frontend`), so the networks learn from exactly the kind of image they are later given, relighting
+    functions (:mod:`basrelief.relief.frontend`), so the networks learn from exactly the kind of image they are later given, relighting
     errors included.
     """
     import dataclasses
 
     from ..config import PipelineConfig
-    from ..frontend import abstract, face_frame, relight_to
+    from ..relief.frontend import abstract, face_frame, relight_to
 
     cfg = PipelineConfig(face=_face_config(view.mask.shape))
     frame = face_frame(view.points, cfg)

@@ -23,7 +23,7 @@ from fastapi.staticfiles import StaticFiles
 
 from pydantic import BaseModel, Field, create_model
 
-from ..errors import ConfigError, InputError
+from ..core.errors import ConfigError, InputError
 from ..options import DESIGN_FIELDS, FORMER, OPTIONS, RunConfig, run_config, size_defaults
 from ..outputs import STAGES
 from ..variants import OUTLINES, REGIONS, SHAPE_METHODS
@@ -485,7 +485,7 @@ def _image_type(path: Path) -> str:
 
 def _check_image(path: Path, max_pixels: int, source: str) -> None:
     """Decode the upload once, so a refusal is an immediate 413/415 with the reader's own reason."""
-    from ..imageio import read_image
+    from ..core.imageio import read_image
 
     try:
         read_image(path, colour=True, max_pixels=max_pixels)
@@ -499,7 +499,7 @@ def _convert_mesh(job: Job, path: Path) -> None:
     the same triangles, not a second build."""
     import trimesh
 
-    from ..errors import OutputError
+    from ..core.errors import OutputError
     from ..export import read_binary_stl, write_mesh
 
     stl = job.out / "relief.stl"

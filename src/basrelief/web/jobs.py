@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 
 from ..config import MAX_PIXELS, check, positive
-from ..errors import BasReliefError, FaceNotFoundError
+from ..core.errors import BasReliefError, FaceNotFoundError
 from ..options import RunConfig
 from ..outputs import STAGES
 
@@ -171,7 +171,7 @@ def mesh_summary(stats: dict | None, path: Path) -> dict | None:
 def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
     """The real work: the folder every door makes (:func:`~basrelief.outputs.make_folder`) in the job's
     ``out/``, then what the viewer and on-demand downloads need."""
-    from ..files import atomic_path
+    from ..core.files import atomic_path
     from ..outputs import make_folder
 
     spec = job.spec
@@ -197,7 +197,7 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
 def working_frame(affine: np.ndarray, run: RunConfig) -> dict:
     """The whole working frame (before the crop) and the affine from photo pixels into it: the page draws
     the photo where the relief found its subject, and moves it as the framing sliders move the crop."""
-    from ..framing import crop_pixels, framed_config
+    from ..relief.framing import crop_pixels, framed_config
 
     pipeline, size, _ = framed_config(run.pipeline, run.crop)  # the frame the method ran on, the crop's box in it
     w, h = pipeline.face.width, pipeline.face.height

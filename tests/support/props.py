@@ -1,5 +1,5 @@
 """A dressed bust with known geometry: an ICT head with a peaked cap over its scalp and a uniformed torso below
-its neck, merged into one :class:`~basrelief.render.mesh.Mesh` so that it renders as one photo with true depth.
+its neck, merged into one :class:`~basrelief.heads.mesh.Mesh` so that it renders as one photo with true depth.
 
 No bundled scan has a cap or shoulders, and a portrait photo usually has both (issue 14: "a cap and shoulders
 in a frontal portrait rise with the rest"). The props are procedural and fitted to the head they dress:
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import DEFAULT_ALBEDO, Mesh
+from basrelief.heads.mesh import DEFAULT_ALBEDO, Mesh
 
 # The parts of a dressed bust, in label order (a part map holds their index, -1 off the bust).
 PARTS = ("face", "scalp", "neck", "cap", "collar", "shoulders")
@@ -105,7 +105,7 @@ class HeadMeasures:
 def head_measures(head: Mesh) -> HeadMeasures:
     """The measures of an ICT-like head (``head.frame`` names its chin and crown vertices)."""
     if head.frame is None:
-        from ..errors import ConfigError
+        from basrelief.core.errors import ConfigError
 
         raise ConfigError(f"{head.name}: dressing a head needs its (chin, crown) frame vertices")
     v = head.vertices
@@ -377,10 +377,10 @@ def _palette(names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 
 
 def dressed_bust(identity=None, expression=None) -> DressedBust:
-    """An ICT head (:func:`~basrelief.render.heads.ict_face` of ``identity`` and ``expression``) in a peaked
+    """An ICT head (:func:`~basrelief.heads.models.ict_face` of ``identity`` and ``expression``) in a peaked
     cap and a uniform's shoulders and collar: one mesh, its head's (chin, crown) frame kept, skin, navy cap,
     black peak, dark uniform in a palette texture, and the part of every triangle."""
-    from .heads import ict_face
+    from basrelief.heads.models import ict_face
 
     head = ict_face(identity, expression)
     m = head_measures(head)
@@ -411,7 +411,7 @@ def part_map(bust: DressedBust, face_index: np.ndarray) -> np.ndarray:
 
 def bust_framing(bust: DressedBust, rotation: np.ndarray, shape: tuple[int, int], *, chest: float = 2.0,
                  fill: float = 0.96) -> tuple[float, np.ndarray]:
-    """The camera of a bust portrait, as (scale, centre) of :func:`~basrelief.render.raster.default_framing`:
+    """The camera of a bust portrait, as (scale, centre) of :func:`~basrelief.heads.raster.default_framing`:
     the part from the cap's top down to ``chest`` chin-to-crown heights below the chin fills ``fill`` of the
     frame's height, centred; the torso runs on out of the frame's bottom edge (and its sides, in a narrow
     frame), as in a photo."""

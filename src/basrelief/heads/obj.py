@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
 from .mesh import Mesh
 
 _NUMBER = re.compile(r"^[-+0-9.eE]+$")

@@ -1,8 +1,8 @@
 """Reading photographs and height maps safely; writing heights and pictures (atomically, through
-:mod:`basrelief.files`).
+:mod:`basrelief.core.files`).
 
 Everything that touches the file system for images lives here, so that the stages stay pure
-functions of arrays. Every refusal is an :class:`~basrelief.errors.InputError` naming the file.
+functions of arrays. Every refusal is an :class:`~basrelief.core.errors.InputError` naming the file.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Iterator
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
-from .config import MAX_PIXELS
+MAX_PIXELS = 40_000_000  # larger photos are refused before they are decoded
 from .errors import InputError
 from .files import as_path, atomic_path, write_json
 from .geometry import LUMA

@@ -18,9 +18,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from .config import MAX_PIXELS, PipelineConfig
-from .errors import BasReliefError
-from .imageio import Photo
+from ..config import MAX_PIXELS, PipelineConfig
+from ..core.errors import BasReliefError
+from ..core.imageio import Photo
 
 # The longer side of the copy the face is looked for on. The detectors' last resort is a pyramid of tiles down
 # to 1/8 of the longer side, each at least 128 pixels (face/detect.py): 1024 keeps every tile of it.
@@ -41,8 +41,8 @@ def search_size(size: tuple[int, int], side: int = FACE_SEARCH_SIDE) -> tuple[in
 def frame_scale(rgb: np.ndarray, cfg: PipelineConfig) -> float | None:
     """Working-frame pixels per pixel of ``rgb`` where the frame takes the face (the similarity of the face's
     landmarks to the frame's), or None when no face is found upright."""
-    from .face.align import affine_scale, similarity_from_landmarks
-    from .face.landmarks import find_landmarks
+    from ..face.align import affine_scale, similarity_from_landmarks
+    from ..face.landmarks import find_landmarks
 
     try:
         lm = find_landmarks(rgb, cfg.face_index, cfg.face)

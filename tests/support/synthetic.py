@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import FRAME_SIZE, WIDTH_TO_DEPTH
-from ..shape.scale import scale_to_ratio
+from basrelief.config import FRAME_SIZE, WIDTH_TO_DEPTH
+from basrelief.shape.scale import scale_to_ratio
 
 
 def _gauss(x, y, cx, cy, sx, sy, amp):

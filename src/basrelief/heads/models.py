@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 from .mesh import Mesh
 from .obj import load_obj
 
@@ -52,7 +52,7 @@ def lee_perry_smith() -> Mesh:
     the face, which was checked by rendering (the nose is the nearest point, the forehead on top,
     and the colour map's eyes and lips land on the geometry's).
     """
-    from ..imageio import read_image
+    from ..core.imageio import read_image
 
     m = load_obj(LPS_DIR / "LeePerrySmith.obj", name="lee-perry-smith")
     v = m.vertices - 0.5 * (m.vertices.min(axis=0) + m.vertices.max(axis=0))

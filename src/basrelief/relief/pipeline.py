@@ -10,13 +10,13 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from . import geometry
-from .concurrency import beside, parts_own_the_cores, together
-from .config import WIDTH_TO_DEPTH, PipelineConfig
-from .errors import ConfigError, FaceNotFoundError
-from .geometry import LUMA
-from .stages import Progress, StageRecorder
-from .variants import REGIONS, shape_method
+from ..core import geometry
+from ..core.concurrency import beside, parts_own_the_cores, together
+from ..config import WIDTH_TO_DEPTH, PipelineConfig
+from ..core.errors import ConfigError, FaceNotFoundError
+from ..core.geometry import LUMA
+from ..core.stages import Progress, StageRecorder
+from ..variants import REGIONS, shape_method
 
 STAGES = ("face", "subject", "align", "npr", "relight", "mapping", "shape")
 # With a prior the recovery gives only the detail (the prior's low-pass replaces its own), and conjugate gradients
@@ -78,7 +78,7 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
     """Make the bas-relief of a photograph (float in [0, 1], grey or RGB): of its face, head or bust
     (``config.face.region``), or of its main subject when it shows no face.
 
-    Raises :class:`~basrelief.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
+    Raises :class:`~basrelief.core.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
     """
     with parts_own_the_cores():
@@ -86,13 +86,13 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
 
 
 def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Progress | None) -> Relief:
-    from .face.align import align_face
-    from .face.landmarks import NOSE_TIP, find_landmarks
-    from .face.segment import subject_mask
-    from .face.mask import eye_regions
+    from ..face.align import align_face
+    from ..face.landmarks import NOSE_TIP, find_landmarks
+    from ..face.segment import subject_mask
+    from ..face.mask import eye_regions
     from .frontend import face_frame, match_tone, npr_abstraction, relief_outline, relight_to, subject_frame
-    from .mapping import map_image
-    from .shape import recover
+    from ..mapping import map_image
+    from ..shape import recover
 
     cfg = config or PipelineConfig()
     method = shape_method(cfg.method)
@@ -217,7 +217,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies, the
         # recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it, so waits for it.
         if method.prior and cfg.prior.sfs_start and method.recovery == "sfs":
-            from .shape.prior import masked_lowpass
+            from ..prior.relief import masked_lowpass
 
             prior, known = prior_made.result()
             # The start is the prior's low frequencies (its finer kinks - the compression's bins - are no
@@ -227,7 +227,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         heights = recover(list(mapped), lights, frame.mask, method.recovery, shape_cfg,
                           width_to_depth=cfg.width_to_depth, init=start)
         if method.prior:
-            from .shape.prior import fuse
+            from ..prior.relief import fuse
 
             prior, known = prior_made.result()
             heights, detail = fuse(heights, prior, frame.mask, cfg.prior, prior_mask=known,
@@ -247,13 +247,13 @@ def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tup
     """The prior relief and where it is known: the subject's depth or the fitted head's, compressed, when the
     frame has one (the fitted head first refined by the ``aligned`` photo's shading); else the template's relief
     warped onto the landmarks."""
-    from .shape.prior import prior_relief, subject_prior
+    from ..prior.relief import prior_relief, subject_prior
 
     if frame.depth is not None:
         depth = frame.depth
         if cfg.prior.photo_refined and frame_points is not None:
-            from .face.mask import painted_regions
-            from .prior.shading import shading_refined_depth
+            from ..face.mask import painted_regions
+            from ..prior.shading import shading_refined_depth
 
             # The lips' and brows' pictures are colour more than shading: there the head's own forms stay.
             skin = frame.face & ~painted_regions(frame_points, cfg.face.size)
@@ -272,9 +272,9 @@ def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouet
     background): its shading under the design lights is the photo. rubbing restores what the relief holds.
     The stage pictures stand in for the relit and relief images: the target and what the relief shows.
     """
-    from .shape import recover
-    from .shape.image_match import radiance
-    from .shape.rubbing import rubbing_layers
+    from ..shape import recover
+    from ..shape.image_match import radiance
+    from ..shape.rubbing import rubbing_layers
 
     with rec.stage("npr"):
         rec.keep("npr", aligned)  # no NPR: these methods take the photograph as it is
@@ -312,7 +312,7 @@ TURN_MARGIN = 0.15
 def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], beat: float = 0.0):
     """``(landmarks, k)`` of the face found in the photo turned ``k`` quarter turns counter-clockwise (``np.rot90``),
     the first of ``turns`` that shows one whose detection scores more than ``beat``; ``(None, 0)`` when none does."""
-    from .face.landmarks import find_landmarks
+    from ..face.landmarks import find_landmarks
 
     for k in turns:
         try:
@@ -401,7 +401,7 @@ def _below_chin_cut(frame_points: np.ndarray, region, size: tuple[int, int]) -> 
     w, h = size
     keep = np.ones((h, w), bool)
     if region.below_chin is not None:
-        from .face.landmarks import CHIN, FOREHEAD
+        from ..face.landmarks import CHIN, FOREHEAD
 
         p = np.asarray(frame_points, np.float64)
         face_px = float(np.hypot(*(p[CHIN, :2] - p[FOREHEAD, :2])))
@@ -422,7 +422,7 @@ def _subject_affine(mask: np.ndarray, size: tuple[int, int], fill: float = 0.9) 
 def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
     """The relief meeting the flat field with a bounded slope (no cliff at the silhouette: a die can strike
     it), at the exact width:depth ratio again."""
-    from .prior.inflate import bounded_edge
-    from .shape.scale import scale_to_ratio
+    from ..shape.edge import bounded_edge
+    from ..shape.scale import scale_to_ratio
 
     return scale_to_ratio(bounded_edge(heights, mask, cfg.edge_slope, roll=cfg.edge_roll), mask, cfg.width_to_depth)

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .config import FRAME_SIDE_LIMITS, replace
+from ..config import FRAME_SIDE_LIMITS, replace
 
 
 def framed_config(cfg, box: tuple[float, float, float, float] | None):
@@ -66,7 +66,7 @@ def crop_array(a: np.ndarray, px: tuple[int, int, int, int], fill=0, *, stack: b
 
 def crop_relief(relief, box: tuple[float, float, float, float] | None, ratio: float | None = None,
                 size: tuple[int, int] | None = None, warning: str | None = None):
-    """The relief (a :class:`~basrelief.pipeline.Relief`) with its frame cut to ``box``; itself when None.
+    """The relief (a :class:`~basrelief.relief.pipeline.Relief`) with its frame cut to ``box``; itself when None.
     ``ratio``, ``size`` and ``warning`` are :func:`framed_config`'s: the width : depth asked of the cut
     relief (its config then says so), its size in pixels, and a warning to join its warnings.
 

@@ -1,7 +1,7 @@
-"""A vectorised orthographic rasteriser: a :class:`~basrelief.render.mesh.Mesh` to depth, normal,
+"""A vectorised orthographic rasteriser: a :class:`~basrelief.heads.mesh.Mesh` to depth, normal,
 albedo and mask images, and Lambertian pictures of them with attached and cast shadows.
 
-Camera and image conventions are those of :mod:`basrelief.geometry`: the camera looks down -z, x is
+Camera and image conventions are those of :mod:`basrelief.core.geometry`: the camera looks down -z, x is
 ``col`` and y is ``-row``; depth is in pixel units, larger = nearer. Pixel ``(row, col)`` samples the
 point at its centre, ``x = col``, ``y = -row`` (integer coordinates).
 
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .. import geometry
+from ..core import geometry
 from ..config import FRAME_SIZE
-from ..errors import ConfigError
-from ..geometry import LUMA
+from ..core.errors import ConfigError
+from ..core.geometry import LUMA
 from .mesh import Mesh
 
 # Fraction of the frame the rotated mesh's bounding box fills by default (its longer side, in

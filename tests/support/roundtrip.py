@@ -14,10 +14,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..compress import compress
-from ..config import FRAME_SIZE, WIDTH_TO_DEPTH
-from ..geometry import angular_error_deg, height_to_normals, lambert
-from ..shape.scale import scale_to_ratio
+from basrelief.compress import compress
+from basrelief.config import FRAME_SIZE, WIDTH_TO_DEPTH
+from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert
+from basrelief.shape.scale import scale_to_ratio
 
 HELD_OUT_SEED = 5001  # mapping training draws seeds 0-23 and validates on 1000-1007: 5001 on is unseen
 ROUNDTRIP_LIGHTS = ((1.0, 1.0, 1.0), (-1.0, 1.0, 1.0), (0.0, 0.5, 1.0))
@@ -29,8 +29,8 @@ def held_out_relief(seed: int = HELD_OUT_SEED, shape: tuple[int, int] = FRAME_SI
 
     ``shape`` is (H, W). The identity is ``identity_modes`` weights drawn from N(0, 1) with ``seed``.
     """
-    from ..render.heads import ict_face
-    from ..render.raster import rasterize
+    from basrelief.heads.models import ict_face
+    from basrelief.heads.raster import rasterize
 
     w = np.random.default_rng(seed).standard_normal(identity_modes)
     maps = rasterize(ict_face(identity=w), shape=shape)

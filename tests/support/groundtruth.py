@@ -1,8 +1,8 @@
-"""Photographs with ground truth: a 3D head rendered as a photo, and the true bas-relief of that head.
+"""Measures of a relief against its ground truth: the true relief moved into the pipeline's frame, normal and
+height error, the landmark convexity checks, the sign of the smoothed Laplacian and band-passed detail.
 
-The paper judged its results by eye ("ground truth for quantitative evaluation does not exist"); a
-rendered head gives it: the relief the pipeline should make is the 3D-to-relief compression of the
-head's own depth, seen in the same pose. The tests and the quality benchmark use these functions.
+The photos with their true reliefs are rendered by :mod:`basrelief.heads.photo`; the tests and the quality
+benchmarks score what the pipeline makes of them here.
 """
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry
-from ..config import WIDTH_TO_DEPTH, CompressConfig
+from basrelief.core import geometry
+from basrelief.config import WIDTH_TO_DEPTH, CompressConfig
+from basrelief.heads.photo import render_head_photo
 
 
 @dataclass(frozen=True)
@@ -26,28 +27,15 @@ class TruthPhoto:
     depth: np.ndarray | None = None
 
 
-def render_photo(mesh, *, yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0, light=(0.0, 0.3, 1.0),
-                 ambient: float = 0.35, shape: tuple[int, int] = (512, 512), fill: float = 0.75,
-                 background: float = 0.8, cast_shadows: bool = True, width_to_depth: float = WIDTH_TO_DEPTH,
-                 framing: tuple | None = None) -> TruthPhoto:
-    """Render ``mesh`` as a photograph (its colour map, Lambert + ambient, a plain background) and
-    make its true relief: the head's depth compressed (Sun et al. AHE) to ``width_to_depth``.
+def render_photo(mesh, *, width_to_depth: float = WIDTH_TO_DEPTH, **how) -> TruthPhoto:
+    """``mesh`` rendered as a photograph (:func:`basrelief.heads.photo.render_head_photo` takes ``how``), with its
+    true relief: the head's depth compressed (Sun et al. AHE) to ``width_to_depth``."""
+    from basrelief.compress import compress
 
-    ``shape`` is (H, W); ``fill`` is how much of the frame height the head takes, like a portrait;
-    ``framing`` = (scale, centre) of :func:`~basrelief.render.raster.default_framing` fixes the camera instead
-    (one camera for several expressions of a face, so that their pixels correspond).
-    """
-    from ..compress import compress
-    from ..render.raster import default_framing, lambert_rgb, rasterize
-
-    rot = geometry.head_rotation(yaw, pitch, roll)
-    scale, centre = default_framing(mesh, rot, shape, fill=fill) if framing is None else framing
-    maps = rasterize(mesh, rot, shape, scale=scale, center=centre)
-    rgb = lambert_rgb(maps, light, ambient=ambient, cast_shadows=cast_shadows)
-    photo = np.where(maps.mask[..., None], rgb, np.float32(background)).astype(np.float32)
+    photo, maps = render_head_photo(mesh, **how)
     relief = compress(maps.depth, maps.mask, CompressConfig(), width_to_depth=width_to_depth)
     depth = np.where(maps.mask, maps.depth, 0.0).astype(np.float32)
-    return TruthPhoto(np.clip(photo, 0.0, 1.0), relief, maps.mask, depth)
+    return TruthPhoto(photo, relief, maps.mask, depth)
 
 
 def truth_in_frame(truth: TruthPhoto, affine: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +59,7 @@ def heights_in_frame(heights: np.ndarray, affine: np.ndarray, size: tuple[int, i
     slopes are kept."""
     import cv2
 
-    from ..face.align import affine_scale
+    from basrelief.face.align import affine_scale
 
     a = np.asarray(affine, np.float64)
     flags = cv2.INTER_LINEAR | (cv2.WARP_INVERSE_MAP if inverse else 0)
@@ -185,12 +173,12 @@ def detail_correlation(h, h_valid, truth, truth_valid, region, band: tuple[float
 
 def render_bust_photo(bust, *, yaw: float = 0.0, light=(0.25, 0.35, 1.0), shape: tuple[int, int] = (720, 720),
                       chest: float = 2.0) -> tuple[TruthPhoto, np.ndarray]:
-    """A dressed bust (:func:`basrelief.render.props.dressed_bust`) as a portrait photo with its truth (as
+    """A dressed bust (:func:`support.props.dressed_bust`) as a portrait photo with its truth (as
     :func:`render_photo`), framed from the cap's top to ``chest`` chin-to-crown heights below the chin
-    (:func:`~basrelief.render.props.bust_framing`; the torso runs out of the frame's bottom), and the part of
-    every pixel (:data:`~basrelief.render.props.PARTS` index, -1 off the bust) in the photo's pixels."""
-    from ..render.props import bust_framing, part_map
-    from ..render.raster import rasterize
+    (:func:`~support.props.bust_framing`; the torso runs out of the frame's bottom), and the part of
+    every pixel (:data:`~support.props.PARTS` index, -1 off the bust) in the photo's pixels."""
+    from .props import bust_framing, part_map
+    from basrelief.heads.raster import rasterize
 
     rot = geometry.head_rotation(yaw, 0.0, 0.0)
     framing = bust_framing(bust, rot, shape, chest=chest)

@@ -1,6 +1,6 @@
 """A small triangle-mesh type for rendering heads, with its vertex normals and tangent frames.
 
-The head frame is the camera frame of :mod:`basrelief.geometry` for a frontal head: x to the head's
+The head frame is the camera frame of :mod:`basrelief.core.geometry` for a frontal head: x to the head's
 left (the image's right), y up, z out of the face (towards the viewer).
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 # Skin-like grey-pink, so a constant-albedo head renders like a plaster cast with a hint of colour.
 DEFAULT_ALBEDO = (0.80, 0.74, 0.70)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..prior.fit import weighted_similarity
-from ..render.raster import posed_maps
+from basrelief.prior.fit import weighted_similarity
+from basrelief.heads.raster import posed_maps
 
 # MediaPipe's inner lip contour: an open mouth is a hole in the ICT model (no mouth interior), where a
 # render shows the inside of the head; depth there is no face's.
@@ -30,7 +30,7 @@ def truth_in_frame(mesh, photo_maps, affine: np.ndarray, size: tuple[int, int]):
 
 def face_region(points: np.ndarray, size: tuple[int, int], margin: int = 4) -> np.ndarray:
     """The face inside its landmark oval, less the open mouth, eroded by ``margin`` px: (H, W) bool."""
-    from ..face.landmarks import FACE_OVAL
+    from basrelief.face.landmarks import FACE_OVAL
 
     w, h = size
     p = np.asarray(points, np.float64)[:, :2]

@@ -26,8 +26,8 @@ import cv2
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, CompressConfig, PriorConfig
-from ..errors import ConfigError
-from .scale import scale_to_ratio
+from ..core.errors import ConfigError
+from ..shape.scale import scale_to_ratio
 
 _TINY = 1e-6
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import FRAME_SIZE
-from ..relight.bootstrap import smooth_random_albedo
+from basrelief.config import FRAME_SIZE
+from basrelief.relight.bootstrap import smooth_random_albedo
 
 
 def synthetic_face_height(size: tuple[int, int] = FRAME_SIZE, *, width: float = 0.36, height: float = 0.44,

@@ -19,10 +19,10 @@ from typing import Callable
 
 import numpy as np
 
-from . import geometry
-from .concurrency import together
-from .config import PipelineConfig
-from .relight.bootstrap import Bootstrap
+from ..core import geometry
+from ..core.concurrency import together
+from ..config import PipelineConfig
+from ..relight.bootstrap import Bootstrap
 
 DOME_HEIGHT = 0.06  # the subject dome's peak / frame width: shoulders and hair stay below the face
 
@@ -56,16 +56,16 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     working frame. With dense alignment the template is warped onto the landmarks; the face region is
     what the template covers of the face oval. With a ``subject`` silhouette (the portrait regions) the
     template is carried over all of it and the relief holds all of it."""
-    from .face.align import landmark_warp
-    from .face.mask import eye_regions, face_mask
-    from .relight.template import template_bootstrap, template_maps, warp_bootstrap
+    from ..face.align import landmark_warp
+    from ..face.mask import eye_regions, face_mask
+    from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
 
     size = cfg.face.size
     warp = None
     if cfg.prior.source == "fitted":  # this person's head, posed: no warp needed to follow the photo
-        from .prior.fit import fit_face
-        from .relight.bootstrap import bootstrap_from_maps
-        from .relight.template import fitted_template_maps
+        from ..prior.fit import fit_face
+        from ..relight.bootstrap import bootstrap_from_maps
+        from ..relight.template import fitted_template_maps
 
         maps, _ = fitted_template_maps(fit_face(frame_points), size)
         known = np.asarray(maps.mask, bool)
@@ -96,7 +96,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     normals = geometry.height_to_normals(depth)
     normals = np.where(known[..., None], template_normals, normals)
     normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-6)
-    from .relight.bootstrap import extend_bootstrap
+    from ..relight.bootstrap import extend_bootstrap
 
     bootstrap = extend_bootstrap(bootstrap, normals.astype(np.float32), subject, in_place=made_here)
     return Frame(bootstrap, subject & bootstrap.mask, face, eyes, warp, depth, subject)
@@ -106,7 +106,7 @@ def relief_outline(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.nd
     """What a relief of this face holds, without the template behind it (for the methods that take the photo
     as it is): the face oval, and with a ``subject`` silhouette (the portrait regions) all of that too.
     :func:`face_frame`'s mask, less its trimming to where the template reaches."""
-    from .face.mask import face_mask
+    from ..face.mask import face_mask
 
     face = face_mask(frame_points, cfg.face.size, cfg.face)
     return face if subject is None else np.asarray(subject, bool) | face
@@ -115,7 +115,7 @@ def relief_outline(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.nd
 def subject_frame(subject: np.ndarray, cfg: PipelineConfig) -> Frame:
     """The front end of a photo without a face: the subject's dome is the relighting template (its normals,
     with albedo variants), over the whole subject; no eyes, no warp."""
-    from .relight.bootstrap import bootstrap_from_maps
+    from ..relight.bootstrap import bootstrap_from_maps
 
     s = np.asarray(subject, bool)
     depth = _subject_depth(s, None, None, cfg)
@@ -136,7 +136,7 @@ class _DomeMaps:
 
 
 def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig) -> np.ndarray:
-    from .prior.portrait import portrait_depth
+    from ..prior.portrait import portrait_depth
 
     return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.face.width)
 
@@ -150,15 +150,15 @@ def abstract(aligned: np.ndarray, frame: Frame, cfg: PipelineConfig) -> np.ndarr
 def npr_abstraction(aligned: np.ndarray, eyes: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
     """The NPR abstraction alone (the aligned photo when ``cfg.use_npr`` is off): it needs only the eyes, not the
     template, so the pipeline makes it beside the template's fit and render."""
-    from .npr.abstract import abstract_face_stages
+    from ..npr.abstract import abstract_face_stages
 
     return abstract_face_stages(aligned, eyes, cfg.npr).final if cfg.use_npr else aligned
 
 
 def match_tone(abstracted: np.ndarray, frame: Frame) -> np.ndarray:
     """The abstraction's mid-tone matched to the relighting template's over the face."""
-    from .npr.abstract import match_midtone
-    from .relight.template import bootstrap_midtone
+    from ..npr.abstract import match_midtone
+    from ..relight.template import bootstrap_midtone
 
     return match_midtone(abstracted, bootstrap_midtone(frame.bootstrap, frame.face), frame.face)
 
@@ -166,6 +166,6 @@ def match_tone(abstracted: np.ndarray, frame: Frame) -> np.ndarray:
 def relight_to(toned: np.ndarray, frame: Frame, lights: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
     """Quotient-image relighting to the fixed ``lights`` at unit strength: (k, H, W), the light fitted on
     the face, the quotient made for everything the relief holds."""
-    from .relight.quotient import relight_many
+    from ..relight.quotient import relight_many
 
     return relight_many(toned, frame.bootstrap, lights, frame.mask, cfg.relight, strength=1.0, fit_mask=frame.face)
