@@ -76,7 +76,7 @@ def main(argv=None) -> None:
     gx, gy = np.meshgrid(solid.lattice.xs, solid.lattice.ys)
     inside = np.hypot(gx, gy) < layout.rim_inner
     points = np.column_stack([gx[inside], gy[inside]])
-    times = timed(lambda: design_heights(points, cfg.design, layout, layout.portrait, cfg.size_mm, solid.depth_mm,
+    times = timed(lambda: design_heights(points, cfg.design, layout, layout.portrait, cfg.across_mm, solid.depth_mm,
                                          solid.lattice.spacing), args.runs)
     rows.append(stagejson.row("design_heights alone", times, f"{len(points)} points"))
     print(f"{'design_heights alone (' + str(len(points)) + ' points)':<46} {statistics.median(times):7.3f} s")

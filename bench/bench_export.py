@@ -88,7 +88,7 @@ def main(argv=None) -> None:
         _row("  watertight + winding check (solid_checks)", times,
              f"watertight={checks['watertight']}, volume {checks['volume_mm3']:.0f} mm^3")
 
-    coin = relief_solid(h, mask, ExportConfig(shape="coin", diameter_mm=38.6))
+    coin = relief_solid(h, mask, ExportConfig(shape="coin", size_mm=38.6))
     times, ref = timed(lambda: reference_top(coin), args.repeat)
     _row("coin 38.6 mm: reference top on its grid (reference_top)", times,
          f"{len(coin.mesh.faces):,} triangles, grid {coin.lattice.cols}x{coin.lattice.rows}")

@@ -146,7 +146,7 @@ def test_the_bust_ends_in_a_curve_not_the_frames_straight_edge():
     # the truncation is a circle's arc: its middle is the lowest, its ends far higher, and no straight run
     assert middle - lowest[[5, -6]].max() > 0.15 * len(cols)
     # and the field below it (between the bust and the rim) is bare all the way round: no strip cut by the frame
-    rim_inner = ExportConfig().diameter_mm / 2 - RIM
+    rim_inner = ExportConfig(shape="coin").across_mm / 2 - RIM
     rr, cc = np.meshgrid(solid.lattice.ys, solid.lattice.xs, indexing="ij")
     ring = (np.hypot(rr, cc) > rim_inner - 0.45) & (np.hypot(rr, cc) < rim_inner - 0.1)
     assert z[ring].max() < 1e-9
@@ -182,7 +182,7 @@ def test_the_draft_profile_leans_back_by_the_angle_asked():
                                                    "LIBERTY 2026")), ["degrees", "shorten"]),
     (dict(shape="coin", design=DesignConfig(legend="GRACE HOPPER" * 3, legend_bottom="1906 1992" * 3)),
      ["degrees of the ring"]),
-    (dict(shape="coin", diameter_mm=12.0, design=DesignConfig(legend="A", legend_mm=3.0)), ["portrait", "legend_mm"]),
+    (dict(shape="coin", size_mm=12.0, design=DesignConfig(legend="A", legend_mm=3.0)), ["portrait", "legend_mm"]),
 ])
 def test_a_design_that_cannot_be_struck_is_refused_with_its_reason(cfg, words):
     with pytest.raises(ConfigError) as exc:

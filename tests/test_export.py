@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from basrelief.cli import main
-from basrelief.config import ExportConfig
+from basrelief.config import MARGIN_MM, ExportConfig
 from basrelief.core.errors import ConfigError
 from basrelief.export import decimate, export_relief, rasterize_top, relief_solid, solid_checks
 from basrelief.export.formats import heightmap_mm
@@ -35,10 +35,10 @@ SHAPES = ("rectangle", "ellipse", "coin")
 
 def _expected_extents(cfg: ExportConfig, shape=(H, W)) -> np.ndarray:
     if cfg.shape == "coin":
-        rim = cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm
-        return np.array([cfg.diameter_mm, cfg.diameter_mm, cfg.base_mm + max(cfg.relief_depth_mm, rim)])
-    s = cfg.width_mm / (shape[1] - 1)
-    return np.array([cfg.width_mm, (shape[0] - 1) * s, cfg.base_mm + cfg.relief_depth_mm])
+        rim = cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm()
+        return np.array([cfg.across_mm, cfg.across_mm, cfg.base_mm + max(cfg.relief_depth_mm(), rim)])
+    s = cfg.across_mm / (shape[1] - 1)
+    return np.array([cfg.across_mm, (shape[0] - 1) * s, cfg.base_mm + cfg.relief_depth_mm()])
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -61,8 +61,8 @@ def test_solids_are_closed_outward_and_the_requested_size(shape, die, use_mask):
 
 
 def test_depth_defaults_to_the_papers_50_to_1_and_can_be_given():
-    for cfg, depth in [(ExportConfig(width_mm=80.0), 80 / 50), (ExportConfig(width_mm=80.0, depth_mm=0.6), 0.6),
-                       (ExportConfig(shape="coin", diameter_mm=30.0, rim_height_mm=0.7), 30 / 50)]:
+    for cfg, depth in [(ExportConfig(size_mm=80.0), 80 / 50), (ExportConfig(size_mm=80.0, depth_mm=0.6), 0.6),
+                       (ExportConfig(shape="coin", size_mm=30.0, rim_height_mm=0.7), 30 / 50)]:
         solid = relief_solid(HEIGHTS, MASK, cfg)
         z = heightmap_mm(solid)
         assert solid.depth_mm == pytest.approx(depth)
@@ -71,7 +71,7 @@ def test_depth_defaults_to_the_papers_50_to_1_and_can_be_given():
 
 def test_a_coins_relief_stays_below_a_low_rim():
     """A rim lower than the relief's depth lowers the relief: nothing stands above the rim, so coins stack."""
-    solid = relief_solid(HEIGHTS, MASK, ExportConfig(shape="coin", diameter_mm=30.0, rim_height_mm=0.1))
+    solid = relief_solid(HEIGHTS, MASK, ExportConfig(shape="coin", size_mm=30.0, rim_height_mm=0.1))
     assert solid.depth_mm == pytest.approx(0.1)
     assert solid.clearance_mm == pytest.approx(0.0, abs=1e-9)
     assert heightmap_mm(solid).max() == pytest.approx(0.1, abs=1e-9)
@@ -107,7 +107,7 @@ def test_the_die_is_the_mirrored_incuse_relief(shape):
     assert np.nanmin(zd) == pytest.approx(die.base_mm, abs=1e-9)  # cut down to the base, no deeper
     if shape == "coin":  # the rim became a groove of the rim's height
         r = np.hypot(*np.meshgrid(die.lattice.xs, die.lattice.ys))
-        groove = (r > cfg.diameter_mm / 2 - cfg.rim_width_mm / 2) & (r < cfg.diameter_mm / 2 - 0.05)
+        groove = (r > cfg.across_mm / 2 - cfg.rim_width_mm / 2) & (r < cfg.across_mm / 2 - 0.05)
         np.testing.assert_allclose(zd[groove], die.top_mm - 1.0, atol=1e-9)
 
 
@@ -116,12 +116,12 @@ def test_coin_field_is_flat_inside_the_rim_and_the_face_fits_inside_it():
     solid = relief_solid(HEIGHTS, MASK, cfg)
     z = rasterize_top(solid.mesh.vertices, solid.mesh.faces, solid.lattice)
     r = np.hypot(*np.meshgrid(solid.lattice.xs, solid.lattice.ys))
-    inner = cfg.diameter_mm / 2 - cfg.rim_width_mm
-    field = (r > inner - cfg.margin_mm) & (r < inner)  # the margin: between the foreground and the rim
+    inner = cfg.across_mm / 2 - cfg.rim_width_mm
+    field = (r > inner - MARGIN_MM) & (r < inner)  # the margin: between the foreground and the rim
     np.testing.assert_allclose(z[field], cfg.base_mm, atol=1e-9)
     relief = z[r < inner] - cfg.base_mm
-    assert relief.max() == pytest.approx(cfg.relief_depth_mm, abs=1e-9)
-    rim_top = (r > inner + 0.9) & (r < cfg.diameter_mm / 2 - 0.05)  # past the rim's flank
+    assert relief.max() == pytest.approx(cfg.relief_depth_mm(), abs=1e-9)
+    rim_top = (r > inner + 0.9) & (r < cfg.across_mm / 2 - 0.05)  # past the rim's flank
     np.testing.assert_allclose(z[rim_top], cfg.base_mm + 0.9, atol=1e-9)
 
 
@@ -133,7 +133,7 @@ def test_mask_silhouette_is_blended_into_the_field():
     mask[10:50, 10:50] = True
     steps = {}
     for blend in (0.0, 3.0):
-        solid = relief_solid(h, mask, ExportConfig(width_mm=59.0, depth_mm=1.0, blend_mm=blend))
+        solid = relief_solid(h, mask, ExportConfig(size_mm=59.0, depth_mm=1.0, blend_mm=blend))
         z = heightmap_mm(solid)
         steps[blend] = float(np.abs(np.diff(z, axis=1)).max())
         assert np.all(z[~mask] == 0.0)
@@ -142,7 +142,7 @@ def test_mask_silhouette_is_blended_into_the_field():
 
 
 def test_the_rasterised_top_is_the_height_field_at_the_grid_points():
-    cfg = ExportConfig(width_mm=41.5, depth_mm=0.75)
+    cfg = ExportConfig(size_mm=41.5, depth_mm=0.75)
     solid = relief_solid(HEIGHTS, None, cfg)
     z = rasterize_top(solid.mesh.vertices, solid.mesh.faces, solid.lattice)
     h = HEIGHTS.astype(np.float64)
@@ -198,11 +198,11 @@ def test_decimation_to_a_triangle_budget():
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    ({"shape": "coin", "diameter_mm": -5}, ["diameter_mm", "-5"]),
+    ({"shape": "coin", "size_mm": -5}, ["size_mm", "-5"]),
     ({"depth_mm": 0}, ["depth_mm", "positive", "0"]),
     ({"base_mm": 0.0}, ["base_mm"]),
     ({"shape": "hexagon"}, ["shape", "hexagon"]),
-    ({"shape": "coin", "diameter_mm": 3.0, "rim_mm": 1.5}, ["no room", "rim"]),
+    ({"shape": "coin", "size_mm": 3.0, "rim_mm": 1.5}, ["no room", "rim"]),
     ({"triangles": 10}, ["triangles", "100"]),
     ({"max_error_mm": -1.0}, ["max_error_mm"]),
 ])
@@ -230,7 +230,7 @@ def test_height_maps_round_trip_within_one_grey_level(tmp_path):
     scale = json.loads((tmp_path / "coin.json").read_text())
     assert scale["units"] == "mm" and scale["mm_per_pixel"] == pytest.approx(solid.lattice.spacing)
     assert scale["mm_per_level"] == pytest.approx(z.max() / 65535)
-    assert scale["width_mm"] >= cfg.diameter_mm and scale["depth_mm"] == pytest.approx(cfg.relief_depth_mm)
+    assert scale["width_mm"] >= cfg.across_mm and scale["depth_mm"] == pytest.approx(cfg.relief_depth_mm())
     back = read_height(tmp_path / "coin.png")
     assert back.shape == z.shape
     assert np.abs(back - z).max() <= scale["mm_per_level"] * 0.5 + 1e-6  # rounding: half a level (+ float32)
@@ -295,7 +295,7 @@ def test_cli_refuses_an_unknown_format(height_file, tmp_path, capsys):
 def test_ellipse_on_odd_and_even_grids_is_closed_and_exact(size):
     """Odd grids put lattice vertices on the axes (the extremes are projections); even ones need them added."""
     h, _ = _field(*size)
-    cfg = ExportConfig(shape="ellipse", width_mm=33.0)
+    cfg = ExportConfig(shape="ellipse", size_mm=33.0)
     mesh = relief_solid(h, None, cfg).mesh
     assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
     np.testing.assert_allclose(mesh.extents, _expected_extents(cfg, size), atol=1e-6)
@@ -313,13 +313,13 @@ def test_the_cheap_reference_top_equals_rasterising_the_whole_solid(shape):
 
 
 def test_grid_mm_resamples_and_too_coarse_a_grid_is_refused():
-    cfg = ExportConfig(shape="ellipse", width_mm=50.0, grid_mm=1.25)
-    solid = relief_solid(HEIGHTS, MASK, cfg)
+    cfg = ExportConfig(shape="ellipse", size_mm=50.0)
+    solid = relief_solid(HEIGHTS, MASK, cfg, grid_mm=1.25)
     assert solid.lattice.spacing == pytest.approx(1.25) and solid.lattice.cols == 41
     assert solid.mesh.is_watertight and solid.mesh.extents[0] == pytest.approx(50.0, abs=1e-6)
-    assert heightmap_mm(solid).max() == pytest.approx(cfg.relief_depth_mm, abs=1e-9)
+    assert heightmap_mm(solid).max() == pytest.approx(cfg.relief_depth_mm(), abs=1e-9)
     with pytest.raises(ConfigError, match="too small.*grid_mm"):
-        relief_solid(HEIGHTS, MASK, ExportConfig(shape="coin", grid_mm=12.0))
+        relief_solid(HEIGHTS, MASK, ExportConfig(shape="coin"), grid_mm=12.0)
     with pytest.raises(ConfigError, match="foreground is too small"):  # a 2x2 coin: one pixel is ~17 mm
         relief_solid(np.zeros((2, 2), np.float32), None, ExportConfig(shape="coin"))
 

@@ -47,11 +47,13 @@ def test_crop_text_is_checked():
 
 
 def test_size_mm_is_the_outlines_own_size():
-    assert run_config({"size_mm": 80}).export.width_mm == 80
+    assert run_config({"size_mm": 80}).export.across_mm == 80
     coin = run_config({"shape": "coin", "size_mm": 30}).export
-    assert coin.diameter_mm == 30 and coin.size_mm == 30
-    assert run_config({"shape": "coin", "size_mm": 30, "diameter_mm": 30}).export.diameter_mm == 30
-    with pytest.raises(ConfigError, match="disagree"):
+    assert coin.across_mm == 30 and coin.size_mm == 30
+    assert run_config({"shape": "coin"}).export.across_mm == 38.6 and run_config({}).export.across_mm == 60
+    assert run_config({"shape": "coin", "diameter_mm": 30}).export.across_mm == 30  # the former names still work
+    assert run_config({"width_mm": 50}).export.across_mm == 50
+    with pytest.raises(ConfigError, match="former name"):
         run_config({"shape": "coin", "size_mm": 30, "diameter_mm": 25})
     with pytest.raises(ConfigError, match="size_mm must be positive"):
         run_config({"size_mm": -1})

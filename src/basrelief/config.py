@@ -377,7 +377,6 @@ class DesignConfig:
     border: str = "none"  # beads, denticles or a line inside the rim
     field: str = "flat"  # flat, or basin: dished, lowest at the centre, as mints strike large coins
     inscription: tuple[str, ...] = ()  # lines set straight in the portrait's place (a reverse: ONE DOLLAR, 2026)
-    inscription_at: float = 0.0  # the inscription's middle, in radii of the portrait's disc above the centre
 
     def __post_init__(self):
         check(self.legend_style in LEGEND_STYLES,
@@ -389,7 +388,6 @@ class DesignConfig:
         for text in (self.legend, self.legend_bottom, *self.inscription):
             check(isinstance(text, str) and "\n" not in text, f"a legend or inscription must be one line of text, "
                                                                f"got {text!r}")
-        check(-1 < self.inscription_at < 1, f"inscription_at must be within the disc (-1, 1), got {self.inscription_at}")
 
     @property
     def legends(self) -> bool:
@@ -406,21 +404,28 @@ class DesignConfig:
         return not self.coin_only and not any(t.strip() for t in self.inscription)
 
 
+SIZE_MM = {"rectangle": 60.0, "ellipse": 60.0, "coin": 38.6}  # each outline's size when none is asked (a coin: a
+# silver dollar's 38.6 mm)
+MARGIN_MM = 0.5  # the gap a plain coin leaves between the portrait and its rim, or a framed plaque inside its frame
+GRID_CELLS = 8192  # the finest top grid across a solid: finer is gigabytes of triangles, not a finer coin
+
+
 @dataclass(frozen=True)
 class ExportConfig:
-    """Height field to a solid for a mint, a CNC router or a slicer (sizes in millimetres)."""
+    """Height field to a solid for a mint, a CNC router or a slicer (sizes in millimetres).
+
+    The relief's depth follows the run's width : depth ratio (:attr:`PipelineConfig.width_to_depth`, or ``basrelief
+    mesh --ratio``), given to :func:`basrelief.export.relief_solid` beside this config, unless ``depth_mm`` is set.
+    """
 
     shape: str = "rectangle"  # an outline of basrelief.variants.OUTLINES: rectangle, ellipse (medal, cameo), coin
-    width_mm: float = 60.0  # rectangle/ellipse: width; the height follows the height field's aspect
-    diameter_mm: float = 38.6  # coin: outer diameter
-    depth_mm: float | None = None  # highest relief above the field; None: width (or diameter) / width_to_depth
-    width_to_depth: float = WIDTH_TO_DEPTH  # the paper's 50:1; a run sets it to its relief's ratio
+    size_mm: float | None = None  # a rectangle's or an ellipse's width (its height follows the relief's aspect), a
+    # coin's diameter; None: SIZE_MM's for the outline
+    depth_mm: float | None = None  # highest relief above the field; None: the size / the run's width : depth ratio
     base_mm: float = 2.0  # solid below the field
     rim_mm: float | None = None  # the rim's width: a coin's (None: COIN_RIM_MM), a plaque's raised frame (None: none)
-    rim_height_mm: float | None = None  # coin: rim above the field; None: the relief depth (protects it)
-    margin_mm: float = 0.5  # coin: gap between the relief's foreground and the rim
+    rim_height_mm: float | None = None  # rim above the field; None: the relief depth (protects it)
     blend_mm: float = 0.5  # heights fade to the field over this distance inside the mask's silhouette (0: a step)
-    grid_mm: float | None = None  # top-surface grid spacing; None: one height-field pixel
     die: bool = False  # the mirrored, incuse negative for striking
     # the top simplified while no grid point moves more than this (mm); 0 or None: every grid triangle
     max_error_mm: float | None = MAX_ERROR_MM
@@ -429,30 +434,23 @@ class ExportConfig:
 
     def __post_init__(self):
         check(self.shape in OUTLINES, f"shape must be one of {', '.join(OUTLINES)}, got {self.shape!r}")
-        for name in ("width_mm", "diameter_mm", "width_to_depth", "base_mm"):
-            v = getattr(self, name)
-            check(v > 0 and v < 1e6, f"{name} must be positive (and finite), got {v}")
-        for name in ("depth_mm", "rim_height_mm", "grid_mm", "rim_mm"):
+        check(self.base_mm > 0 and self.base_mm < 1e6, f"base_mm must be positive (and finite), got {self.base_mm}")
+        for name in ("size_mm", "depth_mm", "rim_height_mm", "rim_mm"):
             v = getattr(self, name)
             check(v is None or (v > 0 and v < 1e6), f"{name} must be positive (and finite), got {v}")
         v = self.max_error_mm
         check(v is None or (v >= 0 and v < 1e6), f"max_error_mm must be 0 (no simplification) or positive, got {v}")
-        check(self.margin_mm >= 0 and self.blend_mm >= 0,
-               f"margin_mm and blend_mm must be >= 0, got {self.margin_mm} and {self.blend_mm}")
+        check(self.blend_mm >= 0, f"blend_mm must be >= 0, got {self.blend_mm}")
         check(self.triangles is None or int(self.triangles) >= 100,
                f"triangles must be at least 100, got {self.triangles}")
         check(isinstance(self.die, bool), f"die must be true or false, got {self.die!r}")
-        if self.grid_mm is not None:  # a grid finer than this is gigabytes of triangles, not a finer coin
-            side = self.size_mm / self.grid_mm
-            check(side <= 8192, f"grid_mm {self.grid_mm} gives {side:.0f} grid cells across {self.size_mm} mm; "
-                                 f"the finest allowed is {self.size_mm / 8192:.4g} mm (8192 cells)")
         check(self.shape == "coin" or not self.design.coin_only,
               f"legends, borders and a basin field are set inside a coin's rim; a {self.shape} has none "
               "(use shape coin)")
         if self.shape == "coin":
-            check(self.diameter_mm / 2 - self.rim_width_mm - self.margin_mm > 0,
-                   f"a {self.diameter_mm} mm coin leaves no room inside a {self.rim_width_mm} mm rim "
-                   f"and a {self.margin_mm} mm margin")
+            check(self.across_mm / 2 - self.rim_width_mm - MARGIN_MM > 0,
+                   f"a {self.across_mm:g} mm coin leaves no room inside a {self.rim_width_mm:g} mm rim "
+                   f"and a {MARGIN_MM:g} mm margin")
 
     @property
     def rim_width_mm(self) -> float:
@@ -462,13 +460,13 @@ class ExportConfig:
         return COIN_RIM_MM if self.shape == "coin" else 0.0
 
     @property
-    def size_mm(self) -> float:
-        """The width the depth ratio refers to: the coin's diameter, else the width."""
-        return self.diameter_mm if self.shape == "coin" else self.width_mm
+    def across_mm(self) -> float:
+        """The solid's size across, which the depth ratio refers to: a coin's diameter, else the width."""
+        return self.size_mm if self.size_mm is not None else SIZE_MM[self.shape]
 
-    @property
-    def relief_depth_mm(self) -> float:
-        return self.depth_mm if self.depth_mm is not None else self.size_mm / self.width_to_depth
+    def relief_depth_mm(self, width_to_depth: float = WIDTH_TO_DEPTH) -> float:
+        """The relief's highest point above the field: ``depth_mm``, else the size across / ``width_to_depth``."""
+        return self.depth_mm if self.depth_mm is not None else self.across_mm / width_to_depth
 
 
 def replace(cfg, **changes):
@@ -492,6 +490,8 @@ class PipelineConfig:
     # warped onto all 468 landmarks of the photo
     face_index: str | int = "largest"  # which face when there are several: "largest" or an index, largest first
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
+    crop: tuple[float, float, float, float] | None = None  # the part of the working frame the relief holds, x, y, w, h
+    # as fractions of it (relief/framing.py); None: all of it
     edge_slope: float = 0.45  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
     # 24 degrees at 50:1. 0.25 capped the jaw and cheeks too (held-out busts: face curvature 0.838 -> 0.904), and
     # with the roll below 0.45 beat 0.35 (tuning seeds 6101-6103: head curvature 0.857 -> 0.867, face detail

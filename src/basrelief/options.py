@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import math
 from typing import Any, Callable, Mapping
 
-from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, WIDTH_TO_DEPTH,
+from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, SIZE_MM, WIDTH_TO_DEPTH,
                      DesignConfig, ExportConfig, FaceConfig, ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
 from .core.errors import ConfigError
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
@@ -84,8 +84,7 @@ def _export_option(name: str, help: str, metavar: str = "MM", kind: type = float
 
 def size_defaults() -> dict[str, float]:
     """size_mm's default for each outline: the coin's diameter, else the width."""
-    d = {f.name: f.default for f in dataclasses.fields(ExportConfig)}
-    return {name: d["diameter_mm"] if name == "coin" else d["width_mm"] for name in OUTLINES}
+    return {name: SIZE_MM[name] for name in OUTLINES}
 
 
 OPTIONS: tuple[Option, ...] = (
@@ -122,18 +121,14 @@ OPTIONS: tuple[Option, ...] = (
     Option("size_mm", float, None, "the solid's size in mm: a rectangle's or an ellipse's width (its height follows "
            "the relief's aspect), a coin's diameter (default: {rectangle:g} mm for a rectangle or an ellipse, "
            "{coin:g} mm for a coin)".format(**size_defaults()),
-           MESH, metavar="MM", low=0.0, high=LIMIT),
-    _export_option("width_mm", "rectangle or ellipse width (what --size-mm sets for these outlines)", web=False),
-    _export_option("diameter_mm", "coin diameter (what --size-mm sets for a coin)", web=False),
+           MESH, metavar="MM", low=0.0, high=LIMIT, former=("width_mm", "diameter_mm")),
     _export_option("depth_mm", "highest relief above the field (default: the width or diameter / ratio)"),
     _export_option("base_mm", "solid below the field"),
     _export_option("rim_mm", "the rim's width: a coin's (1.5 unless given), or a raised frame round a rectangle or "
                              "an ellipse (none unless given)"),
     _export_option("rim_height_mm", "rim or frame height above the field (default: the relief depth); the relief "
                                     "stays below it"),
-    _export_option("margin_mm", "coin: gap between the relief and the rim", zero=True),
     _export_option("blend_mm", "the relief fades into the field over this width inside its outline", zero=True),
-    _export_option("grid_mm", "top-surface grid spacing (default: one height-map pixel)"),
     _export_option("die", "the mirrored, incuse die for striking, instead of the relief", None, bool),
     _export_option("max_error_mm", "simplify the top to few triangles, no grid point of it further than this from "
                    "the full grid (measured, in report.json); 0: every grid triangle", zero=True),
@@ -154,6 +149,7 @@ OPTIONS: tuple[Option, ...] = (
 )
 BY_NAME = {o.name: o for o in OPTIONS}
 DESIGN_FIELDS = tuple(f.name for f in dataclasses.fields(DesignConfig) if f.name in BY_NAME)  # reverse sets the rest
+FILES_OPTIONS = tuple(o.name for o in OPTIONS if o.group == FILES)  # the files a run may leave out
 FORMER = {old: o.name for o in OPTIONS for old in o.former}  # an option's former name -> its name
 
 
@@ -175,18 +171,26 @@ class RunConfig:
     """Everything one photo's run uses: the method's config, the mesh's, and which files to write."""
 
     pipeline: PipelineConfig = dataclasses.field(default_factory=PipelineConfig)
-    export: ExportConfig = dataclasses.field(default_factory=ExportConfig)
-    mesh: bool = True
-    sheet: bool = True
-    crop: tuple[float, float, float, float] | None = None  # x, y, w, h of the working frame; None = all of it
+    export: ExportConfig = dataclasses.field(default_factory=ExportConfig)  # the solid: relief.stl, its proof
+    files: frozenset[str] = frozenset(FILES_OPTIONS)  # the optional files written: "mesh" (relief.stl), "sheet"
+
+    def __post_init__(self):
+        unknown = set(self.files) - set(FILES_OPTIONS)
+        if unknown:
+            raise ConfigError(f"files are some of {', '.join(FILES_OPTIONS)}, got {', '.join(sorted(unknown))}")
+
+    @property
+    def mesh(self) -> bool:
+        return "mesh" in self.files
+
+    @property
+    def sheet(self) -> bool:
+        return "sheet" in self.files
 
     def to_dict(self) -> dict:
         """What the run used, as JSON-able data (``report.json``'s ``config``; what batch's records hash)."""
-        out = {"pipeline": to_dict(self.pipeline), "export": to_dict(self.export) if self.mesh else None,
-               "mesh": self.mesh, "sheet": self.sheet}
-        if self.crop is not None:  # only when framed: a batch's earlier folders keep their records' hashes
-            out["crop"] = list(self.crop)
-        return out
+        return {"pipeline": to_dict(self.pipeline), "export": to_dict(self.export) if self.mesh else None,
+                "mesh": self.mesh, "sheet": self.sheet}
 
 
 _YES, _NO = ("yes", "y", "true", "1", "on"), ("no", "n", "false", "0", "off")
@@ -323,24 +327,12 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
                               alignment=v["alignment"], face_index=face_index(v["face"]), require_face=v["require_face"],
                               load=LoadConfig(max_pixels=max_pixels),
                               face=FaceConfig(width=width, height=height, region=v["region"]),
-                              image_match=ImageMatchConfig(lights=design_lights(v["design_light"])))
+                              image_match=ImageMatchConfig(lights=design_lights(v["design_light"])),
+                              crop=crop_box(v["crop"]))
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
-    sizes = {k: val for k, val in v.items() if k in export_fields}
-    sizes.update(_sized(v))
     design = DesignConfig(**{k: v[k] for k in DESIGN_FIELDS})
-    export = ExportConfig(width_to_depth=v["ratio"], design=design, **sizes)
-    return RunConfig(pipeline=pipeline, export=export, mesh=v["mesh"], sheet=v["sheet"], crop=crop_box(v["crop"]))
-
-
-def _sized(v: dict) -> dict:
-    """size_mm as the outline's own field: width_mm, or diameter_mm for a coin. One given differently beside
-    it is refused rather than one of the two silently winning."""
-    if v["size_mm"] is None:
-        return {}
-    own = "diameter_mm" if v["shape"] == "coin" else "width_mm"
-    if v[own] != BY_NAME[own].default and v[own] != v["size_mm"]:
-        raise ConfigError(f"size_mm {v['size_mm']:g} and {own} {v[own]:g} disagree; give one of them")
-    return {own: v["size_mm"]}
+    export = ExportConfig(design=design, **{k: val for k, val in v.items() if k in export_fields})
+    return RunConfig(pipeline=pipeline, export=export, files=frozenset(n for n in FILES_OPTIONS if v[n]))
 
 
 def export_config(options: Mapping[str, Any] | None = None) -> ExportConfig:

@@ -22,7 +22,7 @@ import numpy as np
 from .core import geometry
 from .version import __version__
 from .core.files import atomic_dir, write_json
-from .relief.framing import crop_relief, framed_config
+from .relief.framing import framed_config
 from .core.imageio import write_height_png16, write_height_tiff, write_png
 from .options import RunConfig
 from .relief.photo import in_photo_pixels, read_for_frame
@@ -229,7 +229,8 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s
     with atomic_dir(folder, replaces=OUTPUT_NAMES) as tmp:
         # The solid as ordered (outline, rim, legends; a die as a die) is built once: its proof is
         # render.png, its top in mm is relief_mm.png, and relief.stl is made from it.
-        solid = relief_solid(relief.heights, None, run.export)  # as `mesh` sizes height.tiff: shapes.standing
+        # as `mesh` sizes height.tiff (shapes.standing), at the relief's width : depth ratio
+        solid = relief_solid(relief.heights, None, run.export, width_to_depth=relief.config.width_to_depth)
         _lap(files, "solid", t0)
         ordered, picture, solid_extra = write_solid_files(tmp, solid, run.export, files, mesh=run.mesh)
         scale = write_height_files(tmp, relief.heights, picture, files)
@@ -260,11 +261,12 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s
 def write_outputs(relief: Relief, folder: str | Path, *, source: str | None = None, mesh: bool = True,
                   sheet: bool = True, export_config=None) -> list[Path]:
     """Write a relief's folder (see the module's docstring): all the files appear, or none do.
-    ``export_config`` defaults to the relief's own width:depth ratio."""
+    ``export_config`` (the solid's outline and sizes) is the plain plaque unless given; its depth follows the
+    relief's own width : depth ratio."""
     from .config import ExportConfig
 
-    export = export_config or ExportConfig(width_to_depth=relief.config.width_to_depth)
-    return _write(relief, folder, RunConfig(relief.config, export, mesh, sheet), source)[0]
+    files = frozenset(name for name, wanted in (("mesh", mesh), ("sheet", sheet)) if wanted)
+    return _write(relief, folder, RunConfig(relief.config, export_config or ExportConfig(), files), source)[0]
 
 
 def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source: str | None = None,
@@ -281,12 +283,11 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
         if progress is not None and name != "done":
             progress(name, done, n)
 
-    pipeline, size, warning = framed_config(run.pipeline, run.crop)
+    framed, _, _ = framed_config(run.pipeline, run.pipeline.crop)  # the frame the method runs on
     # As reduced as the working frame allows (a large photo is mostly pixels the frame never samples).
-    image, reduced = read_for_frame(photo, pipeline, max_pixels=run.pipeline.load.max_pixels)
+    image, reduced = read_for_frame(photo, framed, max_pixels=run.pipeline.load.max_pixels)
     startup_s = None if started is None else time.perf_counter() - started
-    relief = in_photo_pixels(make_relief(image, pipeline, progress=stage), reduced)
-    relief = crop_relief(relief, run.crop, run.pipeline.width_to_depth, size, warning)
+    relief = in_photo_pixels(make_relief(image, run.pipeline, progress=stage), reduced)
     del image
     stage("outputs", n - 1, n)
     files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s, started)

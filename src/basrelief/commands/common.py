@@ -115,21 +115,21 @@ def add_mesh_outputs(parser) -> None:
     add_options(parser, ("mesh",), {"mesh": MESH_TITLE})
 
 
-def mesh_config(args, width_to_depth: float):
-    """The mesh's config from the :func:`add_mesh_outputs` flags (checked before any work), as deep as the relief's
-    ``width_to_depth`` says; None under ``--no-mesh``."""
+def mesh_config(args):
+    """The mesh's config from the :func:`add_mesh_outputs` flags (checked before any work); None under ``--no-mesh``.
+    The solid is as deep as the relief's width : depth ratio says (:func:`write_mesh`)."""
     from ..options import run_config
 
-    export = run_config({**options_from_args(args, ("mesh",)), "ratio": width_to_depth}).export
+    export = run_config(options_from_args(args, ("mesh",))).export
     return export if args.mesh else None
 
 
-def write_mesh(folder, heights, mask, export) -> dict | None:
+def write_mesh(folder, heights, mask, export, width_to_depth: float) -> dict | None:
     """``folder/relief.stl`` by the export ``make`` uses (:func:`basrelief.export.export_relief`); its stats for the
     report, under the file's final name, or None when ``export`` is None (``--no-mesh``)."""
     if export is None:
         return None
     from ..export import export_relief
 
-    stats = export_relief(heights, mask, folder / "relief.stl", export)
+    stats = export_relief(heights, mask, folder / "relief.stl", export, width_to_depth=width_to_depth)
     return {**stats, "path": "relief.stl"}

@@ -82,7 +82,7 @@ def run(args) -> int:
     warnings: list[str] = []
     t0 = time.perf_counter()
     check_output(args.output)
-    export = mesh_config(args, args.ratio)  # the mesh's options checked before any work too
+    export = mesh_config(args)  # the mesh's options checked before any work too
     depth = read_height(args.depth)
     warnings += format_warnings(*height_format(args.depth))
     if args.invert:
@@ -110,7 +110,7 @@ def run(args) -> int:
         scale = write_height_files(out, relief, picture)
         times["write"] = time.perf_counter() - t
         t = time.perf_counter()
-        mesh = write_mesh(out, relief, mask, export)
+        mesh = write_mesh(out, relief, mask, export, args.ratio)
         if mesh is not None:
             times["mesh"] = time.perf_counter() - t
         write_json(out / "report.json", report(

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from .common import add_options, check_output, options_from_args, progress
 from . import COMMANDS
@@ -37,7 +38,7 @@ def emblem_scale(cfg) -> float:
 
     if cfg.shape == "coin":
         return layout_for(cfg).portrait / ((SIDE - 1) / 2 + 1)
-    return cfg.width_mm / (SIDE - 1)
+    return cfg.across_mm / (SIDE - 1)
 
 
 def run(args) -> int:
@@ -56,10 +57,9 @@ def run(args) -> int:
     lines = tuple(t for t in args.text if t.strip())
     if not (lines or args.image or cfg.design.legends):
         raise ConfigError("a reverse needs something to show: --text, --image or a --legend")
-    design = dataclasses.replace(cfg.design, inscription=lines,
-                                 inscription_at=ABOVE_EMBLEM if args.image and lines else 0.0)
-    cfg = dataclasses.replace(cfg, design=design)
-    depth = cfg.relief_depth_mm
+    cfg = dataclasses.replace(cfg, design=dataclasses.replace(cfg.design, inscription=lines))
+    inscription_at = ABOVE_EMBLEM if args.image and lines else 0.0  # below the emblem, or centred
+    depth = cfg.relief_depth_mm()
     if args.image:
         picture = read_image(args.image)
         heights = emblem_field(picture, SIDE, emblem_scale(cfg), depth, with_text=bool(lines))
@@ -67,11 +67,12 @@ def run(args) -> int:
             raise ConfigError(f"{args.image}: the picture has no dark part to raise as an emblem")
     else:
         heights = np.zeros((SIDE, SIDE), np.float32)
-    progress(args, f"setting the reverse of a {cfg.size_mm:g} mm {cfg.shape}"
+    progress(args, f"setting the reverse of a {cfg.across_mm:g} mm {cfg.shape}"
                    + (f": {' / '.join(lines)}" if lines else ""))
     times: dict[str, float] = {"read": time.perf_counter() - t0}
     t = time.perf_counter()
-    solid = relief_solid(heights, np.ones(heights.shape, bool), cfg)  # the square fills the disc, as emblem_scale says
+    # the square fills the disc, as emblem_scale says
+    solid = relief_solid(heights, np.ones(heights.shape, bool), cfg, inscription_at=inscription_at)
     times["solid"] = time.perf_counter() - t
     with atomic_dir(args.output, replaces=OUTPUT_NAMES) as out:
         files: dict[str, float] = {"solid": times["solid"]}
@@ -80,7 +81,7 @@ def run(args) -> int:
         times["outputs"] = sum(v for k, v in files.items() if k != "solid")
         write_json(out / "report.json", report(
             command=NAME, source=args.image, heights=heights, mask=None, method="reverse", lights=[],
-            width_to_depth=cfg.width_to_depth, timings=times, warnings=[],
+            width_to_depth=WIDTH_TO_DEPTH, timings=times, warnings=[],
             config={"export": dataclasses.asdict(cfg)}, scale=None,
             extra={**extra, "inscription": list(lines), "outputs_s": {k: round(v, 4) for k, v in files.items()}}))
     mesh = extra["mesh"]

@@ -207,7 +207,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     check_output(args.output)
     PipelineConfig(width_to_depth=args.ratio)  # validates the ratio before any work
-    export = mesh_config(args, args.ratio)
+    export = mesh_config(args)
     images, mask = _read_inputs(args)
     if args.method == "ps" and len(images) < 3:
         raise ConfigError(f"photometric stereo needs at least 3 images with their lights, got {len(images)}")
@@ -233,7 +233,7 @@ def run(args) -> int:
         scale = write_height_files(out, relief, picture)
         times["write"] = time.perf_counter() - t
         t = time.perf_counter()
-        mesh = write_mesh(out, relief, mask, export)
+        mesh = write_mesh(out, relief, mask, export, args.ratio)
         if mesh is not None:
             times["mesh"] = time.perf_counter() - t
         lights = [[float(v) for v in unit(l)] for l in args.light]

@@ -72,11 +72,12 @@ def _check_spans(reach: dict[bool, float], design: DesignConfig) -> None:
 
 
 def design_heights(xy: np.ndarray, design: DesignConfig, layout: CoinLayout | None, disc_r: float, size_mm: float,
-                   depth_mm: float, grid_mm: float, mirror: bool = False) -> np.ndarray:
+                   depth_mm: float, grid_mm: float, mirror: bool = False, inscription_at: float = 0.0) -> np.ndarray:
     """The design's heights (mm) at the points ``xy`` (n, 2; mm from the centre, +y up the picture): the
     field, plus the border, plus raised letters or minus incuse ones, plus an inscription in the disc of
     ``disc_r`` (a coin's ``layout`` gives the rings; None for a plaque's outline). ``depth_mm`` is the
-    relief's; ``mirror``: the die's, evaluated at ``(-x, y)``."""
+    relief's; ``mirror``: the die's, evaluated at ``(-x, y)``; ``inscription_at``: the inscription's centre, in
+    radii of the disc above its centre."""
     if mirror:
         xy = xy * np.array([-1.0, 1.0])
     height = letter_height(depth_mm)
@@ -89,6 +90,6 @@ def design_heights(xy: np.ndarray, design: DesignConfig, layout: CoinLayout | No
             letters = drafted(legend_distance(xy, layout, design, grid_mm), height, LETTER_DRAFT_DEG)
             out = out + (letters if design.legend_style == "raised" else -letters)
     if any(t.strip() for t in design.inscription):
-        out = out + inscription_heights(xy, design.inscription, disc_r, design.inscription_at, size_mm, height,
+        out = out + inscription_heights(xy, design.inscription, disc_r, inscription_at, size_mm, height,
                                         grid_mm, design.legend_font or None)
     return out

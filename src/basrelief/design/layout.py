@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import DesignConfig
+from ..config import MARGIN_MM, DesignConfig
 from ..core.errors import ConfigError
 
 LEGEND_SHARE = 0.07  # the capitals' height / the diameter (a 38.6 mm crown: 2.7 mm letters)
@@ -35,7 +35,7 @@ class CoinLayout:
 
 def layout_for(cfg) -> CoinLayout:
     """The layout of an :class:`~basrelief.config.ExportConfig`'s coin: its diameter, rim, margin and design."""
-    return coin_layout(cfg.diameter_mm, cfg.rim_width_mm, cfg.margin_mm, cfg.design)
+    return coin_layout(cfg.across_mm, cfg.rim_width_mm, MARGIN_MM, cfg.design)
 
 
 def coin_layout(diameter_mm: float, rim_mm: float, margin_mm: float, design: DesignConfig) -> CoinLayout:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ExportConfig
+from ..config import WIDTH_TO_DEPTH, ExportConfig
 from ..core.errors import ConfigError, OutputError
 from ..core.files import atomic_path, write_json
 from ..core.imageio import write_height_png16, write_height_tiff
@@ -194,7 +194,7 @@ def within_budget(solid: ReliefSolid, triangles: int, reference: np.ndarray) -> 
     grid. Every candidate is watertight by construction (:func:`~basrelief.export.mesh.simplified`)."""
     from dataclasses import replace
 
-    heights, mask, cfg = solid.source
+    heights, mask, cfg, keywords = solid.source
     current, spacing = solid, solid.lattice.spacing
     for _ in range(TRIES):
         top = solid.grid_top[np.isfinite(solid.grid_top)]
@@ -213,17 +213,18 @@ def within_budget(solid: ReliefSolid, triangles: int, reference: np.ndarray) -> 
             return best, {"deviation": dev, "original_triangles": int(len(solid.faces)), "method": "rtin",
                           "grid_mm": current.lattice.spacing, "bound_mm": hi}
         spacing *= COARSER
-        current = relief_solid(heights, mask, replace(cfg, grid_mm=spacing, max_error_mm=None, triangles=None))
+        current = relief_solid(heights, mask, replace(cfg, max_error_mm=None, triangles=None), grid_mm=spacing,
+                               **keywords)
     raise ConfigError(f"{triangles:,} triangles cannot hold a closed {cfg.shape}: ask for more (--triangles)")
 
 
 def export_relief(heights: np.ndarray, mask: np.ndarray | None, path: str | os.PathLike,
-                  cfg: ExportConfig = ExportConfig()) -> dict:
-    """Build the solid of ``cfg`` (:func:`~basrelief.export.mesh.relief_solid`) and write it
-    (:func:`export_solid`); returns the stats."""
+                  cfg: ExportConfig = ExportConfig(), *, width_to_depth: float = WIDTH_TO_DEPTH) -> dict:
+    """Build the solid of ``cfg`` (:func:`~basrelief.export.mesh.relief_solid`, its depth ``width_to_depth``
+    unless ``cfg.depth_mm`` says) and write it (:func:`export_solid`); returns the stats."""
     output_kind(path)
     t = time.perf_counter()
-    solid = relief_solid(heights, mask, cfg)
+    solid = relief_solid(heights, mask, cfg, width_to_depth=width_to_depth)
     return export_solid(solid, path, cfg, build_s=time.perf_counter() - t)
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import ExportConfig
+from ..config import GRID_CELLS, MARGIN_MM, WIDTH_TO_DEPTH, ExportConfig
 from ..design import CoinLayout, design_heights, disc, layout_for, portrait_circle
 from ..core.errors import ConfigError
 from . import shapes
@@ -86,7 +86,7 @@ class ReliefSolid:
     grid_faces: int  # the first ``grid_faces`` faces are the lattice cells' triangles
     cells: np.ndarray  # (rows - 1, cols - 1) the lattice cells the top covers
     clearance_mm: float | None = None  # a rim's height over the highest point inside it; None without a rim
-    source: tuple | None = None  # (heights, mask, cfg) it was built from, to build it again on another grid
+    source: tuple | None = None  # (heights, mask, cfg, keywords) it was built from, to build it again on another grid
 
     @functools.cached_property
     def mesh(self):
@@ -236,14 +236,14 @@ def solid_checks(vertices: np.ndarray, faces: np.ndarray) -> dict:
 
 # --------------------------------------------------------------------------------------------- shapes
 
-def _flat_lattice(h: np.ndarray, cfg: ExportConfig) -> tuple[Lattice, float, np.ndarray]:
+def _flat_lattice(h: np.ndarray, cfg: ExportConfig, grid_mm: float | None) -> tuple[Lattice, float, np.ndarray]:
     """Rectangle/ellipse lattice and its heights above the field: the height field's own pixels, or resampled."""
     H, W = h.shape
-    s_img = cfg.width_mm / (W - 1)
-    if cfg.grid_mm is None:
+    s_img = cfg.across_mm / (W - 1)
+    if grid_mm is None:
         return Lattice.centred(H, W, s_img), s_img, None
-    cols = max(2, int(round(cfg.width_mm / cfg.grid_mm)) + 1)
-    s = cfg.width_mm / (cols - 1)
+    cols = max(2, int(round(cfg.across_mm / grid_mm)) + 1)
+    s = cfg.across_mm / (cols - 1)
     rows = max(2, int(round((H - 1) * s_img / s)) + 1)
     return Lattice.centred(rows, cols, s), s_img, s
 
@@ -274,11 +274,11 @@ def _inset(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig) -> tuple[n
     """The field padded with bare field all round, so the relief stays inside a plaque's frame and its
     margin while the plaque keeps the width asked: ``p`` pixels a side, with ``p >= inset / spacing``
     once the padded field's spacing is ``width / (W + 2p - 1)``."""
-    inset = cfg.rim_width_mm + cfg.margin_mm
-    if 2 * inset >= cfg.width_mm:
-        raise ConfigError(f"a {cfg.rim_width_mm:g} mm frame and a {cfg.margin_mm:g} mm margin leave no room on a "
-                          f"{cfg.width_mm:g} mm {cfg.shape}")
-    pad = int(np.ceil(inset * (h.shape[1] - 1) / (cfg.width_mm - 2 * inset)))
+    inset = cfg.rim_width_mm + MARGIN_MM
+    if 2 * inset >= cfg.across_mm:
+        raise ConfigError(f"a {cfg.rim_width_mm:g} mm frame and a {MARGIN_MM:g} mm margin leave no room on a "
+                          f"{cfg.across_mm:g} mm {cfg.shape}")
+    pad = int(np.ceil(inset * (h.shape[1] - 1) / (cfg.across_mm - 2 * inset)))
     mask = np.pad(np.ones(h.shape, bool) if mask is None else mask, pad)
     if cfg.shape == "ellipse":  # inside the frame's inner ellipse, not just its bounding box
         rows, cols = np.ogrid[: mask.shape[0], : mask.shape[1]]
@@ -301,14 +301,15 @@ def frame_heights(x: np.ndarray, y: np.ndarray, a: float, b: float, shape: str, 
     return height * shapes.smoothstep((width - d) / flank)
 
 
-def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: CoinLayout | None):
+def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: CoinLayout | None,
+             grid_mm: float | None):
     """Lattice, its heights above the field (unnormalised), kept cells, and the outline: ``(xy, heights,
     angles)`` or None for a rectangle. ``layout``: a coin's rings."""
     if cfg.shape in ("rectangle", "ellipse"):
         if cfg.rim_width_mm:
             h, mask = _inset(h, mask, cfg)
         H, W = h.shape
-        lattice, s_img, s = _flat_lattice(h, cfg)
+        lattice, s_img, s = _flat_lattice(h, cfg, grid_mm)
         rel_img = shapes.foreground_relief(h, mask, cfg.blend_mm / s_img)
         centre = ((H - 1) / 2, (W - 1) / 2)
         gx, gy = np.meshgrid(lattice.xs, lattice.ys)
@@ -337,8 +338,8 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: 
                                        border_is_edge=True)
     # The grid a plain coin gets, one height-field pixel per step, whatever the design: legends shrink the
     # portrait, but a grid as fine as its pixels would cost a fifth more points per ring of letters.
-    s = cfg.grid_mm or (inner_r - cfg.margin_mm) / (radius_px + 1.0)
-    n = 2 * int(np.ceil(cfg.diameter_mm / 2 / s)) + 1
+    s = grid_mm or (inner_r - MARGIN_MM) / (radius_px + 1.0)
+    n = 2 * int(np.ceil(cfg.across_mm / 2 / s)) + 1
     lattice = Lattice.centred(n, n, s)
     gx, gy = np.meshgrid(lattice.xs, lattice.ys)
     rel = shapes.sample(rel_img, *_image_coords(gx, gy, centre, s_img))
@@ -350,7 +351,9 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: 
     return lattice, rel, cells, (xy, rel_o, ang)
 
 
-def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: ExportConfig = ExportConfig()) -> ReliefSolid:
+def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: ExportConfig = ExportConfig(), *,
+                 width_to_depth: float = WIDTH_TO_DEPTH, grid_mm: float | None = None,
+                 inscription_at: float = 0.0) -> ReliefSolid:
     """Build the watertight solid of ``cfg.shape`` (see the module notes) from a height field.
 
     Parameters
@@ -359,32 +362,44 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     mask : (H, W) bool foreground, optional. Outside it the top is the flat field; inside it the heights
         fade in over ``cfg.blend_mm``. A coin places the mask (default: the whole field) in its
         portrait's disc (:func:`basrelief.design.portrait_circle`), and sets its design around it.
-    cfg : sizes in mm. The relief is scaled so its highest point stands ``cfg.relief_depth_mm`` above
-        its lowest (on a coin, at most the rim's height); one lattice step is one height-field pixel
-        unless ``cfg.grid_mm`` is set.
+    cfg : sizes in mm. The relief is scaled so its highest point stands ``cfg.relief_depth_mm(width_to_depth)``
+        above its lowest (on a coin, at most the rim's height).
+    width_to_depth : the run's width : depth ratio, which gives the depth unless ``cfg.depth_mm`` does.
+    grid_mm : the top lattice's step; None: one height-field pixel (the full resolution). A coarser one makes a
+        preview (the web page's) or a solid within a triangle budget.
+    inscription_at : where a reverse's inscription (``cfg.design.inscription``) is centred, in radii of the
+        portrait's disc above its centre (below an emblem: negative).
 
     A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
     """
     h, mask = shapes.check_height_field(heights, mask)
-    source = (h, mask, cfg)
+    if grid_mm is not None and not 0 < grid_mm < 1e6:
+        raise ConfigError(f"grid_mm must be positive, got {grid_mm}")
+    if grid_mm is not None and cfg.across_mm / grid_mm > GRID_CELLS:
+        raise ConfigError(f"grid_mm {grid_mm} gives {cfg.across_mm / grid_mm:.0f} grid cells across {cfg.across_mm:g} mm; "
+                          f"the finest allowed is {cfg.across_mm / GRID_CELLS:.4g} mm ({GRID_CELLS} cells)")
+    if not -1 < inscription_at < 1:
+        raise ConfigError(f"inscription_at must be within the disc (-1, 1), got {inscription_at}")
+    source = (h, mask, cfg, {"width_to_depth": width_to_depth, "inscription_at": inscription_at})
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
         mask = None if mask is None else mask[:, ::-1]
     layout = layout_for(cfg) if cfg.shape == "coin" else None
-    lattice, rel, cells, outline = _surface(h, mask, cfg, layout)
+    lattice, rel, cells, outline = _surface(h, mask, cfg, layout, grid_mm)
     semi_axis = layout.rim_inner if layout is not None else min(lattice.extent_mm) / 2
     if cells.sum() < 1 or (cfg.shape != "rectangle" and semi_axis < MIN_CURVE_STEPS * lattice.spacing):
-        what = ("the foreground" if cfg.shape == "coin" and cfg.grid_mm is None
-                else f"a {h.shape[1]}x{h.shape[0]} height field" if cfg.grid_mm is None else f"grid_mm={cfg.grid_mm}")
+        what = ("the foreground" if cfg.shape == "coin" and grid_mm is None
+                else f"a {h.shape[1]}x{h.shape[0]} height field" if grid_mm is None else f"grid_mm={grid_mm}")
         raise ConfigError(f"{what} is too small for a {cfg.shape}'s outline: one grid step is "
-                          f"{lattice.spacing:.3g} mm; set a finer grid_mm")
+                          f"{lattice.spacing:.3g} mm; give a larger height field or a finer grid_mm")
     used = cell_counts(cells) > 0
     values = rel[used] if outline is None else np.concatenate([rel[used], outline[1]])
     lo, hi = float(values.min()), float(values.max())
-    rim_h = _rim_height(cfg)
+    depth_asked = cfg.relief_depth_mm(width_to_depth)
+    rim_h = _rim_height(cfg, depth_asked)
     # nothing stands above the rim: a straight edge across it clears the coin, and coins stack
-    asked = min(cfg.relief_depth_mm, rim_h) if rim_h else cfg.relief_depth_mm
+    asked = min(depth_asked, rim_h) if rim_h else depth_asked
     depth = asked if hi > lo else 0.0
     scale = depth / (hi - lo) if hi > lo else 0.0
     rel = (rel - lo) * scale
@@ -400,7 +415,8 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
         if layout is not None:
             disc_r, inside = layout.portrait, used & (np.hypot(gx, gy) < layout.rim_inner)
         rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), cfg.design, layout, disc_r,
-                                      cfg.size_mm, asked, lattice.spacing, mirror=cfg.die)
+                                      cfg.across_mm, asked, lattice.spacing, mirror=cfg.die,
+                                      inscription_at=inscription_at)
     sunk = max(0.0, -float(rel[used].min()))  # incuse letters and a basin reach below the field
     top_rel = max(float(rel[used].max()), rim_h)
 
@@ -413,7 +429,7 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
         curve = (xy, z_of(rel_o), ang)
     if layout is not None:
         inner_r = layout.rim_inner
-        for r, z in zip(*shapes.rim_rings(inner_r, cfg.diameter_mm / 2, rim_h)):
+        for r, z in zip(*shapes.rim_rings(inner_r, cfg.across_mm / 2, rim_h)):
             rings.append(np.column_stack([xy * (r / inner_r), np.full(len(xy), z_of(z))]))
     z_grid = z_of(rel)
     verts, faces = assemble(lattice, z_grid, cells, curve, rings)
@@ -423,11 +439,11 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
                        cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None, source=source)
 
 
-def _rim_height(cfg: ExportConfig) -> float:
-    """The rim's or frame's height above the field (0 without one): as asked, else the relief's depth."""
+def _rim_height(cfg: ExportConfig, depth_mm: float) -> float:
+    """The rim's or frame's height above the field (0 without one): as asked, else the relief's ``depth_mm``."""
     if not cfg.rim_width_mm:
         return 0.0
-    return cfg.rim_height_mm if cfg.rim_height_mm is not None else cfg.relief_depth_mm
+    return cfg.rim_height_mm if cfg.rim_height_mm is not None else depth_mm
 
 
 def simplified(solid: ReliefSolid, max_error_mm: float) -> tuple[np.ndarray, np.ndarray]:

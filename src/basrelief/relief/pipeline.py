@@ -16,6 +16,7 @@ from ..config import WIDTH_TO_DEPTH, PipelineConfig
 from ..core.errors import ConfigError, FaceNotFoundError
 from ..core.geometry import LUMA
 from ..core.stages import Progress, StageRecorder
+from .framing import crop_relief, framed_config
 from ..variants import REGIONS, shape_method
 
 STAGES = ("face", "subject", "align", "npr", "relight", "mapping", "shape")
@@ -76,13 +77,20 @@ def _grey(rgb: np.ndarray) -> np.ndarray:
 
 def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progress: Progress | None = None) -> Relief:
     """Make the bas-relief of a photograph (float in [0, 1], grey or RGB): of its face, head or bust
-    (``config.face.region``), or of its main subject when it shows no face.
+    (``config.face.region``), or of its main subject when it shows no face; of the part of the working frame
+    ``config.crop`` asks for, when it asks (:mod:`basrelief.relief.framing`).
 
     Raises :class:`~basrelief.core.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
     """
+    cfg = config or PipelineConfig()
     with parts_own_the_cores():
-        return _make_relief(image, config, progress)
+        if cfg.crop is None:
+            return _make_relief(image, cfg, progress)
+        # Framed: the method runs on a frame scaled so that the crop's box is the working size, then the box is cut.
+        framed, size, warning = framed_config(cfg, cfg.crop)
+        relief = _make_relief(image, replace(framed, crop=None), progress)
+        return replace(crop_relief(relief, cfg.crop, cfg.width_to_depth, size, warning), config=cfg)
 
 
 def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Progress | None) -> Relief:

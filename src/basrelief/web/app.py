@@ -194,13 +194,12 @@ def _status(manager: JobManager, job: Job) -> dict:
 def _options_echo(spec: JobSpec) -> dict:
     """What the job used, under the form's names (defaults filled in)."""
     p, e = spec.run.pipeline, spec.run.export
-    crop = spec.run.crop
+    crop = p.crop
     return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.face.region,
             "alignment": p.alignment, "face": p.face_index, "require_face": p.require_face,
-            "frame_size": f"{p.face.width}x{p.face.height}", "shape": e.shape, "size_mm": e.size_mm,
-            "depth_mm": round(e.relief_depth_mm, 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm or None,
-            "rim_height_mm": e.rim_height_mm, "margin_mm": e.margin_mm, "blend_mm": e.blend_mm,
-            "grid_mm": e.grid_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,
+            "frame_size": f"{p.face.width}x{p.face.height}", "shape": e.shape, "size_mm": e.across_mm,
+            "depth_mm": round(e.relief_depth_mm(p.width_to_depth), 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm or None,
+            "rim_height_mm": e.rim_height_mm, "blend_mm": e.blend_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,
             **{name: getattr(e.design, name) for name in DESIGN_FIELDS if name in WEB_NAMES},
             "crop": "" if crop is None else ",".join(f"{v:g}" for v in crop)}
 

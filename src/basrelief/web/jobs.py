@@ -123,17 +123,17 @@ Runner = Callable[[Job, Callable[[str, int, int], None]], dict]
 
 # --------------------------------------------------------------------------------------------- making
 
-def preview_solid(heights: np.ndarray, mask: np.ndarray, export):
+def preview_solid(heights: np.ndarray, mask: np.ndarray, export, width_to_depth: float):
     """The viewer's solid: the same outline, base, rim and die as the mesh, built by the same code on a
     coarser grid (at most :data:`PREVIEW_MAX_SIDE` cells across), never decimated."""
     from ..config import replace
     from ..export import relief_solid
 
     h, w = heights.shape
-    longest = export.size_mm * max(1.0, h / w)  # mm along the longer side (the width is size_mm)
-    step = max(longest / (PREVIEW_MAX_SIDE - 1), export.size_mm / (w - 1))
-    cfg = replace(export, grid_mm=step, max_error_mm=None, triangles=None)
-    return relief_solid(heights, mask, cfg).mesh
+    longest = export.across_mm * max(1.0, h / w)  # mm along the longer side (the width is across_mm)
+    step = max(longest / (PREVIEW_MAX_SIDE - 1), export.across_mm / (w - 1))
+    cfg = replace(export, max_error_mm=None, triangles=None)
+    return relief_solid(heights, mask, cfg, width_to_depth=width_to_depth, grid_mm=step).mesh
 
 
 def preview_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
@@ -183,7 +183,8 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
         with open(tmp, "wb") as f:
             np.savez(f, heights=relief.heights, mask=relief.mask)
     if spec.run.mesh:
-        solid = preview_solid(relief.heights, None, spec.run.export)  # sized as make's and mesh's: shapes.standing
+        # sized as make's and mesh's (shapes.standing)
+        solid = preview_solid(relief.heights, None, spec.run.export, relief.config.width_to_depth)
         with atomic_path(job.out / "preview.bin") as tmp:
             tmp.write_bytes(preview_bytes(solid.vertices, solid.faces))
     h, w = relief.heights.shape
@@ -199,11 +200,12 @@ def working_frame(affine: np.ndarray, run: RunConfig) -> dict:
     the photo where the relief found its subject, and moves it as the framing sliders move the crop."""
     from ..relief.framing import crop_pixels, framed_config
 
-    pipeline, size, _ = framed_config(run.pipeline, run.crop)  # the frame the method ran on, the crop's box in it
+    crop = run.pipeline.crop
+    pipeline, size, _ = framed_config(run.pipeline, crop)  # the frame the method ran on, the crop's box in it
     w, h = pipeline.face.width, pipeline.face.height
     full = np.asarray(affine, np.float64).copy()
-    if run.crop is not None:  # the crop only shifted that frame's origin (framing.crop_relief)
-        col, row = crop_pixels(run.crop, (h, w), size)[:2]
+    if crop is not None:  # the crop only shifted that frame's origin (framing.crop_relief)
+        col, row = crop_pixels(crop, (h, w), size)[:2]
         full[:, 2] += (col, row)
     return {"width": w, "height": h, "affine": full.round(6).tolist()}
 
