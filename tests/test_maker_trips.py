@@ -345,7 +345,7 @@ def test_make_help_names_the_frame_size_and_the_outlines_as_they_are():
 
 def test_the_former_size_flag_and_column_still_mean_the_frame(tmp_path):
     args = cli.build_parser(("make",)).parse_args(["make", "x.png", "--size", "281x337"])
-    assert args.frame_size == "281x337"
+    assert args.frame_size == (281, 337)  # parsed once, at the door
     assert run_config({"size": "281x337"}).pipeline.face.size == (281, 337)
     from basrelief.batch import read_inputs
 

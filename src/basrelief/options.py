@@ -37,7 +37,9 @@ class Option:
     group: str
     choices: tuple[str, ...] | None = None
     metavar: str | None = None
-    check: Callable[[Any], Any] | None = None  # raises ConfigError for a value of the right kind that is still wrong
+    # Turns the text into the value the configs take (``701x841`` -> (701, 841)), raising ConfigError naming the
+    # option for a bad one; a value already converted (not text: a library caller's) is taken as it is.
+    convert: Callable[[str], Any] | None = None
     # A number's range, checked here and published (the web form's OpenAPI schema): ``low < value`` (or
     # ``low <= value`` when ``low_closed``) and ``value < high``; None = unbounded on that side.
     low: float | None = None
@@ -92,7 +94,7 @@ OPTIONS: tuple[Option, ...] = (
            + "; ".join(f"{m.name}: {m.help}" for m in SHAPE_METHODS.values()), RELIEF, tuple(SHAPE_METHODS)),
     Option("design_light", str, "0,0.5,1", "method image-match: a light X,Y,Z its shading is designed for "
            "(the paper's gold light; repeat the flag, or separate with ';', for several)", RELIEF,
-           metavar="X,Y,Z", check=lambda text: design_lights(text), repeat=True),
+           metavar="X,Y,Z", convert=lambda text: design_lights(text), repeat=True),
     Option("npr", bool, True, "the NPR abstraction before relighting (with method sfs and no NPR, the relief is the "
            "paper's previous method, Wu et al. CAD 2013)", RELIEF),
     Option("ratio", float, WIDTH_TO_DEPTH, "image width : relief depth, for the height field and the mesh", RELIEF,
@@ -103,9 +105,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("frame_size", str, "", f"the working frame in pixels, WIDTHxHEIGHT, each side {FRAME_SIDE_LIMITS[0]} to "
            f"{FRAME_SIDE_LIMITS[1]}: the height maps' resolution, not the solid's size (that is --size-mm) (default: "
            f"{FRAME_SIZE[0]}x{FRAME_SIZE[1]}, the paper's)", RELIEF, metavar="WxH",
-           check=lambda text: frame_size(text), former=("size",)),
+           convert=lambda text: frame_size(text), former=("size",)),
     Option("face", str, "largest", "which face when there are several: largest, or its index (0 = the largest)",
-           RELIEF, metavar="N", check=lambda text: face_index(text)),
+           RELIEF, metavar="N", convert=lambda text: face_index(text)),
     Option("region", str, DEFAULT_REGION, "how much of the subject: "
            + "; ".join(f"{r.name}: {r.help}" for r in REGIONS.values()), RELIEF, tuple(REGIONS)),
     Option("require_face", bool, False, "fail (exit 4) when no face is found, instead of making the relief of the "
@@ -113,7 +115,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("crop", str, "", "the part of the working frame the relief holds, X,Y,W,H as fractions of it: "
            "0.1,0,0.8,0.8 crops to 80% (the subject larger), -0.25,-0.25,1.5,1.5 adds field around it (the subject "
            "smaller), 0.1,0,1,1 moves it left (default: the whole frame)", RELIEF, metavar="X,Y,W,H",
-           check=lambda text: crop_box(text)),
+           convert=lambda text: crop_box(text)),
     Option("mesh", bool, True, "relief.stl, the watertight solid", FILES),
     Option("sheet", bool, True, "sheet.png, the picture of every stage", FILES),
     Option("shape", str, DEFAULT_OUTLINE, "outline of the solid: "
@@ -141,7 +143,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("legend_style", str, "raised", "coin: raised letters, or incuse (sunk into the field)", MESH,
            LEGEND_STYLES),
     Option("legend_font", str, "", "coin: a TTF/OTF font for the legends (default: the bundled Quattrocento, "
-           "Roman capitals)", MESH, metavar="FONT", check=lambda text: legend_font(text), web=False),
+           "Roman capitals)", MESH, metavar="FONT", convert=lambda text: legend_font(text), web=False),
     Option("border", str, "none", "coin: a border inside the rim: beads, denticles (teeth) or a line", MESH,
            BORDERS),
     Option("field", str, "flat", "coin: the field around the portrait, flat or a basin (dished, lowest at the "
@@ -197,9 +199,13 @@ _YES, _NO = ("yes", "y", "true", "1", "on"), ("no", "n", "false", "0", "off")
 
 
 def parse(option: Option, value: Any) -> Any:
-    """``value`` (text or a Python value; None or "" = the default) as the option's kind, checked against its choices."""
+    """``value`` (text or a Python value; None or "" = the default) as the value the configs take: of the option's
+    kind, within its choices and range, converted (:attr:`Option.convert`). The one place an option is parsed:
+    the command line's flags, a batch list's cells and the web form's fields all come here."""
     if value is None or (isinstance(value, str) and not value.strip()):
-        return option.default
+        return option.default if option.convert is None else option.convert(option.default)
+    if option.convert is not None and not isinstance(value, str):
+        return value  # converted already (a library caller's value; the configs check it)
     name = option.name
     if option.kind is bool:
         if isinstance(value, bool):
@@ -228,9 +234,7 @@ def parse(option: Option, value: Any) -> Any:
 def _checked(option: Option, value):
     if option.kind in (float, int):
         in_range(option, value)
-    if option.check is not None:
-        option.check(value)
-    return value
+    return value if option.convert is None else option.convert(value)
 
 
 def frame_size(text: str) -> tuple[int, int]:
@@ -322,13 +326,13 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
     The relief's ``ratio`` is also the mesh's, so the STL is exactly as deep as the height field says.
     """
     v = parse_all(options or {})
-    width, height = frame_size(v["frame_size"])
+    width, height = v["frame_size"]
     pipeline = PipelineConfig(method=v["method"], use_npr=v["npr"], width_to_depth=v["ratio"],
-                              alignment=v["alignment"], face_index=face_index(v["face"]), require_face=v["require_face"],
+                              alignment=v["alignment"], face_index=v["face"], require_face=v["require_face"],
                               load=LoadConfig(max_pixels=max_pixels),
                               face=FaceConfig(width=width, height=height, region=v["region"]),
-                              image_match=ImageMatchConfig(lights=design_lights(v["design_light"])),
-                              crop=crop_box(v["crop"]))
+                              image_match=ImageMatchConfig(lights=v["design_light"]),
+                              crop=v["crop"])
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     design = DesignConfig(**{k: v[k] for k in DESIGN_FIELDS})
     export = ExportConfig(design=design, **{k: val for k, val in v.items() if k in export_fields})

@@ -96,9 +96,9 @@ def options_from_args(args, groups: tuple[str, ...]) -> dict:
     """The values of the :func:`add_options` flags, by option name."""
     from ..options import OPTIONS
 
-    def value(o):
+    def value(o):  # each occurrence of a repeated flag is parsed on its own: its values are joined
         v = getattr(args, o.name)
-        return ";".join(v) if o.repeat and v is not None else v
+        return tuple(x for part in v for x in part) if o.repeat and v is not None else v
 
     return {o.name: value(o) for o in OPTIONS if o.group in groups}
 
