@@ -12,7 +12,7 @@ Rows:
 * ``open+close grey``: ``area_opening`` then ``area_closing`` (64 px, connectivity 1) of the
   8-bit grey photo (256 levels, the hard case), ours and skimage's;
 * ``open+close lines``: the same on the full-resolution binary FDoG line image, the stage's real
-  input (thresholds of ``NPRConfig``, connectivity 2).
+  input (thresholds of ``abstract_face_stages``' defaults, connectivity 2).
 
 Results are checked equal to skimage's before timing. ``--json PATH`` also writes the rows
 (bench/stagejson.py) for run_all.py's stage table.
@@ -21,6 +21,7 @@ Results are checked equal to skimage's before timing. ``--json PATH`` also write
 from __future__ import annotations
 
 import argparse
+import inspect
 import statistics
 import time
 from pathlib import Path
@@ -29,7 +30,6 @@ import cv2
 import numpy as np
 from skimage import morphology as skm
 
-from basrelief.config import NPRConfig
 from basrelief.core.imageio import read_image
 from basrelief.npr.abstract import abstract_face, abstract_face_stages
 from basrelief.npr.setmorph import area_closing, area_opening
@@ -62,12 +62,13 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
 
     face = _face()
-    cfg = NPRConfig()
+    npr = {name: p.default for name, p in inspect.signature(abstract_face_stages).parameters.items()}
+    close_area, connectivity = npr["close_area"], npr["connectivity"]
     eyes = np.zeros(face.shape, bool)
     s = 701 / 162
     eyes[int(70 * s):int(92 * s), int(35 * s):int(117 * s)] = True
     grey = (face * 255 + 0.5).astype(np.uint8)
-    lines = (abstract_face_stages(face, cfg=cfg).lines[0] > 0.5).astype(np.uint8)
+    lines = (abstract_face_stages(face).lines[0] > 0.5).astype(np.uint8)
 
     def ours(img, area, conn):
         return lambda: area_closing(area_opening(img, area, conn), area, conn)
@@ -75,16 +76,16 @@ def main(argv=None) -> None:
     def theirs(img, area, conn):
         return lambda: skm.area_closing(skm.area_opening(img, area, conn), area, conn)
 
-    for img, area, conn in ((grey, 64, 1), (lines, cfg.close_area, cfg.connectivity)):
+    for img, area, conn in ((grey, 64, 1), (lines, close_area, connectivity)):
         assert np.array_equal(ours(img, area, conn)(), theirs(img, area, conn)()), "differs from skimage"
 
     rows = [
-        ("abstract_face", _time(lambda: abstract_face(face, cfg=cfg), args.runs)),
-        ("abstract_face + eye mask", _time(lambda: abstract_face(face, eyes, cfg), args.runs)),
+        ("abstract_face", _time(lambda: abstract_face(face), args.runs)),
+        ("abstract_face + eye mask", _time(lambda: abstract_face(face, eyes), args.runs)),
         ("open+close grey, ours", _time(ours(grey, 64, 1), args.runs)),
         ("open+close grey, skimage", _time(theirs(grey, 64, 1), args.skimage_runs)),
-        ("open+close lines, ours", _time(ours(lines, cfg.close_area, cfg.connectivity), args.runs)),
-        ("open+close lines, skimage", _time(theirs(lines, cfg.close_area, cfg.connectivity), args.skimage_runs)),
+        ("open+close lines, ours", _time(ours(lines, close_area, connectivity), args.runs)),
+        ("open+close lines, skimage", _time(theirs(lines, close_area, connectivity), args.skimage_runs)),
     ]
     print(f"NPR at {face.shape[1]}x{face.shape[0]} (W x H), {args.runs} runs (skimage {args.skimage_runs})")
     print(f"{'stage':32s} {'median ms':>10s} {'min ms':>10s} {'cpu ms':>10s}")

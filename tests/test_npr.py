@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from basrelief.config import NPRConfig, replace
+from basrelief.core.errors import ConfigError
 from basrelief.core.imageio import read_image
 from basrelief.npr.abstract import abstract_face, abstract_face_stages, match_midtone
 from basrelief.npr.flow import edge_tangent_flow
@@ -52,7 +52,7 @@ def test_flow_is_unit_and_perpendicular_to_gradient(disk, method, limit):
 
 def test_fdog_draws_the_circle_and_nothing_in_flat_regions(disk):
     img, r, _, angle = disk
-    lines = fdog_lines(img, edge_tangent_flow(img), NPRConfig())
+    lines = fdog_lines(img, edge_tangent_flow(img))
     assert lines.shape == img.shape and lines.dtype == np.float32
     assert set(np.unique(lines)) <= {0.0, 1.0}
     on = lines < 0.5
@@ -65,7 +65,7 @@ def test_fdog_draws_the_circle_and_nothing_in_flat_regions(disk):
 
 def test_fdog_on_flat_image_draws_nothing():
     img = np.full((40, 50), 0.4, np.float32)
-    assert (fdog_lines(img, edge_tangent_flow(img), NPRConfig()) == 1).all()
+    assert (fdog_lines(img, edge_tangent_flow(img)) == 1).all()
 
 
 def test_abstract_face_shape_range_determinism_and_mean(face):
@@ -80,11 +80,10 @@ def test_abstract_face_shape_range_determinism_and_mean(face):
 
 
 def test_mix_weights(face):
-    raw = replace(NPRConfig(), tone_sigma=0.0)
-    res = abstract_face_stages(face, cfg=raw)
+    res = abstract_face_stages(face, tone_sigma=0.0)
     np.testing.assert_allclose(res.final, np.clip(0.5 * res.npr + 0.5 * face, 0, 1), atol=1e-6)
-    np.testing.assert_allclose(abstract_face(face, cfg=replace(raw, mix=0.0)), face, atol=1e-6)
-    np.testing.assert_allclose(abstract_face(face, cfg=replace(raw, mix=1.0)), res.npr, atol=1e-6)
+    np.testing.assert_allclose(abstract_face(face, tone_sigma=0.0, mix=0.0), face, atol=1e-6)
+    np.testing.assert_allclose(abstract_face(face, tone_sigma=0.0, mix=1.0), res.npr, atol=1e-6)
     # The three tones: black lines, white lines, the mid-grey ground.
     full = res.filtered[0]
     assert set(np.unique(full)) <= {0.0, 1.0, np.float32(res.midtone)}
@@ -128,3 +127,7 @@ def test_bad_inputs(face):
         abstract_face(np.zeros((10, 10, 3), np.float32))
     with pytest.raises(ValueError):
         abstract_face(face, np.zeros((5, 5), bool))
+    for bad in (dict(levels=0), dict(flow_method="sobel"), dict(sigma_c=0.0), dict(rho=1.5), dict(tau=2.0),
+                dict(close_area=-1.0), dict(connectivity=3), dict(mix=1.5), dict(midtone=1.0)):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            abstract_face(face, **bad)

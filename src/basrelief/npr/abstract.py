@@ -12,7 +12,7 @@ thresholds, since fragmented eye lines would otherwise be deleted, and drawn dir
 average (section 4.3): drawing them after averaging keeps them black, where averaging would turn a
 line found at one level only into mid-grey. Last the result is averaged 50:50 with the input for
 continuous tone. The mid-grey is the "mid-tone used in NPR" that section 3.2 sets to the bootstrap
-set's (``NPRConfig.midtone``); by default it is the input's median, so the mix keeps its brightness.
+set's (``midtone``); by default it is the input's median, so the mix keeps its brightness.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..config import NPRConfig
+from ..core.errors import ConfigError
 from .flow import edge_tangent_flow
 from .lines import fdog_response, threshold_lines
 from .setmorph import area_closing, area_opening
@@ -78,28 +78,30 @@ def _upsample(img: np.ndarray, shapes: list[tuple[int, int]]) -> np.ndarray:
     return img
 
 
-def _level_lines(image: np.ndarray, cfg: NPRConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    flow = edge_tangent_flow(image, cfg.flow_sigma, pre_sigma=cfg.pre_sigma, method=cfg.flow_method)
-    h = fdog_response(image, flow, cfg)
-    dark = threshold_lines(h, cfg.tau)
-    light = threshold_lines(np.float32(1.0 - cfg.rho) - h, cfg.tau)
+def _level_lines(image: np.ndarray, *, flow_sigma: float, pre_sigma: float, flow_method: str, sigma_c: float,
+                 rho: float, sigma_m: float, flow_step: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    flow = edge_tangent_flow(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
+    h = fdog_response(image, flow, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step)
+    dark = threshold_lines(h, tau)
+    light = threshold_lines(np.float32(1.0 - rho) - h, tau)
     return flow, dark, light
 
 
-def _clean_level(dark: np.ndarray, light: np.ndarray, scale: float, cfg: NPRConfig, midtone: float) -> np.ndarray:
-    close_area, open_area = cfg.close_area * scale, cfg.open_area * scale
-    return three_tone(clean_lines(dark, close_area, open_area, cfg.connectivity),
-                      clean_lines(light, close_area, open_area, cfg.connectivity), midtone)
+def _clean_level(dark: np.ndarray, light: np.ndarray, scale: float, midtone: float, *, close_area: float,
+                 open_area: float, connectivity: int) -> np.ndarray:
+    close_area, open_area = close_area * scale, open_area * scale
+    return three_tone(clean_lines(dark, close_area, open_area, connectivity),
+                      clean_lines(light, close_area, open_area, connectivity), midtone)
 
 
-def _eye_overlay(dark: np.ndarray, light: np.ndarray, eye_mask: np.ndarray, cfg: NPRConfig, midtone: float) -> np.ndarray:
+def _eye_overlay(dark: np.ndarray, light: np.ndarray, eye_mask: np.ndarray, scale: float, **clean) -> np.ndarray:
     """Full-resolution three-tone eye lines at the lower thresholds: NaN where nothing is drawn."""
     out = np.full(dark.shape, np.nan, dtype=np.float32)
     rows, cols = np.nonzero(eye_mask)
     h, w = dark.shape
     r0, r1 = max(rows.min() - _EYE_MARGIN, 0), min(rows.max() + _EYE_MARGIN + 1, h)
     c0, c1 = max(cols.min() - _EYE_MARGIN, 0), min(cols.max() + _EYE_MARGIN + 1, w)
-    crop = _clean_level(dark[r0:r1, c0:c1], light[r0:r1, c0:c1], cfg.eye_area_scale, cfg, np.nan)
+    crop = _clean_level(dark[r0:r1, c0:c1], light[r0:r1, c0:c1], scale, np.nan, **clean)
     out[r0:r1, c0:c1] = crop
     out[~eye_mask] = np.nan
     return out
@@ -127,54 +129,59 @@ def match_midtone(image: np.ndarray, target_midtone: float, mask: np.ndarray | N
     return np.power(img, np.float32(gamma)).astype(np.float32)
 
 
-def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, cfg: NPRConfig = NPRConfig()) -> NPRResult:
-    """:func:`abstract_face` with every intermediate picture kept (see :class:`NPRResult`)."""
-    img = np.asarray(image, dtype=np.float32)
-    if img.ndim != 2:
-        raise ValueError(f"abstract_face needs a grey (H, W) image, got shape {img.shape}")
-    if eye_mask is not None:
-        eye_mask = np.asarray(eye_mask, dtype=bool)
-        if eye_mask.shape != img.shape:
-            raise ValueError(f"eye_mask must have the image's shape {img.shape}, got {eye_mask.shape}")
-    img = np.clip(np.nan_to_num(img), 0.0, 1.0)
-    midtone = float(np.median(img)) if cfg.midtone is None else float(cfg.midtone)
-    result = NPRResult(final=img, npr=img, midtone=midtone)
-    pyramid = _pyramid(img, cfg.levels)
-    acc = np.zeros_like(img)
-    for k, level in enumerate(pyramid):
-        flow, dark, light = _level_lines(level, cfg)
-        filtered = _clean_level(dark, light, 0.25 ** k, cfg, midtone)  # areas scale with resolution squared
-        result.flows.append(flow)
-        result.lines.append(dark)
-        result.light_lines.append(light)
-        result.filtered.append(filtered)
-        acc += _upsample(filtered, [p.shape for p in pyramid[:k]])
-    npr = acc / len(pyramid)
-    if eye_mask is not None and eye_mask.any():
-        eyes = _eye_overlay(result.lines[0], result.light_lines[0], eye_mask, cfg, midtone)
-        drawn = ~np.isnan(eyes)
-        weight = _blend_weight(eye_mask) * drawn
-        npr = npr + weight * (np.where(drawn, eyes, npr) - npr)
-        result.eye_lines = eyes
-    tone = img
-    if cfg.tone_sigma > 0:
-        # Bilateral: smooths skin texture but not across the contours the lines mark.
-        tone = cv2.bilateralFilter(img, -1, 0.1, cfg.tone_sigma)
-    final = cfg.mix * npr + (1.0 - cfg.mix) * tone
-    result.npr = npr.astype(np.float32)
-    result.final = np.clip(final, 0.0, 1.0).astype(np.float32)
-    return result
+def _check_parameters(*, levels: int, flow_method: str, flow_sigma: float, pre_sigma: float, sigma_c: float,
+                      rho: float, sigma_m: float, flow_step: float, tau: float, close_area: float, open_area: float,
+                      eye_area_scale: float, connectivity: int, tone_sigma: float, mix: float,
+                      midtone: float | None) -> None:
+    """Refuse, naming it, a parameter of :func:`abstract_face_stages` outside its range."""
+    problems = [
+        (1 <= levels <= 6, f"NPR levels must be 1 to 6, got {levels}"),
+        (flow_method in ("tensor", "etf"), f"flow_method must be 'tensor' or 'etf', got {flow_method!r}"),
+        *((value > 0, f"{name} must be positive, got {value}") for name, value in
+          (("flow_sigma", flow_sigma), ("sigma_c", sigma_c), ("sigma_m", sigma_m), ("flow_step", flow_step))),
+        (pre_sigma >= 0 and tone_sigma >= 0, "pre_sigma and tone_sigma must be >= 0"),
+        (0 < rho <= 1, f"rho must be in (0, 1], got {rho}"),
+        (0 < tau < 2, f"tau must be in (0, 2), got {tau}"),
+        (close_area >= 0 and open_area >= 0, "close_area and open_area must be >= 0"),
+        (0 < eye_area_scale <= 1, f"eye_area_scale must be in (0, 1], got {eye_area_scale}"),
+        (connectivity in (1, 2), f"connectivity must be 1 or 2, got {connectivity}"),
+        (0 <= mix <= 1, f"mix must be in [0, 1], got {mix}"),
+        (midtone is None or 0 < midtone < 1, f"midtone must be in (0, 1), got {midtone}"),
+    ]
+    for ok, message in problems:
+        if not ok:
+            raise ConfigError(message)
 
 
-def abstract_face(image: np.ndarray, eye_mask: np.ndarray | None = None, cfg: NPRConfig = NPRConfig()) -> np.ndarray:
-    """The paper's NPR abstraction of a grey face image: (H, W) float32 in [0, 1].
+def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, *, levels: int = 3,
+                         flow_method: str = "tensor", flow_sigma: float = 3.0, pre_sigma: float = 1.0,
+                         sigma_c: float = 1.0, rho: float = 0.99, sigma_m: float = 3.0, flow_step: float = 1.0,
+                         tau: float = 0.995, close_area: float = 60.0, open_area: float = 12.0,
+                         eye_area_scale: float = 0.25, connectivity: int = 2, tone_sigma: float = 4.0,
+                         mix: float = 0.5, midtone: float | None = None) -> NPRResult:
+    """The paper's NPR abstraction of a grey face image, with every intermediate picture kept (:class:`NPRResult`;
+    its ``final`` is :func:`abstract_face`'s result).
 
     Parameters
     ----------
     image : (H, W) float array in [0, 1]
     eye_mask : (H, W) bool, optional
         The eye regions (from the face landmarks); lines there are kept at lower thresholds.
-    cfg : NPRConfig
+    levels : pyramid levels (full, 1/2, 1/4...), averaged; 1 to 6.
+    flow_method : "tensor" (smoothed structure tensor) or "etf" (Kang's iterated ETF); see
+        :func:`~basrelief.npr.flow.edge_tangent_flow`.
+    flow_sigma : coherence scale of the flow (pixels of each level).
+    pre_sigma : pre-smoothing before the gradient.
+    sigma_c, rho, sigma_m, flow_step, tau : the FDoG's line width, noise rejection, coherence along the flow, Euler
+        step and threshold (:func:`~basrelief.npr.lines.fdog_lines`); ``tau`` was tuned on three faces and the cat.
+    close_area : full-resolution pixels: dark line fragments smaller than this are removed.
+    open_area : full-resolution pixels: white holes inside lines smaller than this are filled.
+    eye_area_scale : eye regions filter with thresholds this much lower (paper section 4.3).
+    connectivity : 2 (8-neighbour components, so diagonal strokes stay whole) or 1.
+    tone_sigma : bilateral smoothing (pixels) of the tonal half against skin texture (0: the raw input).
+    mix : weight of the NPR image against the input (paper: 50:50).
+    midtone : the NPR image's flat grey, the target median of the result (paper section 3.2); None: the
+        input's median, so the mix keeps its brightness.
 
     References
     ----------
@@ -183,4 +190,59 @@ def abstract_face(image: np.ndarray, eye_mask: np.ndarray | None = None, cfg: NP
            photographs. Graphical Models (2014), section 4.
     .. [2] Rosin, P. L., & Lai, Y.-K. (2010). Towards artistic minimal rendering. NPAR, 119-127.
     """
-    return abstract_face_stages(image, eye_mask, cfg).final
+    _check_parameters(levels=levels, flow_method=flow_method, flow_sigma=flow_sigma, pre_sigma=pre_sigma,
+                      sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step, tau=tau, close_area=close_area,
+                      open_area=open_area, eye_area_scale=eye_area_scale, connectivity=connectivity,
+                      tone_sigma=tone_sigma, mix=mix, midtone=midtone)
+    line_params = dict(flow_sigma=flow_sigma, pre_sigma=pre_sigma, flow_method=flow_method, sigma_c=sigma_c, rho=rho,
+                       sigma_m=sigma_m, flow_step=flow_step, tau=tau)
+    clean = dict(close_area=close_area, open_area=open_area, connectivity=connectivity)
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim != 2:
+        raise ValueError(f"abstract_face needs a grey (H, W) image, got shape {img.shape}")
+    if eye_mask is not None:
+        eye_mask = np.asarray(eye_mask, dtype=bool)
+        if eye_mask.shape != img.shape:
+            raise ValueError(f"eye_mask must have the image's shape {img.shape}, got {eye_mask.shape}")
+    img = np.clip(np.nan_to_num(img), 0.0, 1.0)
+    midtone = float(np.median(img)) if midtone is None else float(midtone)
+    result = NPRResult(final=img, npr=img, midtone=midtone)
+    pyramid = _pyramid(img, levels)
+    acc = np.zeros_like(img)
+    for k, level in enumerate(pyramid):
+        flow, dark, light = _level_lines(level, **line_params)
+        filtered = _clean_level(dark, light, 0.25 ** k, midtone, **clean)  # areas scale with resolution squared
+        result.flows.append(flow)
+        result.lines.append(dark)
+        result.light_lines.append(light)
+        result.filtered.append(filtered)
+        acc += _upsample(filtered, [p.shape for p in pyramid[:k]])
+    npr = acc / len(pyramid)
+    if eye_mask is not None and eye_mask.any():
+        eyes = _eye_overlay(result.lines[0], result.light_lines[0], eye_mask, eye_area_scale, **clean)
+        drawn = ~np.isnan(eyes)
+        weight = _blend_weight(eye_mask) * drawn
+        npr = npr + weight * (np.where(drawn, eyes, npr) - npr)
+        result.eye_lines = eyes
+    tone = img
+    if tone_sigma > 0:
+        # Bilateral: smooths skin texture but not across the contours the lines mark.
+        tone = cv2.bilateralFilter(img, -1, 0.1, tone_sigma)
+    final = mix * npr + (1.0 - mix) * tone
+    result.npr = npr.astype(np.float32)
+    result.final = np.clip(final, 0.0, 1.0).astype(np.float32)
+    return result
+
+
+def abstract_face(image: np.ndarray, eye_mask: np.ndarray | None = None, **params) -> np.ndarray:
+    """The paper's NPR abstraction of a grey face image: (H, W) float32 in [0, 1].
+
+    Parameters
+    ----------
+    image : (H, W) float array in [0, 1]
+    eye_mask : (H, W) bool, optional
+        The eye regions (from the face landmarks); lines there are kept at lower thresholds.
+    **params
+        The keyword parameters of :func:`abstract_face_stages` (levels, tau, mix...), with their defaults there.
+    """
+    return abstract_face_stages(image, eye_mask, **params).final

@@ -90,40 +90,36 @@ def threshold_lines(h: np.ndarray, tau: float) -> np.ndarray:
     return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32)
 
 
-def fdog_response(image: np.ndarray, flow: np.ndarray, cfg=None) -> np.ndarray:
+def fdog_response(image: np.ndarray, flow: np.ndarray, *, sigma_c: float = 1.0, rho: float = 0.99,
+                  sigma_m: float = 3.0, flow_step: float = 1.0) -> np.ndarray:
     """Kang's H before thresholding: negative on the dark side of edges, ``(1 - rho) * I`` when flat.
 
     Both passes are linear, so the response of the inverted image ``1 - image`` (whose dark side
-    is this image's bright side, where Rosin & Lai draw white lines) is ``(1 - rho) - H``.
+    is this image's bright side, where Rosin & Lai draw white lines) is ``(1 - rho) - H``. The
+    parameters are :func:`fdog_lines`'.
     """
-    if cfg is None:
-        from ..config import NPRConfig
-
-        cfg = NPRConfig()
     image = np.asarray(image, dtype=np.float32)
     if image.ndim != 2 or flow.shape != image.shape + (2,):
         raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
-    response = dog_across_flow(image, flow, cfg.sigma_c, cfg.rho)
-    return smooth_along_flow(response, flow, cfg.sigma_m, cfg.flow_step)
+    response = dog_across_flow(image, flow, sigma_c, rho)
+    return smooth_along_flow(response, flow, sigma_m, flow_step)
 
 
-def fdog_lines(image: np.ndarray, flow: np.ndarray, cfg=None) -> np.ndarray:
+def fdog_lines(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, **response) -> np.ndarray:
     """Line drawing of ``image`` along ``flow``: (H, W) float32, 0 on lines and 1 elsewhere.
 
     Parameters
     ----------
     image : (H, W) float array in [0, 1]
     flow : (H, W, 2) unit tangents from :func:`~basrelief.npr.flow.edge_tangent_flow`
-    cfg : NPRConfig, optional
-        Uses ``sigma_c`` (line width), ``rho`` (noise rejection), ``sigma_m`` (coherence along the
-        flow), ``flow_step`` and ``tau`` (threshold, for images in [0, 1]).
+    tau : Kang's threshold on ``1 + tanh(H)``, for images in [0, 1].
+    **response
+        :func:`fdog_response`'s ``sigma_c`` (the DoG's centre scale across the flow: the line width; Kang: 1.0),
+        ``rho`` (its surround weight: noise rejection; Kang: 0.99), ``sigma_m`` (the smoothing along the flow:
+        line coherence; Kang: 3.0) and ``flow_step`` (the Euler step, pixels, along the flow curves).
 
     References
     ----------
     .. [1] Kang, H., Lee, S., & Chui, C. K. (2007). Coherent line drawing. NPAR, 43-50.
     """
-    if cfg is None:
-        from ..config import NPRConfig
-
-        cfg = NPRConfig()
-    return threshold_lines(fdog_response(image, flow, cfg), cfg.tau)
+    return threshold_lines(fdog_response(image, flow, **response), tau)

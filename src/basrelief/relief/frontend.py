@@ -152,7 +152,7 @@ def npr_abstraction(aligned: np.ndarray, eyes: np.ndarray, cfg: PipelineConfig) 
     template, so the pipeline makes it beside the template's fit and render."""
     from ..npr.abstract import abstract_face_stages
 
-    return abstract_face_stages(aligned, eyes, cfg.npr).final if cfg.use_npr else aligned
+    return abstract_face_stages(aligned, eyes).final if cfg.use_npr else aligned
 
 
 def match_tone(abstracted: np.ndarray, frame: Frame) -> np.ndarray:

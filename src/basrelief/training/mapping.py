@@ -241,10 +241,14 @@ def _face_config(shape: tuple[int, int]):
 
 
 def _npr_config() -> dict:
-    """The NPR parameters the inputs were abstracted with, recorded so stale weights can be spotted."""
-    from ..config import NPRConfig, to_dict
+    """The NPR parameters the inputs were abstracted with (:func:`~basrelief.npr.abstract.abstract_face_stages`'
+    defaults, which :func:`input_images` uses), recorded so stale weights can be spotted."""
+    import inspect
 
-    return to_dict(NPRConfig())
+    from ..npr.abstract import abstract_face_stages
+
+    return {name: p.default for name, p in inspect.signature(abstract_face_stages).parameters.items()
+            if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
 def target_image(view: View, light) -> np.ndarray:
