@@ -123,7 +123,7 @@ def test_config_hash_is_canonical_and_sees_every_setting(tmp_path):
     h = config_hash(effective_config(job))
     assert h == config_hash(effective_config(Job(tmp_path / "b.jpg", "b", run_config(dict(SMALL)))))
     changed = [replace(job, run=run_config({**SMALL, "method": "ps"})),
-               replace(job, run=replace(run, pipeline=replace(run.pipeline, npr=replace(run.pipeline.npr, tau=0.99)))),
+               replace(job, run=replace(run, pipeline=replace(run.pipeline, use_npr=not run.pipeline.use_npr))),
                replace(job, run=run_config({**SMALL, "shape": "coin"})),
                replace(job, run=run_config({**SMALL, "sheet": False}))]
     assert len({h} | {config_hash(effective_config(j)) for j in changed}) == 5

@@ -46,42 +46,6 @@ class LoadConfig:
 
 
 @dataclass(frozen=True)
-class NPRConfig:
-    """NPR abstraction of the face (paper section 4): lines per pyramid level, cleaned, mixed 50:50."""
-
-    levels: int = 3  # pyramid levels (full, 1/2, 1/4...), averaged
-    flow_method: str = "tensor"  # "tensor" (smoothed structure tensor) or "etf" (Kang's iterated ETF)
-    flow_sigma: float = 3.0  # coherence scale of the flow (pixels of each level)
-    pre_sigma: float = 1.0  # pre-smoothing before the gradient
-    sigma_c: float = 1.0  # FDoG centre scale across the flow: line width (Kang: 1.0)
-    rho: float = 0.99  # FDoG surround weight: noise rejection (Kang: 0.99)
-    sigma_m: float = 3.0  # FDoG smoothing along the flow: line coherence (Kang: 3.0)
-    flow_step: float = 1.0  # Euler step (pixels) along the flow curves
-    tau: float = 0.995  # Kang's threshold on 1 + tanh(H), for images in [0, 1] (tuned on three faces and the cat)
-    close_area: float = 60.0  # full-resolution pixels: dark line fragments smaller than this are removed
-    open_area: float = 12.0  # full-resolution pixels: white holes inside lines smaller than this are filled
-    eye_area_scale: float = 0.25  # eye regions filter with thresholds this much lower (paper section 4.3)
-    connectivity: int = 2  # 8-neighbour components, so diagonal strokes stay whole
-    tone_sigma: float = 4.0  # bilateral smoothing (pixels) of the tonal half against skin texture (0: raw input)
-    mix: float = 0.5  # weight of the NPR image against the input (paper: 50:50)
-    midtone: float | None = None  # target median of the result (paper section 3.2), None: keep
-
-    def __post_init__(self):
-        check(1 <= self.levels <= 6, f"NPR levels must be 1 to 6, got {self.levels}")
-        check(self.flow_method in ("tensor", "etf"), f"flow_method must be 'tensor' or 'etf', got {self.flow_method!r}")
-        for name in ("flow_sigma", "sigma_c", "sigma_m", "flow_step"):
-            positive(name, getattr(self, name))
-        check(self.pre_sigma >= 0 and self.tone_sigma >= 0, "pre_sigma and tone_sigma must be >= 0")
-        check(0 < self.rho <= 1, f"rho must be in (0, 1], got {self.rho}")
-        check(0 < self.tau < 2, f"tau must be in (0, 2), got {self.tau}")
-        check(self.close_area >= 0 and self.open_area >= 0, "close_area and open_area must be >= 0")
-        check(0 < self.eye_area_scale <= 1, f"eye_area_scale must be in (0, 1], got {self.eye_area_scale}")
-        check(self.connectivity in (1, 2), f"connectivity must be 1 or 2, got {self.connectivity}")
-        check(0 <= self.mix <= 1, f"mix must be in [0, 1], got {self.mix}")
-        check(self.midtone is None or 0 < self.midtone < 1, f"midtone must be in (0, 1), got {self.midtone}")
-
-
-@dataclass(frozen=True)
 class CompressConfig:
     """3D depth to bas-relief (Sun et al. 2009 AHE, or gradient-domain attenuation)."""
 
@@ -500,7 +464,6 @@ class PipelineConfig:
     # away, not at a ridge (shape.edge.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
-    npr: NPRConfig = field(default_factory=NPRConfig)
     relight: RelightConfig = field(default_factory=RelightConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     sfs: SFSConfig = field(default_factory=SFSConfig)
