@@ -68,7 +68,6 @@ def rendered(template: str) -> list[dict]:
 def yale(root: Path) -> list[dict]:
     """Leave-one-light-out on the Yale person: basis fitted without the input and target photos."""
     from basrelief.core import geometry
-    from basrelief.config import RelightConfig
     from basrelief.relight.bootstrap import Bootstrap, load_yale_folder, read_yale_folder
     from basrelief.relight.quotient import fit_quotient, relight
 
@@ -81,7 +80,7 @@ def yale(root: Path) -> list[dict]:
         if not i.size:
             continue
         bs = load_yale_folder(root, exclude=[(a, e), (0, 0)])
-        fit = fit_quotient(imgs[i[0]], Bootstrap(bs.basis[:1], bs.lights, bs.mask, bs.reliable), config=RelightConfig(keep_dark=False))
+        fit = fit_quotient(imgs[i[0]], Bootstrap(bs.basis[:1], bs.lights, bs.mask, bs.reliable), keep_dark=False)
         out = relight(fit, bs, geometry.yale_light(0, 0))
         m = bs.mask & (imgs[target] > 0.03)
         rows.append({"light_A": [a, e], "light_B": [0, 0], "error": rel_rms(out, imgs[target], m)})

@@ -15,7 +15,6 @@ import pytest
 from PIL import Image
 
 from basrelief.core import geometry
-from basrelief.config import RelightConfig
 from basrelief.core.errors import ConfigError, InputError
 from basrelief.relight import (Bootstrap, basis_from_normals, bootstrap_from_maps, fit_lambertian_basis, fit_quotient,
                                load_yale_folder, relight, relight_many)
@@ -25,9 +24,9 @@ from support.faces import synthetic_face_albedo, synthetic_face_height
 SIZE = (168, 192)  # (width, height), the Yale B crop size
 A = geometry.unit((1, 1, 1))
 B = geometry.unit((-1, 1, 1))
-NAIVE = RelightConfig(dark=0.0, iterations=1, outlier_ratio=1e6, quotient_max=1e6, shadow_ratio=0.0, shadow_margin=0.0)
+NAIVE = dict(dark=0.0, iterations=1, outlier_ratio=1e6, quotient_max=1e6, shadow_ratio=0.0, shadow_margin=0.0)
 # Photos under harsh directional light: dark pixels are shadows to fill, not features to keep.
-SHADOWED = RelightConfig(keep_dark=False)
+SHADOWED = dict(keep_dark=False)
 
 
 def rrms(a, b, m):
@@ -114,10 +113,10 @@ def test_shadows_grow_the_error_but_nothing_explodes(scene):
     for az in (0, 50, 70, 85):
         la = geometry.yale_light(az, 0)
         y = render(scene, la) * raster.shadow_visibility(maps, la)
-        out = relight(fit_quotient(y, scene["bootstrap"], config=SHADOWED), scene["bootstrap"], B)
+        out = relight(fit_quotient(y, scene["bootstrap"], **SHADOWED), scene["bootstrap"], B)
         assert np.all(np.isfinite(out)) and out.min() >= 0 and out.max() <= 1
         errors[az] = rrms(out, truth, m)
-        naive[az] = rrms(relight(fit_quotient(y, scene["bootstrap"], config=NAIVE), scene["bootstrap"], B), truth, m)
+        naive[az] = rrms(relight(fit_quotient(y, scene["bootstrap"], **NAIVE), scene["bootstrap"], B), truth, m)
     assert errors[85] > errors[0]
     assert max(errors.values()) < 0.04
     assert errors[70] < 0.25 * naive[70]
@@ -194,8 +193,10 @@ def test_bad_inputs_are_refused(scene):
         fit_quotient(np.full(bs.shape, np.nan, np.float32), bs)
     with pytest.raises(ConfigError):
         Bootstrap(bs.basis, [(1, 0, 1), (-1, 0, 1), (0, 0, 1)], bs.mask)  # coplanar lights
-    with pytest.raises(ConfigError):
-        RelightConfig(dark=0.5, bright=0.4)
+    with pytest.raises(ConfigError, match="dark"):
+        fit_quotient(render(scene, A), bs, dark=0.5, bright=0.4)
+    with pytest.raises(ConfigError, match="fill_sigma"):
+        relight_many(render(scene, A), bs, [A], fill_sigma=0.0)
     with pytest.raises(ConfigError):
         relight_many(render(scene, A), bs, [1, 2])
 
@@ -242,7 +243,7 @@ def test_yale_leave_one_light_out():
     for (a, e), limit, max_angle in (((0, 20), 0.14, 3), ((-25, 0), 0.16, 10), ((50, 0), 0.2, 16)):
         bs = load_yale_folder(yale_root(), exclude=[(a, e), (0, 0)])
         i = int(np.flatnonzero((ae == (a, e)).all(1))[0])
-        fit = fit_quotient(imgs[i], Bootstrap(bs.basis[:1], bs.lights, bs.mask, bs.reliable), config=SHADOWED)
+        fit = fit_quotient(imgs[i], Bootstrap(bs.basis[:1], bs.lights, bs.mask, bs.reliable), **SHADOWED)
         out = relight(fit, bs, geometry.yale_light(0, 0))
         m = bs.mask & (imgs[target] > 0.03)
         assert rrms(out, imgs[target], m) < limit

@@ -278,36 +278,6 @@ class FaceConfig:
 
 
 @dataclass(frozen=True)
-class RelightConfig:
-    """Quotient-image relighting (paper section 3.2; Shashua & Riklin-Raviv 2001)."""
-
-    n_objects: int = 8  # objects (albedo variants) of the rendered bootstrap
-    dark: float = 0.05  # input or model values below this are shadow: left out of the fit, quotient filled
-    bright: float = 0.98  # input values above this are saturated: left out of the fit
-    iterations: int = 2  # fit passes; later passes drop pixels the previous fit calls shadow or outlier
-    fit_stride: int = 2  # the fit (3 + N unknowns) uses every stride-th pixel in each direction
-    outlier_ratio: float = 3.0  # pixels whose quotient is this far (either way) from the median leave the fit
-    quotient_max: float = 4.0  # quotient clipped to [0, quotient_max x its median]
-    keep_dark: bool = True  # dark input pixels are features (NPR lines, pupils, brows), not shadows: their
-    # quotient is kept. False: they and low quotients (shadow_ratio) count as shadow and are filled
-    # smoothly - for photos under harsh directional light (paper Fig. 11), at the cost of dark features.
-    shadow_ratio: float = 0.4  # a quotient below this x its median counts as unknown shadow and is filled (0 = off)
-    shadow_margin: float = 0.01  # unreliable regions widened by this fraction of the frame's longer side
-    fill_sigma: float = 0.03  # smoothing scale (fraction of the frame's longer side) filling unreliable quotient
-
-    def __post_init__(self):
-        positive("n_objects", self.n_objects)
-        check(0 <= self.dark < self.bright <= 1, f"need 0 <= dark < bright <= 1, got dark={self.dark}, bright={self.bright}")
-        positive("iterations", self.iterations)
-        positive("fit_stride", self.fit_stride)
-        check(self.outlier_ratio > 1, f"outlier_ratio must be > 1, got {self.outlier_ratio}")
-        check(self.quotient_max > 1, f"quotient_max must be > 1, got {self.quotient_max}")
-        check(0 <= self.shadow_ratio < 1, f"shadow_ratio must be in [0, 1), got {self.shadow_ratio}")
-        check(0 <= self.shadow_margin < 0.2, f"shadow_margin must be in [0, 0.2), got {self.shadow_margin}")
-        check(0 < self.fill_sigma <= 1, f"fill_sigma must be in (0, 1], got {self.fill_sigma}")
-
-
-@dataclass(frozen=True)
 class MappingConfig:
     """The learned face-image to relief-image mapping (paper sections 3.1, 3.3), one network per light."""
 
@@ -464,7 +434,6 @@ class PipelineConfig:
     # away, not at a ridge (shape.edge.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
-    relight: RelightConfig = field(default_factory=RelightConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     sfs: SFSConfig = field(default_factory=SFSConfig)
     ps: PSConfig = field(default_factory=PSConfig)

@@ -69,10 +69,10 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
 
         maps, _ = fitted_template_maps(fit_face(frame_points), size)
         known = np.asarray(maps.mask, bool)
-        make_bootstrap = lambda: bootstrap_from_maps(maps, cfg.relight.n_objects)  # noqa: E731
+        make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place
     else:
-        bootstrap = template_bootstrap(size, cfg.relight.n_objects, face=cfg.face)
+        bootstrap = template_bootstrap(size, face=cfg.face)
         maps, template_points = template_maps(size, face=cfg.face)
         if cfg.alignment == "dense":
             warp = landmark_warp(template_points, frame_points, size)
@@ -122,7 +122,7 @@ def subject_frame(subject: np.ndarray, cfg: PipelineConfig) -> Frame:
     normals = geometry.height_to_normals(depth)
     albedo = np.where(s, np.float32(0.7), np.float32(0.0))  # a grey the albedo variants spread around
     maps = _DomeMaps(normals=np.where(s[..., None], normals, 0.0).astype(np.float32), albedo=albedo, mask=s)
-    bootstrap = bootstrap_from_maps(maps, cfg.relight.n_objects)
+    bootstrap = bootstrap_from_maps(maps)
     return Frame(bootstrap, s, s, np.zeros(s.shape, bool), None, depth, s)
 
 
@@ -168,4 +168,4 @@ def relight_to(toned: np.ndarray, frame: Frame, lights: np.ndarray, cfg: Pipelin
     the face, the quotient made for everything the relief holds."""
     from ..relight.quotient import relight_many
 
-    return relight_many(toned, frame.bootstrap, lights, frame.mask, cfg.relight, strength=1.0, fit_mask=frame.face)
+    return relight_many(toned, frame.bootstrap, lights, frame.mask, strength=1.0, fit_mask=frame.face)

@@ -41,6 +41,7 @@ from ..core import geometry
 from ..core.errors import ConfigError, InputError
 
 YALE_NAME = re.compile(r"^(?P<person>.+?)_P(?P<pose>\d+)A(?P<az>[+-]\d{3})E(?P<el>[+-]\d{2})\.pgm$", re.IGNORECASE)
+N_OBJECTS = 8  # objects (albedo variants) of a bootstrap rendered from one head
 
 
 @dataclass(frozen=True, eq=False)
@@ -350,7 +351,7 @@ def _random_albedo_fields(shape: tuple[int, int], n_objects: int, seed: int) -> 
     return tuple(fields)
 
 
-def bootstrap_from_maps(maps, n_objects: int = 8, *, seed: int = 0, lights=None, clamp: bool = False) -> Bootstrap:
+def bootstrap_from_maps(maps, n_objects: int = N_OBJECTS, *, seed: int = 0, lights=None, clamp: bool = False) -> Bootstrap:
     """A bootstrap from one rendered head (:class:`~basrelief.heads.raster.Maps`): its normals with
     :func:`albedo_variants` of its colour map's luma."""
     mask = np.asarray(maps.mask, dtype=bool)

@@ -32,7 +32,6 @@ import cv2
 import numpy as np
 
 from ..core import geometry
-from ..config import RelightConfig
 from ..core.errors import ConfigError, InputError
 from .bootstrap import Bootstrap
 
@@ -138,17 +137,19 @@ def _weighted_blur(vw: np.ndarray, ww: np.ndarray, sigma: float) -> tuple[np.nda
     return bv / np.maximum(bw, 1e-6), bw
 
 
-def regularise_quotient(q: np.ndarray, reliability: np.ndarray, mask: np.ndarray, config: RelightConfig) -> np.ndarray:
+def regularise_quotient(q: np.ndarray, reliability: np.ndarray, mask: np.ndarray, *, quotient_max: float,
+                        fill_sigma: float) -> np.ndarray:
     """Clip the raw quotient to ``[0, quotient_max * median]`` and replace it, where it is unreliable, by a
-    smooth fill: the reliability-weighted mean at ``fill_sigma``, and at 4x that scale (then the median)
-    where the fine scale has too little support (large shadows). The fill is smooth, so it is computed on a
-    grid a few times coarser than the image and interpolated back."""
+    smooth fill: the reliability-weighted mean at ``fill_sigma`` (a fraction of the frame's longer side), and
+    at 4x that scale (then the median) where the fine scale has too little support (large shadows). The fill
+    is smooth, so it is computed on a grid a few times coarser than the image and interpolated back.
+    :func:`fit_quotient` gives both parameters."""
     r = (reliability * mask).astype(np.float32)
     good = r > 0.5
     med = float(np.median(q[good])) if np.any(good) else 1.0
-    qc = np.clip(q, 0.0, config.quotient_max * med).astype(np.float32)
+    qc = np.clip(q, 0.0, quotient_max * med).astype(np.float32)
     h, w = q.shape
-    sigma = config.fill_sigma * max(h, w)
+    sigma = fill_sigma * max(h, w)
     factor = max(1, int(sigma // 3))
     small = (max(1, w // factor), max(1, h // factor))
     vw = cv2.resize(qc * r, small, interpolation=cv2.INTER_AREA)
@@ -178,62 +179,114 @@ def _check_image(image: np.ndarray, bootstrap: Bootstrap) -> np.ndarray:
     return y
 
 
-def fit_quotient(image: np.ndarray, bootstrap: Bootstrap, mask: np.ndarray | None = None,
-                 config: RelightConfig | None = None, fit_mask: np.ndarray | None = None) -> QuotientFit:
+def _check_parameters(dark: float, bright: float, iterations: int, fit_stride: int, outlier_ratio: float,
+                      quotient_max: float, shadow_ratio: float, shadow_margin: float, fill_sigma: float) -> None:
+    """Refuse, naming it, a parameter of :func:`fit_quotient` outside its range."""
+    problems = [
+        (0 <= dark < bright <= 1, f"need 0 <= dark < bright <= 1, got dark={dark}, bright={bright}"),
+        (iterations > 0, f"iterations must be positive, got {iterations}"),
+        (fit_stride > 0, f"fit_stride must be positive, got {fit_stride}"),
+        (outlier_ratio > 1, f"outlier_ratio must be > 1, got {outlier_ratio}"),
+        (quotient_max > 1, f"quotient_max must be > 1, got {quotient_max}"),
+        (0 <= shadow_ratio < 1, f"shadow_ratio must be in [0, 1), got {shadow_ratio}"),
+        (0 <= shadow_margin < 0.2, f"shadow_margin must be in [0, 0.2), got {shadow_margin}"),
+        (0 < fill_sigma <= 1, f"fill_sigma must be in (0, 1], got {fill_sigma}"),
+    ]
+    for ok, message in problems:
+        if not ok:
+            raise ConfigError(message)
+
+
+def _fit_light(A: np.ndarray, ys: np.ndarray, w0: np.ndarray, n_objects: int, *, dark: float, iterations: int,
+               outlier_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """The light ``x`` and albedo mix ``alpha`` on the samples ``ys`` weighted ``w0``; each pass after the first
+    drops the samples the previous fit calls shadow (model below ``dark``) or outlier (quotient ``outlier_ratio``
+    or more from the median, either way)."""
+    w = w0
+    for it in range(iterations):
+        x, alpha = solve_coefficients(A, ys, w)
+        if it + 1 == iterations:
+            break
+        d = (alpha[:, None] * x[None, :]).astype(np.float32).ravel() @ A.reshape(-1, A.shape[-1])
+        ratio = ys / np.maximum(d, 1e-6)
+        keep = w0 & (d > dark)
+        if np.count_nonzero(keep) < 3 + n_objects:
+            break
+        med = np.median(ratio[keep])
+        w = keep & (np.abs(np.log(np.maximum(ratio, 1e-6) / med)) < np.log(outlier_ratio))
+    return x, alpha
+
+
+def _reliability(y: np.ndarray, d: np.ndarray, q: np.ndarray, reliable: np.ndarray, m: np.ndarray, *, dark: float,
+                 bright: float, keep_dark: bool, shadow_ratio: float, shadow_margin: float) -> np.ndarray:
+    """Where the quotient ``q`` of ``y`` over the model ``d`` is the measured ratio (1), the fill (0), or between."""
+    rel = _smoothstep(d, dark, 2 * dark)
+    if not keep_dark:
+        rel *= _smoothstep(y, dark, 2 * dark)
+    rel *= (y < bright) & reliable & m
+    if shadow_ratio > 0 and not keep_dark:
+        # A quotient far below the typical one is a shadow the model does not know (cast shadows lit by
+        # ambient and inter-reflected light are not dark enough for the threshold above), or a very dark feature.
+        med = float(np.median(q[rel > 0.5])) if np.any(rel > 0.5) else 1.0
+        rel *= _smoothstep(q * np.float32(1.0 / med), shadow_ratio, 1.5 * shadow_ratio)
+    # Penumbrae and the terminator are neither lit nor dark: widen every unreliable region by a margin.
+    r = int(round(shadow_margin * max(y.shape)))
+    if r > 0:
+        rel = cv2.erode(rel, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)),
+                        borderType=cv2.BORDER_REPLICATE) * m
+    return rel
+
+
+def fit_quotient(image: np.ndarray, bootstrap: Bootstrap, mask: np.ndarray | None = None, *,
+                 fit_mask: np.ndarray | None = None, dark: float = 0.05, bright: float = 0.98, iterations: int = 2,
+                 fit_stride: int = 2, outlier_ratio: float = 3.0, quotient_max: float = 4.0, keep_dark: bool = True,
+                 shadow_ratio: float = 0.4, shadow_margin: float = 0.01, fill_sigma: float = 0.03) -> QuotientFit:
     """Fit the quotient image of an aligned grey ``image`` (H, W) in [0, 1] against ``bootstrap``.
 
-    ``mask`` (H, W) bool is the foreground the quotient is made for (default: the bootstrap's);
-    ``fit_mask`` (default: all of it) the part the light and the albedo mix are estimated on - the face,
-    where the bootstrap is a face, when ``mask`` also holds hair and shoulders. See the module docstring.
+    Parameters
+    ----------
+    mask : (H, W) bool, the foreground the quotient is made for (default: the bootstrap's).
+    fit_mask : the part of it the light and the albedo mix are estimated on (default: all of it) - the face,
+        where the bootstrap is a face, when ``mask`` also holds hair and shoulders. See the module docstring.
+    dark : input or model values below this are shadow: left out of the fit, their quotient filled.
+    bright : input values above this are saturated: left out of the fit.
+    iterations : fit passes; later passes drop pixels the previous fit calls shadow or outlier.
+    fit_stride : the fit (3 + N unknowns) uses every stride-th pixel in each direction.
+    outlier_ratio : pixels whose quotient is this far (either way) from the median leave the fit.
+    quotient_max : the quotient is clipped to [0, quotient_max x its median].
+    keep_dark : dark input pixels are features (NPR lines, pupils, brows), not shadows: their quotient is kept.
+        False: they and low quotients (``shadow_ratio``) count as shadow and are filled smoothly - for photos
+        under harsh directional light (paper Fig. 11), at the cost of dark features.
+    shadow_ratio : with ``keep_dark`` off, a quotient below this x its median counts as unknown shadow and is
+        filled (0 = off).
+    shadow_margin : unreliable regions are widened by this fraction of the frame's longer side.
+    fill_sigma : smoothing scale (fraction of the frame's longer side) of the fill of the unreliable quotient.
     """
-    cfg = config or RelightConfig()
+    _check_parameters(dark, bright, iterations, fit_stride, outlier_ratio, quotient_max, shadow_ratio, shadow_margin,
+                      fill_sigma)
     y = _check_image(image, bootstrap)
     m = bootstrap.mask if mask is None else np.asarray(mask, dtype=bool) & bootstrap.mask
     if m.shape != bootstrap.shape:
         raise InputError(f"the mask is {m.shape}, the bootstrap frame is {bootstrap.shape}")
-    s = cfg.fit_stride
-    idx, A = _fit_samples(bootstrap, s)
+    idx, A = _fit_samples(bootstrap, fit_stride)
     ys = y.ravel()[idx]
     fm = m if fit_mask is None else m & np.asarray(fit_mask, dtype=bool)
-    w0 = fm.ravel()[idx] & (ys > cfg.dark) & (ys < cfg.bright)
+    w0 = fm.ravel()[idx] & (ys > dark) & (ys < bright)
     if np.count_nonzero(w0) < 3 + bootstrap.n_objects:
         raise InputError("relighting: the face has almost no lit, unsaturated pixels (is the image black or white?)")
-    w = w0
-    for it in range(cfg.iterations):
-        x, alpha = solve_coefficients(A, ys, w)
-        if it + 1 == cfg.iterations:
-            break
-        d = (alpha[:, None] * x[None, :]).astype(np.float32).ravel() @ A.reshape(-1, A.shape[-1])
-        ratio = ys / np.maximum(d, 1e-6)
-        keep = w0 & (d > cfg.dark)
-        if np.count_nonzero(keep) < 3 + bootstrap.n_objects:
-            break
-        med = np.median(ratio[keep])
-        w = keep & (np.abs(np.log(np.maximum(ratio, 1e-6) / med)) < np.log(cfg.outlier_ratio))
+    x, alpha = _fit_light(A, ys, w0, bootstrap.n_objects, dark=dark, iterations=iterations, outlier_ratio=outlier_ratio)
     if np.sum(alpha) < 0 or not np.all(np.isfinite(x)):
         raise InputError("relighting: the light of the image could not be estimated")
     # The virtual object is the alpha-weighted *mean* of the bootstrap (sum alpha = N), so a quotient of 1
     # means "the bootstrap's average albedo"; the factor cancels in every relit image.
     virtual = _combine(bootstrap.basis, alpha / bootstrap.n_objects)
     d = np.tensordot(x.astype(np.float32), virtual, axes=(0, 0))
-    if np.median(d[fm & (y > cfg.dark)]) <= 0:
+    if np.median(d[fm & (y > dark)]) <= 0:
         raise InputError("relighting: the estimated light does not light the face; is the image aligned?")
     q = y / np.maximum(d, 1e-6)
-    rel = _smoothstep(d, cfg.dark, 2 * cfg.dark)
-    if not cfg.keep_dark:
-        rel *= _smoothstep(y, cfg.dark, 2 * cfg.dark)
-    rel *= (y < cfg.bright) & bootstrap.reliable & m
-    if cfg.shadow_ratio > 0 and not cfg.keep_dark:
-        # A quotient far below the typical one is a shadow the model does not know (cast shadows lit by
-        # ambient and inter-reflected light are not dark enough for the threshold above), or a very dark feature.
-        med = float(np.median(q[rel > 0.5])) if np.any(rel > 0.5) else 1.0
-        rel *= _smoothstep(q * np.float32(1.0 / med), cfg.shadow_ratio, 1.5 * cfg.shadow_ratio)
-    # Penumbrae and the terminator are neither lit nor dark: widen every unreliable region by a margin.
-    r = int(round(cfg.shadow_margin * max(y.shape)))
-    if r > 0:
-        rel = cv2.erode(rel, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)),
-                        borderType=cv2.BORDER_REPLICATE) * m
-    quotient = regularise_quotient(q, rel, m, cfg)
+    rel = _reliability(y, d, q, bootstrap.reliable, m, dark=dark, bright=bright, keep_dark=keep_dark,
+                       shadow_ratio=shadow_ratio, shadow_margin=shadow_margin)
+    quotient = regularise_quotient(q, rel, m, quotient_max=quotient_max, fill_sigma=fill_sigma)
     return QuotientFit(x=x, alpha=alpha, quotient=quotient, input_light=bootstrap.lights.T @ x,
                        reliability=rel, mask=m, virtual_basis=virtual)
 
@@ -250,12 +303,12 @@ def relight(fit: QuotientFit, bootstrap: Bootstrap, light, strength: float | Non
     return np.where(fit.mask, np.clip(out, 0.0, 1.0), 0.0).astype(np.float32)
 
 
-def relight_many(image: np.ndarray, bootstrap: Bootstrap, lights, mask: np.ndarray | None = None,
-                 config: RelightConfig | None = None, strength: float | None = None,
-                 fit_mask: np.ndarray | None = None) -> np.ndarray:
-    """Fit once (:func:`fit_quotient`) and relight to each of ``lights`` (k, 3): (k, H, W) float32."""
+def relight_many(image: np.ndarray, bootstrap: Bootstrap, lights, mask: np.ndarray | None = None, *,
+                 strength: float | None = None, **fit) -> np.ndarray:
+    """Fit once (:func:`fit_quotient`, which takes ``mask`` and the keywords ``fit``: ``fit_mask`` and its
+    parameters) and relight to each of ``lights`` (k, 3) at ``strength`` (:func:`relight`): (k, H, W) float32."""
     L = np.atleast_2d(np.asarray(lights, dtype=np.float64))
     if L.ndim != 2 or L.shape[1] != 3:
         raise ConfigError(f"lights must be (k, 3), got {L.shape}")
-    fit = fit_quotient(image, bootstrap, mask, config, fit_mask)
+    fit = fit_quotient(image, bootstrap, mask, **fit)
     return np.stack([relight(fit, bootstrap, l, strength) for l in L])

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..config import FRAME_SIZE
 from ..core.errors import ConfigError
-from .bootstrap import Bootstrap, bootstrap_from_maps
+from .bootstrap import N_OBJECTS, Bootstrap, bootstrap_from_maps
 
 HEADS = ("lps", "ict")
 TEMPLATE_HEAD = "ict"  # measured: relights held-out faces better than "lps", and keeps eyes open
@@ -184,7 +184,7 @@ def _template_maps(size: tuple[int, int], head: str, region: str):
     return filled_holes(maps), points
 
 
-def template_bootstrap(size: tuple[int, int], n_objects: int = 8, seed: int = 0, head: str = TEMPLATE_HEAD,
+def template_bootstrap(size: tuple[int, int], n_objects: int = N_OBJECTS, seed: int = 0, head: str = TEMPLATE_HEAD,
                        face=None) -> Bootstrap:
     """The pipeline's default bootstrap set: the template's normals with ``n_objects`` albedo variants."""
     from ..config import FaceConfig
