@@ -218,21 +218,6 @@ class PriorConfig:
 
 
 @dataclass(frozen=True)
-class RenderConfig:
-    """Pictures of a relief: material, light and view (paper section 6: light (0, 0.5, 1))."""
-
-    material: str = "gold"  # "gold", "silver", "bronze" or "plain"
-    light: tuple[float, float, float] = (0.0, 0.5, 1.0)
-    view: tuple[float, float] = (0.0, 0.0)  # yaw, pitch in degrees of the camera around the relief
-
-    def __post_init__(self):
-        check(self.material in ("gold", "silver", "bronze", "plain"),
-               f"material must be gold, silver, bronze or plain, got {self.material!r}")
-        check(len(self.light) == 3 and any(abs(v) > 0 for v in self.light), f"light must be a non-zero X,Y,Z, got {self.light}")
-        check(len(self.view) == 2 and all(abs(v) < 90 for v in self.view), f"view angles must be within (-90, 90), got {self.view}")
-
-
-@dataclass(frozen=True)
 class FaceConfig:
     """Face detection, landmarks, alignment to the canonical frame, masks (paper section 3.2)."""
 
@@ -275,20 +260,6 @@ class FaceConfig:
     def face_centre_y(self) -> float:
         """The canonical face's vertical centre / frame height, by the region (room for hair and shoulders)."""
         return REGIONS[self.region].face_centre_y
-
-
-@dataclass(frozen=True)
-class MappingConfig:
-    """The learned face-image to relief-image mapping (paper sections 3.1, 3.3), one network per light."""
-
-    enabled: bool = True  # False: the relit images go to shape recovery unmapped (for comparison)
-    weights: str = ""  # folder of <light>.npz written by `basrelief train`; "" = the shipped weights
-    chunk: int = 65536  # foreground pixels evaluated per matmul batch (memory ~ chunk x features x 4 bytes)
-
-    def __post_init__(self):
-        check(isinstance(self.enabled, bool), f"mapping enabled must be true or false, got {self.enabled!r}")
-        check(isinstance(self.weights, str), f"mapping weights must be a folder path or '', got {self.weights!r}")
-        check(int(self.chunk) >= 256, f"mapping chunk must be at least 256 pixels, got {self.chunk}")
 
 
 LEGEND_STYLES = ("raised", "incuse")
@@ -434,7 +405,6 @@ class PipelineConfig:
     # away, not at a ridge (shape.edge.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
-    mapping: MappingConfig = field(default_factory=MappingConfig)
     sfs: SFSConfig = field(default_factory=SFSConfig)
     ps: PSConfig = field(default_factory=PSConfig)
     prior: PriorConfig = field(default_factory=PriorConfig)  # method "fused" only

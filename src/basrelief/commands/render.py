@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import RenderConfig
 from ..core.errors import ConfigError
-from ..core.geometry import parse_vector
+from ..core.geometry import RENDER_LIGHT, parse_vector
 from .common import check_output, positive_float, progress, read_mask
 from . import COMMANDS
 
@@ -18,9 +17,9 @@ def add_arguments(p) -> None:
     p.add_argument("height", metavar="HEIGHT", help="height map: float TIFF, or 16-bit PNG with its .json sidecar "
                                                     "(a map in mm, from `mesh -o MAP.png`, is read at its own scale)")
     p.add_argument("-o", "--output", required=True, metavar="PICTURE.png", help="picture to write (PNG)")
-    p.add_argument("--material", choices=("gold", "silver", "bronze", "plain"), default=RenderConfig.material,
+    p.add_argument("--material", choices=("gold", "silver", "bronze", "plain"), default="gold",
                    help="surface: Cook-Torrance metals, or 'plain' grey Lambert (default: %(default)s)")
-    p.add_argument("--light", default="0,0.5,1", metavar="X,Y,Z",
+    p.add_argument("--light", default=",".join(f"{v:g}" for v in RENDER_LIGHT), metavar="X,Y,Z",
                    help="direction towards the light: x right, y up, z to the viewer (default: %(default)s)")
     p.add_argument("--view", default="0,0", metavar="YAW,PITCH",
                    help="camera turned around the relief, degrees: yaw > 0 to the right, pitch > 0 above "
@@ -39,6 +38,8 @@ def _view(text: str) -> tuple[float, float]:
         yaw, pitch = (float(s) for s in str(text).replace(" ", "").split(","))
     except ValueError:
         raise ConfigError(f"--view is written YAW,PITCH in degrees (e.g. 30,20), got {text!r}") from None
+    if not (abs(yaw) < 90 and abs(pitch) < 90):  # checked before the height map is read
+        raise ConfigError(f"view angles must be within (-90, 90), got {(yaw, pitch)}")
     return yaw, pitch
 
 
@@ -51,7 +52,7 @@ def run(args) -> int:
         light = tuple(float(v) for v in parse_vector(args.light))
     except ConfigError as exc:
         raise ConfigError(f"--light: {exc}") from None
-    cfg = RenderConfig(material=args.material, light=light, view=_view(args.view))
+    view = _view(args.view)
     check_output(args.output, folder=False)
     heights = read_height(args.height)
     step = mm_per_pixel(args.height)
@@ -62,8 +63,8 @@ def run(args) -> int:
     if args.colormap:
         picture = height_colormap(heights * args.exaggerate, mask, contour_step=args.contours)
     else:
-        progress(args, f"rendering {args.height} in {cfg.material}, light {args.light}, view {cfg.view}")
-        picture = render_relief(heights, mask, material=cfg.material, light=cfg.light, view=cfg.view,
+        progress(args, f"rendering {args.height} in {args.material}, light {args.light}, view {view}")
+        picture = render_relief(heights, mask, material=args.material, light=light, view=view,
                                 exaggerate=args.exaggerate)
     write_png(args.output, picture)
     progress(args, f"wrote {args.output}")

@@ -24,6 +24,7 @@ ACTIVATIONS = ("relu", "tanh", "logistic", "identity")
 # The shipped networks, one per light of the methods' table: the paper's two SFS lights and three PS lights.
 LIGHT_NAMES = tuple(network_lights())
 FORMAT_VERSION = 1
+CHUNK = 65536  # foreground pixels evaluated per matmul batch (memory ~ chunk x features x 4 bytes)
 
 
 def named_light(name: str) -> np.ndarray:
@@ -103,7 +104,7 @@ class MappingNetwork:
                 z = _act(self.activation, z)
         return (z[:, 0] * np.float32(self.y_scale) + np.float32(self.y_mean)).astype(np.float32)
 
-    def predict_image(self, image: np.ndarray, mask: np.ndarray, chunk: int = 65536) -> np.ndarray:
+    def predict_image(self, image: np.ndarray, mask: np.ndarray, chunk: int = CHUNK) -> np.ndarray:
         """The image of the bas-relief (H, W) float32 in [0, 1] estimated from ``image`` (paper section 3.3).
 
         ``image`` is the (NPR-abstracted, relit) face under this network's light, in the canonical

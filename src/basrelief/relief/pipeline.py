@@ -199,13 +199,8 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         rec.keep("relit", relit)
 
     with rec.stage("mapping"):
-        if cfg.mapping.enabled:
-            weights = cfg.mapping.weights or None
-            mapped = np.stack(together(*[
-                (lambda img=img, name=name: map_image(img, frame.mask, name, weights, cfg.mapping.chunk))
-                for img, name in zip(relit, method.networks)]))
-        else:
-            mapped = relit
+        mapped = np.stack(together(*[(lambda img=img, name=name: map_image(img, frame.mask, name))
+                                     for img, name in zip(relit, method.networks)]))
         rec.keep("relief_images", mapped)
 
     with rec.stage("shape"):
