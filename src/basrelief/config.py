@@ -46,42 +46,6 @@ class LoadConfig:
 
 
 @dataclass(frozen=True)
-class NPRConfig:
-    """NPR abstraction of the face (paper section 4): lines per pyramid level, cleaned, mixed 50:50."""
-
-    levels: int = 3  # pyramid levels (full, 1/2, 1/4...), averaged
-    flow_method: str = "tensor"  # "tensor" (smoothed structure tensor) or "etf" (Kang's iterated ETF)
-    flow_sigma: float = 3.0  # coherence scale of the flow (pixels of each level)
-    pre_sigma: float = 1.0  # pre-smoothing before the gradient
-    sigma_c: float = 1.0  # FDoG centre scale across the flow: line width (Kang: 1.0)
-    rho: float = 0.99  # FDoG surround weight: noise rejection (Kang: 0.99)
-    sigma_m: float = 3.0  # FDoG smoothing along the flow: line coherence (Kang: 3.0)
-    flow_step: float = 1.0  # Euler step (pixels) along the flow curves
-    tau: float = 0.995  # Kang's threshold on 1 + tanh(H), for images in [0, 1] (tuned on three faces and the cat)
-    close_area: float = 60.0  # full-resolution pixels: dark line fragments smaller than this are removed
-    open_area: float = 12.0  # full-resolution pixels: white holes inside lines smaller than this are filled
-    eye_area_scale: float = 0.25  # eye regions filter with thresholds this much lower (paper section 4.3)
-    connectivity: int = 2  # 8-neighbour components, so diagonal strokes stay whole
-    tone_sigma: float = 4.0  # bilateral smoothing (pixels) of the tonal half against skin texture (0: raw input)
-    mix: float = 0.5  # weight of the NPR image against the input (paper: 50:50)
-    midtone: float | None = None  # target median of the result (paper section 3.2), None: keep
-
-    def __post_init__(self):
-        check(1 <= self.levels <= 6, f"NPR levels must be 1 to 6, got {self.levels}")
-        check(self.flow_method in ("tensor", "etf"), f"flow_method must be 'tensor' or 'etf', got {self.flow_method!r}")
-        for name in ("flow_sigma", "sigma_c", "sigma_m", "flow_step"):
-            positive(name, getattr(self, name))
-        check(self.pre_sigma >= 0 and self.tone_sigma >= 0, "pre_sigma and tone_sigma must be >= 0")
-        check(0 < self.rho <= 1, f"rho must be in (0, 1], got {self.rho}")
-        check(0 < self.tau < 2, f"tau must be in (0, 2), got {self.tau}")
-        check(self.close_area >= 0 and self.open_area >= 0, "close_area and open_area must be >= 0")
-        check(0 < self.eye_area_scale <= 1, f"eye_area_scale must be in (0, 1], got {self.eye_area_scale}")
-        check(self.connectivity in (1, 2), f"connectivity must be 1 or 2, got {self.connectivity}")
-        check(0 <= self.mix <= 1, f"mix must be in [0, 1], got {self.mix}")
-        check(self.midtone is None or 0 < self.midtone < 1, f"midtone must be in (0, 1), got {self.midtone}")
-
-
-@dataclass(frozen=True)
 class CompressConfig:
     """3D depth to bas-relief (Sun et al. 2009 AHE, or gradient-domain attenuation)."""
 
@@ -254,21 +218,6 @@ class PriorConfig:
 
 
 @dataclass(frozen=True)
-class RenderConfig:
-    """Pictures of a relief: material, light and view (paper section 6: light (0, 0.5, 1))."""
-
-    material: str = "gold"  # "gold", "silver", "bronze" or "plain"
-    light: tuple[float, float, float] = (0.0, 0.5, 1.0)
-    view: tuple[float, float] = (0.0, 0.0)  # yaw, pitch in degrees of the camera around the relief
-
-    def __post_init__(self):
-        check(self.material in ("gold", "silver", "bronze", "plain"),
-               f"material must be gold, silver, bronze or plain, got {self.material!r}")
-        check(len(self.light) == 3 and any(abs(v) > 0 for v in self.light), f"light must be a non-zero X,Y,Z, got {self.light}")
-        check(len(self.view) == 2 and all(abs(v) < 90 for v in self.view), f"view angles must be within (-90, 90), got {self.view}")
-
-
-@dataclass(frozen=True)
 class FaceConfig:
     """Face detection, landmarks, alignment to the canonical frame, masks (paper section 3.2)."""
 
@@ -311,50 +260,6 @@ class FaceConfig:
     def face_centre_y(self) -> float:
         """The canonical face's vertical centre / frame height, by the region (room for hair and shoulders)."""
         return REGIONS[self.region].face_centre_y
-
-
-@dataclass(frozen=True)
-class RelightConfig:
-    """Quotient-image relighting (paper section 3.2; Shashua & Riklin-Raviv 2001)."""
-
-    n_objects: int = 8  # objects (albedo variants) of the rendered bootstrap
-    dark: float = 0.05  # input or model values below this are shadow: left out of the fit, quotient filled
-    bright: float = 0.98  # input values above this are saturated: left out of the fit
-    iterations: int = 2  # fit passes; later passes drop pixels the previous fit calls shadow or outlier
-    fit_stride: int = 2  # the fit (3 + N unknowns) uses every stride-th pixel in each direction
-    outlier_ratio: float = 3.0  # pixels whose quotient is this far (either way) from the median leave the fit
-    quotient_max: float = 4.0  # quotient clipped to [0, quotient_max x its median]
-    keep_dark: bool = True  # dark input pixels are features (NPR lines, pupils, brows), not shadows: their
-    # quotient is kept. False: they and low quotients (shadow_ratio) count as shadow and are filled
-    # smoothly - for photos under harsh directional light (paper Fig. 11), at the cost of dark features.
-    shadow_ratio: float = 0.4  # a quotient below this x its median counts as unknown shadow and is filled (0 = off)
-    shadow_margin: float = 0.01  # unreliable regions widened by this fraction of the frame's longer side
-    fill_sigma: float = 0.03  # smoothing scale (fraction of the frame's longer side) filling unreliable quotient
-
-    def __post_init__(self):
-        positive("n_objects", self.n_objects)
-        check(0 <= self.dark < self.bright <= 1, f"need 0 <= dark < bright <= 1, got dark={self.dark}, bright={self.bright}")
-        positive("iterations", self.iterations)
-        positive("fit_stride", self.fit_stride)
-        check(self.outlier_ratio > 1, f"outlier_ratio must be > 1, got {self.outlier_ratio}")
-        check(self.quotient_max > 1, f"quotient_max must be > 1, got {self.quotient_max}")
-        check(0 <= self.shadow_ratio < 1, f"shadow_ratio must be in [0, 1), got {self.shadow_ratio}")
-        check(0 <= self.shadow_margin < 0.2, f"shadow_margin must be in [0, 0.2), got {self.shadow_margin}")
-        check(0 < self.fill_sigma <= 1, f"fill_sigma must be in (0, 1], got {self.fill_sigma}")
-
-
-@dataclass(frozen=True)
-class MappingConfig:
-    """The learned face-image to relief-image mapping (paper sections 3.1, 3.3), one network per light."""
-
-    enabled: bool = True  # False: the relit images go to shape recovery unmapped (for comparison)
-    weights: str = ""  # folder of <light>.npz written by `basrelief train`; "" = the shipped weights
-    chunk: int = 65536  # foreground pixels evaluated per matmul batch (memory ~ chunk x features x 4 bytes)
-
-    def __post_init__(self):
-        check(isinstance(self.enabled, bool), f"mapping enabled must be true or false, got {self.enabled!r}")
-        check(isinstance(self.weights, str), f"mapping weights must be a folder path or '', got {self.weights!r}")
-        check(int(self.chunk) >= 256, f"mapping chunk must be at least 256 pixels, got {self.chunk}")
 
 
 LEGEND_STYLES = ("raised", "incuse")
@@ -500,9 +405,6 @@ class PipelineConfig:
     # away, not at a ridge (shape.edge.bounded_edge)
     load: LoadConfig = field(default_factory=LoadConfig)
     face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
-    npr: NPRConfig = field(default_factory=NPRConfig)
-    relight: RelightConfig = field(default_factory=RelightConfig)
-    mapping: MappingConfig = field(default_factory=MappingConfig)
     sfs: SFSConfig = field(default_factory=SFSConfig)
     ps: PSConfig = field(default_factory=PSConfig)
     prior: PriorConfig = field(default_factory=PriorConfig)  # method "fused" only
