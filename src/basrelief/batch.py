@@ -609,6 +609,87 @@ def _sweep_temporaries(out: Path, names: list[str]) -> None:
                     tmp.unlink(missing_ok=True)
 
 
+def _output_folder(out: Path) -> Path:
+    """``out`` made if need be, as an absolute path; an output that cannot be written is an OutputError."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write there ({exc.strerror or exc})") from None
+    return out.absolute()
+
+
+def _plan(jobs: list[Job], out: Path, hashes: dict[str, str], redo: bool):
+    """``(results, todo, replaced)``: the skipped photos' results by name (their completion record matches),
+    the jobs still to make, and for those whose folder holds an earlier run with other options, what changed."""
+    results: dict[str, PhotoResult] = {}
+    todo: list[Job] = []
+    replaced: dict[str, str] = {}  # name -> what changed since the run its folder holds
+    for job in jobs:
+        rec = None if redo else completed(job, out, hashes[job.name])
+        if rec is None:
+            todo.append(job)
+            note = None if job.error else replaced_note(job, out, hashes[job.name])
+            if note:
+                replaced[job.name] = note
+        else:
+            results[job.name] = PhotoResult(name=job.name, photo=str(job.photo), status="skipped", output=str(out / job.name),
+                                            reason="already made from this photo with this config (done.json)",
+                                            sha256=rec["sha256"], config_hash=hashes[job.name])
+    return results, todo, replaced
+
+
+class _Recorder:
+    """Where each photo's result goes as it comes: the results by name, the progress bar (``bar``, set once the
+    cluster is up and its lines are printed, so that no line is printed inside it) and the caller's callback."""
+
+    def __init__(self, results: dict[str, PhotoResult], replaced: dict[str, str], total: int, progress):
+        self.results, self.replaced, self.total = results, replaced, total
+        self.show = progress is True
+        self.callback = progress if callable(progress) else None
+        self.bar = None
+
+    def __call__(self, res: PhotoResult) -> None:
+        if res.name in self.replaced and res.status == "ok":
+            res.reason = self.replaced[res.name]
+            if self.show:
+                self.bar.write(self.replaced[res.name], file=sys.stderr)
+        self.results[res.name] = res
+        if self.bar is not None:
+            self.bar.set_postfix({s: sum(r.status == s for r in self.results.values())
+                                  for s in ("ok", "failed", "skipped")}, refresh=False)
+            self.bar.update(1)
+        if self.callback is not None:
+            self.callback(res, len(self.results), self.total)
+
+    def skipped(self, jobs: list[Job]) -> None:
+        """Tell the callback about the photos already made, in input order, before any is made."""
+        if self.callback is not None:
+            for n, job in enumerate([j for j in jobs if j.name in self.results], 1):
+                self.callback(self.results[job.name], n, self.total)
+
+
+def _describe_cluster(summary: BatchSummary, client, show: bool) -> None:
+    """The cluster's scheduler, workers and dashboard in the summary (and the dashboard's address on stderr)."""
+    summary.scheduler = client.scheduler_info().get("address")
+    summary.workers = len(client.scheduler_info().get("workers", {}))
+    summary.dashboard = _dashboard(client)
+    if show:
+        print(f"dashboard: {summary.dashboard}" if summary.dashboard else
+              "no dashboard (install bokeh for one)", file=sys.stderr, flush=True)
+
+
+def _finish(summary: BatchSummary, jobs: list[Job], results: dict[str, PhotoResult], t0: float) -> None:
+    """The summary completed and written: every photo without a result (the batch stopped) recorded as not made."""
+    for job in jobs:
+        if job.name not in results:
+            results[job.name] = PhotoResult(name=job.name, photo=str(job.photo), status="failed",
+                                            output=str(summary.out_dir / job.name), error="Interrupted",
+                                            reason="not made: the batch stopped before this photo finished")
+    summary.results = [results[j.name] for j in jobs]
+    summary.seconds = round(time.perf_counter() - t0, 3)
+    write_summary(summary)
+
+
 def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=None, workers: int | None = None,
           progress: bool | Callable[[PhotoResult, int, int], None] = True, *,
           settings: BatchConfig | None = None) -> BatchSummary:
@@ -634,75 +715,28 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: is a file, the output must be a folder")
     jobs = read_inputs(inputs, options, exclude=out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot write there ({exc.strerror or exc})") from None
-    out = out.absolute()
+    out = _output_folder(out)
     started, t0 = time.strftime("%Y-%m-%dT%H:%M:%S%z"), time.perf_counter()
     hashes = {j.name: config_hash(effective_config(j)) for j in jobs}
-    results: dict[str, PhotoResult] = {}
-    todo: list[Job] = []
-    replaced: dict[str, str] = {}  # name -> what changed since the run its folder holds
-    for job in jobs:
-        rec = None if settings.redo else completed(job, out, hashes[job.name])
-        if rec is None:
-            todo.append(job)
-            note = None if job.error else replaced_note(job, out, hashes[job.name])
-            if note:
-                replaced[job.name] = note
-        else:
-            results[job.name] = PhotoResult(name=job.name, photo=str(job.photo), status="skipped", output=str(out / job.name),
-                                            reason="already made from this photo with this config (done.json)",
-                                            sha256=rec["sha256"], config_hash=hashes[job.name])
-
-    bar = None  # started once the cluster is up and its lines are printed, so that no line is printed inside it
-    callback = progress if callable(progress) else None
-
-    def record(res: PhotoResult) -> None:
-        if res.name in replaced and res.status == "ok":
-            res.reason = replaced[res.name]
-            if progress is True:
-                bar.write(replaced[res.name], file=sys.stderr)
-        results[res.name] = res
-        if bar is not None:
-            bar.set_postfix({s: sum(r.status == s for r in results.values()) for s in ("ok", "failed", "skipped")},
-                            refresh=False)
-            bar.update(1)
-        if callback is not None:
-            callback(res, len(results), len(jobs))
-
-    if callback is not None:
-        for n, job in enumerate([j for j in jobs if j.name in results], 1):
-            callback(results[job.name], n, len(jobs))
+    results, todo, replaced = _plan(jobs, out, hashes, settings.redo)
+    record = _Recorder(results, replaced, len(jobs), progress)
+    record.skipped(jobs)
     summary = BatchSummary(out_dir=out, results=[], seconds=0.0, scheduler=None, started=started)
     client = cluster = None
     close = False
     try:
         if todo:
             client, cluster, close = _connect(scheduler, workers, len(todo))
-            summary.scheduler = client.scheduler_info().get("address")
-            summary.workers = len(client.scheduler_info().get("workers", {}))
-            summary.dashboard = _dashboard(client)
-            if progress is True:
-                print(f"dashboard: {summary.dashboard}" if summary.dashboard else
-                      "no dashboard (install bokeh for one)", file=sys.stderr, flush=True)
+            _describe_cluster(summary, client, progress is True)
         if progress is True:
-            bar = _bar(len(jobs), len(results))
+            record.bar = _bar(len(jobs), len(results))
         if todo:
             _run_on_cluster(client, todo, out, settings, hashes, record)
             _sweep_temporaries(out, [j.name for j in todo])
     finally:
-        if bar is not None:
-            bar.close()
-        for job in jobs:
-            if job.name not in results:
-                results[job.name] = PhotoResult(name=job.name, photo=str(job.photo), status="failed",
-                                                output=str(out / job.name), error="Interrupted",
-                                                reason="not made: the batch stopped before this photo finished")
-        summary.results = [results[j.name] for j in jobs]
-        summary.seconds = round(time.perf_counter() - t0, 3)
-        write_summary(summary)
+        if record.bar is not None:
+            record.bar.close()
+        _finish(summary, jobs, results, t0)
         if close:
             client.close()
         if cluster is not None:
