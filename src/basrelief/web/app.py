@@ -324,6 +324,16 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
                   docs_url=None, redoc_url=None,
                   openapi_tags=[{"name": "jobs", "description": "make a relief and fetch its files"}])
     app.state.jobs = manager
+    _add_errors_and_static(app, config)
+    _add_pages(app, manager, config)
+    _add_submission(app, manager, config, checking)
+    _add_job_status(app, manager)
+    _add_job_files(app, manager, meshing)
+    return app
+
+
+def _add_errors_and_static(app: FastAPI, config: ServeConfig) -> None:
+    """422s that name their fields, the upload limit (413 as the body arrives) and the static files."""
 
     @app.exception_handler(RequestValidationError)
     async def invalid(request, exc: RequestValidationError):  # FastAPI's default names no field in its text
@@ -331,6 +341,10 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
         return JSONResponse({"detail": detail, "fields": fields}, status_code=422)
     app.add_middleware(BodyLimit, limit=config.max_upload_bytes + 256 * 1024, shown=config.max_upload_bytes)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+
+def _add_pages(app: FastAPI, manager: JobManager, config: ServeConfig) -> None:
+    """The page, the API's documentation page and ``/api/health``."""
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def index():
@@ -345,6 +359,11 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
         return {"ok": True, "version": __version__, **manager.counts(),
                 "max_upload_bytes": config.max_upload_bytes, "max_pixels": config.max_pixels,
                 "timeout_s": config.timeout_s, "ttl_s": config.ttl_s}
+
+
+def _add_submission(app: FastAPI, manager: JobManager, config: ServeConfig, checking: asyncio.Semaphore) -> None:
+    """``POST /api/jobs`` (the photo checked while the request waits, at most ``checking`` at once) and
+    ``GET /api/options``, the table its form is built from."""
 
     @app.post("/api/jobs", status_code=202, tags=["jobs"], summary="Upload a photo and start a relief",
               responses={413: {"description": "upload or photo too large"},
@@ -385,6 +404,10 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
     @app.get("/api/options", tags=["jobs"], summary="The options a job takes: methods, outlines, fields")
     def options():
         return options_table()
+
+
+def _add_job_status(app: FastAPI, manager: JobManager) -> None:
+    """A job's status, its deletion, and its progress as server-sent events."""
 
     @app.get("/api/jobs/{job_id}", tags=["jobs"], summary="A job's status, stage and progress")
     def get_job(job_id: str):
@@ -427,6 +450,11 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
         return StreamingResponse(stream(), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"})
 
+
+def _add_job_files(app: FastAPI, manager: JobManager, meshing: threading.Lock) -> None:
+    """A finished job's files, its photo, and its downloads (a mesh format converted on demand, one at a time
+    under ``meshing``)."""
+
     @app.get("/api/jobs/{job_id}/files/{name}", tags=["jobs"], summary="One of a finished job's files",
              responses={404: {"description": "unknown job, or a name not in the list"}})
     def job_file(job_id: str, name: str):
@@ -468,8 +496,6 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
             raise HTTPException(404, f"this job has no {name}")
         stem = "height-16bit" if fmt == "png" else ("height-float32" if fmt == "tiff" else "relief")
         return FileResponse(path, media_type=media, filename=f"basrelief-{stem}-{job.id[:8]}.{path.suffix[1:]}")
-
-    return app
 
 
 def _image_type(path: Path) -> str:
