@@ -9,10 +9,9 @@ Rows:
 
 * ``abstract_face``: the whole NPR (3 levels, both line polarities, filtering, 50:50 mix), with
   and without an eye mask; the paper's MATLAB took ~30 s;
-* ``open+close grey``: ``area_opening`` then ``area_closing`` (64 px, connectivity 1) of the
-  8-bit grey photo (256 levels, the hard case), ours and skimage's;
-* ``open+close lines``: the same on the full-resolution binary FDoG line image, the stage's real
-  input (thresholds of ``NPRConfig``, connectivity 2).
+* ``open+close lines``: ``area_opening`` then ``area_closing`` of the full-resolution binary FDoG line
+  image, the stage's real input (thresholds of ``NPRConfig``, connectivity 2), ours and skimage's (ours
+  takes binary images only).
 
 Results are checked equal to skimage's before timing. ``--json PATH`` also writes the rows
 (bench/stagejson.py) for run_all.py's stage table.
@@ -66,7 +65,6 @@ def main(argv=None) -> None:
     eyes = np.zeros(face.shape, bool)
     s = 701 / 162
     eyes[int(70 * s):int(92 * s), int(35 * s):int(117 * s)] = True
-    grey = (face * 255 + 0.5).astype(np.uint8)
     lines = (abstract_face_stages(face, cfg=cfg).lines[0] > 0.5).astype(np.uint8)
 
     def ours(img, area, conn):
@@ -75,14 +73,12 @@ def main(argv=None) -> None:
     def theirs(img, area, conn):
         return lambda: skm.area_closing(skm.area_opening(img, area, conn), area, conn)
 
-    for img, area, conn in ((grey, 64, 1), (lines, cfg.close_area, cfg.connectivity)):
-        assert np.array_equal(ours(img, area, conn)(), theirs(img, area, conn)()), "differs from skimage"
+    img, area, conn = lines, cfg.close_area, cfg.connectivity
+    assert np.array_equal(ours(img, area, conn)(), theirs(img, area, conn)()), "differs from skimage"
 
     rows = [
         ("abstract_face", _time(lambda: abstract_face(face, cfg=cfg), args.runs)),
         ("abstract_face + eye mask", _time(lambda: abstract_face(face, eyes, cfg), args.runs)),
-        ("open+close grey, ours", _time(ours(grey, 64, 1), args.runs)),
-        ("open+close grey, skimage", _time(theirs(grey, 64, 1), args.skimage_runs)),
         ("open+close lines, ours", _time(ours(lines, cfg.close_area, cfg.connectivity), args.runs)),
         ("open+close lines, skimage", _time(theirs(lines, cfg.close_area, cfg.connectivity), args.skimage_runs)),
     ]
