@@ -20,7 +20,7 @@ no pixels travel between the client and the workers.
 A worker process makes photo after photo: its models (the face detector and landmark interpreters, the mapping
 networks, the template's assets) are loaded by the first task that needs them, cached by the stages and reused
 by every later task. Its first task also prepares it (:func:`prepare_worker`): glibc's malloc set to keep freed
-memory (Dask's workers give it back at once, which made a relief several times slower), and its reliefs held to the
+memory (Dask's workers give it back at once, which makes a relief several times slower), and its reliefs held to the
 cores its machine has for each of the tasks running on it at once (:func:`task_cores`: a LocalCluster of two
 workers on two cores, one each, with single-threaded OpenCV and BLAS). On a cluster of your own, start one
 single-threaded worker process per core (``dask worker tcp://HOST:8786 --nworkers N --nthreads 1``, N the
@@ -515,8 +515,8 @@ def _connect(scheduler, workers: int | None, n_jobs: int):
     return Client(cluster), cluster, True
 
 
-# What a local worker imports before its first photo. Spawned, every worker imported them itself, each paying the
-# same seconds of CPU; multiprocessing's fork server imports them once and forks every worker (and any that
+# What a local worker imports before its first photo. Spawned, every worker would import them itself, each paying
+# the same seconds of CPU; multiprocessing's fork server imports them once and forks every worker (and any that
 # replaces a dead one) with them loaded. Only modules: nothing that starts a thread or loads a model, which a fork
 # would not carry over whole.
 WORKER_PRELOAD = ("distributed", "basrelief.batch", "basrelief.outputs", "basrelief.frontend", "basrelief.shape",

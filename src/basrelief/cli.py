@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """The console script: :func:`main`, then an exit without the interpreter's teardown (freeing a run's
-    arrays and thread pools took a quarter of a second after every file was written and closed)."""
+    arrays and thread pools costs about a quarter of a second after every file is written and closed)."""
     import os
 
     code = main()

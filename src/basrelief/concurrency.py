@@ -3,7 +3,7 @@
 A relief's stages are mostly numpy, OpenCV and SciPy calls on whole images, which release the GIL, so plain
 threads overlap them without copying an array: the NPR abstraction beside the template's fit and render, the
 prior's compression beside the relighting and the mapping, one light's network or shape from shading beside
-another's. Measured at 701x841 on 2 cores (bench/bench_pipeline.py). Threads are made per call and never
+another's (bench/bench_pipeline.py times the stages at 701x841). Threads are made per call and never
 shared, so a part that itself runs parts side by side cannot wait on a pool it fills.
 """
 
@@ -76,8 +76,8 @@ def beside(call: Callable[[], T]) -> Future:
 @contextlib.contextmanager
 def parts_own_the_cores() -> Iterator[None]:
     """Keep BLAS to one thread while a relief's parts run side by side: its matmuls here are small (a pixel's
-    features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, took
-    cycles from the parts (the relief's CPU time at 701x841, BLAS at 2 threads and at 1: 3.46 s -> 3.07 s). The limit is the process's: with
+    features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, take
+    cycles from the parts (bench/README.md, "Tuning record": BLAS threads). The limit is the process's: with
     several reliefs at once (the web page's workers) the first sets it and the last one out restores it. It is
     set from the calling thread; where threadpoolctl's setting does not reach the parts' threads (seen with three
     OpenBLAS copies loaded), they keep theirs: a cost in speed only."""

@@ -435,8 +435,8 @@ def _to_uint8(img: np.ndarray) -> np.ndarray:
     return (np.clip(np.nan_to_num(np.asarray(img, dtype=np.float32)), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-# zlib level of the PNGs written (lossless at any level). Measured on a make's three PNGs: level 3 encodes
-# 2.5x faster than Pillow's default 6 for files 2-15 % larger (sheet.png 0.28 -> 0.10 s, 659 -> 671 kB).
+# zlib level of the PNGs written (lossless at any level): 3 encodes a make's PNGs several times faster than
+# Pillow's default 6, for files a little larger (bench/README.md, "Tuning record": PNG_LEVEL).
 PNG_LEVEL = 3
 
 

@@ -100,7 +100,7 @@ OPTIONS: tuple[Option, ...] = (
            metavar="R", low=0.0, high=LIMIT),
     Option("alignment", str, "dense", "dense: the template is warped onto all 468 landmarks; similarity: eyes and "
            "nose tip only (the paper's)", RELIEF, ("dense", "similarity")),
-    # Named for what it is, the working frame in pixels: as "size" it was taken for the solid's size (size_mm).
+    # Named for what it is, the working frame in pixels: "size" would read as the solid's size (size_mm).
     Option("frame_size", str, "", f"the working frame in pixels, WIDTHxHEIGHT, each side {FRAME_SIDE_LIMITS[0]} to "
            f"{FRAME_SIDE_LIMITS[1]}: the height maps' resolution, not the solid's size (that is --size-mm) (default: "
            f"{FRAME_SIZE[0]}x{FRAME_SIZE[1]}, the paper's)", RELIEF, metavar="WxH",

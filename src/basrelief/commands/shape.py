@@ -7,9 +7,8 @@ otherwise). The n-th image goes with the n-th ``--light``.
 
 Shape from shading starts by default from a dome of the mask (``--start dome``: Poisson inflation, as deep as
 the relief, ``W / --ratio``) and refines it variationally on the images; ``--start none`` is the paper's
-Worthington-Hancock iteration alone. Measured on exact images of a held-out ICT relief (421x351, 10:1, one
-light, 16-bit PNG; tests/test_sfs.py): median normal error 4.0 degrees from the dome against 9.2 without it
-under the paper's light (0, 0.5, 1), 3.2 against 7.3 under (1, 1, 1).
+Worthington-Hancock iteration alone. The dome gives the azimuths one image leaves open, which more than halves
+the normal error on a held-out relief's exact images (bench/README.md, "Tuning record": ``shape --start``).
 
 Without ``--mask`` the relief is found in the images (:func:`object_mask`): the field is what the images' border
 shows, the relief all that differs from it. It writes what ``make`` writes of a relief: height.tiff, height.png,
@@ -83,7 +82,8 @@ def dome_start(mask: np.ndarray | None, shape: tuple[int, int], width_to_depth: 
 
     It is the unit Poisson inflation scaled up, so its rim keeps the inflation's steep square-root profile
     (a head's silhouette falls steeply too); inflating to that height directly would bound the rim's slope
-    and start from a flat-edged cushion (measured: 5.5 degrees instead of 4.0 on that roundtrip)."""
+    and start from a flat-edged cushion, which recovers the relief worse (bench/README.md, "Tuning record":
+    ``dome_start``)."""
     from ..prior.inflate import inflate
 
     m = np.ones(shape, bool) if mask is None else np.asarray(mask, bool)

@@ -25,9 +25,9 @@ from .mesh import Lattice, ReliefSolid, as_trimesh, solid_checks
 
 RASTER_CHUNK = 4_000_000  # (triangle, lattice point) pairs per vectorised pass: ~0.2 GB peak
 _EPS = 1e-9  # barycentric tolerance, so lattice points on shared edges count for both triangles
-# fast_simplification's threshold growth per pass (its default 7). Measured on the 1024 px head coin at
-# 200k triangles: max deviation 0.0142 mm at 7, 0.0023 at 5, 0.00057 at 3, in the same ~5 s; at 2 and
-# below it stops short of the target (99k and 333k triangles asked 50k).
+# fast_simplification's threshold growth per pass (its default 7): a slower growth keeps the decimated top
+# closer to the original in the same time, and below 3 it stops short of the triangle target
+# (bench/README.md, "Tuning record": AGGRESSION).
 AGGRESSION = 3.0
 MAX_TRIALS = 9  # deviation search: mesh sizes tried (each a decimation and a rasterisation)
 

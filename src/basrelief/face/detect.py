@@ -111,8 +111,8 @@ class DetectorModel:
 
 
 SHORT_RANGE = DetectorModel("face_detection_short_range.tflite", 128, (8, 16, 16, 16), 2)
-# Measured on the astronaut pasted at decreasing scales: a 13 px face of 192 scores 0.77 with the right
-# box; at 8-10 px the best anchors (0.5-0.6) sit beside the face with boxes twice its size.
+# min_box: the full-range model still boxes a 13 px face of its 192 right; below about 10 px its best anchors
+# sit beside the face with boxes twice its size (bench/README.md, "Tuning record": min_box).
 FULL_RANGE = DetectorModel("face_detection_full_range_sparse.tflite", 192, (4,), 1, min_box=12.0)
 
 
@@ -253,8 +253,8 @@ def tile_pyramid(h: int, w: int, levels: int = PYRAMID_LEVELS) -> list[list[tupl
     """Square tiles (x0, y0, side) per pyramid level, coarse to fine: level ``k`` has tiles of side
     ``max(h, w) / 2**k`` (k = 1..levels) overlapping by half; levels below :data:`MIN_TILE_SIDE` are left out.
 
-    The full-range model finds faces down to about 1/15 of its input (measured: 13 px of 192 scores 0.77,
-    8 px is noise), so each halving of the tile halves the smallest face found."""
+    The full-range model finds faces down to about 1/15 of its input (:data:`FULL_RANGE`'s ``min_box``), so each
+    halving of the tile halves the smallest face found."""
     out = []
     for k in range(1, levels + 1):
         side = max(h, w) // 2**k

@@ -132,10 +132,10 @@ def _crop(img: np.ndarray, crop_to_img: np.ndarray) -> np.ndarray:
 
 
 # The model's points move with the photo's light and with its crop by a few pixels, and the fitted head
-# follows them: the relief changed with the light more than with anything else (bench/bench_light.py). The
-# mean over crops a little smaller and larger, each also mirrored (the model's left-right leanings cancel), of
-# the crop with its contrast equalised (CLAHE on the lightness: a side light's dark cheek shows its forms)
-# moves a quarter less between the paper's six Fig. 11 lights.
+# follows them: the light moves the relief more than anything else does. The mean over crops a little smaller
+# and larger, each also mirrored (the model's left-right leanings cancel), of the crop with its contrast
+# equalised (CLAHE on the lightness: a side light's dark cheek shows its forms) moves less between the paper's
+# six Fig. 11 lights (bench/bench_light.py; bench/README.md, "One face under six lights and six poses").
 CROP_SCALES = (1.0, 0.93, 1.07)
 CLAHE_CLIP, CLAHE_TILES = 2.0, 4
 

@@ -8,7 +8,7 @@
   centre prior seeds GrabCut (Rother et al. 2004), which grows it into the object by its colours.
 * The whole frame only when neither gives a plausible region.
 
-The selfie model also fires on cats and coffee cups (measured: 91 % of the chelsea photo), so "person"
+The selfie model also fires on cats and coffee cups (it covers most of the bundled chelsea photo), so "person"
 needs a human face too: the landmark model must accept a face, and it must lie inside the silhouette.
 A blank or uniform photo has nothing to sculpt and is refused with :class:`FaceNotFoundError`.
 """
@@ -53,7 +53,7 @@ def refine_to_photo(prob_small: np.ndarray, rgb: np.ndarray) -> np.ndarray:
     The guided filter fits, in each window, the probability as an affine function of the photo's
     colours, so a soft edge moves onto the photo's edge. Its radius covers two low-resolution pixels
     (the upsampling's uncertainty); ``eps`` = 1e-3 lets steps of a few percent count as edges. The guide
-    is the photo's luminance: a colour guide costs three times as much (measured 60 vs 20 ms at 701x841)."""
+    is the photo's luminance: a colour guide costs three times as much (bench/README.md, "Tuning record")."""
     h, w = rgb.shape[:2]
     up = cv2.resize(prob_small.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
     radius = max(2, round(2 * max(h, w) / max(prob_small.shape)))
@@ -66,8 +66,8 @@ def person_probability(rgb: np.ndarray) -> np.ndarray:
     """Probability (H, W) float32 in [0, 1] that each pixel shows a person (selfie segmentation).
 
     The photo is resized to the model's 256x256 without letterboxing, as MediaPipe's selfie graph feeds
-    it (measured: letterboxing changes the covered fraction by under 2 % on the bundled photos, and
-    stretching gives the subject all 256 rows or columns)."""
+    it: stretching gives the subject all 256 rows or columns, and letterboxing would hardly change the
+    covered fraction (bench/README.md, "Tuning record")."""
     img = _as_rgb_float(rgb)
     interp = cv2.INTER_AREA if max(img.shape[:2]) > SEGMENTATION_SIZE else cv2.INTER_LINEAR
     tensor = cv2.resize(img, (SEGMENTATION_SIZE, SEGMENTATION_SIZE), interpolation=interp)[None]
@@ -172,7 +172,7 @@ def salient_probability(rgb: np.ndarray, person: np.ndarray | None = None) -> np
 def _fills_the_frame(mask: np.ndarray) -> bool:
     """Whether a salient region runs off three sides of the frame or more: a close-up (a cat's face, a flower),
     whose subject only the frame bounds. Its outline inside the frame is then no silhouette, but wherever the
-    saliency ran out (measured on the cat: the cut went through an eye and an ear), so the frame is the plaque.
+    saliency runs out (on the cat, through an eye and an ear), so the frame is the plaque.
     A subject standing on the bottom edge (a cup on its table, a rocket on its pad, a bust) keeps its outline."""
     sides = (mask[0], mask[-1], mask[:, 0], mask[:, -1])
     return sum(float(side.mean()) > SIDE_CUT for side in sides) >= 3

@@ -184,7 +184,7 @@ def features_at(planes: tuple[np.ndarray, ...], rows: np.ndarray, cols: np.ndarr
 
     One feature at a time, for all pixels: a gather from the flattened plane at the pixels' indices plus the
     offset's, into a row of a (n_features, P) array returned transposed (the matmul that follows reads either
-    order). Gathering whole windows per pixel instead cost twice as much, in copies."""
+    order). Gathering whole windows per pixel would cost twice as much, in copies."""
     rows = np.asarray(rows, np.intp)
     cols = np.asarray(cols, np.intp)
     groups = [(planes[0], spec.radius, 1)] + [(p, spec.coarse_radius, spec.coarse_step) for p in planes[1:]]

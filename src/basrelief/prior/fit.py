@@ -52,20 +52,15 @@ class FitConfig:
     n_identity: int = 100  # identity modes fitted (the model's first ones); 0: the mean proportions
     n_expression: int = 57  # expression blend shapes fitted (the model's first ones); 0: neutral
     gaze: bool = False  # fit the eyeLook*/PupilDilate shapes too: they turn the eyeballs, no face shape, and
-    # on held-out faces they fired on MediaPipe's eye-contour errors (eyeLookOut 0.9 at yaw 15)
-    # Measured on renders of ICT faces: MediaPipe's points lie 0.25 cm (x, y) and 0.7 cm (z, RMS) from the
-    # true vertices, but the errors are correlated within a face, so a fit trusting them that much chases
-    # them. With the learned response (its offsets removed), best depth error on training faces (response
-    # learned on seeds 0-23, scored on 1000-1003, six expressions, yaw 0 and 15) at these values:
-    # identity_prior 1 -> 0.25 took the ratio to the mean face from 0.926 to 0.904, oval_weight 0.5 -> 1
-    # and expression_l1 0.1 -> 0.3 a little more; z_weight 0.2-0.5 and landmark_sigma 0.5-0.7 did not help.
-    # Scored again with the expressions' own recovery (bench_fit --tune: r of the fitted expression's
-    # displacement of the face with the true one's, same training faces): expression_l1 0.3 -> 0.1 took that
-    # r from 0.68 to 0.76 and the depth error from 6.73 to 6.69 px: the sparsity prior had been holding real
-    # expressions back, not only spurious ones. Weaker still (0.03, and l2 0.03: r 0.79, 6.67 px) let neutral
-    # faces pull the mouth (mouthStretch 0.21 on a held-out neutral face), so 0.1 it is.
+    # they fire on MediaPipe's eye-contour errors
+    # MediaPipe's points lie a few millimetres from the true vertices, but their errors are correlated within a
+    # face, so a fit that trusts each point that much chases them: the noise is taken larger and the priors
+    # stronger. The values below are those ``bench/bench_fit.py --tune`` chooses on training faces (never the
+    # held-out ones), for the depth error and for how well the fitted expression follows the true one; the
+    # sparsity prior is as weak as it can be before a neutral face pulls the mouth (bench/README.md, "Tuning
+    # record": FitConfig).
     landmark_sigma: float = 1.0  # effective landmark noise in x and y, cm
-    z_weight: float = 0.05  # weight of the landmark model's z against x, y (0.15 = the raw noise ratio: worse)
+    z_weight: float = 0.05  # weight of the landmark model's z against x, y (below their raw noise ratio)
     oval_weight: float = 1.0  # extra weight of the face-oval landmarks (their learned reliability already is low)
     identity_prior: float = 0.25  # Tikhonov weight on |w|^2 (1: the model's own N(0, 1))
     expression_l2: float = 0.1  # Gaussian prior weight on |e|^2
@@ -363,7 +358,7 @@ def fit_face(points, config: FitConfig = FitConfig()) -> FittedFace:
         raise ConfigError(f"config must be a FitConfig, got {type(config).__name__}")
     p = _as_points(points)
     # The products here are 157 x 157 at most: BLAS threads only add wake-up latency, and on a busy
-    # machine that latency is 10x the work (measured: 36 ms -> 300 ms per fit on two shared cores).
+    # machine that latency can be ten times the work (bench/README.md, "Tuning record": BLAS threads).
     with threadpool_limits(1, user_api="blas"):
         return _fit(p, config)
 

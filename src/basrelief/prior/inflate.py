@@ -68,8 +68,8 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     nearest outside pixel's centre) and ``sd`` the signed distance: all are 1-Lipschitz (a Gaussian blur keeps a
     Lipschitz bound, and so do min and max), so a ramp built on it has slope at most its factor, while the blur
     rounds the jaggies a ramp on ``d`` alone streaks. The blurred distance is lowered by a pixel so that it, not the
-    staircase's ``d``, is the smaller almost everywhere: with ``min(d, G_sigma * sd)`` the staircase won along
-    every notch of a segmentation mask, and stood as ribs across the astronaut's shoulder ramps."""
+    staircase's ``d``, is the smaller almost everywhere: with ``min(d, G_sigma * sd)`` the staircase would win along
+    every notch of a segmentation mask and stand as ribs across a shoulder ramp (the astronaut's)."""
     d = _distance_inside(mask)
     if sigma <= 0:
         return d
@@ -97,11 +97,11 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smo
     (H, W) float32: ``min(heights, max_slope * d)`` with ``d`` the distance to the silhouette, 0 outside
     ``mask``. With ``roll``, what the cap cuts off is blurred before it is taken off (and capped again), so the
     relief rolls over into the ramp like a head curving away, over about ``2 * roll`` pixels inside the crease,
-    instead of meeting it at a ridge; the relief's own detail stays up to there, where the hard ``min`` left a
-    straight ramp (held-out busts, tuning seeds 6101-6103, bench_portrait.py's measures, ramp 0.35: head
-    curvature 0.844 -> 0.857 and face detail 0.693 -> 0.745 at ``roll`` 12, without the ``smooth`` blur after it).
-    The blur is a plain one, the field's zeros included: near the silhouette it spreads the cut thinner (a
-    normalised blur there averaged the deeper cuts inside and sank the ramp's foot to 0, past the bound). That
+    instead of meeting it at a ridge; the relief's own detail stays up to there, where the hard ``min`` leaves a
+    straight ramp, so the head's curvature and the face's detail are kept better (bench/README.md, "Tuning
+    record": ``roll``). The blur is a plain one, the field's zeros included: near the silhouette it spreads the cut
+    thinner (a normalised blur there would average the deeper cuts inside and sink the ramp's foot to 0, past the
+    bound). That
     holds for a relief that rises gently at its own silhouette, as a fused relief does (its prior is a masked
     low-pass there); on one that stands steepest at its edge (a hemisphere) the cuts inside are deep enough to
     sink the foot all the same, so the dome of :func:`inflate` takes no roll (tests/test_inflate.py checks the

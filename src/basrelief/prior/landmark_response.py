@@ -2,11 +2,11 @@
 the observation model the fit (:mod:`.fit`) inverts instead of taking each point for its vertex.
 
 MediaPipe's landmarks are not the ICT vertices they are mapped to (:func:`~basrelief.relight.template.
-landmark_vertices`): measured on renders of ICT faces with known geometry they lie 0.25 cm (x, y) and
-0.7 cm (z) from them, and much of that is systematic -- the same for every face (a landmark that sits
-a little lower on every nose), or following the expression (the landmark model under-reports a frown).
-A fit that takes the points at face value explains that bias with spurious shape: on neutral held-out
-faces it fired jawOpen and mouthStretch at 0.4-0.7 and was worse than the mean face.
+landmark_vertices`): on renders of ICT faces with known geometry they lie millimetres from them, and much of
+that is systematic -- the same for every face (a landmark that sits a little lower on every nose), or following
+the expression (the landmark model under-reports a frown). A fit that takes the points at face value explains
+that bias with spurious shape: on neutral faces it fires jawOpen and mouthStretch and ends further from the
+truth than the mean face (bench/README.md, "Tuning record": the landmark response).
 
 So the fit models an observed landmark, in the head frame, as
 
@@ -15,11 +15,10 @@ So the fit models an observed landmark, in the head frame, as
 with ``b`` (468, 3) the mean offset, ``a`` (468, 3) its change with the head's turn (per radian) and
 ``D`` (57, 468, 3) the expression-dependent offset, learned by ridge regression of the offsets
 ``o - v`` (:meth:`~basrelief.training.fit_observations.Observations.offsets`) on the true yaw and expression weights over
-training renders. The yaw term matters most: the landmark model exaggerates a turn (measured on
-training faces: its points posed by the true shape come out turned 0.85 degrees the wrong way at yaw 0
-and 2.6 degrees too far at yaw 15), and a pose off by 2 degrees costs more depth error than the whole
-identity fit wins; a yaw-free mean offset only split that difference. and each landmark weighted by how reliable it is after
-that, ``weight_k ~ 1 / (r_k^2 + floor^2)`` with ``r_k`` its RMS (x, y) residual (the face oval, which
+training renders. The yaw term matters most: the landmark model exaggerates a turn by a degree or more, a pose
+off by 2 degrees costs more depth error than the whole identity fit wins, and a yaw-free mean offset can only
+split the difference between the yaws it is learned at. Each landmark is then weighted by how reliable it is
+after that, ``weight_k ~ 1 / (r_k^2 + floor^2)`` with ``r_k`` its RMS (x, y) residual (the face oval, which
 slides along the silhouette, and the eyelids come out least reliable). This is the "learn what the
 sensor reports" step of discriminative-plus-generative face fitting (cf. Saragih et al. 2011,
 "Deformable model fitting by regularized landmark mean-shift": per-landmark reliability), kept linear

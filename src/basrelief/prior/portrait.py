@@ -85,8 +85,8 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     dome_height : the dome's peak (pixel units) at the silhouette's widest part.
     max_slope : the template's slopes (depth per pixel) are clamped to this: steeper is its own silhouette (the
         sides of the head, under the chin). Clamped, not replaced by the dome's slope: the dome is shallow there,
-        and a band of it around the head stood as a concave shoulder inside a convex skull (held-out busts,
-        bench_portrait.py: head curvature 0.753 -> 0.786, the face's 0.821 -> 0.838, with the two changes below).
+        and a band of it around the head would stand as a concave shoulder inside a convex skull (bench/README.md,
+        "Tuning record": ``portrait_depth``).
     edge_slope : the dome's largest slope where it meets the field: as steep as the template's may be, so the
         dome's rim is no gentler than the head it meets.
     """
@@ -110,7 +110,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     cover = down(known)
     # Trust the template a little inside its coverage: where it ends (the cut of the neck) its level is
     # no better than the dome's, and a step there would stand as a shelf. One coarse pixel (4-5 px at 701x841):
-    # two left a band of dome inside the scalp.
+    # more would leave a band of dome inside the scalp.
     known_small = cv2.erode((cover >= 0.999).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     t_small = down(template) / np.maximum(cover, 1e-6)  # the template's mean depth per coarse pixel
     dx, dy = _forward(down(dome))
@@ -119,10 +119,10 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     both_x = known_small & np.roll(known_small, -1, axis=1)
     both_y = known_small & np.roll(known_small, -1, axis=0)
     # Where the template ends inside the subject (its cut neck on a bust's chest, its skull under hair or a cap)
-    # its level and the dome's differ, and a hard switch of gradients there stood as a shelf along the cut: its
-    # gradient gives way to the dome's over a band inside that edge. Where it ends at its own silhouette (a skull,
-    # the cheeks: steep there) it is kept whole up to its edge; blended there, the dome's shallow slope stood as a
-    # concave shoulder inside the skull (held-out ICT faces' convexity 0.91 -> 0.87).
+    # its level and the dome's differ, and a hard switch of gradients there would stand as a shelf along the cut:
+    # its gradient gives way to the dome's over a band inside that edge. Where it ends at its own silhouette (a
+    # skull, the cheeks: steep there) it is kept whole up to its edge; blended there, the dome's shallow slope
+    # would stand as a concave shoulder inside the skull (bench/README.md, "Tuning record": ``portrait_depth``).
     steep = (both_x & (np.abs(tx) > 0.5 * limit)) | (both_y & (np.abs(ty) > 0.5 * limit))
     w_edge = _cut_blend(known_small, s_small, steep, BLEND_BAND)
     wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))

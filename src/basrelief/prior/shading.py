@@ -23,21 +23,18 @@ nose's shadow, a pupil) carry the head's own shading, and the light is estimated
 lips and brows, whose pictures are lipstick, teeth and hair (the caller leaves them out of ``face``). It works on
 the true depth (the head's own scale, not the relief's), so the shading is the photo's, not a relief's.
 
-Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
-weights below were chosen there; the held-out faces are in bench/README.md), the default fused relief's
-detail r (convexity) went from 0.660 (92.7%) to 0.748 (95.1%) for neutral faces, and from 0.624 (92.6%) to
-0.722 (94.8%) smiling. Done on the face's box only, it takes 0.1 s at 701x841. What the parts give, on neutral
-faces, detail r:
+The refinement gives the default fused relief more of the face's detail and convexity, neutral or smiling, and
+costs about 0.1 s at 701x841 (it works on the face's box only). Its weights below are chosen with
+``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light), never on the held-out
+faces bench/README.md reports; each part earns its place there (bench/README.md, "Tuning record": the shading
+refinement):
 
-* the cone step (4): 0.733 against 0.698 without; a local window: 0.72 at 8 px against 0.68 with global ``A``
-  and ``B``; the eyes in the data: 0.69 against 0.68 without (a 25 px window);
-* the shadows, and the light again without them (brows in): a share of 0.05 0.751, 0.15 0.749, 0.25 0.744,
-  0.4 0.725; with the light estimated once 0.725. On a capped bust (the peak shades the brow; seed 6104) the
-  face's convexity is 0.892 with them, 0.750 without and 0.884 with no refinement. On the held-out face of
-  tests/test_prior_shading.py no shadow rule would be better (0.737 against 0.705 at 0.05, 0.678 at 0.15): in a
-  render every dark pixel is shading; the capped bust and real photos are why the rule stays, at its lowest;
-* leaving the brows and lips out: 0.744 against 0.751. Kept, because in real photos they are hair and
-  lipstick: on the astronaut they carved the brows as grooves and twisted the smile.
+* the cone step (4) and the local window each add detail; the eyes stay in the data;
+* the shadow rule, with the light estimated again without the shadows, keeps a cap's shadow on the brow from
+  denting the face. In a clean render every dark pixel is shading, so the rule costs a little there; the
+  capped bust and real photos are why it stays, at its lowest share;
+* the brows and lips are left out although a render scores a little better with them: in real photos they are
+  hair and lipstick, and on the astronaut they carve the brows as grooves and twist the smile.
 """
 
 from __future__ import annotations
@@ -48,13 +45,14 @@ import numpy as np
 from ..errors import ConfigError
 from ..geometry import height_to_normals, lambert, unit
 
-GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): detail r 0.716 at 6 px, 0.730 at
-# 8, 0.737 at 11, 0.738 at 14 (with the earlier shadow rule)
+# The window, the weights and the solve's scale are chosen on the tuning faces (bench/README.md, "Tuning record":
+# the shading refinement).
+GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): a wider one adds nothing
 GAIN_RIDGE = 0.1  # pull of the local gain A toward its global value (in units of the shading's local variance)
-REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth (0.68 at 3e-4, 0.70 at 3e-3, 0.71 at 1e-2, 0.71 at 3e-2)
-REFINE_SMOOTH = 1e-2  # weight of the curvature term (3e-3 and 3e-2 gave the same)
-REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (3 and 5 gave the same)
-REFINE_SCALE = 0.5  # Horn's solve at this fraction of the frame's resolution (6104-6106: detail r 0.742, 0.733 at 0.36)
+REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth
+REFINE_SMOOTH = 1e-2  # weight of the curvature term
+REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (more add nothing)
+REFINE_SCALE = 0.5  # Horn's solve at this fraction of the frame's resolution
 BOX_MARGIN = 0.06  # the face's box is grown by this fraction of the frame width (42 px at 701) before the work
 SHADOW = 0.05  # darker than the ambient plus this share of the direct light: no shading (a cast shadow, a pupil, a brow)
 SHADOW_MARGIN = 1  # pixels the shadows are grown by (the penumbra)

@@ -365,8 +365,9 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
     template head), each object keeps its own typical albedo (its median over its mask) on ``normals``
     (H, W, 3), so the quotient image is defined there too. Those pixels count as reliable for the
     quotient; the caller decides which pixels the light is fitted on. ``in_place``: write into
-    ``bootstrap``'s own basis (one the caller made for this alone) instead of a copy of it; the copy of
-    eight objects' planes at 701x841 (56 MB, fresh pages) made the extension 40-230 ms of a relief, 30-40 without."""
+    ``bootstrap``'s own basis (one the caller made for this alone) instead of a copy of it: the copy of
+    eight objects' planes at 701x841 (56 MB of fresh pages) can cost more than the extension itself
+    (bench/README.md, "Tuning record")."""
     m = np.asarray(mask, bool)
     n = np.asarray(normals, np.float32)
     if m.shape != bootstrap.shape or n.shape != (*bootstrap.shape, 3):

@@ -4,9 +4,9 @@ tip of the nose and the centers of the eyes"). It is the relighting bootstrap's 
 method's prior.
 
 The default template is the ICT face model's mean face wearing the Lee Perry-Smith colour map. The
-paper's choice, a single scanned head, is ``head="lps"``; measured on held-out faces its relit images
-are worse (relative RMS 0.26 against 0.16 on ICT identities, bench/relight_accuracy.py) and the scan's
-shut eyes show in every relief.
+paper's choice, a single scanned head, is ``head="lps"``: it relights held-out faces worse
+(bench/relight_accuracy.py; bench/README.md, "Tuning record": ``TEMPLATE_HEAD``) and the scan's shut eyes show
+in every relief.
 
 The one bundled asset this needs is ``assets/template/head_landmarks.npz``: for each of the 468
 MediaPipe landmarks, the mesh vertex the landmark model finds on a frontal render of the head (for
@@ -34,7 +34,7 @@ from ..errors import ConfigError
 from .bootstrap import Bootstrap, bootstrap_from_maps
 
 HEADS = ("lps", "ict")
-TEMPLATE_HEAD = "ict"  # measured: relights held-out faces better than "lps", and keeps eyes open
+TEMPLATE_HEAD = "ict"  # relights held-out faces better than "lps" (bench/relight_accuracy.py), and keeps eyes open
 LANDMARK_FILE = Path(__file__).resolve().parent.parent / "assets" / "template" / "head_landmarks.npz"
 SKIN_FILE = LANDMARK_FILE.with_name(f"ict_skin_{FRAME_SIZE[0]}x{FRAME_SIZE[1]}.npz")  # at the default frame only
 
@@ -291,10 +291,10 @@ def filled_holes(maps):
     mouth is a hole; a photo's teeth must get a surface, not a pit): depth, albedo and normals inpainted
     by Navier-Stokes (Bertalmio et al. 2001) from the hole's rim.
 
-    Not Telea's method: OpenCV's ``INPAINT_TELEA`` on float32 images is unstable -- measured on
-    a fitted open mouth whose rim albedo is a constant 0.8, it filled the hole with values from -0.73 to
-    2.26 in a checkerboard -- while ``INPAINT_NS`` keeps 0.8 to 1e-6. A parted mouth is the usual hole,
-    and the fitted template has one whenever the person's mouth is open."""
+    Not Telea's method: OpenCV's ``INPAINT_TELEA`` on float32 images is unstable -- a hole whose rim is one
+    constant comes out as a checkerboard far outside the rim's value -- while ``INPAINT_NS`` gives back the
+    constant (bench/README.md, "Tuning record"). A parted mouth is the usual hole, and the fitted template has
+    one whenever the person's mouth is open."""
     import dataclasses
 
     import cv2

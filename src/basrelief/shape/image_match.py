@@ -21,8 +21,8 @@ which one DCT pair inverts (:func:`_symbol`); it is also the start.
 The depth bound: a bas-relief is ``W / ratio`` deep. In the small-slope regime of a bas-relief the radiance's
 variation is linear in the heights, so the flat relief's solution, scaled to the depth, is the design at
 that depth; the depth sets the picture's contrast (faint at 50:1), not its likeness. Further Gauss-Newton
-steps (``iterations > 1``) re-linearise at the scaled heights; at 50:1 they were measured to spend depth on
-ramps the light cannot see and lose likeness, so the default is one solve.
+steps (``iterations > 1``) re-linearise at the scaled heights; at 50:1 they spend depth on ramps the light
+cannot see and lose likeness (bench/bench_methods.py prints the likeness), so the default is one solve.
 
 What a pixel-grid relief cannot do: a light with ``l_x = 0`` (the paper's gold light) sees only slopes along
 y, so a band of the picture that is darker all the way down needs its own ramp, and the cliffs beside the

@@ -18,8 +18,8 @@ the face in few iterations. The cone is around ``l``, so any light in front of t
 
 Initialisation: on the cone, the normal that faces the viewer most (a relief is shallow), nudged
 by Worthington & Hancock's initial azimuth, down the smoothed image gradient, which decides alone
-under a frontal light. Measured on synthetic reliefs, Worthington & Hancock's azimuth used at full
-weight under the paper's oblique lights is far worse (median normal error 18 degrees against 1.4).
+under a frontal light. Under the paper's oblique lights Worthington & Hancock's azimuth at full weight
+recovers a synthetic relief far worse (bench/README.md, "Tuning record"), so it only nudges.
 """
 
 from __future__ import annotations
@@ -327,9 +327,9 @@ def sfs_average(images, lights=None, mask: np.ndarray | None = None, cfg: SFSCon
     holds exactly (the paper leaves the average a little shallower). ``init``: optional prior
     heights in the images' pixel units (NaN where unknown), shared by every light (see
     :func:`sfs_normals`); with ``cfg.refine_joint`` (the default) the refinement then fits one surface
-    to all the images at once instead of one per image (:func:`_refined_relief`): measured on held-out
-    ICT reliefs' exact images, median normal error at 10:1 0.8 degrees against 1.7 one per image and 0.9
-    for Worthington-Hancock's average (50:1 images), 1.0-1.2 against 1.7-2.0 and 1.8 (10:1 images).
+    to all the images at once instead of one per image (:func:`_refined_relief`): two lights fix both slopes,
+    where one fixes only the slope along itself, so the joint surface is the nearer to the truth
+    (bench/README.md, "Tuning record": ``refine_joint``).
     """
     imgs = [np.asarray(i) for i in images]
     ls = sfs_lights() if lights is None else [unit(v) for v in lights]

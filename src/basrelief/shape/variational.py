@@ -11,10 +11,10 @@ the height the unknown, so integrability holds by construction, and minimises
 lights), where ``n(z)`` is the unit normal of the central-difference gradient of ``z`` (the one
 :func:`basrelief.geometry.height_to_normals` renders with), ``L`` the 5-point Laplacian (a
 curvature penalty, which unlike a slope penalty does not flatten the relief) and ``z_prior`` the
-start. One image fixes only the slope along the light; the rest comes from the start: measured on
-held-out ICT reliefs, the data term alone, from Worthington-Hancock's surface, reaches a residual
-below the truth's on a surface 5-8 degrees off, while a weak tie to a face prior (a template head's
-relief) brings it to 1.5-3.5 degrees.
+start. One image fixes only the slope along the light; the rest comes from the start: the data term alone,
+from Worthington-Hancock's surface, reaches a residual below the truth's on a surface still degrees off, while
+a weak tie to a face prior (a template head's relief) brings it much nearer (bench/README.md, "Tuning record":
+variational SFS).
 
 Solver: Levenberg-Marquardt (Gauss-Newton with a damping that grows when a step fails), each
 linear system by conjugate gradients preconditioned with the full-frame DCT solve of the
@@ -24,10 +24,10 @@ idea of :mod:`basrelief.shape.integrate`), coarse to fine over two pyramid level
 Resolution: the solve runs on the mask's box downscaled to ``side`` pixels (200: a quarter of the
 paper's 701x841 frame's face), and only its correction to the start is upsampled. The start already
 holds the low frequencies, and the caller puts back the fine detail along the light by setting each
-full-resolution normal on its irradiance cone, which one image fixes exactly. Measured on held-out
-ICT reliefs at 701x841 (``bench/bench_shape.py --roundtrip``), this is both ~50x faster and more accurate
-than solving every pixel (median normal error at 5:1 3.1-3.8 degrees against 4.1-5.5): at full
-resolution the same few iterations reach less far, and the weights were chosen at ~200 pixels.
+full-resolution normal on its irradiance cone, which one image fixes exactly. This is both far faster and more
+accurate than solving every pixel (``bench/bench_shape.py --roundtrip``; bench/README.md, "Tuning record":
+variational SFS): at full resolution the same few iterations reach less far, and the weights are chosen at
+~200 pixels.
 """
 
 from __future__ import annotations

@@ -121,8 +121,7 @@ def regenerate_response(path=None, seeds=None, n_random: int = 10):
     ``assets/template/fit_response.npz`` (or ``path``). About 5 minutes on one core.
 
     The paper's Fig. 10 expressions are left out, so that the benchmarks that score them score expressions
-    the fit never learned from (measured on held-out identities 7001-7003, bench_fidelity: no worse for it,
-    the default relief's expression change r 0.195 -> 0.226)."""
+    the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record")."""
     from ..prior.landmark_response import RESPONSE_FILE, TRAINING_SEEDS, learn_response, save_response
 
     obs = collect(TRAINING_SEEDS if seeds is None else seeds, n_random=n_random, yaws=(0.0, 15.0))

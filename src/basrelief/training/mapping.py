@@ -92,7 +92,7 @@ class TrainSettings:
     n_train_ict: int = 16  # training ICT identities (from TRAINING_SEEDS)
     n_val_ict: int = 4  # validation identities (from HELD_OUT_SEEDS)
     # One view per training identity: a view costs ~1.5 s of rendering and front end, its pixels almost
-    # nothing, and 16 views of 13k pixels validated as well as 32 of 6.7k (sfs_1 0.0324 vs 0.0324).
+    # nothing, and more views of fewer pixels each validate no better (bench/README.md, "Tuning record").
     train_views_per_identity: int = 1
     lps_views: int = 2
     samples_per_light: int = 240_000
@@ -101,7 +101,7 @@ class TrainSettings:
     spec: FeatureSpec = DEFAULT_SPEC
     epochs: int = 30
     batch_size: int = 1024
-    learning_rate: float = 5e-3  # with the cosine decay; 3e-3 ended 0.3-1 % higher on every light
+    learning_rate: float = 5e-3  # the peak, with the cosine decay (bench/README.md, "Tuning record")
     patience: int = 5
     alpha: float = 1e-5
     activation: str = "relu"

@@ -3,8 +3,8 @@
 The same model and loss as scikit-learn's ``MLPRegressor`` (squared error with an L2 penalty
 ``alpha``, Glorot-uniform initial weights, Adam of Kingma & Ba 2015), written as a handful of
 float32 matmuls per batch. scikit-learn runs the same fit in float64 with small batches and its
-per-batch overhead dominates for a network this small: the five mapping networks took 190 s there
-and take a few seconds here. The learning rate follows a cosine from ``learning_rate`` down to a
+per-batch overhead dominates for a network this small: the five mapping networks take a few seconds here,
+minutes there (bench/README.md, "Tuning record"). The learning rate follows a cosine from ``learning_rate`` down to a
 hundredth of it, so that a fixed, short epoch budget still ends in a settled minimum; the weights
 kept are those of the epoch with the lowest error on the held-back samples (early stopping).
 """

@@ -60,10 +60,10 @@ FORM_GROUPS = ("relief", "mesh")  # the web always writes the mesh and the sheet
 CHUNK = 1 << 20
 
 # Seconds each stage takes in a typical job, so the progress bar moves with time, not with the count of
-# stages (the last two take two thirds of a job). Medians of three jobs through this app (the astronaut,
-# the defaults: fused, 701x841), each stage's ``timings_s`` in the job's result; "outputs" includes the
-# viewer's preview solid (``viewer_s``), written before the job is done. Measured 2026-12-20 on the shared
-# 2-core development machine; bench/README.md ("Speed per stage") has the same stages' proportions.
+# stages (the last two take more than half of a job): each stage's ``timings_s`` in the job's result, the
+# median of three jobs through this app (the astronaut, the defaults: fused, 701x841) on the shared 2-core
+# development machine; "outputs" includes the viewer's preview solid (``viewer_s``), written before the job
+# is done (bench/README.md, "Tuning record": STAGE_SECONDS).
 STAGE_SECONDS = {"face": 0.02, "subject": 0.02, "align": 0.62, "npr": 0.04, "relight": 0.08,
                  "mapping": 0.38, "shape": 0.51, "outputs": 1.16}
 assert tuple(STAGE_SECONDS) == STAGES, "a stage without a measured time (or out of order)"

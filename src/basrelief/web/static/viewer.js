@@ -19,9 +19,8 @@ const ROTATE_SPEED = 0.25; // OrbitControls' default 1.0 turns a plaque edge-on 
 const CREASE = (60 * Math.PI) / 180; // edges sharper than this stay sharp (the walls, the rim), the rest is smooth
 const KEY = 3.2; // the key light's intensity at the default elevation and below
 const KEY_FULL_EL = 35; // degrees: above this the key dims (see keyIntensity)
-// The key's highest elevation, degrees: at 90° the field, lit from the camera's side, was white all over
-// (mean colour (245, 221, 173) against (195, 172, 116) at 35°, in the browser test's view); at 70° it keeps
-// its gold and its shading.
+// The key's highest elevation, degrees: near 90° the field, lit from the camera's side, turns white all over;
+// at 70° it keeps its gold and its shading (bench/README.md, "Tuning record").
 export const MAX_ELEVATION = 70;
 // The viewer's CSS background (app.css, .viewer), painted under a saved view so the PNG is opaque.
 const BACKDROP = { inner: "#2c2d30", outer: "#18191b", at: [0.5, 0.4], stop: 0.75 };
