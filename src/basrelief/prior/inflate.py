@@ -1,12 +1,12 @@
 """A shape prior for what no template covers (hair volume, shoulders, an animal): inflation of the
-subject's silhouette, and the bounded edge every relief needs to be struck.
+subject's silhouette.
 
 Inflation follows Johnston's Lumo (2002) and Sykora et al.'s Ink-and-Ray (2014): solve the Poisson
 equation ``-Laplacian(h) = 1`` inside the silhouette with ``h = 0`` outside, then take ``sqrt(h)``,
 which turns the parabolic cross-section into a rounded, cushion-like one (for a disc of radius R,
 ``sqrt(h)`` is exactly a hemisphere of radius R scaled by 1/2). Its height at a point grows with the
 local width of the region, so a neck stays lower than a head. The square root's edge is vertical,
-so :func:`bounded_edge` then caps the slope where the dome meets the field: a die can strike it.
+so :func:`basrelief.shape.edge.bounded_edge` then caps the slope where the dome meets the field: a die can strike it.
 """
 
 from __future__ import annotations
