@@ -16,7 +16,7 @@ from basrelief import cli
 from basrelief.outputs import OUTPUT_NAMES
 from basrelief.batch import (DONE, Job, batch, config_hash, effective_config, file_sha256, output_names, read_inputs,
                              scan_folder)
-from basrelief.batch import BatchConfig, keep_freed_memory, run_job, task_cores
+from basrelief.batch import keep_freed_memory, run_job, task_cores
 from basrelief.core.concurrency import machine_cores
 from basrelief.core.errors import InputError
 from basrelief.options import run_config
@@ -269,7 +269,7 @@ def test_a_photo_whose_worker_keeps_dying_is_resubmitted(tmp_path):
     with cluster, distributed.Client(cluster) as client:
         killed: dict = {}
         summary = batch(tmp_path / "in", tmp_path / "out", {**SMALL, "sheet": False, "mesh": False}, scheduler=client,
-                        progress=_killing_progress(client, killed), settings=BatchConfig(retries=2))
+                        progress=_killing_progress(client, killed), retries=2)
     assert killed
     assert summary.counts == {"ok": 5, "failed": 0, "skipped": 0}
     assert sorted(r.name for r in summary.results) == sorted(good)

@@ -42,9 +42,10 @@ def wait(client, job_id, timeout=90.0):
 def make_client(tmp_path):
     made = []
 
-    def make(runner=None, **cfg):
+    def make(runner=None, max_pixels=None, **cfg):
         cfg.setdefault("workdir", str(tmp_path / "work"))
-        app = create_app(ServeConfig(**cfg)) if runner is None else create_app(ServeConfig(**cfg), runner=runner)
+        limits = {} if max_pixels is None else {"max_pixels": max_pixels}
+        app = create_app(ServeConfig(**cfg), **({} if runner is None else {"runner": runner}), **limits)
         client = TestClient(app)
         made.append(app)
         return client, app.state.jobs

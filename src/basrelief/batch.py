@@ -8,7 +8,7 @@ that was stopped, crashed or lost its machine goes on where it was; a changed ph
 
 A photo that fails (not an image, no face, any exception) is recorded with its reason and the batch goes
 on. A worker that dies (killed, out of memory) loses only its running task: the scheduler reschedules it,
-and a task whose workers kept dying (Dask's ``KilledWorker``) is resubmitted ``BatchConfig.retries`` times.
+and a task whose workers kept dying (Dask's ``KilledWorker``) is resubmitted ``retries`` times (:data:`RETRIES` by default).
 
 On a real cluster, workers read the photos and write the outputs themselves, so ``OUT/`` and the photos
 must be on a file system every worker sees at the same paths (as on an HPC cluster), and every worker needs
@@ -72,16 +72,7 @@ _RESERVED = {"summary.csv", "summary.json"}
 CSV_COLUMNS = ("photo", "name", *BY_NAME)  # and an option's former name (FORMER: size), read as its name now
 
 
-@dataclass(frozen=True)
-class BatchConfig:
-    """Many photos on a Dask cluster: how hard a lost worker is retried, and whether done photos are redone."""
-
-    retries: int = 2  # a photo whose worker died (more often than the scheduler allows) is resubmitted this often
-    redo: bool = False  # True: ignore completion records and make every photo again
-
-    def __post_init__(self):
-        check(isinstance(self.retries, int) and 0 <= self.retries <= 100, f"retries must be 0 to 100, got {self.retries!r}")
-        check(isinstance(self.redo, bool), f"redo must be true or false, got {self.redo!r}")
+RETRIES = 2  # a photo whose worker died (more often than the scheduler allows) is resubmitted this often
 
 
 @dataclass(frozen=True)
@@ -557,7 +548,7 @@ def _bar(total: int, initial: int):
     return tqdm(total=total, initial=initial, unit="photo", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
 
 
-def _run_on_cluster(client, jobs: list[Job], out: Path, settings: BatchConfig, hashes: dict[str, str],
+def _run_on_cluster(client, jobs: list[Job], out: Path, retries: int, hashes: dict[str, str],
                     record: Callable[[PhotoResult], None]) -> None:
     from distributed import as_completed
 
@@ -581,7 +572,7 @@ def _run_on_cluster(client, jobs: list[Job], out: Path, settings: BatchConfig, h
             res = PhotoResult(**fut.result())
             res.attempts = attempt
         except Exception as exc:  # noqa: BLE001 - KilledWorker, or the task could not even run there
-            if attempt <= settings.retries:
+            if attempt <= retries:
                 submit(i, attempt + 1)
                 continue
             job = jobs[i]
@@ -692,7 +683,7 @@ def _finish(summary: BatchSummary, jobs: list[Job], results: dict[str, PhotoResu
 
 def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=None, workers: int | None = None,
           progress: bool | Callable[[PhotoResult, int, int], None] = True, *,
-          settings: BatchConfig | None = None) -> BatchSummary:
+          retries: int = RETRIES, redo: bool = False) -> BatchSummary:
     """Make the bas-relief of every photo in ``inputs`` into ``out_dir/<name>/``, on a Dask cluster.
 
     Parameters
@@ -705,12 +696,13 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
         With a scheduler, ``workers`` means: wait until that many workers have joined.
     progress : True: a progress bar on stderr (and the dashboard's address); False: silent; a callable:
         called as ``progress(result, done, total)`` after each photo.
-    settings : how often a photo whose worker died is resubmitted; redo.
+    retries : how often a photo whose worker died is resubmitted.
+    redo : make every photo again, ignoring the completion records.
 
     Photos already made with the same config (their completion record matches) are skipped. A failing
     photo is recorded in the summary and the batch goes on; nothing raises for one photo.
     """
-    settings = settings or BatchConfig()
+    check(isinstance(retries, int) and 0 <= retries <= 100, f"retries must be 0 to 100, got {retries!r}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: is a file, the output must be a folder")
@@ -718,7 +710,7 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
     out = _output_folder(out)
     started, t0 = time.strftime("%Y-%m-%dT%H:%M:%S%z"), time.perf_counter()
     hashes = {j.name: config_hash(effective_config(j)) for j in jobs}
-    results, todo, replaced = _plan(jobs, out, hashes, settings.redo)
+    results, todo, replaced = _plan(jobs, out, hashes, redo)
     record = _Recorder(results, replaced, len(jobs), progress)
     record.skipped(jobs)
     summary = BatchSummary(out_dir=out, results=[], seconds=0.0, scheduler=None, started=started)
@@ -731,7 +723,7 @@ def batch(inputs, out_dir, options: Mapping[str, Any] | None = None, scheduler=N
         if progress is True:
             record.bar = _bar(len(jobs), len(results))
         if todo:
-            _run_on_cluster(client, todo, out, settings, hashes, record)
+            _run_on_cluster(client, todo, out, retries, hashes, record)
             _sweep_temporaries(out, [j.name for j in todo])
     finally:
         if record.bar is not None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..batch import BatchConfig
+from ..batch import RETRIES
 from . import make
 from .common import add_options, check_output, options_from_args
 from . import COMMANDS
@@ -48,7 +48,7 @@ def add_arguments(p) -> None:
                         "must see the photos and OUT at the same paths")
     p.add_argument("--workers", type=_workers, default=None, metavar="N",
                    help="local worker processes (default: one per core); with --scheduler: wait for N workers")
-    p.add_argument("--retries", type=int, default=BatchConfig.retries, metavar="N",
+    p.add_argument("--retries", type=int, default=RETRIES, metavar="N",
                    help="resubmit a photo whose worker died this many times (default: %(default)s)")
     p.add_argument("--redo", action="store_true", help="make every photo again, even those already made")
     add_options(p, make.GROUPS, {"relief": "relief options (as for make)", "files": "files (as for make)",
@@ -58,10 +58,9 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from ..batch import batch
 
-    settings = BatchConfig(retries=args.retries, redo=args.redo)
     check_output(args.output)
     summary = batch(args.input, args.output, options_from_args(args, make.GROUPS), scheduler=args.scheduler,
-                    workers=args.workers, progress=not args.quiet, settings=settings)
+                    workers=args.workers, progress=not args.quiet, retries=args.retries, redo=args.redo)
     c = summary.counts
     if not args.quiet:
         rate = f", {summary.photos_per_minute:.1f} photos/min" if c["ok"] + c["failed"] else ""

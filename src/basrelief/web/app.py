@@ -24,6 +24,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field, create_model
 
 from ..core.errors import ConfigError, InputError
+from ..core.imageio import MAX_PIXELS
 from ..options import DESIGN_FIELDS, FORMER, OPTIONS, RunConfig, run_config, size_defaults
 from ..outputs import STAGES
 from ..variants import OUTLINES, REGIONS, SHAPE_METHODS
@@ -307,8 +308,12 @@ def _too_many_pixels(path: Path, max_pixels: int) -> bool:
 
 # --------------------------------------------------------------------------------------------- the app
 
-def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_files) -> FastAPI:
-    """The FastAPI app with its own job manager (``app.state.jobs``); ``runner`` makes one job's files."""
+def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_files, *,
+               max_pixels: int = MAX_PIXELS) -> FastAPI:
+    """The FastAPI app with its own job manager (``app.state.jobs``); ``runner`` makes one job's files; photos of
+    more than ``max_pixels`` are refused with 413 before they are decoded."""
+    if not max_pixels > 0:
+        raise ConfigError(f"max_pixels must be positive, got {max_pixels}")
     manager = JobManager(config, runner=runner)
     checking = asyncio.Semaphore(2)  # decoding a photo to check it: at most two at once
     meshing = threading.Lock()  # one mesh made on demand at a time (~1.2M triangles at 701x841)
@@ -323,9 +328,10 @@ def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_fi
                   docs_url=None, redoc_url=None,
                   openapi_tags=[{"name": "jobs", "description": "make a relief and fetch its files"}])
     app.state.jobs = manager
+    app.state.max_pixels = max_pixels
     _add_errors_and_static(app, config)
     _add_pages(app, manager, config)
-    _add_submission(app, manager, config, checking)
+    _add_submission(app, manager, config, checking, max_pixels)
     _add_job_status(app, manager)
     _add_job_files(app, manager, meshing)
     return app
@@ -356,11 +362,12 @@ def _add_pages(app: FastAPI, manager: JobManager, config: ServeConfig) -> None:
     @app.get("/api/health", tags=["jobs"], summary="Server limits and how busy it is")
     def health():
         return {"ok": True, "version": __version__, **manager.counts(),
-                "max_upload_bytes": config.max_upload_bytes, "max_pixels": config.max_pixels,
+                "max_upload_bytes": config.max_upload_bytes, "max_pixels": app.state.max_pixels,
                 "timeout_s": config.timeout_s, "ttl_s": config.ttl_s}
 
 
-def _add_submission(app: FastAPI, manager: JobManager, config: ServeConfig, checking: asyncio.Semaphore) -> None:
+def _add_submission(app: FastAPI, manager: JobManager, config: ServeConfig, checking: asyncio.Semaphore,
+                    max_pixels: int) -> None:
     """``POST /api/jobs`` (the photo checked while the request waits, at most ``checking`` at once) and
     ``GET /api/options``, the table its form is built from."""
 
@@ -382,7 +389,7 @@ def _add_submission(app: FastAPI, manager: JobManager, config: ServeConfig, chec
                                      f"{', '.join(JobForm.model_fields)}")
         source = _display_name(photo.filename)
         try:
-            spec = JobSpec(run=_run(form, config.max_pixels), source=source)
+            spec = JobSpec(run=_run(form, max_pixels), source=source)
         except ConfigError as exc:  # the table's own checks: their messages start with the option's name
             named = [n for n in JobForm.model_fields if re.match(rf"{n}\b", str(exc))]
             return JSONResponse({"detail": str(exc), "fields": named}, status_code=422)
@@ -393,7 +400,7 @@ def _add_submission(app: FastAPI, manager: JobManager, config: ServeConfig, chec
         try:
             await asyncio.to_thread(_save_upload, photo, job.photo, config.max_upload_bytes)
             async with checking:
-                await asyncio.to_thread(_check_image, job.photo, config.max_pixels, source)
+                await asyncio.to_thread(_check_image, job.photo, max_pixels, source)
         except BaseException:
             manager.release(job)
             raise

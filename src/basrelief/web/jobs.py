@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import MAX_PIXELS, check, positive
+from ..config import check, positive
 from ..core.errors import BasReliefError, FaceNotFoundError
 from ..options import RunConfig
 from ..outputs import STAGES
@@ -48,7 +48,6 @@ class ServeConfig:
     timeout_s: float = 300.0  # a job still running after this fails (checked between stages)
     ttl_s: float = 3600.0  # a finished job's files are deleted this long after it finished
     max_upload_bytes: int = 25 * 1024 * 1024  # larger uploads are refused with 413
-    max_pixels: int = MAX_PIXELS  # larger photos are refused with 413 before they are decoded
     workdir: str = ""  # where jobs write their files; "" = a new temporary folder, removed at exit
 
     def __post_init__(self):
@@ -58,7 +57,6 @@ class ServeConfig:
         positive("timeout_s", self.timeout_s)
         positive("ttl_s", self.ttl_s)
         positive("max_upload_bytes", self.max_upload_bytes)
-        positive("max_pixels", self.max_pixels)
 
 
 class QueueFull(BasReliefError):
