@@ -5,7 +5,7 @@
 
 Held-out faces: ICT identities ``ict_face(default_rng(seed).standard_normal(100))`` with seeds >= 5000
 (the landmark response table was learned on seeds 0-23 and 1000-1007, the defaults of
-:class:`~basrelief.prior.fit.FitConfig` chosen by ``--tune``: response from 0-23, scored on 1000-1003), each wearing
+:func:`~basrelief.prior.fit.fit_face` chosen by ``--tune``: response from 0-23, scored on 1000-1003), each wearing
 the expressions of the paper's Fig. 10 (:data:`EXPRESSIONS`), at yaw 0 and 15 degrees, rendered as a
 512x512 photo (:func:`support.groundtruth.render_photo`); the landmark model runs on the render; the
 points are moved into the 701x841 working frame by the alignment's similarity and fitted.
@@ -28,13 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from basrelief.prior.fit import FitConfig
 from basrelief.training.fit_observations import FIG10_EXPRESSIONS as EXPRESSIONS
 
 FRAME = (701, 841)
-MEAN_FACE = FitConfig(n_identity=0, n_expression=0, learned_response=False, oval_weight=0.5)
-MEAN_FACE_RESPONSE = FitConfig(n_identity=0, n_expression=0)
-OLD_FIT = FitConfig(learned_response=False, identity_prior=1.0, oval_weight=0.5, expression_l1=0.1)
+# fit_face's keyword arguments of each fit compared ({}: its defaults)
+MEAN_FACE = dict(n_identity=0, n_expression=0, learned_response=False, oval_weight=0.5)
+MEAN_FACE_RESPONSE = dict(n_identity=0, n_expression=0)
+OLD_FIT = dict(learned_response=False, identity_prior=1.0, oval_weight=0.5, expression_l1=0.1)
 
 
 def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
@@ -57,15 +57,15 @@ def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
     return transform_points(points, affine).astype(np.float32), truth_in_frame(mesh, photo_maps, affine, FRAME)
 
 
-def score(points, truth, config) -> tuple[float, object]:
+def score(points, truth, params: dict) -> tuple[float, object]:
     from support.fit_truth import depth_error, face_region
     from basrelief.prior.fit import fit_face, fitted_maps
 
-    fit = fit_face(points, config)
+    fit = fit_face(points, **params)
     return depth_error(fitted_maps(fit, FRAME), truth, face_region(points, FRAME)), fit
 
 
-def quality(seeds, config) -> list[dict]:
+def quality(seeds, params: dict) -> list[dict]:
     from basrelief.heads.models import ict_expression_names
 
     names = ict_expression_names()
@@ -77,7 +77,7 @@ def quality(seeds, config) -> list[dict]:
                 base, _ = score(points, truth, MEAN_FACE)
                 base_r, _ = score(points, truth, MEAN_FACE_RESPONSE)
                 old, _ = score(points, truth, OLD_FIT)
-                err, fit = score(points, truth, config)
+                err, fit = score(points, truth, params)
                 own = [names.index(k) for k in expression]
                 got = float(np.mean(fit.expression[own])) if own else float("nan")
                 want = float(np.mean(list(expression.values()))) if own else float("nan")
@@ -144,10 +144,10 @@ def tune() -> None:
     base = np.array([score(p, t, MEAN_FACE)[0] for p, t in cases])
     truths = [e for _ in (1000, 1001, 1002, 1003) for e in EXPRESSIONS.values() for _ in (0.0, 15.0)]
     print(f"mean face: {base.mean():.2f} px")
-    for name, cfg in [("old fit", OLD_FIT), ("default", FitConfig())] + [
-            (f"identity_prior {p}", FitConfig(identity_prior=p)) for p in (0.1, 0.5, 1.0)] + [
-            (f"z_weight {z}", FitConfig(z_weight=z)) for z in (0.2, 0.5)] + [
-            (f"expression_l1 {a} l2 {b}", FitConfig(expression_l1=a, expression_l2=b))
+    for name, cfg in [("old fit", OLD_FIT), ("default", {})] + [
+            (f"identity_prior {p}", dict(identity_prior=p)) for p in (0.1, 0.5, 1.0)] + [
+            (f"z_weight {z}", dict(z_weight=z)) for z in (0.2, 0.5)] + [
+            (f"expression_l1 {a} l2 {b}", dict(expression_l1=a, expression_l2=b))
             for a, b in ((0.1, 0.1), (0.03, 0.1), (0.0, 0.1), (0.1, 0.03), (0.03, 0.03))]:
         scored = [score(p, t, cfg) for p, t in cases]
         err = np.array([e for e, _ in scored])
@@ -182,7 +182,7 @@ def main() -> None:
     if args.tune:
         tune()
         return
-    rows = quality([int(s) for s in args.seeds.split(",")], FitConfig())
+    rows = quality([int(s) for s in args.seeds.split(",")], {})
     summary(rows)
     timing = speed(args.runs)
     if args.json:

@@ -12,7 +12,7 @@ from basrelief.face.align import similarity_from_landmarks, transform_points
 from basrelief.face.landmarks import find_landmarks
 from support.groundtruth import render_photo
 from support.fit_truth import depth_error, face_region, truth_in_frame
-from basrelief.prior.fit import FitConfig, fit_face, fitted_maps, fitted_mesh
+from basrelief.prior.fit import fit_face, fitted_maps, fitted_mesh
 from basrelief.prior.landmark_response import landmark_response
 from basrelief.relight.template import fitted_template_maps, landmark_vertices, template_maps
 from basrelief.heads.models import ict_expression_names, ict_face
@@ -21,7 +21,7 @@ from basrelief.heads.raster import default_framing, rasterize
 FRAME = (701, 841)
 EXPRESSION = {"jawOpen": 0.6, "mouthSmile_L": 0.6, "mouthSmile_R": 0.6}
 # The mean face placed by the same landmarks: pose only, the points taken at face value.
-MEAN_FACE = FitConfig(n_identity=0, n_expression=0, learned_response=False, oval_weight=0.5)
+MEAN_FACE = dict(n_identity=0, n_expression=0, learned_response=False, oval_weight=0.5)
 
 
 def _case(seed: int, expression: dict, yaw: float):
@@ -58,7 +58,7 @@ def fitted(case):
 
 def _errors(points, truth):
     region = face_region(points, FRAME)
-    base = depth_error(fitted_maps(fit_face(points, MEAN_FACE), FRAME), truth, region)
+    base = depth_error(fitted_maps(fit_face(points, **MEAN_FACE), FRAME), truth, region)
     return depth_error(fitted_maps(fit_face(points), FRAME), truth, region), base
 
 
@@ -133,9 +133,9 @@ def test_bad_points_are_refused(case):
 
 @pytest.mark.parametrize("bad", [dict(z_weight=2.0), dict(n_identity=101), dict(landmark_sigma=0.0),
                                  dict(expression_l1=-1.0), dict(iterations=0), dict(n_expression=1.5)])
-def test_bad_config_is_refused(bad):
+def test_bad_parameters_are_refused(case, bad):
     with pytest.raises(ConfigError):
-        FitConfig(**bad)
+        fit_face(case[0], **bad)
 
 
 def test_the_fitted_template_follows_the_person(case, fitted):

@@ -3,7 +3,7 @@ landmarks (:mod:`.fit`) and refined by the photo's own shading (:mod:`.shading`)
 (:mod:`.portrait`), inflation of a silhouette where no face template reaches (:mod:`.inflate`), and the prior as a
 relief, fused with the recovered detail (:mod:`.relief`)."""
 
-from .fit import FitConfig, FittedFace, fit_face, fitted_maps, fitted_mesh
+from .fit import FittedFace, fit_face, fitted_maps, fitted_mesh
 from .inflate import inflate
 
-__all__ = ["FitConfig", "FittedFace", "fit_face", "fitted_maps", "fitted_mesh", "inflate"]
+__all__ = ["FittedFace", "fit_face", "fitted_maps", "fitted_mesh", "inflate"]

@@ -39,66 +39,6 @@ from ..core.errors import ConfigError
 N_LANDMARKS = 468
 
 
-@dataclass(frozen=True)
-class FitConfig:
-    """Fitting the ICT face model to landmarks (:func:`fit_face`).
-
-    Noise and priors are in the model's units (centimetres of face), so the fit does not depend on
-    how large the face is in the picture.
-    """
-
-    iterations: int = 6  # alternations of pose and shape solves
-    pose_steps: int = 2  # Gauss-Newton steps of the pose per alternation
-    n_identity: int = 100  # identity modes fitted (the model's first ones); 0: the mean proportions
-    n_expression: int = 57  # expression blend shapes fitted (the model's first ones); 0: neutral
-    gaze: bool = False  # fit the eyeLook*/PupilDilate shapes too: they turn the eyeballs, no face shape, and
-    # on held-out faces they fired on MediaPipe's eye-contour errors (eyeLookOut 0.9 at yaw 15)
-    # Measured on renders of ICT faces: MediaPipe's points lie 0.25 cm (x, y) and 0.7 cm (z, RMS) from the
-    # true vertices, but the errors are correlated within a face, so a fit trusting them that much chases
-    # them. With the learned response (its offsets removed), best depth error on training faces (response
-    # learned on seeds 0-23, scored on 1000-1003, six expressions, yaw 0 and 15) at these values:
-    # identity_prior 1 -> 0.25 took the ratio to the mean face from 0.926 to 0.904, oval_weight 0.5 -> 1
-    # and expression_l1 0.1 -> 0.3 a little more; z_weight 0.2-0.5 and landmark_sigma 0.5-0.7 did not help.
-    # Scored again with the expressions' own recovery (bench_fit --tune: r of the fitted expression's
-    # displacement of the face with the true one's, same training faces): expression_l1 0.3 -> 0.1 took that
-    # r from 0.68 to 0.76 and the depth error from 6.73 to 6.69 px: the sparsity prior had been holding real
-    # expressions back, not only spurious ones. Weaker still (0.03, and l2 0.03: r 0.79, 6.67 px) let neutral
-    # faces pull the mouth (mouthStretch 0.21 on a held-out neutral face), so 0.1 it is.
-    landmark_sigma: float = 1.0  # effective landmark noise in x and y, cm
-    z_weight: float = 0.05  # weight of the landmark model's z against x, y (0.15 = the raw noise ratio: worse)
-    oval_weight: float = 1.0  # extra weight of the face-oval landmarks (their learned reliability already is low)
-    identity_prior: float = 0.25  # Tikhonov weight on |w|^2 (1: the model's own N(0, 1))
-    expression_l2: float = 0.1  # Gaussian prior weight on |e|^2
-    expression_l1: float = 0.1  # sparsity prior weight on sum(e): few blend shapes at once
-    learned_response: bool = True  # fit the landmark model's learned response to a face (its systematic
-    # offsets and per-landmark reliability, :mod:`.landmark_response`), not the points at face value
-
-    def __post_init__(self):
-        def check(cond, message):
-            if not cond:
-                raise ConfigError(message)
-
-        for name in ("iterations", "pose_steps", "n_identity", "n_expression"):
-            v = getattr(self, name)
-            check(isinstance(v, (int, np.integer)) and not isinstance(v, bool), f"fit {name} must be an integer, got {v!r}")
-        check(isinstance(self.gaze, bool), f"fit gaze must be true or false, got {self.gaze!r}")
-        check(isinstance(self.learned_response, bool),
-              f"fit learned_response must be true or false, got {self.learned_response!r}")
-        check(1 <= self.iterations <= 100, f"fit iterations must be 1 to 100, got {self.iterations}")
-        check(1 <= self.pose_steps <= 20, f"fit pose_steps must be 1 to 20, got {self.pose_steps}")
-        check(0 <= self.n_identity <= 100, f"fit n_identity must be 0 to 100 (the ICT model has 100), got {self.n_identity}")
-        check(0 <= self.n_expression <= 57, f"fit n_expression must be 0 to 57 (the ICT model has 57), got {self.n_expression}")
-        for name in ("landmark_sigma", "identity_prior"):
-            v = getattr(self, name)
-            check(np.isfinite(v) and v > 0, f"fit {name} must be positive and finite, got {v}")
-        for name in ("z_weight", "oval_weight"):
-            v = getattr(self, name)
-            check(np.isfinite(v) and 0 <= v <= 1, f"fit {name} must be in [0, 1], got {v}")
-        for name in ("expression_l2", "expression_l1"):
-            v = getattr(self, name)
-            check(np.isfinite(v) and v >= 0, f"fit {name} must be non-negative and finite, got {v}")
-
-
 @dataclass(frozen=True, eq=False)
 class FittedFace:
     """The ICT model fitted to a photo's landmarks.
@@ -289,26 +229,28 @@ def box_qp(h: np.ndarray, g: np.ndarray, x0: np.ndarray, iterations: int = 50) -
     return x
 
 
-def solve_coefficients(model: _LandmarkModel, config: FitConfig, residual: np.ndarray, rot: np.ndarray,
-                       axis_weights: np.ndarray, e0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def solve_coefficients(model: _LandmarkModel, residual: np.ndarray, rot: np.ndarray, axis_weights: np.ndarray,
+                       e0: np.ndarray, *, landmark_sigma: float, identity_prior: float, expression_l2: float,
+                       expression_l1: float) -> tuple[np.ndarray, np.ndarray]:
     """Identity and expression for a fixed pose, from ``residual`` (468, 3) = the landmarks brought back
     to model units minus the mean face, rotated: ``(target - t) / s - R m``.
 
     Minimises ``|W^(1/2) (R B c - residual)|^2 / sigma^2 + identity_prior |w|^2 + l2 |e|^2 + l1 sum(e)``,
-    ``e`` in [0, 1]: ``w`` eliminated exactly, the box QP in ``e`` by :func:`box_qp`."""
+    ``e`` in [0, 1]: ``w`` eliminated exactly, the box QP in ``e`` by :func:`box_qp` (the weights as
+    :func:`fit_face` documents them)."""
     ni = model.n_identity
     metric = rot.T @ np.diag(axis_weights) @ rot  # the camera-frame axis weights seen in the head frame
     normal = np.tensordot(metric, model.gram, axes=([0, 1], [0, 1]))  # sum_ij M_ij G_ij, (K, K)
     back = (residual * model.weights[:, None]) @ np.diag(axis_weights) @ rot  # R^T W r_k per landmark
     rhs = np.einsum("nic,ni->c", model.basis, back)
-    inv_var = 1.0 / config.landmark_sigma**2
+    inv_var = 1.0 / landmark_sigma**2
     hess = normal * inv_var
     grad = rhs * inv_var
     idx_i, idx_e = slice(0, ni), slice(ni, None)
-    hess[idx_i, idx_i] += config.identity_prior * np.eye(ni)
+    hess[idx_i, idx_i] += identity_prior * np.eye(ni)
     n_e = hess.shape[0] - ni
-    hess[idx_e, idx_e] += config.expression_l2 * np.eye(n_e)  # the objective is halved: 0.5 (data + priors)
-    grad[idx_e] -= 0.5 * config.expression_l1
+    hess[idx_e, idx_e] += expression_l2 * np.eye(n_e)  # the objective is halved: 0.5 (data + priors)
+    grad[idx_e] -= 0.5 * expression_l1
     if ni == 0:
         return np.zeros(0), box_qp(hess, grad, e0) if n_e else np.zeros(0)
     chol = cho_factor(hess[idx_i, idx_i])
@@ -338,8 +280,17 @@ def _as_points(points) -> np.ndarray:
     return p
 
 
-def fit_face(points, config: FitConfig = FitConfig()) -> FittedFace:
+def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: int = 100, n_expression: int = 57,
+             gaze: bool = False, landmark_sigma: float = 1.0, z_weight: float = 0.05, oval_weight: float = 1.0,
+             identity_prior: float = 0.25, expression_l2: float = 0.1, expression_l1: float = 0.1,
+             learned_response: bool = True) -> FittedFace:
     """Fit the ICT face model's pose, identity and expression to 468 landmarks.
+
+    Noise and priors are in the model's units (centimetres of face), so the fit does not depend on how
+    large the face is in the picture. MediaPipe's points lie 0.25 cm (x, y) and 0.7 cm (z, RMS) from the
+    true vertices, but their errors are correlated within a face, so a fit trusting them that much chases
+    them: the defaults trust them less, and were chosen on renders of ICT faces by the fitted head's depth
+    error and the recovery of the expression (``bench/bench_fit.py --tune``).
 
     Parameters
     ----------
@@ -347,7 +298,33 @@ def fit_face(points, config: FitConfig = FitConfig()) -> FittedFace:
         MediaPipe landmarks as (col, row, z) in any image's pixels (a photo or the working frame),
         z larger = nearer the viewer (as :func:`~basrelief.face.landmarks.find_landmarks` gives them);
         (468, 2) fits x and y alone.
-    config : FitConfig
+    iterations : int
+        Alternations of pose and shape solves (1 to 100).
+    pose_steps : int
+        Gauss-Newton steps of the pose per alternation (1 to 20).
+    n_identity : int
+        Identity modes fitted, the model's first ones (0 to 100); 0: the mean proportions.
+    n_expression : int
+        Expression blend shapes fitted, the model's first ones (0 to 57); 0: neutral.
+    gaze : bool
+        Fit the eyeLook*/PupilDilate shapes too. They turn the eyeballs and shape no face, and on held-out
+        faces they fired on MediaPipe's eye-contour errors, so they are left out by default.
+    landmark_sigma : float
+        Effective landmark noise in x and y, cm.
+    z_weight : float
+        Weight of the landmark model's z against x and y, in [0, 1] (its raw noise ratio, 0.15, fits worse).
+    oval_weight : float
+        Extra weight of the face-oval landmarks, in [0, 1] (their learned reliability already is low).
+    identity_prior : float
+        Tikhonov weight on ``|w|^2`` (1: the model's own N(0, 1)).
+    expression_l2 : float
+        Gaussian prior weight on ``|e|^2``.
+    expression_l1 : float
+        Sparsity prior weight on ``sum(e)``: few blend shapes at once. Weaker holds real expressions back
+        less but lets neutral faces pull the mouth.
+    learned_response : bool
+        Fit the landmark model's learned response to a face (its systematic offsets and per-landmark
+        reliability, :mod:`.landmark_response`), not the points at face value.
 
     Returns
     -------
@@ -357,24 +334,51 @@ def fit_face(points, config: FitConfig = FitConfig()) -> FittedFace:
     Raises
     ------
     ConfigError
-        the points are not (468, 2 or 3), hold NaN or infinities, or are degenerate.
+        the points are not (468, 2 or 3), hold NaN or infinities, or are degenerate; a parameter is out of range.
     """
-    if not isinstance(config, FitConfig):
-        raise ConfigError(f"config must be a FitConfig, got {type(config).__name__}")
+    _check_fit(iterations=iterations, pose_steps=pose_steps, n_identity=n_identity, n_expression=n_expression,
+               gaze=gaze, learned_response=learned_response, landmark_sigma=landmark_sigma,
+               identity_prior=identity_prior, z_weight=z_weight, oval_weight=oval_weight,
+               expression_l2=expression_l2, expression_l1=expression_l1)
     p = _as_points(points)
+    priors = dict(landmark_sigma=landmark_sigma, identity_prior=identity_prior, expression_l2=expression_l2,
+                  expression_l1=expression_l1)
     # The products here are 157 x 157 at most: BLAS threads only add wake-up latency, and on a busy
     # machine that latency is 10x the work (measured: 36 ms -> 300 ms per fit on two shared cores).
     with threadpool_limits(1, user_api="blas"):
-        return _fit(p, config)
+        model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response)
+        return _fit(p, model, iterations, pose_steps, z_weight, priors)
 
 
-def _fit(p: np.ndarray, config: FitConfig) -> FittedFace:
+def _check_fit(**v) -> None:
+    def check(cond, message):
+        if not cond:
+            raise ConfigError(message)
+
+    for name in ("iterations", "pose_steps", "n_identity", "n_expression"):
+        check(isinstance(v[name], (int, np.integer)) and not isinstance(v[name], bool),
+              f"fit {name} must be an integer, got {v[name]!r}")
+    for name in ("gaze", "learned_response"):
+        check(isinstance(v[name], bool), f"fit {name} must be true or false, got {v[name]!r}")
+    check(1 <= v["iterations"] <= 100, f"fit iterations must be 1 to 100, got {v['iterations']}")
+    check(1 <= v["pose_steps"] <= 20, f"fit pose_steps must be 1 to 20, got {v['pose_steps']}")
+    check(0 <= v["n_identity"] <= 100, f"fit n_identity must be 0 to 100 (the ICT model has 100), got {v['n_identity']}")
+    check(0 <= v["n_expression"] <= 57,
+          f"fit n_expression must be 0 to 57 (the ICT model has 57), got {v['n_expression']}")
+    for name in ("landmark_sigma", "identity_prior"):
+        check(np.isfinite(v[name]) and v[name] > 0, f"fit {name} must be positive and finite, got {v[name]}")
+    for name in ("z_weight", "oval_weight"):
+        check(np.isfinite(v[name]) and 0 <= v[name] <= 1, f"fit {name} must be in [0, 1], got {v[name]}")
+    for name in ("expression_l2", "expression_l1"):
+        check(np.isfinite(v[name]) and v[name] >= 0, f"fit {name} must be non-negative and finite, got {v[name]}")
+
+
+def _fit(p: np.ndarray, model: _LandmarkModel, iterations: int, pose_steps: int, z_weight: float,
+         priors: dict) -> FittedFace:
     has_z = p.shape[1] == 3
     target = np.column_stack([p[:, 0], -p[:, 1], p[:, 2] if has_z else np.zeros(len(p))])  # camera frame
-    axis_w = np.array([1.0, 1.0, config.z_weight if has_z else 0.0])
-    model = _landmark_model(config.n_identity, config.n_expression, float(config.oval_weight), config.gaze,
-                            config.learned_response)
-    w, e = np.zeros(config.n_identity), np.zeros(len(model.expression_index))
+    axis_w = np.array([1.0, 1.0, z_weight if has_z else 0.0])
+    w, e = np.zeros(model.n_identity), np.zeros(len(model.expression_index))
 
     shape = model.mean
     # Start: Procrustes with the landmark model's z taken at face value (it is good enough for a start;
@@ -384,13 +388,13 @@ def _fit(p: np.ndarray, config: FitConfig) -> FittedFace:
     else:
         s, rot, t = weighted_similarity(shape[:, :2] @ np.eye(2, 3), target, model.weights)
         rot, t = np.eye(3), t * np.array([1, 1, 0])
-    for _ in range(config.iterations):
-        s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, config.pose_steps)
+    for _ in range(iterations):
+        s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps)
         mean = model.mean + yaw_of(rot) * model.yaw_delta  # the reports' offsets follow the turn found so far
         residual = (target - t) / s - mean @ rot.T  # camera-frame axes, where the axis weights apply
-        w, e = solve_coefficients(model, config, residual, rot, axis_w, e)
+        w, e = solve_coefficients(model, residual, rot, axis_w, e, **priors)
         shape = mean + model.basis @ np.concatenate([w, e])
-    s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, config.pose_steps)
+    s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps)
 
     reported = s * shape @ rot.T + t  # where the fitted head's landmarks are expected to be reported
     err = float(np.mean(np.hypot(reported[:, 0] - p[:, 0], -reported[:, 1] - p[:, 1])))
@@ -398,7 +402,7 @@ def _fit(p: np.ndarray, config: FitConfig) -> FittedFace:
     fitted = s * (model.vertex_mean + model.vertex_basis @ c) @ rot.T + t  # the head's own landmark vertices
     landmarks = np.column_stack([fitted[:, 0], -fitted[:, 1], fitted[:, 2]]).astype(np.float32)
     identity = np.zeros(100)
-    identity[: config.n_identity] = w
+    identity[: model.n_identity] = w
     expression = np.zeros(57)
     expression[model.expression_index] = e
     return FittedFace(identity, expression, rot, float(s), t, err, landmarks)
