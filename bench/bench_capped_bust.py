@@ -54,13 +54,13 @@ def score(heights, mask, truth, parts, affine, size) -> dict:
 
 
 def run(seeds, size, yaws=(0.0, 15.0)) -> list[dict]:
-    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.config import PipelineConfig
     from basrelief.relief.pipeline import make_relief
     from support.props import dressed_bust
     from support.groundtruth import render_bust_photo
 
     rows = []
-    cfg = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region="bust"))
+    cfg = PipelineConfig(size=tuple(size), region="bust")
     for seed in seeds:
         bust = dressed_bust(np.random.default_rng(seed).standard_normal(100))
         for yaw in yaws:

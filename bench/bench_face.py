@@ -13,7 +13,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from basrelief.config import FaceConfig
+from basrelief.config import FRAME_SIZE
 from basrelief.face import (canonical_landmarks, canonical_mesh, detect_faces, eye_regions, face_mask,
                             landmarks_for_detection, piecewise_affine_warp, similarity_from_landmarks,
                             transform_points, warp_image)
@@ -39,10 +39,9 @@ def main(argv=None) -> None:
     ap.add_argument("--json", type=Path, help="also write the rows as JSON here")
     args = ap.parse_args(argv)
     rgb = read_image(resources.files("basrelief") / "assets" / "photos" / "astronaut.png", colour=True)
-    cfg = FaceConfig()
     det = detect_faces(rgb)[0]
-    lm = landmarks_for_detection(rgb, det, cfg)
-    size = cfg.size
+    lm = landmarks_for_detection(rgb, det)
+    size = FRAME_SIZE
     affine = similarity_from_landmarks(lm.points, size)
     canon = canonical_landmarks(size)
     pts = transform_points(lm.points, affine)
@@ -51,7 +50,7 @@ def main(argv=None) -> None:
     rows = [
         ("detect_faces (512x512)", lambda: detect_faces(rgb)),
         ("landmark model, one pass", lambda: _run_landmarks(rgb, det.centre, 1.5 * float(w), det.roll_deg)),
-        ("landmarks, two passes", lambda: landmarks_for_detection(rgb, det, cfg)),
+        ("landmarks, two passes", lambda: landmarks_for_detection(rgb, det)),
         ("similarity warp to 701x841", lambda: warp_image(rgb, affine, size)),
         ("dense warp to 701x841", lambda: piecewise_affine_warp(rgb, lm.points, canon, tri, size, outer_affine=affine)),
         ("face_mask + eye_regions", lambda: (face_mask(pts, size), eye_regions(pts, size))),

@@ -79,10 +79,10 @@ def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
     """Each row's height field in the pipeline's frame, and the fused run (for its affine and landmarks)."""
     from dataclasses import replace
 
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from basrelief.config import PipelineConfig, PriorConfig
     from basrelief.relief.pipeline import make_relief
 
-    base = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region=region))
+    base = PipelineConfig(size=tuple(size), region=region)
     out, seconds, runs = {}, {}, {}
     for method in methods:
         t0 = time.perf_counter()

@@ -62,8 +62,8 @@ def frames(points: np.ndarray, cfg):
     mean = face_frame(points[:, :2], cfg)
     maps, _ = fitted_template_maps(fit_face(points), SIZE)
     bootstrap = bootstrap_from_maps(maps, cfg.relight.n_objects, seed=0)
-    mask = face_mask(points[:, :2], SIZE, cfg.face) & bootstrap.mask
-    return mean, Frame(bootstrap, mask, eye_regions(points[:, :2], SIZE, cfg.face), None)
+    mask = face_mask(points[:, :2], SIZE) & bootstrap.mask
+    return mean, Frame(bootstrap, mask, eye_regions(points[:, :2], SIZE), None)
 
 
 def run(seeds) -> list[dict]:

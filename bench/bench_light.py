@@ -75,10 +75,10 @@ def conditions(seed: int, linear: bool):
 
 
 def relief(picture: np.ndarray, method: str):
-    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.config import PipelineConfig
     from basrelief.relief.pipeline import make_relief
 
-    return make_relief(picture, PipelineConfig(method=method, face=FaceConfig(width=SIZE[0], height=SIZE[1])))
+    return make_relief(picture, PipelineConfig(method=method, size=SIZE))
 
 
 def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:

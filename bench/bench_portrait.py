@@ -52,7 +52,7 @@ def score(heights, mask, points, truth, affine, size) -> dict:
 
 
 def run(seeds, size, regions=("bust", "face"), yaws=(0.0, 15.0)) -> list[dict]:
-    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.config import PipelineConfig
     from basrelief.face.align import transform_points
     from basrelief.relief.pipeline import make_relief
     from basrelief.heads.models import ict_face
@@ -65,7 +65,7 @@ def run(seeds, size, regions=("bust", "face"), yaws=(0.0, 15.0)) -> list[dict]:
             for yaw in yaws:
                 truth = render_photo(ict_face(identity, weights), yaw=yaw, light=(0.25, 0.35, 1.0), shape=(512, 512))
                 for region in regions:
-                    cfg = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region=region))
+                    cfg = PipelineConfig(size=tuple(size), region=region)
                     t0 = time.perf_counter()
                     r = make_relief(truth.photo, cfg)
                     secs = time.perf_counter() - t0

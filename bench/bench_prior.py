@@ -67,7 +67,7 @@ def _case(face: str, yaw: float, light, cache: Path) -> dict:
     for method in ("sfs", "ps"):
         r = make_relief(tp.photo, PipelineConfig(method=method))
         out[method + "_h"] = r.heights
-    truth, tmask = truth_in_frame(tp, r.affine, r.config.face.size)
+    truth, tmask = truth_in_frame(tp, r.affine, r.config.size)
     out.update(mask=r.mask, truth=truth, tmask=tmask, fp=transform_points(r.landmarks, r.affine))
     cache.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **out)

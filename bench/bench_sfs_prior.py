@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     band = tuple(float(v) for v in a.band.split(","))
     cfg = PipelineConfig(method="fused")
-    size = cfg.face.size
+    size = cfg.size
     rows, secs = [], {"sfs": [], "init": []}
     print(f"held-out ICT faces at {size[0]}x{size[1]}, method fused; normal error: median degrees (lower better); "
           f"r: height correlation; detail r: band {band[0]:g}-{band[1]:g} px; convex: of 5 landmark checks")

@@ -136,8 +136,9 @@ class Run:
     npr: np.ndarray | None = None
 
 
-def method_configs(face, methods=None) -> dict:
-    """PipelineConfigs by method name at the working frame ``face`` (``naive`` needs none: it is
+def method_configs(frame: dict, methods=None) -> dict:
+    """PipelineConfigs by method name at the working frame ``frame`` (PipelineConfig's ``size`` and ``region``;
+    ``naive`` needs none: it is
     made from the sfs run's aligned photo). ``fused`` only where the pipeline accepts it."""
     from basrelief.config import PipelineConfig
     from basrelief.core.errors import ConfigError
@@ -148,8 +149,8 @@ def method_configs(face, methods=None) -> dict:
         if m == "naive":
             continue
         try:
-            out[m] = (PipelineConfig(face=face, method="sfs", use_npr=False) if m == "no_npr"
-                      else PipelineConfig(face=face, method=FIG13_METHODS.get(m, m)))
+            out[m] = (PipelineConfig(**frame, method="sfs", use_npr=False) if m == "no_npr"
+                      else PipelineConfig(**frame, method=FIG13_METHODS.get(m, m)))
         except ConfigError:
             pass
     return out
@@ -208,15 +209,15 @@ def run_photo(image: np.ndarray, truth, cfgs: dict, naive: bool = True, keep_ima
         run = Run(r.heights, r.mask, pts, secs)
         if keep_images:
             run.aligned, run.npr = r.images["input"], r.images["npr"]
-        runs[name] = _score(run, truth, r.affine, cfg.face.size)
+        runs[name] = _score(run, truth, r.affine, cfg.size)
         if first is None:
             first = (r, cfg, pts)
     r, cfg, pts = first
     if naive:
         runs["naive"] = _score(Run(naive_relief(r.images["input"], r.mask, r.depth), r.mask, pts, 0.0),
-                               truth, r.affine, cfg.face.size)
+                               truth, r.affine, cfg.size)
     if truth is not None:
-        t, tm = truth_in_frame(truth, r.affine, cfg.face.size)
+        t, tm = truth_in_frame(truth, r.affine, cfg.size)
         m = r.mask & tm
         th = np.where(m, t - (t[m].min() if m.any() else 0.0), 0.0).astype(np.float32)
         runs["truth"] = Run(th, m, pts, 0.0, convexity=convexity(t, pts))
@@ -508,11 +509,9 @@ def markdown(result: dict) -> str:
 def run(quick: bool = False, size: tuple[int, int] | None = None, methods=None, items=None,
         figures_dir: Path | None = None, log=print) -> dict:
     """Run the plan (or ``items``) and return the result: rows, summary, spreads, regions."""
-    from basrelief.config import FaceConfig
-
     size = size or ((351, 421) if quick else (701, 841))
-    face = FaceConfig(width=size[0], height=size[1], region="face")  # the paper's experiments are of the face
-    cfgs = method_configs(face, methods)
+    frame = dict(size=tuple(size), region="face")  # the paper's experiments are of the face
+    cfgs = method_configs(frame, methods)
     depth = size[0] / 50.0
     items = items if items is not None else plan(quick, size)
     tile_w = min(size[0], 260)
@@ -550,7 +549,7 @@ def _no_face(cfg):
     """The cat's config: no face is found, so its subject is sculpted, at the bust's framing (all of it)."""
     from basrelief.config import replace
 
-    return replace(cfg, face=replace(cfg.face, region="bust"))
+    return replace(cfg, region="bust")
 
 
 # ------------------------------------------------------------------------------------------ Fig. 13
@@ -630,12 +629,11 @@ def run_methods(size: tuple[int, int] = (701, 841), figures_dir: Path | None = N
     rows of [5] image-match and [6] rubbing on the suite's photos (Fig. 11's lights on LPS and on a held-out
     ICT head, the held-out expressions of one ICT head, the astronaut), the appearance of every compared
     method under lights other than the design light, and Fig. 13."""
-    from basrelief.config import FaceConfig
     from basrelief.relief.pipeline import make_relief
     from support.groundtruth import truth_in_frame
 
     t0 = time.perf_counter()
-    face = FaceConfig(width=size[0], height=size[1], region="face")
+    frame = dict(size=tuple(size), region="face")
     ours = tuple(FIG13_METHODS)
     items = [it for it in plan(False, size) if it[0] in ("lps_lights", "ict_lights")
              or (it[0] == "ict_expressions" and it[1].startswith(str(ICT_EXPRESSION_SEEDS[0])))
@@ -643,7 +641,7 @@ def run_methods(size: tuple[int, int] = (701, 841), figures_dir: Path | None = N
     quality = run(size=size, methods=ours, items=items, log=log)
 
     # The appearance under other lights, every compared method on the held-out heads, frontally lit.
-    cfgs = method_configs(face, COMPARED)
+    cfgs = method_configs(frame, COMPARED)
     lights = appearance_lights()
     appear: dict = {}
     store, photos = {}, {}
@@ -682,7 +680,7 @@ def run_methods(size: tuple[int, int] = (701, 841), figures_dir: Path | None = N
 def replace_region(cfg, region: str):
     from basrelief.config import replace
 
-    return replace(cfg, face=replace(cfg.face, region=region))
+    return replace(cfg, region=region)
 
 
 def figure13(store: dict, photos: dict, out: Path, width: int) -> Path:

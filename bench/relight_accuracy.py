@@ -40,13 +40,13 @@ def rendered(template: str) -> list[dict]:
     import dataclasses
 
     from basrelief.core import geometry
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from basrelief.config import PipelineConfig, PriorConfig
     from basrelief.relief.frontend import face_frame, relight_to
     from basrelief.training import mapping as T
 
     source, alignment = ("fitted", "dense") if template == "fitted" else ("template", template)
     # The training renders' frame (the face region), the front end the pipeline runs.
-    cfg = PipelineConfig(alignment=alignment, prior=PriorConfig(source=source), face=FaceConfig(region="face"))
+    cfg = PipelineConfig(alignment=alignment, prior=PriorConfig(source=source), region="face")
     rows = []
     for seed in T.HELD_OUT_SEEDS[4:6]:
         for yaw, pitch in POSES:

@@ -35,12 +35,12 @@ def _one(method: str, width: int, height: int, runs: int) -> dict:
     import resource
 
     from basrelief.commands.make import EXAMPLE_PHOTO
-    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.config import PipelineConfig
     from basrelief.core.imageio import read_image
     from basrelief.relief.pipeline import make_relief
 
     image = read_image(EXAMPLE_PHOTO, colour=True)
-    cfg = PipelineConfig(method=method, face=FaceConfig(width=width, height=height))
+    cfg = PipelineConfig(method=method, size=(width, height))
     t0 = time.perf_counter()
     make_relief(image, cfg)
     cold = time.perf_counter() - t0

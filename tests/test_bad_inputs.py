@@ -388,7 +388,7 @@ def test_make_relief_of_the_subject_answers_every_degenerate_photo(corpus):
     from basrelief.relief.pipeline import make_relief
 
     cfg = PipelineConfig()
-    cfg = replace(cfg, face=replace(cfg.face, width=141, height=169))
+    cfg = replace(cfg, size=(141, 169))
     for name in ["1x1.png", "3x2000.png", "black.png", "noise.png"]:
         try:
             relief = make_relief(imageio.read_image(corpus[name], colour=True), cfg)

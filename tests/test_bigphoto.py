@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from basrelief.config import FaceConfig, PipelineConfig
+from basrelief.config import PipelineConfig
 from basrelief.core.errors import InputError
 from basrelief.core.imageio import Photo, read_image
 from basrelief.relief.photo import in_photo_pixels, read_for_frame, reduction_allowed, search_size
@@ -16,7 +16,7 @@ from basrelief.relief.pipeline import make_relief
 from conftest import ASTRONAUT
 
 SIDE = 2560  # 6.6 MP: reduced twice for the face search; big enough to show the path, small enough for a test
-CFG = PipelineConfig(face=FaceConfig(width=281, height=337))  # the method at a fifth of the paper's pixels
+CFG = PipelineConfig(size=(281, 337))  # the method at a fifth of the paper's pixels
 
 
 @pytest.fixture(scope="module")
@@ -118,16 +118,12 @@ def test_a_small_photo_is_read_as_it_is():
 
 
 def test_the_pixel_limit_refuses_before_decoding(big, tmp_path):
-    from dataclasses import replace
-
-    from basrelief.config import LoadConfig
     from basrelief.options import run_config
     from basrelief.outputs import make_folder
 
     with pytest.raises(InputError, match="6.6 megapixels, over the limit of 1.0"):
         Photo(big / "big.jpg", max_pixels=1_000_000)
     run = run_config({"frame_size": "281x337"})
-    run = replace(run, pipeline=replace(run.pipeline, load=LoadConfig(max_pixels=1_000_000)))
     with pytest.raises(InputError, match="over the limit"):
-        make_folder(big / "big.jpg", run, tmp_path / "out")
+        make_folder(big / "big.jpg", run, tmp_path / "out", max_pixels=1_000_000)
     assert not (tmp_path / "out").exists()

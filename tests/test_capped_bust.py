@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from basrelief.config import FaceConfig, PipelineConfig
+from basrelief.config import PipelineConfig
 from basrelief.relief.pipeline import make_relief
 from support.props import PARTS, dressed_bust
 from support.groundtruth import (_interior, convex_share, mask_in_frame, render_bust_photo,
                                             truth_in_frame)
 
-SMALL = FaceConfig(width=351, height=421)  # the default region (bust) at half the paper's frame
+SMALL = (351, 421)  # the default region (bust) at half the paper's frame
 SEED = 5101  # an identity held out of every training set
 
 
@@ -61,10 +61,10 @@ def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(
     convex 99.7 % (cap) and 83 % (shoulders). For scale, on the same pixels: a flat plateau with the same edge
     78 % and 34 %, the silhouette's dome alone 100 % and 100 %."""
     truth, parts = photo
-    r = make_relief(truth.photo, PipelineConfig(face=SMALL))
-    t, tm = truth_in_frame(truth, r.affine, SMALL.size)
-    off_rim = _interior(tm, round(0.05 * SMALL.width)) & r.mask
+    r = make_relief(truth.photo, PipelineConfig(size=SMALL))
+    t, tm = truth_in_frame(truth, r.affine, SMALL)
+    off_rim = _interior(tm, round(0.05 * SMALL[0])) & r.mask
     for name, convex in (("cap", 0.9), ("shoulders", 0.72)):
-        region = _interior(mask_in_frame(parts == PARTS.index(name), r.affine, SMALL.size), 3)
+        region = _interior(mask_in_frame(parts == PARTS.index(name), r.affine, SMALL), 3)
         assert np.mean(r.heights[region] > 0.05 * r.depth) >= 0.9, name
         assert convex_share(r.heights, r.mask, t, tm, region & off_rim) >= convex, name

@@ -54,13 +54,13 @@ def test_the_blas_limit_is_the_last_relief_outs_to_restore():
 
 
 def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):
-    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.config import PipelineConfig
     from basrelief.core.imageio import read_image
     from basrelief.relief.pipeline import make_relief
 
 
     image = read_image(ASTRONAUT, colour=True)
-    cfg = PipelineConfig(face=FaceConfig(width=351, height=421))
+    cfg = PipelineConfig(size=(351, 421))
     parallel = make_relief(image, cfg)
     monkeypatch.setattr(concurrency, "cores", lambda: 1)
     serial = make_relief(image, cfg)

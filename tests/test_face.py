@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from basrelief.config import FaceConfig
+from basrelief.config import PipelineConfig
 from basrelief.core.errors import ConfigError, FaceNotFoundError
 from basrelief.face import (CHIN, FOREHEAD, LEFT_EYE, MOUTH_LEFT, MOUTH_RIGHT, NOSE_TIP, RIGHT_EYE, align_face,
                             canonical_landmarks, canonical_mesh, dense_maps, detect_faces, eye_centres, eye_regions,
@@ -20,7 +20,7 @@ from basrelief.core.imageio import read_image
 from conftest import PHOTOS
 
 SIZE = (701, 841)
-FACE = FaceConfig(region="face")  # the paper's region, the face filling the frame
+FACE = "face"  # the paper's region, the face filling the frame
 
 
 def _photo(name):
@@ -137,7 +137,7 @@ def test_rotated_photo_roll_recovered_and_landmarks_follow(astronaut, lm, angle)
 # ------------------------------------------------------------------------------------ alignment
 
 def test_canonical_layout():
-    c = canonical_landmarks(SIZE, FACE)
+    c = canonical_landmarks(SIZE, region=FACE)
     re, le = eye_centres(c)
     assert abs(re[1] - le[1]) < 1e-3 and abs((re[0] + le[0]) / 2 - 350) < 1e-3  # level and centred
     assert abs((c[CHIN, 1] - c[FOREHEAD, 1]) - 0.5 * 841) < 1e-3
@@ -202,10 +202,10 @@ def test_rasterised_triangles_cover_the_canonical_face_exactly_once():
 
 def test_dense_warp_is_exact_on_an_affine_and_puts_landmarks_on_canonical(astronaut, lm):
     _, tri = canonical_mesh()
-    canon = canonical_landmarks(SIZE, FACE)
+    canon = canonical_landmarks(SIZE, region=FACE)
     # Points related by one affine: the piecewise warp must equal that affine everywhere on the mesh,
     # and (with it as the outer map) off the mesh too.
-    a = similarity_from_landmarks(lm.points, SIZE, FACE)
+    a = similarity_from_landmarks(lm.points, SIZE, region=FACE)
     mx, my, inside = dense_maps(transform_points(canon, invert_affine(a)), canon, tri, SIZE, outer_affine=a)
     inv = invert_affine(a)
     cols, rows = np.meshgrid(np.arange(701), np.arange(841))
@@ -231,19 +231,18 @@ def test_align_face_dense_and_similarity(astronaut, lm):
     img_d, a_d, pts_d = align_face(astronaut, lm.points, dense=True)
     np.testing.assert_allclose(a_d, a)
     np.testing.assert_allclose(pts_d, canonical_landmarks(SIZE))
-    small = FaceConfig(width=350, height=420)
-    img_s, _, _ = align_face(astronaut, lm.points, config=small)
+    img_s, _, _ = align_face(astronaut, lm.points, (350, 420))
     assert img_s.shape == (420, 350, 3)
 
 
 # ------------------------------------------------------------------------------------ masks
 
 def test_face_mask_and_eye_regions(lm):
-    a = similarity_from_landmarks(lm.points, SIZE, FACE)
+    a = similarity_from_landmarks(lm.points, SIZE, region=FACE)
     pts = transform_points(lm.points, a)
-    m = face_mask(pts, SIZE, FACE)
-    soft = soft_face_mask(pts, SIZE, FACE)
-    eyes = eye_regions(pts, SIZE, FACE)
+    m = face_mask(pts, SIZE)
+    soft = soft_face_mask(pts, SIZE)
+    eyes = eye_regions(pts, SIZE)
     assert m.dtype == bool and m.shape == (841, 701) and eyes.dtype == bool
     assert soft.dtype == np.float32 and soft.min() >= 0 and soft.max() <= 1
     r, c = np.round(pts[:, 1]).astype(int), np.round(pts[:, 0]).astype(int)
@@ -261,11 +260,13 @@ def test_face_mask_and_eye_regions(lm):
     assert eyes.sum() < m.sum() and np.all(m[eyes])
 
 
-def test_face_config_is_validated():
+def test_the_region_and_the_frame_size_are_validated():
     with pytest.raises(ConfigError, match="region"):
-        FaceConfig(region="torso")
-    with pytest.raises(ConfigError, match="canonical size"):
-        FaceConfig(width=4)
+        PipelineConfig(region="torso")
+    with pytest.raises(ConfigError, match="region"):
+        canonical_landmarks(SIZE, region="torso")
+    with pytest.raises(ConfigError, match="working frame's size"):
+        PipelineConfig(size=(4, 4))
 
 
 # ------------------------------------------------------------------------------------ harder detections
@@ -299,20 +300,20 @@ def test_face_lit_from_the_side_is_found():
 
 
 def test_face_lit_at_90_degrees_on_black_is_found_by_the_full_range_pass():
-    from basrelief.face.detect import _candidates
+    from basrelief.face.detect import MIN_DETECTION_SCORE, _candidates
 
     photo = _side_lit_ict(90, background=0.0)
-    assert len(_candidates(photo, FaceConfig())[2]) == 0  # measured: the short-range model alone misses it
+    assert len(_candidates(photo, MIN_DETECTION_SCORE)[2]) == 0  # measured: the short-range model alone misses it
     d = detect_faces(photo)
     assert len(d) == 1 and 130 < d[0].centre[0] < 380 and 190 < d[0].centre[1] < 450
 
 
 def test_dark_side_lit_face_is_found_on_the_equalised_copy():
-    from basrelief.face.detect import FULL_RANGE, _candidates
+    from basrelief.face.detect import FULL_RANGE, MIN_DETECTION_SCORE, _candidates
 
     photo = _side_lit_ict(60, background=0.0, exposure=0.05)  # 60 deg, no ambient, 1/20 exposure
-    assert len(_candidates(photo, FaceConfig())[2]) == 0
-    assert len(_candidates(photo, FaceConfig(), model=FULL_RANGE)[2]) == 0  # both models miss the raw photo
+    assert len(_candidates(photo, MIN_DETECTION_SCORE)[2]) == 0
+    assert len(_candidates(photo, MIN_DETECTION_SCORE, model=FULL_RANGE)[2]) == 0  # both models miss the raw photo
     d = detect_faces(photo)
     assert len(d) == 1 and 130 < d[0].centre[0] < 380 and 190 < d[0].centre[1] < 450
 

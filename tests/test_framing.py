@@ -64,12 +64,12 @@ def test_a_crop_runs_a_frame_whose_box_is_the_working_size_at_the_asked_ratio():
     for box in [(0.1, 0.1, 0.8, 0.8), (-0.25, -0.25, 1.5, 1.5), (0.1, 0.0, 0.8, 1.0)]:
         big, size, warning = framed_config(cfg, box)
         assert warning is None
-        col, row, cols, rows = crop_pixels(box, (big.face.height, big.face.width), size)
-        assert (cols, rows) == (cfg.face.width, cfg.face.height)  # the files hold the working size
+        col, row, cols, rows = crop_pixels(box, big.size[::-1], size)
+        assert (cols, rows) == cfg.size  # the files hold the working size
         # depth = the larger frame's width / its ratio = the box's width / the ratio asked
-        assert big.face.width / big.width_to_depth == pytest.approx(cols / cfg.width_to_depth)
+        assert big.size[0] / big.width_to_depth == pytest.approx(cols / cfg.width_to_depth)
     big, _, warning = framed_config(cfg, (0.3, 0.3, 0.1, 0.1))  # 7010 px: held at the largest working side
-    assert max(big.face.width, big.face.height) <= 2048 and "not 701x841" in warning
+    assert max(big.size) <= 2048 and "not 701x841" in warning
 
 
 def test_make_with_a_crop_keeps_full_resolution_and_the_ratio(tmp_path):

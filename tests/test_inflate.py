@@ -83,13 +83,13 @@ def astronaut_relief():
     it was before the prior was refined by the photo's shading (and with its finest band at 3 px). The refined face
     is deeper, so at the same 50:1 the rim of the bust lies lower and the default bound caps it only within 3 px
     of the silhouette: no crease to see. Even this relief's crease is thin (a few pixels): a weak test."""
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from basrelief.config import PipelineConfig, PriorConfig
     from basrelief.core.imageio import read_image
     from basrelief.relief.pipeline import make_relief
     from conftest import ASTRONAUT
 
     r = make_relief(read_image(ASTRONAUT, colour=True),
-                    PipelineConfig(face=FaceConfig(width=351, height=421), edge_slope=10.0, edge_roll=0.0,
+                    PipelineConfig(size=(351, 421), edge_slope=10.0, edge_roll=0.0,
                                    prior=PriorConfig(shading=False, fine_sigma=0.0043)))
     return r.heights, r.mask
 

@@ -346,8 +346,8 @@ def test_make_help_names_the_frame_size_and_the_outlines_as_they_are():
 def test_the_former_size_flag_and_column_still_mean_the_frame(tmp_path):
     args = cli.build_parser(("make",)).parse_args(["make", "x.png", "--size", "281x337"])
     assert args.frame_size == "281x337"
-    assert run_config({"size": "281x337"}).pipeline.face.size == (281, 337)
+    assert run_config({"size": "281x337"}).pipeline.size == (281, 337)
     from basrelief.batch import read_inputs
 
     (tmp_path / "list.csv").write_text("photo,size\na.png,201x241\n")
-    assert read_inputs(tmp_path / "list.csv")[0].run.pipeline.face.size == (201, 241)
+    assert read_inputs(tmp_path / "list.csv")[0].run.pipeline.size == (201, 241)

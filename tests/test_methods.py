@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from basrelief.core import geometry
-from basrelief.config import FaceConfig, ImageMatchConfig, PipelineConfig, RubbingConfig, replace
+from basrelief.config import ImageMatchConfig, PipelineConfig, RubbingConfig, replace
 from basrelief.core.errors import ConfigError
 from basrelief.relief.pipeline import make_relief
 from basrelief.shape import recover
@@ -55,7 +55,7 @@ def ict_relief():
     # The face region, the paper's framing for its experiments (bench/experiments.py too). In the bust framing the
     # render's cut-off neck is stretched down the frame as a band constant along y, which a light from above can
     # only show by ramps whose sides darken the relief (measured r = 0.87 there; see bench/bench_methods.py).
-    return make_relief(photo.astype(np.float32), PipelineConfig(method="image-match", face=FaceConfig(region="face")))
+    return make_relief(photo.astype(np.float32), PipelineConfig(method="image-match", region="face"))
 
 
 def test_image_match_of_a_held_out_head_looks_like_the_photo_under_its_design_light(ict_relief):
@@ -78,7 +78,7 @@ def test_image_match_of_the_camera_man_looks_like_the_photo():
     import skimage.data
 
     photo = skimage.data.camera().astype(np.float32) / 255
-    r = make_relief(photo, PipelineConfig(method="image-match", face=FaceConfig(width=351, height=421)))
+    r = make_relief(photo, PipelineConfig(method="image-match", size=(351, 421)))
     assert relit_likeness(r, (0, 0.5, 1)) >= 0.9
 
 
@@ -98,8 +98,7 @@ def test_image_match_needs_no_face():
     from basrelief.core.imageio import read_image
     from conftest import CHELSEA
 
-    r = make_relief(read_image(CHELSEA, colour=True), PipelineConfig(method="image-match",
-                                                                      face=FaceConfig(width=351, height=421)))
+    r = make_relief(read_image(CHELSEA, colour=True), PipelineConfig(method="image-match", size=(351, 421)))
     assert any("no face" in w for w in r.warnings) and len(r.landmarks) == 0
     assert r.mask.all() and r.depth == pytest.approx(351 / 50.0, rel=1e-4)
     assert relit_likeness(r, (0, 0.5, 1)) >= 0.9

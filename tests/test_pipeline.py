@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from basrelief import cli
-from basrelief.config import FaceConfig, PipelineConfig
+from basrelief.config import PipelineConfig
 from basrelief.core.errors import FaceNotFoundError
 from basrelief.face.align import transform_points
 from support.groundtruth import compare, convexity, render_photo, truth_in_frame
@@ -16,8 +16,8 @@ from basrelief.relief.pipeline import make_relief
 from basrelief.heads.models import ict_face
 from conftest import PHOTOS
 
-SMALL = FaceConfig(width=351, height=421)  # half the paper's frame: the same method, 4x fewer pixels
-SMALL_FACE = FaceConfig(width=351, height=421, region="face")  # the paper's region: the face fills the frame
+SMALL = dict(size=(351, 421))  # half the paper's frame: the same method, 4x fewer pixels
+SMALL_FACE = dict(size=(351, 421), region="face")  # the paper's region: the face fills the frame
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def test_the_affine_maps_photo_landmarks_into_the_relief(astronaut_relief):
 
 
 def test_deterministic(astronaut):
-    cfg = PipelineConfig(face=SMALL)
+    cfg = PipelineConfig(**SMALL)
     a = make_relief(astronaut, cfg).heights
     b = make_relief(astronaut, cfg).heights
     assert np.array_equal(a, b)
@@ -68,9 +68,9 @@ def test_rendered_head_against_its_true_relief(method):
     paper's face region, whose truth is the head's own relief (the bust is measured in test_portrait)."""
     mesh = ict_face(np.random.default_rng(5001).standard_normal(100))
     truth = render_photo(mesh, yaw=7.0, pitch=-4.0, light=(0.25, 0.35, 1.0))
-    cfg = PipelineConfig(method=method, face=SMALL_FACE)
+    cfg = PipelineConfig(method=method, **SMALL_FACE)
     r = make_relief(truth.photo, cfg)
-    true_relief, true_mask = truth_in_frame(truth, r.affine, SMALL_FACE.size)
+    true_relief, true_mask = truth_in_frame(truth, r.affine, SMALL_FACE["size"])
     scores = compare(r.heights, true_relief, r.mask & true_mask)
     # Measured at 351x421 (ICT template, final weights): fused 0.90 deg, r = 0.87; sfs 1.19 deg, r = 0.80;
     # ps 1.30 deg, r = 0.81; every convexity check right for all three.
@@ -84,12 +84,12 @@ def test_rendered_head_against_its_true_relief(method):
 def test_no_face_makes_the_subject_unless_a_face_is_required():
     noise = np.random.default_rng(0).random((300, 300)).astype(np.float32)
     with pytest.raises(FaceNotFoundError, match="no face"):
-        make_relief(noise, PipelineConfig(face=SMALL, require_face=True))
-    r = make_relief(noise, PipelineConfig(face=SMALL))
+        make_relief(noise, PipelineConfig(**SMALL, require_face=True))
+    r = make_relief(noise, PipelineConfig(**SMALL))
     assert r.warnings and "no face" in r.warnings[0] and "main subject" in r.warnings[0]
     assert r.landmarks.shape == (0, 3) and r.mask.any() and r.depth == pytest.approx(351 / 50, rel=1e-4)
     with pytest.raises(FaceNotFoundError, match="nothing to sculpt"):
-        make_relief(np.full((300, 300), 0.4, np.float32), PipelineConfig(face=SMALL))
+        make_relief(np.full((300, 300), 0.4, np.float32), PipelineConfig(**SMALL))
 
 
 def test_make_writes_every_promised_file(tmp_path, capsys):

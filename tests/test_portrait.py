@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from basrelief.config import FaceConfig, PipelineConfig
+from basrelief.config import PipelineConfig
 from basrelief.face.align import transform_points
 from basrelief.core.imageio import read_image
 from basrelief.relief.pipeline import make_relief
 from basrelief.prior.portrait import poisson_from_gradients, portrait_depth
 from conftest import ASTRONAUT, CHELSEA
 
-SMALL = FaceConfig(width=351, height=421)  # the default region (bust) at half the paper's frame
+SMALL = (351, 421)  # the default region (bust) at half the paper's frame
 
 
 def _disc(h, w, cy, cx, r):
@@ -60,7 +60,7 @@ def test_a_template_cut_inside_the_subject_leaves_no_shelf():
 
 @pytest.fixture(scope="module")
 def astronaut_bust():
-    return make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=SMALL))
+    return make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=SMALL))
 
 
 def test_the_bust_holds_hair_and_collar_and_meets_the_field_without_a_cliff(astronaut_bust):
@@ -89,15 +89,15 @@ def test_a_held_out_head_is_raised_whole_and_convex(tmp_path):
 
     truth = render_photo(ict_face(np.random.default_rng(5003).standard_normal(100)), yaw=10.0,
                          light=(0.25, 0.35, 1.0))
-    r = make_relief(truth.photo, PipelineConfig(face=SMALL))
-    _, head = truth_in_frame(truth, r.affine, SMALL.size)
+    r = make_relief(truth.photo, PipelineConfig(size=SMALL))
+    _, head = truth_in_frame(truth, r.affine, SMALL)
     head = _interior(head, 3)
     assert np.mean(r.heights[head] > 0.05 * r.depth) >= 0.9
     assert all(convexity(r.heights, transform_points(r.landmarks, r.affine)).values())
 
 
 def test_a_cat_is_sculpted_without_a_human_face():
-    r = make_relief(read_image(CHELSEA, colour=True), PipelineConfig(face=SMALL))
+    r = make_relief(read_image(CHELSEA, colour=True), PipelineConfig(size=SMALL))
     assert r.landmarks.shape == (0, 3) and "main subject" in r.warnings[0]
     h, w = r.heights.shape
     assert r.mask[h // 2, w // 2] and r.heights[h // 2, w // 2] > 0.3 * r.depth  # the cat's face is raised
@@ -113,8 +113,7 @@ def test_a_cat_is_sculpted_without_a_human_face():
 
 
 def test_the_face_region_is_the_papers():
-    r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=FaceConfig(width=351, height=421,
-                                                                                            region="face")))
+    r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=SMALL, region="face"))
     pts = transform_points(r.landmarks, r.affine)
     face_px = pts[152, 1] - pts[10, 1]
     assert not r.mask[int(pts[10, 1] - 0.4 * face_px), int(pts[1, 0])]  # no hair

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+from basrelief.config import PipelineConfig, PriorConfig
 from basrelief.core.errors import ConfigError
 from basrelief.prior.relief import frequency_split, fuse, masked_lowpass
 
@@ -97,10 +97,10 @@ def ict_runs():
     from basrelief.heads.models import ict_face
 
     tp = render_photo(ict_face(np.random.default_rng(5001).standard_normal(100)), yaw=15.0, light=(0.3, 0.3, 1.0))
-    face = FaceConfig(region="face")  # the truth is the head's own relief
-    sfs = make_relief(tp.photo, PipelineConfig(method="sfs", face=face))
-    fused = make_relief(tp.photo, PipelineConfig(method="fused", face=face))
-    truth, tmask = truth_in_frame(tp, fused.affine, fused.config.face.size)
+    region = "face"  # the truth is the head's own relief
+    sfs = make_relief(tp.photo, PipelineConfig(method="sfs", region=region))
+    fused = make_relief(tp.photo, PipelineConfig(method="fused", region=region))
+    truth, tmask = truth_in_frame(tp, fused.affine, fused.config.size)
     return sfs, fused, truth, tmask
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from basrelief.core import geometry
-from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+from basrelief.config import PipelineConfig, PriorConfig
 from basrelief.core.errors import ConfigError
 from basrelief.face.align import transform_points
 from basrelief.face.mask import face_mask, painted_regions
@@ -84,7 +84,7 @@ def held_out_face():
     truth = render_photo(mesh, light=geometry.yale_light(0, 0), shape=(FRAME[1], FRAME[0]))
     tone = smooth_random_albedo(truth.mask.shape, np.random.default_rng(5006 + 7919), mean=1.0, spread=0.12)
     photo = np.clip(truth.photo * np.where(truth.mask, tone, 1.0)[..., None], 0, 1).astype(np.float32)
-    base = PipelineConfig(face=FaceConfig(width=FRAME[0], height=FRAME[1], region="bust"))
+    base = PipelineConfig(size=FRAME, region="bust")
     runs = {on: make_relief(photo, replace(base, prior=replace(PriorConfig(), shading=on))) for on in (True, False)}
     run = runs[True]
     t_mask = mask_in_frame(truth.mask, run.affine, FRAME)

@@ -36,16 +36,6 @@ def positive(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True)
-class LoadConfig:
-    """Reading the photograph."""
-
-    max_pixels: int = MAX_PIXELS  # refuse larger inputs before decoding them
-
-    def __post_init__(self):
-        positive("max_pixels", self.max_pixels)
-
-
-@dataclass(frozen=True)
 class NPRConfig:
     """NPR abstraction of the face (paper section 4): lines per pyramid level, cleaned, mixed 50:50."""
 
@@ -269,51 +259,6 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
-class FaceConfig:
-    """Face detection, landmarks, alignment to the canonical frame, masks (paper section 3.2)."""
-
-    width: int = FRAME_SIZE[0]  # canonical frame, pixels (the paper's working size 701x841)
-    height: int = FRAME_SIZE[1]
-    region: str = DEFAULT_REGION  # a name of basrelief.variants.REGIONS: face, head or bust
-    min_detection_score: float = 0.5  # BlazeFace score threshold (MediaPipe's default)
-    nms_overlap: float = 0.3  # IoU above which detections merge (weighted NMS)
-    min_face_score: float = 0.5  # landmark model's face-presence threshold
-    crop_scale: float = 1.5  # side of the landmark crop / face box side (MediaPipe's 1.5)
-    refine: bool = True  # second landmark pass with the crop recomputed from the first landmarks
-    blend_band: float = 0.12  # dense-to-similarity blend band outside the mesh / frame height
-    forehead_extend: float = 0.6  # mask grows above the eyes by this fraction of the eyes-to-top height
-    mask_feather: float = 0.03  # soft mask edge width / frame height
-    eye_margin: float = 0.12  # eye regions grow by this fraction of the eye-centre distance
-
-    def __post_init__(self):
-        check(self.width >= 16 and self.height >= 16, f"canonical size must be at least 16x16, got {self.width}x{self.height}")
-        check(self.region in REGIONS, f"region must be one of {', '.join(REGIONS)}, got {self.region!r}")
-        check(0 < self.min_detection_score < 1, f"min_detection_score must be in (0, 1), got {self.min_detection_score}")
-        check(0 < self.nms_overlap < 1, f"nms_overlap must be in (0, 1), got {self.nms_overlap}")
-        check(0 < self.min_face_score < 1, f"min_face_score must be in (0, 1), got {self.min_face_score}")
-        check(1 <= self.crop_scale <= 4, f"crop_scale must be in [1, 4], got {self.crop_scale}")
-        check(self.blend_band > 0, f"blend_band must be positive, got {self.blend_band}")
-        check(0 <= self.forehead_extend <= 2, f"forehead_extend must be in [0, 2], got {self.forehead_extend}")
-        check(self.mask_feather >= 0, f"mask_feather must be >= 0, got {self.mask_feather}")
-        check(self.eye_margin >= 0, f"eye_margin must be >= 0, got {self.eye_margin}")
-
-    @property
-    def size(self) -> tuple[int, int]:
-        """The canonical frame as OpenCV's ``(width, height)``."""
-        return (self.width, self.height)
-
-    @property
-    def face_height(self) -> float:
-        """The canonical face's height (forehead landmark 10 to chin 152) / frame height, by the region."""
-        return REGIONS[self.region].face_height
-
-    @property
-    def face_centre_y(self) -> float:
-        """The canonical face's vertical centre / frame height, by the region (room for hair and shoulders)."""
-        return REGIONS[self.region].face_centre_y
-
-
-@dataclass(frozen=True)
 class RelightConfig:
     """Quotient-image relighting (paper section 3.2; Shashua & Riklin-Raviv 2001)."""
 
@@ -490,6 +435,8 @@ class PipelineConfig:
     width_to_depth: float = WIDTH_TO_DEPTH  # image width : relief depth (paper: 50:1)
     alignment: str = "dense"  # "similarity": eyes + nose tip only (the paper's); "dense": the template is also
     # warped onto all 468 landmarks of the photo
+    region: str = DEFAULT_REGION  # a name of basrelief.variants.REGIONS: face, head or bust
+    size: tuple[int, int] = FRAME_SIZE  # (width, height) of the working frame, pixels (the paper's 701x841)
     face_index: str | int = "largest"  # which face when there are several: "largest" or an index, largest first
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
     edge_slope: float = 0.45  # a portrait's largest slope (height per pixel) where it meets the field: no cliff;
@@ -498,8 +445,6 @@ class PipelineConfig:
     # 0.745 -> 0.773, before bounded_edge's 1.5 px blur was put back; 0.868 and 0.768 with it)
     edge_roll: float = 12.0  # px: the relief rolls over into that ramp across this (a sigma), as a head curves
     # away, not at a ridge (shape.edge.bounded_edge)
-    load: LoadConfig = field(default_factory=LoadConfig)
-    face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
     npr: NPRConfig = field(default_factory=NPRConfig)
     relight: RelightConfig = field(default_factory=RelightConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
@@ -516,5 +461,9 @@ class PipelineConfig:
         check(0 < self.edge_slope <= 10, f"edge_slope must be in (0, 10], got {self.edge_slope}")
         check(0 <= self.edge_roll <= 100, f"edge_roll must be in [0, 100] px, got {self.edge_roll}")
         check(self.alignment in ("similarity", "dense"), f"alignment must be 'similarity' or 'dense', got {self.alignment!r}")
+        check(self.region in REGIONS, f"region must be one of {', '.join(REGIONS)}, got {self.region!r}")
+        check(isinstance(self.size, tuple) and len(self.size) == 2
+              and all(isinstance(v, int) and not isinstance(v, bool) and v >= 16 for v in self.size),
+              f"the working frame's size must be a (width, height) tuple of at least 16x16 pixels, got {self.size!r}")
         check(self.face_index == "largest" or (isinstance(self.face_index, int) and self.face_index >= 0),
                f"face must be 'largest' or an index >= 0, got {self.face_index!r}")

@@ -18,7 +18,7 @@ import math
 from typing import Any, Callable, Mapping
 
 from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, WIDTH_TO_DEPTH,
-                     DesignConfig, ExportConfig, FaceConfig, ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
+                     DesignConfig, ExportConfig, ImageMatchConfig, PipelineConfig, to_dict)
 from .core.errors import ConfigError
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 
@@ -317,12 +317,11 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
 
     The relief's ``ratio`` is also the mesh's, so the STL is exactly as deep as the height field says.
     """
-    v = parse_all(options or {})
+    v = parse_all(options or {})  # max_pixels is accepted and unused: the door that reads the photo holds the limit
     width, height = frame_size(v["frame_size"])
     pipeline = PipelineConfig(method=v["method"], use_npr=v["npr"], width_to_depth=v["ratio"],
                               alignment=v["alignment"], face_index=face_index(v["face"]), require_face=v["require_face"],
-                              load=LoadConfig(max_pixels=max_pixels),
-                              face=FaceConfig(width=width, height=height, region=v["region"]),
+                              size=(width, height), region=v["region"],
                               image_match=ImageMatchConfig(lights=design_lights(v["design_light"])))
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     sizes = {k: val for k, val in v.items() if k in export_fields}

@@ -23,7 +23,7 @@ from .core import geometry
 from .version import __version__
 from .core.files import atomic_dir, write_json
 from .relief.framing import crop_relief, framed_config
-from .core.imageio import write_height_png16, write_height_tiff, write_png
+from .core.imageio import MAX_PIXELS, write_height_png16, write_height_tiff, write_png
 from .options import RunConfig
 from .relief.photo import in_photo_pixels, read_for_frame
 from .relief.pipeline import STAGES as PIPELINE_STAGES
@@ -107,7 +107,7 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
     if "subject" in im:  # what the relief holds, tinted on the photo
         tinted = np.repeat(np.asarray(im["input"], np.float32)[..., None], 3, axis=-1)
         tinted[im["subject"]] = 0.55 * tinted[im["subject"]] + 0.45 * np.array([0.85, 0.62, 0.2], np.float32)
-        panels.append((f"subject ({relief.config.face.region})", tinted))
+        panels.append((f"subject ({relief.config.region})", tinted))
     panels += _grey_panels("relit", im["relit"], relief.lights)
     panels += _grey_panels("relief image", im["relief_images"], relief.lights)
     small, small_mask = shown(*ordered)
@@ -117,7 +117,7 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
         head = "fitted head" if relief.config.prior.source == "fitted" else f"{relief.config.prior.source} head"
         if relief.config.prior.photo_refined and len(relief.landmarks):
             head = "photo-refined head"  # the fitted head refined by the photo's own shading (prior/shading.py)
-        prior_name = f"prior ({head})" if relief.config.face.region == "face" else f"prior ({head} on a dome)"
+        prior_name = f"prior ({head})" if relief.config.region == "face" else f"prior ({head} on a dome)"
         panels.append((prior_name, render_relief(*shown(im["prior"]), light=geometry.RENDER_LIGHT)))
         panels.append(("recovered detail (high-pass)", render_relief(*shown(im["detail"]), material="silver",
                                                                      light=geometry.RENDER_LIGHT, exaggerate=2.0)))
@@ -268,12 +268,13 @@ def write_outputs(relief: Relief, folder: str | Path, *, source: str | None = No
 
 
 def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source: str | None = None,
-                progress: Progress | None = None, started: float | None = None) -> Folder:
+                progress: Progress | None = None, started: float | None = None, max_pixels: int = MAX_PIXELS) -> Folder:
     """The one path from a photo to its folder: read it, make its relief, write every file.
 
     ``progress(stage, done, total)`` is told each of :data:`STAGES` as it starts, then ``("done", n, n)``.
     ``started``: the ``time.perf_counter()`` at which the caller's process started (the command line
     gives it): the time from then until the photo is read is the report's ``startup`` timing.
+    A photo of more than ``max_pixels`` is refused before it is decoded.
     """
     n = len(STAGES)
 
@@ -283,7 +284,7 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
 
     pipeline, size, warning = framed_config(run.pipeline, run.crop)
     # As reduced as the working frame allows (a large photo is mostly pixels the frame never samples).
-    image, reduced = read_for_frame(photo, pipeline, max_pixels=run.pipeline.load.max_pixels)
+    image, reduced = read_for_frame(photo, pipeline, max_pixels=max_pixels)
     startup_s = None if started is None else time.perf_counter() - started
     relief = in_photo_pixels(make_relief(image, pipeline, progress=stage), reduced)
     relief = crop_relief(relief, run.crop, run.pipeline.width_to_depth, size, warning)

@@ -2,8 +2,8 @@
 centres and the nose tip, section 3.2) and a dense piecewise-affine warp through all 468 landmarks.
 
 The canonical frame is ``size = (width, height)`` pixels (the paper's 701x841 by default), the face
-upright, centred horizontally, its forehead-to-chin span a fixed fraction of the height
-(:class:`~basrelief.config.FaceConfig`). Its landmark layout is MediaPipe's canonical face model seen
+upright, centred horizontally, its forehead-to-chin span a fixed fraction of the height, by the region
+(:data:`~basrelief.variants.REGIONS`). Its landmark layout is MediaPipe's canonical face model seen
 from the front, so every stage that needs "where the nose is" in the canonical frame asks
 :func:`canonical_landmarks` and nothing else.
 
@@ -17,18 +17,22 @@ import functools
 import cv2
 import numpy as np
 
-from ..config import FaceConfig
+from ..config import FRAME_SIZE
 from ..core.errors import ConfigError
+from ..variants import DEFAULT_REGION, REGIONS
 from .landmarks import CHIN, FOREHEAD, NOSE_TIP, canonical_mesh, eye_centres
 
 
 # Every stage keeps a few float images of the frame; past this an ordinary machine runs out of memory
 # long before a result (the paper's frame is 0.6 megapixels).
 MAX_FRAME_PIXELS = 16_000_000
+# The dense warp's displacement fades into the similarity over this fraction of the frame height outside the
+# mesh (:func:`dense_maps`): hair, neck and background follow the face without a seam.
+BLEND_BAND = 0.12
 
 
-def _size(size, cfg: FaceConfig) -> tuple[int, int]:
-    w, h = size if size is not None else cfg.size
+def _size(size) -> tuple[int, int]:
+    w, h = size if size is not None else FRAME_SIZE
     if int(w) < 1 or int(h) < 1:
         raise ConfigError(f"a frame size is (width, height) >= 1, got {size!r}")
     if int(w) * int(h) > MAX_FRAME_PIXELS:
@@ -37,19 +41,28 @@ def _size(size, cfg: FaceConfig) -> tuple[int, int]:
     return int(w), int(h)
 
 
-def canonical_landmarks(size: tuple[int, int] | None = None, config: FaceConfig | None = None) -> np.ndarray:
-    """The 468 landmark positions (468, 3) float32 of the canonical face in a frame of ``size = (W, H)``.
+def _region(name: str):
+    try:
+        return REGIONS[name]
+    except (KeyError, TypeError):
+        raise ConfigError(f"region must be one of {', '.join(REGIONS)}, got {name!r}") from None
+
+
+def canonical_landmarks(size: tuple[int, int] | None = None, *, region: str = DEFAULT_REGION) -> np.ndarray:
+    """The 468 landmark positions (468, 3) float32 of the canonical face in a frame of ``size = (W, H)``
+    (default: the paper's working frame).
 
     The canonical model's x, y projected (y flipped to rows), scaled so that forehead (10) to chin (152)
-    spans ``face_height * H`` pixels, centred at column ``W/2`` and row ``face_centre_y * H``; z in the
-    same pixel scale, larger = nearer the viewer."""
-    cfg = config or FaceConfig()
-    w, h = _size(size, cfg)
+    spans ``face_height * H`` pixels, centred at column ``W/2`` and row ``face_centre_y * H``, both by
+    ``region`` (a name of :data:`~basrelief.variants.REGIONS`: the face, or room for hair and shoulders);
+    z in the same pixel scale, larger = nearer the viewer."""
+    w, h = _size(size)
+    placed = _region(region)
     v, _ = canonical_mesh()
-    k = cfg.face_height * h / (v[FOREHEAD, 1] - v[CHIN, 1])
+    k = placed.face_height * h / (v[FOREHEAD, 1] - v[CHIN, 1])
     mid_y = (v[FOREHEAD, 1] + v[CHIN, 1]) / 2
     col = w / 2 - 0.5 + k * v[:, 0]
-    row = cfg.face_centre_y * h - 0.5 - k * (v[:, 1] - mid_y)
+    row = placed.face_centre_y * h - 0.5 - k * (v[:, 1] - mid_y)
     return np.column_stack([col, row, k * v[:, 2]]).astype(np.float32)
 
 
@@ -74,12 +87,12 @@ def fit_similarity(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return np.array([[a.real, -a.imag, b.real], [a.imag, a.real, b.imag]])
 
 
-def similarity_from_landmarks(points: np.ndarray, size: tuple[int, int] | None = None,
-                              config: FaceConfig | None = None) -> np.ndarray:
+def similarity_from_landmarks(points: np.ndarray, size: tuple[int, int] | None = None, *,
+                              region: str = DEFAULT_REGION) -> np.ndarray:
     """2x3 affine from photo pixels to the canonical frame: the least-squares similarity taking the eye
-    centres and the nose tip of ``points`` (468, 2 or 3) to their canonical positions (paper section 3.2)."""
-    cfg = config or FaceConfig()
-    return fit_similarity(_anchor_points(points), _anchor_points(canonical_landmarks(size, cfg)))
+    centres and the nose tip of ``points`` (468, 2 or 3) to their canonical positions (paper section 3.2)
+    in the frame of ``size`` placed by ``region`` (see :func:`canonical_landmarks`)."""
+    return fit_similarity(_anchor_points(points), _anchor_points(canonical_landmarks(size, region=region)))
 
 
 def invert_affine(affine: np.ndarray) -> np.ndarray:
@@ -131,11 +144,11 @@ def _as_float(img: np.ndarray) -> np.ndarray:
 
 
 def warp_image(img: np.ndarray, affine: np.ndarray, size: tuple[int, int] | None = None, *,
-               border: str = "replicate", config: FaceConfig | None = None) -> np.ndarray:
-    """Resample ``img`` (H, W) or (H, W, C) into a frame of ``size = (W, H)`` by the 2x3 ``affine``
-    (image -> frame), bilinear. Outside the photo: ``"replicate"`` its edge, or ``"zero"``."""
-    cfg = config or FaceConfig()
-    w, h = _size(size, cfg)
+               border: str = "replicate") -> np.ndarray:
+    """Resample ``img`` (H, W) or (H, W, C) into a frame of ``size = (W, H)`` (default: the paper's working
+    frame) by the 2x3 ``affine`` (image -> frame), bilinear. Outside the photo: ``"replicate"`` its edge, or
+    ``"zero"``."""
+    w, h = _size(size)
     src, shrink = _shrink(_as_float(img), affine_scale(affine))
     a = compose_affine(affine, invert_affine(shrink))
     mode = cv2.BORDER_REPLICATE if border == "replicate" else cv2.BORDER_CONSTANT
@@ -236,8 +249,8 @@ def _consistent_triangles(src: np.ndarray, dst: np.ndarray, triangles: np.ndarra
 
 
 def dense_maps(src_points: np.ndarray, dst_points: np.ndarray, triangles: np.ndarray,
-               size: tuple[int, int] | None = None, outer_affine: np.ndarray | None = None,
-               config: FaceConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               size: tuple[int, int] | None = None, outer_affine: np.ndarray | None = None, *,
+               blend_band: float = BLEND_BAND) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``cv2.remap`` maps (H, W) float32 x and y of the dense warp, and the mesh coverage (H, W) bool.
 
     Inside the mesh a pixel follows its triangle's affine map (piecewise affine through the landmarks).
@@ -245,9 +258,8 @@ def dense_maps(src_points: np.ndarray, dst_points: np.ndarray, triangles: np.nda
     all the points), and the dense displacement fades into it over ``blend_band * H`` pixels: the
     difference between the two maps is carried out from the nearest mesh pixel (continuous, the face
     oval being convex) and weighted by a smoothstep of the distance, so hair, neck and background
-    still map without a seam."""
-    cfg = config or FaceConfig()
-    w, h = _size(size, cfg)
+    still map without a seam. ``blend_band`` is a fraction of the frame height."""
+    w, h = _size(size)
     src = np.asarray(src_points, np.float64)[:, :2]
     dst = np.asarray(dst_points, np.float64)[:, :2]
     if outer_affine is None:
@@ -269,7 +281,7 @@ def dense_maps(src_points: np.ndarray, dst_points: np.ndarray, triangles: np.nda
     if not inside.any():
         return map_x, map_y, inside
     # Work only where the dense map differs from the outer one: the mesh and its blend band.
-    band = cfg.blend_band * h
+    band = blend_band * h
     rr, cc = np.nonzero(inside.any(axis=1))[0], np.nonzero(inside.any(axis=0))[0]
     m = int(np.ceil(band)) + 2
     y0, y1 = max(0, rr[0] - m), min(h, rr[-1] + m + 1)
@@ -309,38 +321,39 @@ def landmark_warp(src_points: np.ndarray, dst_points: np.ndarray, size: tuple[in
 def piecewise_affine_warp(img: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
                           triangles: np.ndarray | None = None, size: tuple[int, int] | None = None, *,
                           outer_affine: np.ndarray | None = None, border: str = "replicate",
-                          config: FaceConfig | None = None) -> np.ndarray:
+                          blend_band: float = BLEND_BAND) -> np.ndarray:
     """Warp ``img`` so that ``src_points`` (photo pixels) land on ``dst_points`` (frame pixels), affinely
     inside each triangle (default: the canonical face model's 898), blended into ``outer_affine``
-    outside the mesh (see :func:`dense_maps`). Returns the frame of ``size = (W, H)``.
+    outside the mesh over ``blend_band`` of the frame height (see :func:`dense_maps`). Returns the frame of ``size = (W, H)``.
 
     For the canonical frame: ``dst_points = canonical_landmarks(size)`` and ``outer_affine =
     similarity_from_landmarks(points, size)``. Note that this normalises the face's proportions to the
     canonical model's; it is a correspondence, not a change the relief should keep."""
-    cfg = config or FaceConfig()
     if triangles is None:
         triangles = canonical_mesh()[1]
-    size = _size(size, cfg)
+    size = _size(size)
     src = np.asarray(src_points, np.float64)[:, :2]
     if outer_affine is None:
         outer_affine = fit_similarity(src, np.asarray(dst_points, np.float64)[:, :2])
     a, shrink = _shrink(_as_float(img), affine_scale(outer_affine))
     map_x, map_y, _ = dense_maps(transform_points(src, shrink), dst_points, triangles, size,
-                                 compose_affine(outer_affine, invert_affine(shrink)), cfg)
+                                 compose_affine(outer_affine, invert_affine(shrink)), blend_band=blend_band)
     mode = cv2.BORDER_REPLICATE if border == "replicate" else cv2.BORDER_CONSTANT
     return cv2.remap(a, map_x, map_y, interpolation=cv2.INTER_LINEAR, borderMode=mode, borderValue=0)
 
 
 def align_face(img: np.ndarray, points: np.ndarray, size: tuple[int, int] | None = None, *,
-               dense: bool = False, config: FaceConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The photo in the canonical frame: ``(aligned image, 2x3 photo->frame similarity, landmarks in
-    the frame)``. With ``dense`` the image is warped through all landmarks (then the returned landmarks
-    are the canonical ones, where the warp put them)."""
-    cfg = config or FaceConfig()
-    size = _size(size, cfg)
-    affine = similarity_from_landmarks(points, size, cfg)
+               dense: bool = False, region: str = DEFAULT_REGION,
+               blend_band: float = BLEND_BAND) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The photo in the canonical frame of ``size = (W, H)`` (default: the paper's working frame), the face
+    placed by ``region`` (see :func:`canonical_landmarks`): ``(aligned image, 2x3 photo->frame similarity,
+    landmarks in the frame)``. With ``dense`` the image is warped through all landmarks (then the returned
+    landmarks are the canonical ones, where the warp put them), fading into the similarity over
+    ``blend_band`` of the frame height outside the mesh (see :func:`dense_maps`)."""
+    size = _size(size)
+    affine = similarity_from_landmarks(points, size, region=region)
     if not dense:
-        return warp_image(img, affine, size, config=cfg), affine, transform_points(points, affine).astype(np.float32)
-    dst = canonical_landmarks(size, cfg)
-    out = piecewise_affine_warp(img, points, dst, size=size, outer_affine=affine, config=cfg)
+        return warp_image(img, affine, size), affine, transform_points(points, affine).astype(np.float32)
+    dst = canonical_landmarks(size, region=region)
+    out = piecewise_affine_warp(img, points, dst, size=size, outer_affine=affine, blend_band=blend_band)
     return out, affine, dst

@@ -30,13 +30,16 @@ from importlib import resources
 import cv2
 import numpy as np
 
-from ..config import FaceConfig
 from ..core.imageio import native_stderr_silenced
 from ..core.errors import ConfigError
 
 INPUT_SIZE = 128  # the short-range model's input side
 KEYPOINT_NAMES = ("right_eye", "left_eye", "nose_tip", "mouth", "right_ear", "left_ear")
 _SCORE_CLIP = 100.0  # MediaPipe clips logits before the sigmoid
+# detect_faces' defaults (find_landmarks passes them on): an anchor's score threshold (MediaPipe's default), and
+# the intersection over union above which detections merge (weighted non-maximum suppression)
+MIN_DETECTION_SCORE = 0.5
+NMS_OVERLAP = 0.3
 
 
 def model_path(name: str) -> str:
@@ -212,16 +215,16 @@ def weighted_nms(boxes: np.ndarray, keypoints: np.ndarray, scores: np.ndarray, o
     return out
 
 
-def _candidates(img: np.ndarray, cfg: FaceConfig, x0: float = 0.0, y0: float = 0.0,
+def _candidates(img: np.ndarray, min_score: float, x0: float = 0.0, y0: float = 0.0,
                 model: DetectorModel = SHORT_RANGE):
-    """Anchors scoring above the threshold on one (sub)image: boxes (N, 4), keypoints (N, 6, 2) in
+    """Anchors scoring ``min_score`` or more on one (sub)image: boxes (N, 4), keypoints (N, 6, 2) in
     image pixels (pixel-centre convention, shifted by the subimage's origin) and scores (N,)."""
     size = model.input_size
     tensor, s, pad_x, pad_y = _letterbox(img, size)
     reg, logits = run_model(model.file, tensor)
     reg, logits = reg[0], logits[0, :, 0]
     scores = sigmoid(np.clip(logits, -_SCORE_CLIP, _SCORE_CLIP))
-    keep = (scores >= cfg.min_detection_score) & (np.sqrt(np.abs(reg[:, 2] * reg[:, 3])) >= model.min_box)
+    keep = (scores >= min_score) & (np.sqrt(np.abs(reg[:, 2] * reg[:, 3])) >= model.min_box)
     a = anchors(model)[keep]
     r = reg[keep] / size
     centre = a + r[:, 0:2]
@@ -276,21 +279,21 @@ def equalised(rgb: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB).astype(np.float32) / 255.0
 
 
-def _on_whole_photo(img: np.ndarray, cfg: FaceConfig):
+def _on_whole_photo(img: np.ndarray, min_score: float):
     """Candidates of the short-range model, or where it finds none, of the full-range model."""
-    found = _candidates(img, cfg)
+    found = _candidates(img, min_score)
     if len(found[2]) == 0:
-        found = _candidates(img, cfg, model=FULL_RANGE)
+        found = _candidates(img, min_score, model=FULL_RANGE)
     return found
 
 
-def _on_tiles(img: np.ndarray, cfg: FaceConfig):
+def _on_tiles(img: np.ndarray, min_score: float):
     """Candidates of the full-range model on the tile pyramid, from the first (coarsest) level that has any.
 
     Tiles without contrast are skipped: on a large blank canvas they are most of the pyramid."""
     grey = img.mean(axis=2)
     for level in tile_pyramid(*img.shape[:2]):
-        found = [_candidates(img[y : y + t, x : x + t], cfg, x, y, model=FULL_RANGE) for x, y, t in level
+        found = [_candidates(img[y : y + t, x : x + t], min_score, x, y, model=FULL_RANGE) for x, y, t in level
                  if grey[y : y + t, x : x + t].std() >= _FLAT_TILE_STD]
         found = [f for f in found if len(f[2])]
         if found:
@@ -298,13 +301,15 @@ def _on_tiles(img: np.ndarray, cfg: FaceConfig):
     return np.zeros((0, 4)), np.zeros((0, 6, 2)), np.zeros(0)
 
 
-def detect_faces(rgb: np.ndarray, config: FaceConfig | None = None) -> list[Detection]:
+def detect_faces(rgb: np.ndarray, *, min_detection_score: float = MIN_DETECTION_SCORE,
+                 nms_overlap: float = NMS_OVERLAP) -> list[Detection]:
     """Faces in a photograph, largest first.
 
     Parameters
     ----------
     rgb : (H, W, 3) float in [0, 1] (or uint8, or grey (H, W))
-    config : thresholds ``min_detection_score`` and ``nms_overlap``
+    min_detection_score : an anchor's score threshold, in (0, 1) (MediaPipe's default, 0.5)
+    nms_overlap : intersection over union above which detections merge (weighted non-maximum suppression)
 
     Returns
     -------
@@ -316,16 +321,15 @@ def detect_faces(rgb: np.ndarray, config: FaceConfig | None = None) -> list[Dete
     a CLAHE-equalised copy (faces lit from the side, dark photos); (4) the full-range model on
     overlapping tiles of 1/2, 1/4 and 1/8 of the longer side (faces down to about 1/100 of it).
     """
-    cfg = config or FaceConfig()
     img = _as_rgb_float(rgb)
-    boxes, kps, scores = _on_whole_photo(img, cfg)
+    boxes, kps, scores = _on_whole_photo(img, min_detection_score)
     if len(scores) == 0:
-        boxes, kps, scores = _on_whole_photo(equalised(img), cfg)
+        boxes, kps, scores = _on_whole_photo(equalised(img), min_detection_score)
     if len(scores) == 0:
-        boxes, kps, scores = _on_tiles(img, cfg)
+        boxes, kps, scores = _on_tiles(img, min_detection_score)
     if len(scores) == 0:
         return []
     dets = [Detection(box=b.astype(np.float32), score=sc, keypoints=k.astype(np.float32))
-            for b, k, sc in weighted_nms(boxes, kps, scores, cfg.nms_overlap)]
+            for b, k, sc in weighted_nms(boxes, kps, scores, nms_overlap)]
     dets.sort(key=lambda d: -d.size)
     return dets

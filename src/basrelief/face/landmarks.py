@@ -19,9 +19,9 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from ..config import FaceConfig
 from ..core.errors import ConfigError, FaceNotFoundError
-from .detect import Detection, _as_rgb_float, detect_faces, eye_roll_deg, model_path, run_model, sigmoid
+from .detect import (MIN_DETECTION_SCORE, NMS_OVERLAP, Detection, _as_rgb_float, detect_faces, eye_roll_deg, model_path,
+                     run_model, sigmoid)
 
 INPUT_SIZE = 192
 N_LANDMARKS = 468
@@ -193,31 +193,45 @@ def _rect_from_points(points: np.ndarray, scale: float) -> tuple[np.ndarray, flo
     return centre, float(scale * (hi - lo).max()), roll
 
 
-def landmarks_for_detection(rgb: np.ndarray, det: Detection, config: FaceConfig | None = None) -> Landmarks:
-    """The 468 landmarks of one detected face (first pass from the detection, optional refinement)."""
-    cfg = config or FaceConfig()
+# The landmark model's defaults (find_landmarks passes them on to landmarks_for_detection): its face-presence
+# threshold; the side of its crop / the face box's side (MediaPipe's 1.5); and a second pass with the crop
+# recomputed from the first pass's landmarks.
+MIN_FACE_SCORE = 0.5
+BOX_TO_CROP = 1.5
+REFINE = True
+
+
+def landmarks_for_detection(rgb: np.ndarray, det: Detection, *, min_face_score: float = MIN_FACE_SCORE,
+                            crop_scale: float = BOX_TO_CROP, refine: bool = REFINE) -> Landmarks:
+    """The 468 landmarks of one detected face: a first pass on a crop ``crop_scale`` times the detection's
+    box, and with ``refine`` a second on the crop recomputed from the first pass's landmarks, kept where its
+    face-presence score is ``min_face_score`` or more."""
     img = _as_rgb_float(rgb)
     w, h = det.box[2] - det.box[0], det.box[3] - det.box[1]
-    side = cfg.crop_scale * float(max(w, h))
+    side = crop_scale * float(max(w, h))
     pts, score = _run_landmarks(img, det.centre, side, det.roll_deg)
-    if cfg.refine and score >= cfg.min_face_score:
-        c2, s2, r2 = _rect_from_points(pts, cfg.crop_scale)
+    if refine and score >= min_face_score:
+        c2, s2, r2 = _rect_from_points(pts, crop_scale)
         pts2, score2 = _run_landmarks(img, c2, s2, r2)
-        if score2 >= cfg.min_face_score:
+        if score2 >= min_face_score:
             pts, score = pts2, score2
     return Landmarks(points=pts, detection=det, score=score)
 
 
-def find_landmarks(rgb: np.ndarray, face: str | int = "largest", config: FaceConfig | None = None,
-                   *, source: str = "the photo") -> Landmarks:
+def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str = "the photo",
+                   min_detection_score: float = MIN_DETECTION_SCORE, nms_overlap: float = NMS_OVERLAP,
+                   min_face_score: float = MIN_FACE_SCORE, crop_scale: float = BOX_TO_CROP,
+                   refine: bool = REFINE) -> Landmarks:
     """Detect the faces of a photograph and return the 468 landmarks of one of them.
 
     Parameters
     ----------
     rgb : (H, W, 3) float in [0, 1] (uint8 and grey accepted)
     face : ``"largest"`` (default) or the index of a face in the detections sorted largest first
-    config : :class:`~basrelief.config.FaceConfig` thresholds and crop parameters
     source : how error messages name the photo (e.g. its file name)
+    min_detection_score, nms_overlap : the detector's, see :func:`~basrelief.face.detect.detect_faces`
+    min_face_score : the landmark model's face-presence threshold: a face scoring less is refused
+    crop_scale, refine : the landmark crop's, see :func:`landmarks_for_detection`
 
     Raises
     ------
@@ -226,9 +240,8 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", config: FaceCon
     ConfigError
         ``face`` is an index out of range of the faces found (the message says how many there are).
     """
-    cfg = config or FaceConfig()
     img = _as_rgb_float(rgb)
-    dets = detect_faces(img, cfg)
+    dets = detect_faces(img, min_detection_score=min_detection_score, nms_overlap=nms_overlap)
     if not dets:
         if float(np.ptp(img)) < 1.5 / 255:  # say why, rather than suggest cropping a blank picture
             raise FaceNotFoundError(f"no face found in {source}: it is blank (every pixel is the same colour)")
@@ -245,9 +258,11 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", config: FaceCon
                               f"{len(dets) - 1} from the largest; pick one of those")
     else:
         raise ConfigError(f"face must be 'largest' or an index, got {face!r}")
-    lm = replace(landmarks_for_detection(img, dets[index], cfg), others=tuple(dets[:index] + dets[index + 1:]))
-    if lm.score < cfg.min_face_score:
+    found = landmarks_for_detection(img, dets[index], min_face_score=min_face_score, crop_scale=crop_scale,
+                                    refine=refine)
+    lm = replace(found, others=tuple(dets[:index] + dets[index + 1:]))
+    if lm.score < min_face_score:
         raise FaceNotFoundError(
             f"no face found in {source}: a face-like region was detected but the landmark model rejects it "
-            f"(score {lm.score:.2f} < {cfg.min_face_score})")
+            f"(score {lm.score:.2f} < {min_face_score})")
     return lm

@@ -9,10 +9,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..config import FaceConfig
+from ..config import FRAME_SIZE
 from .landmarks import FACE_OVAL, LEFT_BROW, LEFT_EYE, LIPS, RIGHT_BROW, RIGHT_EYE, eye_centres
 
 _SHIFT = 4  # fillPoly sub-pixel bits: vertices at 1/16 pixel
+# The head region's defaults, shared by the functions that draw it: the face oval grows above the eyes by this
+# fraction of its height above the eye line (the forehead and the hair line), and its edge is feathered over
+# this fraction of the frame height.
+FOREHEAD_EXTEND = 0.6
+MASK_FEATHER = 0.03
 
 
 def _face_up(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -32,25 +37,24 @@ def _fill(polygon: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return img
 
 
-def head_polygon(points: np.ndarray, config: FaceConfig | None = None) -> np.ndarray:
+def head_polygon(points: np.ndarray, *, forehead_extend: float = FOREHEAD_EXTEND) -> np.ndarray:
     """The face oval (36 points) with its part above the eyes stretched upwards by ``forehead_extend``
     of its height above the eye line, to take in the forehead and the top of the hair line."""
-    cfg = config or FaceConfig()
     p = np.asarray(points, np.float64)[:, :2]
     mid, up, _ = _face_up(p)
     oval = p[list(FACE_OVAL)]
     above = np.clip((oval - mid) @ up, 0.0, None)
-    return oval + cfg.forehead_extend * above[:, None] * up
+    return oval + forehead_extend * above[:, None] * up
 
 
-def soft_face_mask(points: np.ndarray, size: tuple[int, int] | None = None,
-                   config: FaceConfig | None = None) -> np.ndarray:
-    """The head region as float32 weights in [0, 1] of a frame ``size = (W, H)``: the extended face
-    oval, its edge feathered over ``mask_feather * H`` pixels (a Gaussian; 0.5 on the outline)."""
-    cfg = config or FaceConfig()
-    w, h = size if size is not None else cfg.size
-    m = _fill(head_polygon(points, cfg), (w, h)).astype(np.float32)
-    sigma = cfg.mask_feather * h / 2
+def soft_face_mask(points: np.ndarray, size: tuple[int, int] | None = None, *,
+                   forehead_extend: float = FOREHEAD_EXTEND, mask_feather: float = MASK_FEATHER) -> np.ndarray:
+    """The head region as float32 weights in [0, 1] of a frame ``size = (W, H)`` (default: the paper's
+    working frame): the face oval extended by ``forehead_extend`` (:func:`head_polygon`), its edge feathered
+    over ``mask_feather * H`` pixels (a Gaussian; 0.5 on the outline)."""
+    w, h = size if size is not None else FRAME_SIZE
+    m = _fill(head_polygon(points, forehead_extend=forehead_extend), (w, h)).astype(np.float32)
+    sigma = mask_feather * h / 2
     if sigma > 0.3:
         m = _blur_roi(m, sigma)
     return m
@@ -69,20 +73,22 @@ def _blur_roi(m: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
-def face_mask(points: np.ndarray, size: tuple[int, int] | None = None, config: FaceConfig | None = None) -> np.ndarray:
-    """The foreground (head) mask, bool (H, W): the feathered mask at one half, so corners are rounded."""
-    return soft_face_mask(points, size, config) >= 0.5
+def face_mask(points: np.ndarray, size: tuple[int, int] | None = None, *, forehead_extend: float = FOREHEAD_EXTEND,
+              mask_feather: float = MASK_FEATHER) -> np.ndarray:
+    """The foreground (head) mask, bool (H, W): the feathered mask (:func:`soft_face_mask`) at one half, so
+    corners are rounded."""
+    return soft_face_mask(points, size, forehead_extend=forehead_extend, mask_feather=mask_feather) >= 0.5
 
 
-def eye_regions(points: np.ndarray, size: tuple[int, int] | None = None, config: FaceConfig | None = None) -> np.ndarray:
-    """Both eyes with their brows, bool (H, W): each eye's contour and brow hull grown by
-    ``eye_margin`` times the eye-centre distance (for NPR's lower line threshold around the eyes)."""
-    cfg = config or FaceConfig()
-    w, h = size if size is not None else cfg.size
+def eye_regions(points: np.ndarray, size: tuple[int, int] | None = None, *, eye_margin: float = 0.12) -> np.ndarray:
+    """Both eyes with their brows, bool (H, W) of a frame ``size = (W, H)`` (default: the paper's working
+    frame): each eye's contour and brow hull grown by ``eye_margin`` times the eye-centre distance (for NPR's
+    lower line threshold around the eyes)."""
+    w, h = size if size is not None else FRAME_SIZE
     p = np.asarray(points, np.float64)[:, :2]
     _, _, dist = _face_up(p)
     m = _fill(p[list(LEFT_EYE + LEFT_BROW)], (w, h)) | _fill(p[list(RIGHT_EYE + RIGHT_BROW)], (w, h))
-    margin = cfg.eye_margin * dist
+    margin = eye_margin * dist
     if margin <= 0:
         return m.astype(bool)
     rows, cols = np.nonzero(m.any(axis=1))[0], np.nonzero(m.any(axis=0))[0]

@@ -28,6 +28,7 @@ import numpy as np
 from ..config import WIDTH_TO_DEPTH, CompressConfig, PriorConfig
 from ..core.errors import ConfigError
 from ..shape.scale import scale_to_ratio
+from ..variants import DEFAULT_REGION
 
 _TINY = 1e-6
 
@@ -88,26 +89,25 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
 
 
 @functools.lru_cache(maxsize=2)
-def _template_relief(size: tuple[int, int], region: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _template_relief(size: tuple[int, int], region: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The template head's depth compressed (AHE, like the training data) to the 50:1 relief over the
-    whole head, on the canonical frame of ``region`` (which places the head; None: the default one):
+    whole head, on the canonical frame of ``region`` (which places the head):
     ``(relief, mask, landmarks (468, 3))``; cached per size and placement."""
     from ..compress import compress
     from ..relight.template import template_maps
 
-    from ..config import FaceConfig
-
-    maps, points = template_maps(tuple(size), face=FaceConfig() if region is None else FaceConfig(region=region))
+    maps, points = template_maps(tuple(size), region=region)
     relief = compress(maps.depth, maps.mask, CompressConfig())
     relief.setflags(write=False)
     return relief, maps.mask, points
 
 
-def template_prior(warp, size: tuple[int, int], face=None) -> tuple[np.ndarray, np.ndarray]:
+def template_prior(warp, size: tuple[int, int], region: str = DEFAULT_REGION) -> tuple[np.ndarray, np.ndarray]:
     """The template head's bas-relief moved onto a face by ``warp`` (the dense alignment's
     :func:`~basrelief.face.align.landmark_warp` from the template's landmarks to the face's, in the
-    working frame of ``size = (W, H)``): ``(heights (H, W) float32, where it is known (H, W) bool)``."""
-    relief, tmask, _ = _template_relief(tuple(int(v) for v in size), None if face is None else face.region)
+    working frame of ``size = (W, H)`` placed by ``region``): ``(heights (H, W) float32, where it is known
+    (H, W) bool)``."""
+    relief, tmask, _ = _template_relief(tuple(int(v) for v in size), region)
     known = warp(tmask.astype(np.float32)) > 0.99
     return np.where(known, warp(relief), 0.0).astype(np.float32), known
 
@@ -176,19 +176,20 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
 
 
 def prior_relief(frame_points: np.ndarray, mask: np.ndarray, cfg: PriorConfig = PriorConfig(), *,
-                 warp=None, face=None, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
+                 warp=None, region: str = DEFAULT_REGION,
+                 width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
     """The prior relief for a face with ``frame_points`` on ``mask`` (H, W), by ``cfg.source``:
     ``(heights scaled to W / width_to_depth over the known part of the mask, known (H, W) bool)``.
-    ``warp`` is the template-to-face warp the relighting already made (made here if not given); ``face``
-    the FaceConfig whose region placed the template."""
+    ``warp`` is the template-to-face warp the relighting already made (made here if not given); ``region``
+    the name of :data:`~basrelief.variants.REGIONS` that placed the template."""
     m = np.asarray(mask, bool)
     h, w = m.shape
     if cfg.source == "template":
         if warp is None:
             from ..face.align import landmark_warp
 
-            warp = landmark_warp(_template_relief((w, h), None if face is None else face.region)[2], frame_points, (w, h))
-        heights, known = template_prior(warp, (w, h), face)
+            warp = landmark_warp(_template_relief((w, h), region)[2], frame_points, (w, h))
+        heights, known = template_prior(warp, (w, h), region)
     elif cfg.source == "landmarks":
         heights, known = landmark_prior(frame_points, m), m
         if cfg.compress:

@@ -26,7 +26,7 @@ def framed_config(cfg, box: tuple[float, float, float, float] | None):
     is held there (the relief is then smaller than the working size)."""
     if box is None:
         return cfg, None, None
-    w, h = cfg.face.width, cfg.face.height
+    w, h = cfg.size
     side = max(w / box[2], h / box[3])
     hold = min(1.0, FRAME_SIDE_LIMITS[1] / side)
     width, height = max(16, round(w / box[2] * hold)), max(16, round(h / box[3] * hold))
@@ -37,7 +37,7 @@ def framed_config(cfg, box: tuple[float, float, float, float] | None):
                    f"{round(box[2] * width)}x{round(box[3] * height)}, not {w}x{h}")
     size = (w, h) if hold == 1.0 else (round(box[2] * width), round(box[3] * height))
     ratio = cfg.width_to_depth * width / size[0]  # depth is the box's width / the ratio asked
-    return replace(cfg, face=replace(cfg.face, width=width, height=height), width_to_depth=ratio), size, warning
+    return replace(cfg, size=(width, height), width_to_depth=ratio), size, warning
 
 
 def crop_pixels(box: tuple[float, float, float, float], shape: tuple[int, int],

@@ -60,7 +60,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
 
-    size = cfg.face.size
+    size = cfg.size
     warp = None
     if cfg.prior.source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..prior.fit import fit_face
@@ -72,16 +72,16 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         make_bootstrap = lambda: bootstrap_from_maps(maps, cfg.relight.n_objects)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place
     else:
-        bootstrap = template_bootstrap(size, cfg.relight.n_objects, face=cfg.face)
-        maps, template_points = template_maps(size, face=cfg.face)
+        bootstrap = template_bootstrap(size, cfg.relight.n_objects, region=cfg.region)
+        maps, template_points = template_maps(size, region=cfg.region)
         if cfg.alignment == "dense":
             warp = landmark_warp(template_points, frame_points, size)
             bootstrap = warp_bootstrap(bootstrap, warp)
         known = bootstrap.mask
         make_bootstrap = lambda: bootstrap  # noqa: E731
         made_here = False  # the warped template's objects, or the cached template's own
-    face = face_mask(frame_points, size, cfg.face) & known
-    eyes = eye_regions(frame_points, size, cfg.face)
+    face = face_mask(frame_points, size) & known
+    eyes = eye_regions(frame_points, size)
     if subject is None:
         bootstrap = make_bootstrap()
         if cfg.prior.source == "fitted":  # the whole head is compressed, as the truth is, not the face alone
@@ -108,7 +108,7 @@ def relief_outline(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.nd
     :func:`face_frame`'s mask, less its trimming to where the template reaches."""
     from ..face.mask import face_mask
 
-    face = face_mask(frame_points, cfg.face.size, cfg.face)
+    face = face_mask(frame_points, cfg.size)
     return face if subject is None else np.asarray(subject, bool) | face
 
 
@@ -138,7 +138,7 @@ class _DomeMaps:
 def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig) -> np.ndarray:
     from ..prior.portrait import portrait_depth
 
-    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.face.width)
+    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0])
 
 
 def abstract(aligned: np.ndarray, frame: Frame, cfg: PipelineConfig) -> np.ndarray:

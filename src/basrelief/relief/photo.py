@@ -45,10 +45,10 @@ def frame_scale(rgb: np.ndarray, cfg: PipelineConfig) -> float | None:
     from ..face.landmarks import find_landmarks
 
     try:
-        lm = find_landmarks(rgb, cfg.face_index, cfg.face)
+        lm = find_landmarks(rgb, cfg.face_index)
     except BasReliefError:  # no face upright, or not the one asked for: the pipeline's own search decides
         return None
-    return affine_scale(similarity_from_landmarks(lm.points, cfg.face.size, cfg.face))
+    return affine_scale(similarity_from_landmarks(lm.points, cfg.size, region=cfg.region))
 
 
 def reduction_allowed(scale: float, reduced_by: int, margin: float = FRAME_MARGIN) -> int:

@@ -76,7 +76,7 @@ def _grey(rgb: np.ndarray) -> np.ndarray:
 
 def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progress: Progress | None = None) -> Relief:
     """Make the bas-relief of a photograph (float in [0, 1], grey or RGB): of its face, head or bust
-    (``config.face.region``), or of its main subject when it shows no face.
+    (``config.region``), or of its main subject when it shows no face.
 
     Raises :class:`~basrelief.core.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
@@ -96,18 +96,18 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
 
     cfg = config or PipelineConfig()
     method = shape_method(cfg.method)
-    region = REGIONS[cfg.face.region]
+    region = REGIONS[cfg.region]
     rgb = np.clip(np.nan_to_num(_as_rgb(image)), 0.0, 1.0)
     rec = StageRecorder(list(STAGES), progress)
     warnings: list[str] = []
-    size = cfg.face.size
+    size = cfg.size
     lights = method.lights()
 
     photo_shape = rgb.shape[:2]
     turn = 0  # quarter turns (counter-clockwise) that made the photo upright
     with rec.stage("face"):
         try:
-            lm = find_landmarks(rgb, cfg.face_index, cfg.face)
+            lm = find_landmarks(rgb, cfg.face_index)
             if lm.detection.score < DOUBTFUL_SCORE:  # perhaps an upside-down face taken for an upright one
                 turned, turn = _turned_face(rgb, cfg, (2,), beat=lm.detection.score + TURN_MARGIN)
                 lm = turned or lm
@@ -140,10 +140,10 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         if lm is not None:
             # The photo moves by a similarity only (it keeps its proportions); the dense alignment warps
             # the template onto the photo's 468 landmarks instead.
-            aligned, affine, frame_points = align_face(grey, lm.points, size, config=cfg.face)
+            aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
             aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
             if method.relit:  # the abstraction needs the eyes, not the template: made beside the template's fit
-                eyes = eye_regions(frame_points, size, cfg.face)
+                eyes = eye_regions(frame_points, size)
                 abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
             if subject is not None:
                 subject_in_frame = _warp_mask(subject.mask, affine, size) & _below_chin_cut(frame_points, region, size)
@@ -256,11 +256,11 @@ def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tup
             from ..prior.shading import shading_refined_depth
 
             # The lips' and brows' pictures are colour more than shading: there the head's own forms stay.
-            skin = frame.face & ~painted_regions(frame_points, cfg.face.size)
+            skin = frame.face & ~painted_regions(frame_points, cfg.size)
             depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
         return (subject_prior(depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
                 frame.mask & frame.depth_mask)
-    return prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, face=cfg.face,
+    return prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, region=cfg.region,
                         width_to_depth=cfg.width_to_depth)
 
 
@@ -316,7 +316,7 @@ def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], b
 
     for k in turns:
         try:
-            lm = find_landmarks(np.ascontiguousarray(np.rot90(rgb, k)), cfg.face_index, cfg.face)
+            lm = find_landmarks(np.ascontiguousarray(np.rot90(rgb, k)), cfg.face_index)
         except FaceNotFoundError:
             continue
         if lm.detection.score > beat:

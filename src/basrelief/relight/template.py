@@ -31,6 +31,7 @@ import numpy as np
 
 from ..config import FRAME_SIZE
 from ..core.errors import ConfigError
+from ..variants import DEFAULT_REGION
 from .bootstrap import Bootstrap, bootstrap_from_maps
 
 HEADS = ("lps", "ict")
@@ -128,16 +129,16 @@ def _anchors(points: np.ndarray) -> np.ndarray:
 
 
 def canonical_placement(mesh, vertex_of_landmark: np.ndarray, rotation: np.ndarray, size: tuple[int, int],
-                        zoom: float = 1.0, face=None) -> tuple[float, np.ndarray]:
+                        zoom: float = 1.0, region: str = DEFAULT_REGION) -> tuple[float, np.ndarray]:
     """Scale (pixels per mesh unit) and head-frame centre for :func:`~basrelief.heads.raster.rasterize`
-    that put the rotated head's eye centres and nose tip where the alignment puts a photo's
-    (least squares over scale and shift; ``size = (W, H)``)."""
+    that put the rotated head's eye centres and nose tip where the alignment puts a photo's in the frame of
+    ``region`` (least squares over scale and shift; ``size = (W, H)``)."""
     from ..face.align import canonical_landmarks
 
     w, h = size
     cam = mesh.vertices[vertex_of_landmark] @ np.asarray(rotation).T
     src = _anchors(np.column_stack([cam[:, 0], -cam[:, 1]]))
-    dst = _anchors(canonical_landmarks((w, h), face))
+    dst = _anchors(canonical_landmarks((w, h), region=region))
     sc, dc = src - src.mean(0), dst - dst.mean(0)
     s = float(np.sum(sc * dc) / np.sum(sc * sc)) * zoom
     t = dst.mean(0) - s * src.mean(0)  # col = s x + t0, row = -s y + t1
@@ -145,58 +146,52 @@ def canonical_placement(mesh, vertex_of_landmark: np.ndarray, rotation: np.ndarr
     return s, np.asarray(rotation).T @ centre_cam
 
 
-def render_in_frame(mesh, vertex_of_landmark, size: tuple[int, int], rotation=np.eye(3), zoom: float = 1.0, face=None):
-    """Rasterise ``mesh`` placed on the canonical frame (``size = (W, H)``); its landmarks projected too."""
+def render_in_frame(mesh, vertex_of_landmark, size: tuple[int, int], rotation=np.eye(3), zoom: float = 1.0,
+                    region: str = DEFAULT_REGION):
+    """Rasterise ``mesh`` placed on the canonical frame (``size = (W, H)``, the face placed by ``region``); its
+    landmarks projected too."""
     from ..heads.raster import rasterize
 
     w, h = size
-    s, centre = canonical_placement(mesh, vertex_of_landmark, rotation, size, zoom, face)
+    s, centre = canonical_placement(mesh, vertex_of_landmark, rotation, size, zoom, region)
     maps = rasterize(mesh, rotation, (h, w), scale=s, center=centre)
     cols, rows, z = maps.project(mesh.vertices[vertex_of_landmark])
     return maps, np.column_stack([cols, rows, z]).astype(np.float32)
 
 
-def template_maps(size: tuple[int, int], head: str = TEMPLATE_HEAD, face=None):
+def template_maps(size: tuple[int, int], head: str = TEMPLATE_HEAD, region: str = DEFAULT_REGION):
     """The template head, frontal, on the canonical frame: ``(Maps, landmarks (468, 3))``, placed as
-    ``face`` (a FaceConfig; its region sets the face's scale in the frame; default: the default region).
+    ``region`` places a face (a name of :data:`~basrelief.variants.REGIONS`: the face's scale in the frame).
 
     ``"ict"`` (default) is the ICT model's mean face, eyes open (its eyeballs in), wearing the Lee
     Perry-Smith colour map carried over by the shared landmark placement; ``"lps"`` is the scan itself,
     whose eyes are shut - which every relit photo then inherits.
     """
-    from ..config import FaceConfig
-
-    return _template_maps(tuple(size), head, (face or FaceConfig()).region)
+    return _template_maps(tuple(size), head, region)
 
 
 @functools.lru_cache(maxsize=8)
 def _template_maps(size: tuple[int, int], head: str, region: str):
     import dataclasses
 
-    from ..config import FaceConfig
-
-    face = FaceConfig(region=region)  # only its placement is read
-    maps, points = render_in_frame(_mesh(head), landmark_vertices(head), tuple(size), face=face)
+    maps, points = render_in_frame(_mesh(head), landmark_vertices(head), tuple(size), region=region)
     if head == "ict":
-        lps, _ = render_in_frame(_mesh("lps"), landmark_vertices("lps"), tuple(size), face=face)
+        lps, _ = render_in_frame(_mesh("lps"), landmark_vertices("lps"), tuple(size), region=region)
         skin = np.where(lps.mask[..., None], lps.albedo, np.median(lps.albedo[lps.mask], axis=0))
         maps = dataclasses.replace(maps, albedo=np.where(maps.mask[..., None], skin, 0.0).astype(np.float32))
     return filled_holes(maps), points
 
 
 def template_bootstrap(size: tuple[int, int], n_objects: int = 8, seed: int = 0, head: str = TEMPLATE_HEAD,
-                       face=None) -> Bootstrap:
-    """The pipeline's default bootstrap set: the template's normals with ``n_objects`` albedo variants."""
-    from ..config import FaceConfig
-
-    return _template_bootstrap(tuple(size), n_objects, seed, head, (face or FaceConfig()).region)
+                       region: str = DEFAULT_REGION) -> Bootstrap:
+    """The pipeline's default bootstrap set: the template's normals (placed by ``region``, see
+    :func:`template_maps`) with ``n_objects`` albedo variants."""
+    return _template_bootstrap(tuple(size), n_objects, seed, head, region)
 
 
 @functools.lru_cache(maxsize=8)
 def _template_bootstrap(size: tuple[int, int], n_objects: int, seed: int, head: str, region: str) -> Bootstrap:
-    from ..config import FaceConfig
-
-    maps, _ = template_maps(size, head, FaceConfig(region=region))
+    maps, _ = template_maps(size, head, region)
     return bootstrap_from_maps(maps, n_objects, seed=seed)
 
 

@@ -57,6 +57,7 @@ ALBEDOS = ("constant", "smooth", "lps")
 VAL_VIEWS_PER_IDENTITY = 2  # the validation set is fixed, so that its RMSE compares across trainings
 
 CANONICAL_SIZE = (701, 841)  # (W, H), the pipeline's canonical face frame
+REGION = "face"  # the region the views are framed by: the shipped networks were trained on faces
 DEFAULT_SPEC = FeatureSpec(radius=3, coarse_radius=2, coarse_step=6, mask_context=True)
 DEFAULT_HIDDEN = (32,)
 # The superset spec the training data are extracted with; every candidate's columns are a subset.
@@ -159,7 +160,7 @@ def render_view(scene: Scene, size: tuple[int, int] = CANONICAL_SIZE) -> View:
     mesh = _mesh(scene.head, scene.seed, scene.expression)
     lmv = landmark_vertices(scene.head)
     rot = geometry.head_rotation(scene.yaw, scene.pitch, scene.roll)
-    s, centre = canonical_placement(mesh, lmv, rot, size, scene.zoom, _face_config(size[::-1]))
+    s, centre = canonical_placement(mesh, lmv, rot, size, scene.zoom, REGION)
     maps = rasterize(mesh, rot, (h, w), scale=s, center=centre)
     cols, rows, _ = maps.project(mesh.vertices[lmv])
     points = np.column_stack([cols, rows])
@@ -201,7 +202,7 @@ def render_lps_albedo(yaw: float, pitch: float, roll: float, zoom: float, size: 
 
     mesh = lee_perry_smith()
     rot = geometry.head_rotation(yaw, pitch, roll)
-    s, centre = canonical_placement(mesh, landmark_vertices("lps"), rot, size, zoom, _face_config(size[::-1]))
+    s, centre = canonical_placement(mesh, landmark_vertices("lps"), rot, size, zoom, REGION)
     maps = rasterize(mesh, rot, (size[1], size[0]), scale=s, center=centre, normal_map=False)
     return np.where(maps.mask, maps.albedo @ LUMA, 0.0).astype(np.float32)
 
@@ -220,7 +221,7 @@ def input_images(view: View, lights: dict[str, np.ndarray]) -> tuple[dict[str, n
     from ..config import PipelineConfig
     from ..relief.frontend import abstract, face_frame, relight_to
 
-    cfg = PipelineConfig(face=_face_config(view.mask.shape))
+    cfg = PipelineConfig(size=(int(view.mask.shape[1]), int(view.mask.shape[0])), region=REGION)
     frame = face_frame(view.points, cfg)
     frame = dataclasses.replace(frame, mask=frame.mask & view.mask)
     toned = abstract(view.photo, frame, cfg)
@@ -232,12 +233,6 @@ def input_images(view: View, lights: dict[str, np.ndarray]) -> tuple[dict[str, n
 def input_image(view: View, light) -> np.ndarray:
     """The network input for one ``light`` (see :func:`input_images`)."""
     return input_images(view, {"light": np.asarray(light, float)})[0]["light"]
-
-
-def _face_config(shape: tuple[int, int]):
-    from ..config import FaceConfig
-
-    return FaceConfig(width=int(shape[1]), height=int(shape[0]), region="face")  # the shipped networks were trained on faces
 
 
 def _npr_config() -> dict:

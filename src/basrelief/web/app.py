@@ -195,9 +195,9 @@ def _options_echo(spec: JobSpec) -> dict:
     """What the job used, under the form's names (defaults filled in)."""
     p, e = spec.run.pipeline, spec.run.export
     crop = spec.run.crop
-    return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.face.region,
+    return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.region,
             "alignment": p.alignment, "face": p.face_index, "require_face": p.require_face,
-            "frame_size": f"{p.face.width}x{p.face.height}", "shape": e.shape, "size_mm": e.size_mm,
+            "frame_size": f"{p.size[0]}x{p.size[1]}", "shape": e.shape, "size_mm": e.size_mm,
             "depth_mm": round(e.relief_depth_mm, 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm or None,
             "rim_height_mm": e.rim_height_mm, "margin_mm": e.margin_mm, "blend_mm": e.blend_mm,
             "grid_mm": e.grid_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,

@@ -200,7 +200,7 @@ def working_frame(affine: np.ndarray, run: RunConfig) -> dict:
     from ..relief.framing import crop_pixels, framed_config
 
     pipeline, size, _ = framed_config(run.pipeline, run.crop)  # the frame the method ran on, the crop's box in it
-    w, h = pipeline.face.width, pipeline.face.height
+    w, h = pipeline.size
     full = np.asarray(affine, np.float64).copy()
     if run.crop is not None:  # the crop only shifted that frame's origin (framing.crop_relief)
         col, row = crop_pixels(run.crop, (h, w), size)[:2]
