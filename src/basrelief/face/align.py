@@ -324,7 +324,8 @@ def piecewise_affine_warp(img: np.ndarray, src_points: np.ndarray, dst_points: n
                           blend_band: float = BLEND_BAND) -> np.ndarray:
     """Warp ``img`` so that ``src_points`` (photo pixels) land on ``dst_points`` (frame pixels), affinely
     inside each triangle (default: the canonical face model's 898), blended into ``outer_affine``
-    outside the mesh over ``blend_band`` of the frame height (see :func:`dense_maps`). Returns the frame of ``size = (W, H)``.
+    outside the mesh over ``blend_band`` of the frame height (see :func:`dense_maps`). Returns the frame of
+    ``size = (W, H)``.
 
     For the canonical frame: ``dst_points = canonical_landmarks(size)`` and ``outer_affine =
     similarity_from_landmarks(points, size)``. Note that this normalises the face's proportions to the

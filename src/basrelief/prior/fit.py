@@ -362,7 +362,8 @@ def _check_fit(**v) -> None:
         check(isinstance(v[name], bool), f"fit {name} must be true or false, got {v[name]!r}")
     check(1 <= v["iterations"] <= 100, f"fit iterations must be 1 to 100, got {v['iterations']}")
     check(1 <= v["pose_steps"] <= 20, f"fit pose_steps must be 1 to 20, got {v['pose_steps']}")
-    check(0 <= v["n_identity"] <= 100, f"fit n_identity must be 0 to 100 (the ICT model has 100), got {v['n_identity']}")
+    check(0 <= v["n_identity"] <= 100,
+          f"fit n_identity must be 0 to 100 (the ICT model has 100), got {v['n_identity']}")
     check(0 <= v["n_expression"] <= 57,
           f"fit n_expression must be 0 to 57 (the ICT model has 57), got {v['n_expression']}")
     for name in ("landmark_sigma", "identity_prior"):
