@@ -18,7 +18,6 @@ from .variants import DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 # The one source of each of the paper's working constants.
 WIDTH_TO_DEPTH = 50.0  # image width : relief depth (paper section 3.4)
 FRAME_SIZE = (701, 841)  # (width, height) of the working frame, the paper's image size (section 6.5)
-from .core.imageio import MAX_PIXELS  # noqa: F401  (the limit the doors publish)
 # The mesh's default simplification bound (mm): a hundredth of a millimetre is below what a printer's
 # layer or a cutter's step resolves, and brings a 60 mm plaque from 1.19 M triangles (59 MB) to ~51 k (2.6 MB).
 MAX_ERROR_MM = 0.01
@@ -36,13 +35,6 @@ def positive(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True)
-class LoadConfig:
-    """Reading the photograph."""
-
-    max_pixels: int = MAX_PIXELS  # refuse larger inputs before decoding them
-
-    def __post_init__(self):
-        positive("max_pixels", self.max_pixels)
 
 
 @dataclass(frozen=True)
@@ -218,48 +210,62 @@ class PriorConfig:
 
 
 @dataclass(frozen=True)
-class FaceConfig:
-    """Face detection, landmarks, alignment to the canonical frame, masks (paper section 3.2)."""
+class RenderConfig:
+    """Pictures of a relief: material, light and view (paper section 6: light (0, 0.5, 1))."""
 
-    width: int = FRAME_SIZE[0]  # canonical frame, pixels (the paper's working size 701x841)
-    height: int = FRAME_SIZE[1]
-    region: str = DEFAULT_REGION  # a name of basrelief.variants.REGIONS: face, head or bust
-    min_detection_score: float = 0.5  # BlazeFace score threshold (MediaPipe's default)
-    nms_overlap: float = 0.3  # IoU above which detections merge (weighted NMS)
-    min_face_score: float = 0.5  # landmark model's face-presence threshold
-    crop_scale: float = 1.5  # side of the landmark crop / face box side (MediaPipe's 1.5)
-    refine: bool = True  # second landmark pass with the crop recomputed from the first landmarks
-    blend_band: float = 0.12  # dense-to-similarity blend band outside the mesh / frame height
-    forehead_extend: float = 0.6  # mask grows above the eyes by this fraction of the eyes-to-top height
-    mask_feather: float = 0.03  # soft mask edge width / frame height
-    eye_margin: float = 0.12  # eye regions grow by this fraction of the eye-centre distance
+    material: str = "gold"  # "gold", "silver", "bronze" or "plain"
+    light: tuple[float, float, float] = (0.0, 0.5, 1.0)
+    view: tuple[float, float] = (0.0, 0.0)  # yaw, pitch in degrees of the camera around the relief
 
     def __post_init__(self):
-        check(self.width >= 16 and self.height >= 16, f"canonical size must be at least 16x16, got {self.width}x{self.height}")
-        check(self.region in REGIONS, f"region must be one of {', '.join(REGIONS)}, got {self.region!r}")
-        check(0 < self.min_detection_score < 1, f"min_detection_score must be in (0, 1), got {self.min_detection_score}")
-        check(0 < self.nms_overlap < 1, f"nms_overlap must be in (0, 1), got {self.nms_overlap}")
-        check(0 < self.min_face_score < 1, f"min_face_score must be in (0, 1), got {self.min_face_score}")
-        check(1 <= self.crop_scale <= 4, f"crop_scale must be in [1, 4], got {self.crop_scale}")
-        check(self.blend_band > 0, f"blend_band must be positive, got {self.blend_band}")
-        check(0 <= self.forehead_extend <= 2, f"forehead_extend must be in [0, 2], got {self.forehead_extend}")
-        check(self.mask_feather >= 0, f"mask_feather must be >= 0, got {self.mask_feather}")
-        check(self.eye_margin >= 0, f"eye_margin must be >= 0, got {self.eye_margin}")
+        check(self.material in ("gold", "silver", "bronze", "plain"),
+               f"material must be gold, silver, bronze or plain, got {self.material!r}")
+        check(len(self.light) == 3 and any(abs(v) > 0 for v in self.light), f"light must be a non-zero X,Y,Z, got {self.light}")
+        check(len(self.view) == 2 and all(abs(v) < 90 for v in self.view), f"view angles must be within (-90, 90), got {self.view}")
 
-    @property
-    def size(self) -> tuple[int, int]:
-        """The canonical frame as OpenCV's ``(width, height)``."""
-        return (self.width, self.height)
 
-    @property
-    def face_height(self) -> float:
-        """The canonical face's height (forehead landmark 10 to chin 152) / frame height, by the region."""
-        return REGIONS[self.region].face_height
+@dataclass(frozen=True)
+class RelightConfig:
+    """Quotient-image relighting (paper section 3.2; Shashua & Riklin-Raviv 2001)."""
 
-    @property
-    def face_centre_y(self) -> float:
-        """The canonical face's vertical centre / frame height, by the region (room for hair and shoulders)."""
-        return REGIONS[self.region].face_centre_y
+    n_objects: int = 8  # objects (albedo variants) of the rendered bootstrap
+    dark: float = 0.05  # input or model values below this are shadow: left out of the fit, quotient filled
+    bright: float = 0.98  # input values above this are saturated: left out of the fit
+    iterations: int = 2  # fit passes; later passes drop pixels the previous fit calls shadow or outlier
+    fit_stride: int = 2  # the fit (3 + N unknowns) uses every stride-th pixel in each direction
+    outlier_ratio: float = 3.0  # pixels whose quotient is this far (either way) from the median leave the fit
+    quotient_max: float = 4.0  # quotient clipped to [0, quotient_max x its median]
+    keep_dark: bool = True  # dark input pixels are features (NPR lines, pupils, brows), not shadows: their
+    # quotient is kept. False: they and low quotients (shadow_ratio) count as shadow and are filled
+    # smoothly - for photos under harsh directional light (paper Fig. 11), at the cost of dark features.
+    shadow_ratio: float = 0.4  # a quotient below this x its median counts as unknown shadow and is filled (0 = off)
+    shadow_margin: float = 0.01  # unreliable regions widened by this fraction of the frame's longer side
+    fill_sigma: float = 0.03  # smoothing scale (fraction of the frame's longer side) filling unreliable quotient
+
+    def __post_init__(self):
+        positive("n_objects", self.n_objects)
+        check(0 <= self.dark < self.bright <= 1, f"need 0 <= dark < bright <= 1, got dark={self.dark}, bright={self.bright}")
+        positive("iterations", self.iterations)
+        positive("fit_stride", self.fit_stride)
+        check(self.outlier_ratio > 1, f"outlier_ratio must be > 1, got {self.outlier_ratio}")
+        check(self.quotient_max > 1, f"quotient_max must be > 1, got {self.quotient_max}")
+        check(0 <= self.shadow_ratio < 1, f"shadow_ratio must be in [0, 1), got {self.shadow_ratio}")
+        check(0 <= self.shadow_margin < 0.2, f"shadow_margin must be in [0, 0.2), got {self.shadow_margin}")
+        check(0 < self.fill_sigma <= 1, f"fill_sigma must be in (0, 1], got {self.fill_sigma}")
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """The learned face-image to relief-image mapping (paper sections 3.1, 3.3), one network per light."""
+
+    enabled: bool = True  # False: the relit images go to shape recovery unmapped (for comparison)
+    weights: str = ""  # folder of <light>.npz written by `basrelief train`; "" = the shipped weights
+    chunk: int = 65536  # foreground pixels evaluated per matmul batch (memory ~ chunk x features x 4 bytes)
+
+    def __post_init__(self):
+        check(isinstance(self.enabled, bool), f"mapping enabled must be true or false, got {self.enabled!r}")
+        check(isinstance(self.weights, str), f"mapping weights must be a folder path or '', got {self.weights!r}")
+        check(int(self.chunk) >= 256, f"mapping chunk must be at least 256 pixels, got {self.chunk}")
 
 
 LEGEND_STYLES = ("raised", "incuse")
@@ -393,6 +399,8 @@ class PipelineConfig:
     width_to_depth: float = WIDTH_TO_DEPTH  # image width : relief depth (paper: 50:1)
     alignment: str = "dense"  # "similarity": eyes + nose tip only (the paper's); "dense": the template is also
     # warped onto all 468 landmarks of the photo
+    region: str = DEFAULT_REGION  # a name of basrelief.variants.REGIONS: face, head or bust
+    size: tuple[int, int] = FRAME_SIZE  # (width, height) of the working frame, pixels (the paper's 701x841)
     face_index: str | int = "largest"  # which face when there are several: "largest" or an index, largest first
     require_face: bool = False  # no face found: fail (exit 4) instead of making the relief of the main subject
     crop: tuple[float, float, float, float] | None = None  # the part of the working frame the relief holds, x, y, w, h
@@ -403,8 +411,6 @@ class PipelineConfig:
     # 0.745 -> 0.773, before bounded_edge's 1.5 px blur was put back; 0.868 and 0.768 with it)
     edge_roll: float = 12.0  # px: the relief rolls over into that ramp across this (a sigma), as a head curves
     # away, not at a ridge (shape.edge.bounded_edge)
-    load: LoadConfig = field(default_factory=LoadConfig)
-    face: FaceConfig = field(default_factory=FaceConfig)  # also the working resolution (canonical frame)
     sfs: SFSConfig = field(default_factory=SFSConfig)
     ps: PSConfig = field(default_factory=PSConfig)
     prior: PriorConfig = field(default_factory=PriorConfig)  # method "fused" only
@@ -418,5 +424,9 @@ class PipelineConfig:
         check(0 < self.edge_slope <= 10, f"edge_slope must be in (0, 10], got {self.edge_slope}")
         check(0 <= self.edge_roll <= 100, f"edge_roll must be in [0, 100] px, got {self.edge_roll}")
         check(self.alignment in ("similarity", "dense"), f"alignment must be 'similarity' or 'dense', got {self.alignment!r}")
+        check(self.region in REGIONS, f"region must be one of {', '.join(REGIONS)}, got {self.region!r}")
+        check(isinstance(self.size, tuple) and len(self.size) == 2
+              and all(isinstance(v, int) and not isinstance(v, bool) and v >= 16 for v in self.size),
+              f"the working frame's size must be a (width, height) tuple of at least 16x16 pixels, got {self.size!r}")
         check(self.face_index == "largest" or (isinstance(self.face_index, int) and self.face_index >= 0),
                f"face must be 'largest' or an index >= 0, got {self.face_index!r}")

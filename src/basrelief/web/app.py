@@ -196,9 +196,9 @@ def _options_echo(spec: JobSpec) -> dict:
     """What the job used, under the form's names (defaults filled in)."""
     p, e = spec.run.pipeline, spec.run.export
     crop = p.crop
-    return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.face.region,
+    return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.region,
             "alignment": p.alignment, "face": p.face_index, "require_face": p.require_face,
-            "frame_size": f"{p.face.width}x{p.face.height}", "shape": e.shape, "size_mm": e.across_mm,
+            "frame_size": f"{p.size[0]}x{p.size[1]}", "shape": e.shape, "size_mm": e.across_mm,
             "depth_mm": round(e.relief_depth_mm(p.width_to_depth), 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm or None,
             "rim_height_mm": e.rim_height_mm, "blend_mm": e.blend_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,
             **{name: getattr(e.design, name) for name in DESIGN_FIELDS if name in WEB_NAMES},
@@ -311,9 +311,10 @@ def _too_many_pixels(path: Path, max_pixels: int) -> bool:
 def create_app(config: ServeConfig = ServeConfig(), runner: Runner = make_job_files, *,
                max_pixels: int = MAX_PIXELS) -> FastAPI:
     """The FastAPI app with its own job manager (``app.state.jobs``); ``runner`` makes one job's files; photos of
-    more than ``max_pixels`` are refused with 413 before they are decoded."""
-    if not max_pixels > 0:
-        raise ConfigError(f"max_pixels must be positive, got {max_pixels}")
+    more than ``max_pixels`` (at most the reader's own :data:`~basrelief.core.imageio.MAX_PIXELS`) are refused with
+    413 before they are decoded."""
+    if not 0 < max_pixels <= MAX_PIXELS:
+        raise ConfigError(f"max_pixels must be positive and at most {MAX_PIXELS}, got {max_pixels}")
     manager = JobManager(config, runner=runner)
     checking = asyncio.Semaphore(2)  # decoding a photo to check it: at most two at once
     meshing = threading.Lock()  # one mesh made on demand at a time (~1.2M triangles at 701x841)
