@@ -35,9 +35,6 @@ def positive(name: str, value: float) -> None:
 
 
 @dataclass(frozen=True)
-
-
-@dataclass(frozen=True)
 class CompressConfig:
     """3D depth to bas-relief (Sun et al. 2009 AHE, or gradient-domain attenuation)."""
 
@@ -207,65 +204,6 @@ class PriorConfig:
         check(isinstance(self.shading, bool), f"prior shading must be true or false, got {self.shading!r}")
         check(0 <= self.fine_sigma < self.sigma,
               f"prior fine_sigma must be in [0, sigma) (a fraction of the frame width), got {self.fine_sigma}")
-
-
-@dataclass(frozen=True)
-class RenderConfig:
-    """Pictures of a relief: material, light and view (paper section 6: light (0, 0.5, 1))."""
-
-    material: str = "gold"  # "gold", "silver", "bronze" or "plain"
-    light: tuple[float, float, float] = (0.0, 0.5, 1.0)
-    view: tuple[float, float] = (0.0, 0.0)  # yaw, pitch in degrees of the camera around the relief
-
-    def __post_init__(self):
-        check(self.material in ("gold", "silver", "bronze", "plain"),
-               f"material must be gold, silver, bronze or plain, got {self.material!r}")
-        check(len(self.light) == 3 and any(abs(v) > 0 for v in self.light), f"light must be a non-zero X,Y,Z, got {self.light}")
-        check(len(self.view) == 2 and all(abs(v) < 90 for v in self.view), f"view angles must be within (-90, 90), got {self.view}")
-
-
-@dataclass(frozen=True)
-class RelightConfig:
-    """Quotient-image relighting (paper section 3.2; Shashua & Riklin-Raviv 2001)."""
-
-    n_objects: int = 8  # objects (albedo variants) of the rendered bootstrap
-    dark: float = 0.05  # input or model values below this are shadow: left out of the fit, quotient filled
-    bright: float = 0.98  # input values above this are saturated: left out of the fit
-    iterations: int = 2  # fit passes; later passes drop pixels the previous fit calls shadow or outlier
-    fit_stride: int = 2  # the fit (3 + N unknowns) uses every stride-th pixel in each direction
-    outlier_ratio: float = 3.0  # pixels whose quotient is this far (either way) from the median leave the fit
-    quotient_max: float = 4.0  # quotient clipped to [0, quotient_max x its median]
-    keep_dark: bool = True  # dark input pixels are features (NPR lines, pupils, brows), not shadows: their
-    # quotient is kept. False: they and low quotients (shadow_ratio) count as shadow and are filled
-    # smoothly - for photos under harsh directional light (paper Fig. 11), at the cost of dark features.
-    shadow_ratio: float = 0.4  # a quotient below this x its median counts as unknown shadow and is filled (0 = off)
-    shadow_margin: float = 0.01  # unreliable regions widened by this fraction of the frame's longer side
-    fill_sigma: float = 0.03  # smoothing scale (fraction of the frame's longer side) filling unreliable quotient
-
-    def __post_init__(self):
-        positive("n_objects", self.n_objects)
-        check(0 <= self.dark < self.bright <= 1, f"need 0 <= dark < bright <= 1, got dark={self.dark}, bright={self.bright}")
-        positive("iterations", self.iterations)
-        positive("fit_stride", self.fit_stride)
-        check(self.outlier_ratio > 1, f"outlier_ratio must be > 1, got {self.outlier_ratio}")
-        check(self.quotient_max > 1, f"quotient_max must be > 1, got {self.quotient_max}")
-        check(0 <= self.shadow_ratio < 1, f"shadow_ratio must be in [0, 1), got {self.shadow_ratio}")
-        check(0 <= self.shadow_margin < 0.2, f"shadow_margin must be in [0, 0.2), got {self.shadow_margin}")
-        check(0 < self.fill_sigma <= 1, f"fill_sigma must be in (0, 1], got {self.fill_sigma}")
-
-
-@dataclass(frozen=True)
-class MappingConfig:
-    """The learned face-image to relief-image mapping (paper sections 3.1, 3.3), one network per light."""
-
-    enabled: bool = True  # False: the relit images go to shape recovery unmapped (for comparison)
-    weights: str = ""  # folder of <light>.npz written by `basrelief train`; "" = the shipped weights
-    chunk: int = 65536  # foreground pixels evaluated per matmul batch (memory ~ chunk x features x 4 bytes)
-
-    def __post_init__(self):
-        check(isinstance(self.enabled, bool), f"mapping enabled must be true or false, got {self.enabled!r}")
-        check(isinstance(self.weights, str), f"mapping weights must be a folder path or '', got {self.weights!r}")
-        check(int(self.chunk) >= 256, f"mapping chunk must be at least 256 pixels, got {self.chunk}")
 
 
 LEGEND_STYLES = ("raised", "incuse")
