@@ -8,8 +8,8 @@ the mapping networks. A new shape method is one entry in :data:`SHAPE_METHODS` p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -28,8 +28,14 @@ class ShapeMethod:
     prior : the fitted face prior gives the relief's low frequencies, the recovery only its detail.
     relit : the photo goes through the paper's front end (NPR, relighting to ``lights``, the mapping networks);
         False: the recovery takes the aligned grey photo itself (the earlier single-image methods the paper
-        compares with, Fig. 13), and ``lights`` are none (image-match takes its design lights from its config).
+        compares with, Fig. 13), and ``lights`` are none (image-match takes the run's ``design_lights``).
     whole_frame : the relief is the whole working frame (no subject mask, so no relighting template is built).
+    recovery_params : the method's preset of the recovery's keywords (:func:`basrelief.shape.recover`'s ``params``),
+        where it differs from the recovery's own defaults.
+    prior_params : how a method with a prior makes it: ``shading`` (the fitted head refined by the photo's own
+        shading, :func:`basrelief.prior.shading.shading_refined_depth`, where a face was found) and, optionally,
+        ``sfs_start`` (shape from shading starts from the prior's low-pass at this sigma / frame width, a variational
+        refinement; none: SFS starts from the images alone).
     """
 
     name: str
@@ -41,6 +47,8 @@ class ShapeMethod:
     prior: bool = False
     relit: bool = True
     whole_frame: bool = False
+    recovery_params: Mapping[str, Any] = field(default_factory=dict)
+    prior_params: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def networks(self) -> tuple[str, ...]:
@@ -57,7 +65,14 @@ def _no_lights() -> np.ndarray:
 SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
     ShapeMethod("fused", "Best measured", "face prior + NPR + shape from shading",
                 "a face prior fitted to the landmarks gives the overall shape, shape from shading the detail "
-                "(measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True),
+                "(measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True,
+                # With a prior the recovery gives only the detail (the prior's low-pass replaces its own), and
+                # conjugate gradients settle the low frequencies last: the normals integrated to a looser residual,
+                # and one smooth-and-project iteration fewer at the finest level, leave the detail band as it was
+                # for much less work. The coarsest level stays: without it the face's curvature suffers.
+                recovery_params={"integration_tol": 1e-2, "iterations": 2},
+                # The photo's own shading puts this person's eyelids, nostrils and lips on the fitted head.
+                prior_params={"shading": True}),
     ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",
                 "shape from shading under two lights, averaged: the paper's method, preferred in 84% of its user study",
                 geometry.sfs_lights, "sfs"),
