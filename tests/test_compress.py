@@ -18,7 +18,6 @@ from scipy.stats import spearmanr
 from basrelief.cli import main
 from basrelief.compress import adaptive_equalize, compress, linear_shape, synthetic_head
 from basrelief.compress.ahe import clip_histograms
-from basrelief.config import CompressConfig
 from basrelief.core.errors import ConfigError
 from basrelief.core.imageio import read_height, write_height_png16, write_height_tiff, write_png
 
@@ -36,7 +35,7 @@ def head():
 
 
 def _run(head, **kw):
-    return compress(head["d"], head["m"], CompressConfig(**kw))
+    return compress(head["d"], head["m"], **kw)
 
 
 def jump(h, head):
@@ -89,7 +88,7 @@ def test_relief_basics(head, kw):
 
 
 def test_width_to_depth_exact(head):
-    r = compress(head["d"], head["m"], CompressConfig(), width_to_depth=20)
+    r = compress(head["d"], head["m"], width_to_depth=20)
     assert r.max() == pytest.approx(W / 20, rel=1e-5)
 
 
@@ -160,8 +159,10 @@ def test_clip_histograms_properties():
 
 
 def test_refusals(head):
-    with pytest.raises(ConfigError):
-        CompressConfig(clip=0.5)
+    with pytest.raises(ConfigError, match="clip"):
+        compress(head["d"], head["m"], clip=0.5)
+    with pytest.raises(ConfigError, match="method"):
+        compress(head["d"], head["m"], method="linear")
     with pytest.raises(ConfigError):
         compress(head["d"], np.zeros((H, W), bool))
     with pytest.raises(ConfigError):
@@ -172,7 +173,7 @@ def test_tiny_and_flat_inputs():
     d = np.zeros((8, 8), np.float32)
     d[3:5, 3:5] = 1.0
     for method in ("ahe", "gradient"):
-        r = compress(d, d > 0, CompressConfig(method=method))
+        r = compress(d, d > 0, method=method)
         assert np.all(np.isfinite(r)) and np.all(r[d == 0] == 0)
 
 

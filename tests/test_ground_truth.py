@@ -42,7 +42,7 @@ def test_relief_has_the_papers_depth_and_is_a_face(head_relief):
 def test_sfs_recovers_the_head_relief(head_relief):
     relief, mask = head_relief
     lights = g.sfs_lights()
-    h = recover(_render(relief, lights), lights, mask, method="sfs")
+    h = recover(_render(relief, lights), lights, mask, "sfs", width_to_depth=50.0)
     err, corr = _scores(h, relief, mask)
     # Measured at 421x351: median 1.51 deg, correlation 0.9991 (701x841 gave 1.35 deg / 0.9973).
     assert err < 3.0
@@ -53,7 +53,7 @@ def test_sfs_recovers_the_head_relief(head_relief):
 def test_ps_recovers_the_head_relief(head_relief):
     relief, mask = head_relief
     lights = g.ps_lights()
-    h = recover(_render(relief, lights), lights, mask, method="ps")
+    h = recover(_render(relief, lights), lights, mask, "ps", width_to_depth=50.0)
     err, corr = _scores(h, relief, mask)
     # Measured at 421x351: median 0.40 deg, correlation 0.9985 (the enhancement sharpens a little past the truth).
     assert err < 3.0
@@ -65,8 +65,8 @@ def test_single_light_sfs_is_worse_than_the_average(head_relief):
     relief, mask = head_relief
     lights = g.sfs_lights()
     imgs = _render(relief, lights)
-    one = recover(imgs[:1], lights[:1], mask, method="sfs")
-    both = recover(imgs, lights, mask, method="sfs")
+    one = recover(imgs[:1], lights[:1], mask, "sfs", width_to_depth=50.0)
+    both = recover(imgs, lights, mask, "sfs", width_to_depth=50.0)
     # Measured: correlation 0.55 from (1,1,1) alone against 0.999 for the average.
     assert _scores(both, relief, mask)[1] > _scores(one, relief, mask)[1] + 0.1
 

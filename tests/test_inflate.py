@@ -1,5 +1,8 @@
 """Inflation prior and bounded edges: domes over silhouettes a die can strike."""
 
+import functools
+import inspect
+
 import numpy as np
 import pytest
 
@@ -49,7 +52,7 @@ def test_a_neck_like_strip_is_lower_than_the_head_like_disc():
 def test_bounded_edge_caps_a_cliff_and_keeps_the_interior():
     m = _disc()
     cliff = np.where(m, 25.0, 0.0).astype(np.float32)  # today's relief: a vertical cliff at the silhouette
-    out = bounded_edge(cliff, m, 0.3)
+    out = bounded_edge(cliff, m, 0.3, roll=0.0)
     assert np.all(out[~m] == 0)
     assert _edge_slope(out, m) <= 0.3 * 1.05  # measured 0.307
     assert abs(out[150, 150] - 25.0) < 1e-3  # far from the edge, unchanged
@@ -83,28 +86,34 @@ def astronaut_relief():
     it was before the prior was refined by the photo's shading (and with its finest band at 3 px). The refined face
     is deeper, so at the same 50:1 the rim of the bust lies lower and the default bound caps it only within 3 px
     of the silhouette: no crease to see. Even this relief's crease is thin (a few pixels): a weak test."""
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from dataclasses import replace
+
+    from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.core.imageio import read_image
+    from basrelief.prior import relief as prior_relief
     from basrelief.relief.pipeline import make_relief
+    from basrelief.shape import edge
+    from basrelief.variants import SHAPE_METHODS
     from conftest import ASTRONAUT
 
-    r = make_relief(read_image(ASTRONAUT, colour=True),
-                    PipelineConfig(face=FaceConfig(width=351, height=421), edge_slope=10.0, edge_roll=0.0,
-                                   prior=PriorConfig(shading=False, fine_sigma=0.0043)))
+    fused = SHAPE_METHODS["fused"]
+    with pytest.MonkeyPatch.context() as mp:  # the stages' keywords as they were then
+        mp.setitem(SHAPE_METHODS, "fused", replace(fused, prior_params={**fused.prior_params, "shading": False}))
+        mp.setattr(prior_relief, "fuse", functools.partial(prior_relief.fuse, fine_sigma=0.0043))
+        mp.setattr(edge, "bounded_edge", functools.partial(edge.bounded_edge, max_slope=10.0, roll=0.0))
+        r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=FaceConfig(width=351, height=421)))
     return r.heights, r.mask
 
 
 def test_a_relief_rolls_over_into_its_ramp_within_the_bound(astronaut_relief):
-    """``roll`` (the pipeline's edge_roll): the cut blurred before it is taken rounds the crease where the relief
+    """``roll`` (the pipeline's default): the cut blurred before it is taken rounds the crease where the relief
     meets its ramp, and on a real relief (the astronaut's bust, fused, at 351x421) keeps the slope bound where the
     relief meets the field, the ramp's foot above the field, and the relief's interior."""
     import cv2
 
-    from basrelief.config import PipelineConfig
-
     fused, mask = astronaut_relief
-    slope = PipelineConfig().edge_slope
-    hard = bounded_edge(fused, mask, slope, smooth=0.0)
+    slope = inspect.signature(bounded_edge).parameters["max_slope"].default  # the pipeline's
+    hard = bounded_edge(fused, mask, slope, smooth=0.0, roll=0.0)
     rolled = bounded_edge(fused, mask, slope, smooth=0.0, roll=12.0)
     assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
     assert _edge_slope(rolled, mask) <= slope * 1.06  # as the dome's: central differences overshoot a little

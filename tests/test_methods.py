@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from basrelief.core import geometry
-from basrelief.config import FaceConfig, ImageMatchConfig, PipelineConfig, RubbingConfig, replace
+from basrelief.config import WIDTH_TO_DEPTH, FaceConfig, PipelineConfig
 from basrelief.core.errors import ConfigError
 from basrelief.relief.pipeline import make_relief
 from basrelief.shape import recover
@@ -60,7 +60,7 @@ def ict_relief():
 
 def test_image_match_of_a_held_out_head_looks_like_the_photo_under_its_design_light(ict_relief):
     r = ict_relief
-    assert r.config.image_match.lights == ((0.0, 0.5, 1.0),)
+    assert r.config.design_lights == ((0.0, 0.5, 1.0),)
     np.testing.assert_allclose(r.lights, [geometry.unit((0, 0.5, 1))])
     assert r.mask.all()  # the whole frame, as the paper's Fig. 13 shows [5]
     assert r.depth == pytest.approx(r.heights.shape[1] / 50.0, rel=1e-4)  # within the width:depth bound
@@ -113,8 +113,7 @@ def test_two_design_lights_each_show_their_own_picture():
     surface = 3 * np.sin(9 * xx) * np.cos(7 * yy) + 2 * np.exp(-((xx - 0.3) ** 2 + (yy - 0.6) ** 2) / 0.02)
     lights = [geometry.unit((-1, 1, 1)), geometry.unit((1, 1, 1))]
     pictures = [geometry.lambert(geometry.height_to_normals(surface), l) for l in lights]
-    h = image_match_relief(pictures, lights, cfg=ImageMatchConfig(lights=tuple(map(tuple, lights)), max_iter=30),
-                           width_to_depth=10).astype(np.float64)
+    h = image_match_relief(pictures, lights, max_iter=30, width_to_depth=10).astype(np.float64)
     mine = [corr(radiance(h, l)[INTERIOR], p[INTERIOR]) for l, p in zip(lights, pictures)]
     crossed = [corr(radiance(h, l)[INTERIOR], p[INTERIOR]) for l, p in zip(lights, pictures[::-1])]
     assert min(mine) >= 0.9 and max(crossed) < min(mine) - 0.2, (mine, crossed)
@@ -130,7 +129,9 @@ def test_image_match_refuses_what_it_cannot_design():
     with pytest.raises(ConfigError, match="NaN"):
         image_match_relief([np.full((20, 20), np.nan)], [(0, 0, 1)])
     with pytest.raises(ConfigError, match="z > 0"):
-        ImageMatchConfig(lights=((0.0, 1.0, 0.0),))
+        PipelineConfig(design_lights=((0.0, 1.0, 0.0),))
+    with pytest.raises(ConfigError, match="iterations"):
+        image_match_relief([img], [(0, 0, 1)], iterations=0)
 
 
 # ------------------------------------------------------------------------------------ rubbing
@@ -150,8 +151,8 @@ def test_a_rubbing_comes_apart_into_its_form_and_its_carving():
     form, carving = synthetic_relief()
     height = form + carving
     rubbing = (height - height.min()) / np.ptp(height)  # ink follows height: a rubbing of the stone
-    cfg = RubbingConfig(base_sigma=0.03, base_range=0.1)
-    layers = rubbing_layers(rubbing, None, cfg)
+    cfg = {"base_sigma": 0.03, "base_range": 0.1}
+    layers = rubbing_layers(rubbing, None, **cfg)
     assert corr(layers.base, form) > 0.99  # the form, its step kept by the edge-preserving filter
     assert abs(corr(layers.base, carving)) < 0.1
     assert corr(layers.detail, carving) > 0.8  # the carving, not the form
@@ -162,7 +163,7 @@ def test_a_rubbing_comes_apart_into_its_form_and_its_carving():
     assert row[edge + 4] - row[edge - 4] > 0.5 * (row[edge + 15] - row[edge - 15])
     # with the detail at the carving's true share of the depth, the restored relief is the relief
     share = np.ptp(carving) / np.ptp(form)
-    relief = rubbing_relief(rubbing, None, replace(cfg, detail_weight=share), width_to_depth=10)
+    relief = rubbing_relief(rubbing, None, **cfg, detail_weight=share, width_to_depth=10)
     assert corr(relief, height) > 0.95
     assert relief.max() == pytest.approx(24.0, rel=1e-4) and relief.min() == 0.0
 
@@ -170,8 +171,8 @@ def test_a_rubbing_comes_apart_into_its_form_and_its_carving():
 def test_a_rubbings_ink_is_on_the_raised_stone():
     form, carving = synthetic_relief((120, 140))
     rubbing = (form + carving - (form + carving).min()) / np.ptp(form + carving)
-    bright = rubbing_relief(rubbing, None, RubbingConfig(raised="bright"))
-    dark = rubbing_relief(1.0 - rubbing, None, RubbingConfig(raised="dark"))
+    bright = rubbing_relief(rubbing, None, raised="bright")
+    dark = rubbing_relief(1.0 - rubbing, None, raised="dark")
     np.testing.assert_allclose(bright, dark, atol=1e-4)
 
 
@@ -179,9 +180,9 @@ def test_rubbing_refuses_a_bad_image_and_takes_one():
     with pytest.raises(ConfigError, match="NaN"):
         rubbing_relief(np.full((10, 10), np.inf))
     with pytest.raises(ConfigError, match="one image"):
-        recover([np.zeros((8, 8))] * 2, [], None, "rubbing")
+        recover([np.zeros((8, 8))] * 2, [], None, "rubbing", width_to_depth=WIDTH_TO_DEPTH)
     with pytest.raises(ConfigError, match="raised"):
-        RubbingConfig(raised="up")
+        rubbing_relief(np.zeros((8, 8)), raised="up")
 
 
 # ------------------------------------------------------------------------------------ the doors
@@ -198,7 +199,7 @@ def test_both_methods_are_in_the_one_table_and_every_door():
     assert {m["name"] for m in table["methods"]} >= {"image-match", "rubbing"}
     assert any(o["name"] == "design_light" for o in table["options"])
     run = run_config({"method": "image-match", "design_light": "0,0.5,1; -1,1,1"})
-    assert len(run.pipeline.image_match.lights) == 2
+    assert len(run.pipeline.design_lights) == 2
     for bad, needle in (("0,0,-1", "behind"), ("1,2", "three numbers"), ("sideways", "X,Y,Z")):
         with pytest.raises(ConfigError, match=needle):
             run_config({"design_light": bad})
@@ -215,7 +216,7 @@ def test_make_image_match_records_its_design_lights(tmp_path, capsys):
     want = [list(geometry.unit(v).round(6)) for v in ((-1, 1, 1), (1, 1, 1))]
     assert rep["method"] == "image-match"
     np.testing.assert_allclose(rep["design_lights"], want, atol=1e-6)
-    np.testing.assert_allclose(rep["config"]["pipeline"]["image_match"]["lights"], want, atol=1e-6)
+    np.testing.assert_allclose(rep["config"]["pipeline"]["design_lights"], want, atol=1e-6)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from basrelief.config import PSConfig
+from basrelief.config import WIDTH_TO_DEPTH
 from basrelief.core.errors import ConfigError
 from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, unit
 from basrelief.shape import enhance_gradients, enhance_normals, photometric_stereo, ps_least_squares, ps_orthogonal, ps_relief, recover
@@ -68,7 +68,7 @@ def test_enhancement_boosts_detail_only(face):
 def test_ps_relief_recovers_the_face(face):
     h, m, n = face
     imgs = [lambert(n, l) for l in ps_lights()]
-    plain = ps_relief(imgs, ps_lights(), m, PSConfig(enhance=0.0))
+    plain = ps_relief(imgs, ps_lights(), m, enhance=0.0)
     assert float(np.corrcoef(plain[m], h[m])[0, 1]) > 0.9999  # measured 0.99998
     enh = ps_relief(imgs, ps_lights(), m)
     assert float(np.corrcoef(enh[m], h[m])[0, 1]) > 0.99  # measured 0.998 at 240x200: a mild boost
@@ -76,7 +76,7 @@ def test_ps_relief_recovers_the_face(face):
     lap = lambda a: np.abs(np.diff(a, 2, axis=0))[m[1:-1]].mean()
     assert lap(enh) > 1.2 * lap(plain)  # measured ratio 1.36
     assert np.isclose(enh[m].max(), W / 50) and enh[m].min() == 0
-    assert np.allclose(recover(imgs, ps_lights(), m, "ps"), enh)
+    assert np.allclose(recover(imgs, ps_lights(), m, "ps", width_to_depth=WIDTH_TO_DEPTH), enh)
 
 
 def test_refusals(face):
@@ -88,5 +88,5 @@ def test_refusals(face):
         ps_least_squares(imgs, [(1, 0, 1), (2, 0, 2), (0, 1, 1)])  # dependent lights
     with pytest.raises(ConfigError):
         ps_least_squares([imgs[0], imgs[1], imgs[2][:10]], ps_lights())
-    with pytest.raises(ConfigError):
-        PSConfig(enhance=-1)
+    with pytest.raises(ConfigError, match="enhance"):
+        ps_relief(imgs, ps_lights(), m, enhance=-1)

@@ -3,6 +3,8 @@ template head grown out of a dome of it, edges a die can strike, and any subject
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from basrelief.face.align import transform_points
 from basrelief.core.imageio import read_image
 from basrelief.relief.pipeline import make_relief
 from basrelief.prior.portrait import poisson_from_gradients, portrait_depth
+from basrelief.shape.edge import bounded_edge
 from conftest import ASTRONAUT, CHELSEA
 
 SMALL = FaceConfig(width=351, height=421)  # the default region (bust) at half the paper's frame
@@ -77,7 +80,8 @@ def test_the_bust_holds_hair_and_collar_and_meets_the_field_without_a_cliff(astr
     # Edges a die can strike: the slope where the relief meets the field is bounded.
     gy, gx = np.gradient(r.heights.astype(np.float64))
     edge = r.mask & ~np.roll(r.mask, 2, 0) | r.mask & ~np.roll(r.mask, -2, 0)
-    assert np.hypot(gx, gy)[edge].max() <= r.config.edge_slope * 1.1
+    bound = inspect.signature(bounded_edge).parameters["max_slope"].default  # the pipeline's
+    assert np.hypot(gx, gy)[edge].max() <= bound * 1.1
     assert np.all(r.heights[~r.mask] == 0)
 
 

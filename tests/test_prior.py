@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+from basrelief.config import FaceConfig, PipelineConfig
 from basrelief.core.errors import ConfigError
-from basrelief.prior.relief import frequency_split, fuse, masked_lowpass
+from basrelief.prior.relief import frequency_split, fuse, masked_lowpass, prior_relief
+from basrelief.variants import SHAPE_METHODS
 
 
 def _disc(h=160, w=140, r=62):
@@ -58,8 +59,8 @@ def test_frequency_split_takes_the_finest_band_from_the_prior():
 
     assert error(1.0) < 0.07  # of 0.3 px and 0.4 px bands, whose wrong versions differ from them by ~0.4
     assert error(1.0) < 0.3 * error(0.0)  # without the split the recovery's blur stands in for the eyelids
-    with pytest.raises(ConfigError):
-        PriorConfig(fine_sigma=0.02)  # not below sigma
+    with pytest.raises(ConfigError, match="fine_sigma"):
+        fuse(recovered, prior, mask, fine_sigma=0.02)  # not below sigma
 
 
 def test_frequency_split_fills_holes_of_the_prior():
@@ -72,19 +73,22 @@ def test_frequency_split_fills_holes_of_the_prior():
     assert np.all(np.isfinite(fused)) and np.abs(fused[hole] - prior[hole]).max() < 0.15
 
 
-def test_prior_config_is_checked():
-    with pytest.raises(ConfigError):
-        PriorConfig(source="nose")
-    with pytest.raises(ConfigError):
-        PriorConfig(sigma=0)
-    with pytest.raises(ConfigError):
-        PriorConfig(detail_gain=-1)
-    assert PipelineConfig(method="fused").prior == PriorConfig()
+def test_the_prior_s_settings_are_checked():
+    mask, _, cc = _disc()
+    h = 0.01 * cc * mask
+    with pytest.raises(ConfigError, match="source"):
+        prior_relief(np.zeros((468, 3)), mask, source="nose")
+    with pytest.raises(ConfigError, match="sigma"):
+        fuse(h, h, mask, sigma=0)
+    with pytest.raises(ConfigError, match="detail_gain"):
+        fuse(h, h, mask, detail_gain=-1)
+    fused = SHAPE_METHODS["fused"]  # its preset: the fitted head refined by the photo's shading, SFS for the detail
+    assert fused.prior and fused.prior_params["shading"] and fused.recovery_params["integration_tol"] == 1e-2
 
 
 def test_fuse_scales_to_the_exact_ratio():
     mask, rr, cc = _disc()
-    fused, _ = fuse(0.01 * cc * mask, 0.03 * rr * mask, mask, PriorConfig(sigma=0.05), width_to_depth=40.0)
+    fused, _ = fuse(0.01 * cc * mask, 0.03 * rr * mask, mask, sigma=0.05, width_to_depth=40.0)
     assert fused[mask].min() == 0 and fused[mask].max() == pytest.approx(140 / 40.0, rel=1e-6)
 
 

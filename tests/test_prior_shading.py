@@ -3,6 +3,7 @@ Lambertian images, and on a render of a held-out ICT face, a prior measurably cl
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import replace
 
 import cv2
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from basrelief.core import geometry
-from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+from basrelief.config import FaceConfig, PipelineConfig
 from basrelief.core.errors import ConfigError
 from basrelief.face.align import transform_points
 from basrelief.face.mask import face_mask, painted_regions
@@ -19,10 +20,14 @@ from basrelief.relief.pipeline import make_relief
 from basrelief.prior.shading import cast_shadow, estimate_light, shading_refined_depth, shading_target
 from basrelief.relight.bootstrap import smooth_random_albedo
 from basrelief.heads.models import ict_face
+from basrelief.variants import SHAPE_METHODS
 from support.groundtruth import (curvature_agreement, detail_correlation, heights_in_frame,
                                             mask_in_frame, render_photo)
 
 FRAME = (701, 841)
+# The refinement's parameters as the pipeline runs it (its defaults), which its helpers are given.
+REFINEMENT = {name: p.default for name, p in inspect.signature(shading_refined_depth).parameters.items()
+              if p.kind is p.KEYWORD_ONLY}
 
 
 def _dome(h=200, w=180, r=85.0):
@@ -40,7 +45,7 @@ def test_the_light_gain_and_ambient_of_a_lambertian_image_come_back():
     light = geometry.unit((0.3, 0.2, 1.0))
     photo = 0.6 * np.clip(normals @ light.astype(np.float32), 0, 1) + 0.25
     inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    got, gain, offset = estimate_light(photo, normals, inner)
+    got, gain, offset = estimate_light(photo, normals, inner, REFINEMENT["lit"])
     assert np.degrees(np.arccos(np.clip(got @ light, -1, 1))) < 1.0
     assert gain == pytest.approx(0.6, abs=0.02) and offset == pytest.approx(0.25, abs=0.02)
 
@@ -48,8 +53,9 @@ def test_the_light_gain_and_ambient_of_a_lambertian_image_come_back():
 def test_no_light_in_front_of_the_face_is_no_estimate():
     z, mask = _dome()
     normals = geometry.height_to_normals(z)
-    assert estimate_light(np.zeros(z.shape, np.float32), normals, mask) is None  # black: nothing lit
-    assert estimate_light(1.0 - normals[..., 2], normals, mask) is None  # brightest where the face turns away
+    lit = REFINEMENT["lit"]
+    assert estimate_light(np.zeros(z.shape, np.float32), normals, mask, lit) is None  # black: nothing lit
+    assert estimate_light(1.0 - normals[..., 2], normals, mask, lit) is None  # brightest where the face turns away
 
 
 def test_the_target_is_the_shading_under_a_slowly_changing_albedo():
@@ -61,7 +67,7 @@ def test_the_target_is_the_shading_under_a_slowly_changing_albedo():
     albedo = 0.7 + 0.07 * np.sin(2 * np.pi * cc / 150.0) * np.cos(2 * np.pi * rr / 170.0)  # slow, 10 %, like skin tone
     photo = (albedo * (shading + 0.3)).astype(np.float32)  # the ambient light is lit by the albedo too
     inner = cv2.erode(mask.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
-    target = shading_target(photo, shading, inner.astype(np.float32), 8.0, 0.7, 0.21)
+    target = shading_target(photo, shading, inner.astype(np.float32), 8.0, 0.7, 0.21, REFINEMENT["gain_ridge"])
     err = np.abs(target - shading)[inner].mean()
     assert err < 0.01  # measured 0.005
     assert np.abs(photo - shading)[inner].mean() > 4 * err  # the photo as it is: 0.045
@@ -85,7 +91,12 @@ def held_out_face():
     tone = smooth_random_albedo(truth.mask.shape, np.random.default_rng(5006 + 7919), mean=1.0, spread=0.12)
     photo = np.clip(truth.photo * np.where(truth.mask, tone, 1.0)[..., None], 0, 1).astype(np.float32)
     base = PipelineConfig(face=FaceConfig(width=FRAME[0], height=FRAME[1], region="bust"))
-    runs = {on: make_relief(photo, replace(base, prior=replace(PriorConfig(), shading=on))) for on in (True, False)}
+    runs = {}
+    for on in (True, False):  # the fused method's preset, with and without the shading step
+        with pytest.MonkeyPatch.context() as mp:
+            fused = SHAPE_METHODS["fused"]
+            mp.setitem(SHAPE_METHODS, "fused", replace(fused, prior_params={**fused.prior_params, "shading": on}))
+            runs[on] = make_relief(photo, base)
     run = runs[True]
     t_mask = mask_in_frame(truth.mask, run.affine, FRAME)
     t_depth = heights_in_frame(truth.depth, run.affine, FRAME)
@@ -129,7 +140,7 @@ def test_a_cast_shadow_is_found_and_lit_skin_is_not():
     shading = np.clip(normals @ light.astype(np.float32), 0, 1)
     photo = 0.7 * shading + 0.25
     photo[40:70] = 0.25  # a band the direct light does not reach: a cap's peak above it
-    dark = cast_shadow(photo, shading, 0.7, 0.25, margin=0)
+    dark = cast_shadow(photo, shading, 0.7, 0.25, REFINEMENT["shadow"], 0)
     lit = mask & (shading > 0.2)
     assert dark[40:70][lit[40:70]].all()
     outside = lit.copy()

@@ -12,7 +12,6 @@ from scipy import ndimage
 
 from basrelief.core import geometry
 from basrelief.compress import compress
-from basrelief.config import CompressConfig
 from basrelief.core.errors import BasReliefError, ConfigError
 from basrelief.render.shade import render_relief
 from basrelief.shape.integrate import integrate_gradients
@@ -137,7 +136,7 @@ def test_compress_holds_the_ratio_exactly(h, w, seed, method, ratio, amplitude, 
     mask = random_mask(h, w, seed, 0.8) if masked else None
     m = np.ones((h, w), bool) if mask is None else mask
     assume(np.ptp(depth[m]) > 1e-3)
-    out = compress(depth, mask, CompressConfig(method=method), width_to_depth=ratio)
+    out = compress(depth, mask, method=method, width_to_depth=ratio)
     assert out.shape == (h, w) and np.all(np.isfinite(out))
     assert np.all(out[~m] == 0)
     assert out[m].min() == 0
@@ -149,7 +148,7 @@ def test_compress_holds_the_ratio_exactly(h, w, seed, method, ratio, amplitude, 
        method=st.sampled_from(["ahe", "gradient"]))
 def test_compress_of_any_field_is_finite_and_never_deeper_than_asked(h, w, seed, kind, scale, method):
     depth = field(kind, h, w, seed, scale)
-    out = compress(depth, None, CompressConfig(method=method), width_to_depth=50.0)
+    out = compress(depth, None, method=method, width_to_depth=50.0)
     assert np.all(np.isfinite(out))
     span = float(out.max() - out.min())
     assert span == 0 or np.isclose(span, w / 50.0, rtol=1e-5)

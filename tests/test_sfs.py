@@ -7,7 +7,7 @@ import pytest
 
 from basrelief.core import imageio
 from basrelief.cli import main
-from basrelief.config import SFSConfig
+from basrelief.config import WIDTH_TO_DEPTH
 from basrelief.core.errors import ConfigError
 from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, sfs_lights, unit
 from basrelief.shape import recover, sfs_average, sfs_normals, sfs_relief
@@ -57,7 +57,7 @@ def test_average_of_the_two_lights_recovers_the_face(face):
     r = lambda fy, fx: avg[int(fy * H), int(fx * W)]
     assert r(0.40, 0.34) < r(0.32, 0.34) and r(0.40, 0.66) < r(0.32, 0.66)
     assert r(0.52, 0.50) > r(0.52, 0.40)
-    assert np.allclose(recover(imgs, sfs_lights(), m, "sfs"), avg)
+    assert np.allclose(recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH), avg)
 
 
 def test_sphere_cap_is_convex_and_recovered():
@@ -85,9 +85,11 @@ def test_refusals():
     with pytest.raises(ConfigError):
         sfs_average([img], sfs_lights(), None)
     with pytest.raises(ConfigError):
-        SFSConfig(albedo=0)
+        sfs_normals(img, (1, 1, 1), None, albedo=0)
     with pytest.raises(ConfigError):
-        recover([img], [(0, 0, 1)], None, "magic")
+        recover([img], [(0, 0, 1)], None, "magic", width_to_depth=WIDTH_TO_DEPTH)
+    with pytest.raises(TypeError, match="albedos"):
+        sfs_relief(img, (1, 1, 1), None, albedos=1.0)  # a parameter sfs_average does not have
 
 
 def test_cli_sfs_and_ps(tmp_path, face):
@@ -158,7 +160,7 @@ def test_the_refinement_at_a_reduced_resolution_keeps_its_accuracy(held_out):
     h, m, prior, _ = held_out
     l = unit((1.0, 1.0, 1.0))
     img = exact_images(h, [l])[0]
-    ns = sfs_normals(img, l, m, SFSConfig(refine_side=100), init=prior)
+    ns = sfs_normals(img, l, m, refine_side=100, init=prior)
     err = median_normal_error(ns, h, m)
     assert err <= 3.0  # measured 1.56 degrees (full resolution 1.38, prior alone 4.05)
     assert err < 0.6 * median_normal_error(height_to_normals(prior), h, m)
@@ -177,7 +179,7 @@ def test_two_lights_from_a_prior_unknown_in_places_make_one_surface_better_than_
     h, prior = exaggerate(h10, m, 50.0), np.where(known, exaggerate(prior10, known, 50.0), np.nan)
     assert (m & ~known).any()  # the case in point
     imgs = exact_images(h, sfs_lights())
-    rel = recover(imgs, sfs_lights(), m, "sfs", init=prior)
+    rel = recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH, init=prior)
     assert np.array_equal(rel, sfs_average(imgs, sfs_lights(), m, init=prior))
     assert np.isfinite(rel).all() and rel[m].min() >= 0 and rel[m].max() <= W / 50 + 1e-4
     inner = interior(m)
@@ -187,23 +189,19 @@ def test_two_lights_from_a_prior_unknown_in_places_make_one_surface_better_than_
     err = lambda r: median_normal_error(height_to_normals(exaggerate(r, m, 10.0)), h10, m)
     assert err(rel) < 1.0  # measured 0.48 degrees
     assert err(rel) < 0.8 * err(sfs_average(imgs, sfs_lights(), m))  # measured 0.85
-    assert err(rel) < 0.8 * err(sfs_average(imgs, sfs_lights(), m, SFSConfig(refine_joint=False), init=prior))  # 1.31
+    assert err(rel) < 0.8 * err(sfs_average(imgs, sfs_lights(), m, refine_joint=False, init=prior))  # 1.31
     # PS ignores the start: three lights fix the normals.
     ps_imgs = exact_images(h, [(1, 1, 1), (-1, 1, 1), (0, -1, 1)])
     lights = [(1, 1, 1), (-1, 1, 1), (0, -1, 1)]
-    assert np.array_equal(recover(ps_imgs, lights, m, "ps", init=prior), ps_relief(ps_imgs, lights, m))
+    assert np.array_equal(recover(ps_imgs, lights, m, "ps", width_to_depth=WIDTH_TO_DEPTH, init=prior),
+                          ps_relief(ps_imgs, lights, m))
 
 
 def test_refine_settings_are_checked():
-    with pytest.raises(ConfigError):
-        SFSConfig(refine_prior=0)
-    with pytest.raises(ConfigError):
-        SFSConfig(refine_iterations=-1)
-    with pytest.raises(ConfigError):
-        SFSConfig(refine_side=4)
-    with pytest.raises(ConfigError):
-        SFSConfig(refine_joint=1)
     img = np.full((30, 30), 0.5, np.float32)
+    for bad in ({"refine_prior": 0}, {"refine_iterations": -1}, {"refine_side": 4}, {"refine_joint": 1}):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            sfs_average([img], [(0, 0, 1)], None, init=np.zeros((30, 30)), **bad)
     with pytest.raises(ConfigError):
         sfs_normals(img, (0, 0, 1), None, init=np.full((30, 30), np.nan))  # no prior anywhere
     with pytest.raises(ConfigError):

@@ -18,7 +18,7 @@ import math
 from typing import Any, Callable, Mapping
 
 from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, MAX_PIXELS, WIDTH_TO_DEPTH,
-                     DesignConfig, ExportConfig, FaceConfig, ImageMatchConfig, LoadConfig, PipelineConfig, to_dict)
+                     DesignConfig, ExportConfig, FaceConfig, LoadConfig, PipelineConfig, to_dict)
 from .core.errors import ConfigError
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
 
@@ -323,7 +323,7 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
                               alignment=v["alignment"], face_index=face_index(v["face"]), require_face=v["require_face"],
                               load=LoadConfig(max_pixels=max_pixels),
                               face=FaceConfig(width=width, height=height, region=v["region"]),
-                              image_match=ImageMatchConfig(lights=design_lights(v["design_light"])))
+                              design_lights=design_lights(v["design_light"]))
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     sizes = {k: val for k, val in v.items() if k in export_fields}
     sizes.update(_sized(v))

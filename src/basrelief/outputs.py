@@ -114,8 +114,8 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
     if "prior" in im and "detail" in im:  # a method with a face prior: its two halves beside the result
         if picture is None:
             picture = render_relief(small, small_mask, light=geometry.RENDER_LIGHT, background=PAPER)
-        head = "fitted head" if relief.config.prior.source == "fitted" else f"{relief.config.prior.source} head"
-        if relief.config.prior.photo_refined and len(relief.landmarks):
+        head = "fitted head"
+        if method.prior_params.get("shading") and len(relief.landmarks):
             head = "photo-refined head"  # the fitted head refined by the photo's own shading (prior/shading.py)
         prior_name = f"prior ({head})" if relief.config.face.region == "face" else f"prior ({head} on a dome)"
         panels.append((prior_name, render_relief(*shown(im["prior"]), light=geometry.RENDER_LIGHT)))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from basrelief.core import geometry
-from basrelief.config import WIDTH_TO_DEPTH, CompressConfig
+from basrelief.config import WIDTH_TO_DEPTH
 from basrelief.heads.photo import render_head_photo
 
 
@@ -33,7 +33,7 @@ def render_photo(mesh, *, width_to_depth: float = WIDTH_TO_DEPTH, **how) -> Trut
     from basrelief.compress import compress
 
     photo, maps = render_head_photo(mesh, **how)
-    relief = compress(maps.depth, maps.mask, CompressConfig(), width_to_depth=width_to_depth)
+    relief = compress(maps.depth, maps.mask, width_to_depth=width_to_depth)
     depth = np.where(maps.mask, maps.depth, 0.0).astype(np.float32)
     return TruthPhoto(photo, relief, maps.mask, depth)
 

@@ -13,15 +13,16 @@ colour picture (a photo, not a depth map: its channels are mixed as luma) are ta
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
 
 from ..compress import compress
-from ..config import WIDTH_TO_DEPTH, CompressConfig, PipelineConfig, to_dict
+from ..config import WIDTH_TO_DEPTH, PipelineConfig, to_dict
 from ..core.errors import InputError
 from ..core.files import atomic_dir, write_json
-from ..core.geometry import LUMA
+from ..core.geometry import LUMA, RENDER_LIGHT
 from ..core.imageio import height_format, read_height
 from ..outputs import report, write_height_files
 from .common import add_mesh_outputs, check_output, mesh_config, positive_float, progress, read_mask, vector, write_mesh
@@ -29,24 +30,29 @@ from . import COMMANDS
 
 NAME = "from-depth"
 HELP = COMMANDS[NAME].help
+# The compression's parameters with their defaults (compress's keywords).
+COMPRESSION = {name: p.default for name, p in inspect.signature(compress).parameters.items()
+               if p.kind is p.KEYWORD_ONLY and name != "width_to_depth"}
 
 
 def add_arguments(p) -> None:
-    d = CompressConfig()
+    d = COMPRESSION
     p.add_argument("depth", metavar="DEPTH", help="depth map: float TIFF, or 16-bit PNG (with its .json scale if any)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--method", choices=("ahe", "gradient"), default=d.method, help=f"compression (default {d.method})")
+    p.add_argument("--method", choices=("ahe", "gradient"), default=d["method"],
+                   help=f"compression (default {d['method']})")
     p.add_argument("--ratio", type=positive_float, default=WIDTH_TO_DEPTH, metavar="R",
                    help="image width : relief depth, for the height field and the mesh (default 50, the paper's)")
     p.add_argument("--mask", metavar="MASK.png", help="foreground picture, white = foreground (default: depth above its minimum)")
     p.add_argument("--depth-scale", type=positive_float, default=1.0, metavar="FACTOR",
                    help="pixels per depth unit, so jumps can be told from slopes (default 1: the file is in pixels)")
     p.add_argument("--invert", action="store_true", help="the file stores distance (larger = farther)")
-    p.add_argument("--clip", type=float, default=d.clip, metavar="LIMIT", help=f"AHE clip limit, >= 1 (default {d.clip})")
-    p.add_argument("--mix", type=float, default=d.mix, metavar="WEIGHT",
-                   help=f"AHE weight of the equalised heights, 0..1 (default {d.mix})")
-    p.add_argument("--light", type=vector, default=(0.0, 0.5, 1.0), metavar="X,Y,Z",
-                   help="light for render.png (default 0,0.5,1)")
+    p.add_argument("--clip", type=float, default=d["clip"], metavar="LIMIT",
+                   help=f"AHE clip limit, >= 1 (default {d['clip']})")
+    p.add_argument("--mix", type=float, default=d["mix"], metavar="WEIGHT",
+                   help=f"AHE weight of the equalised heights, 0..1 (default {d['mix']})")
+    p.add_argument("--light", type=vector, default=RENDER_LIGHT, metavar="X,Y,Z",
+                   help=f"light for render.png (default {','.join(f'{v:g}' for v in RENDER_LIGHT)})")
     p.add_argument("--material", choices=("plain", "gold", "silver", "bronze"), default="plain",
                    help="material of render.png (default plain grey)")
     add_mesh_outputs(p)
@@ -96,11 +102,11 @@ def run(args) -> int:
         warnings.append(f"the foreground's depth spans only {span:.3g} units; if they are not pixels, "
                         "pass --depth-scale so that jumps are told from slopes")
     times["read"] = time.perf_counter() - t0
-    cfg = CompressConfig(method=args.method, clip=args.clip, mix=args.mix)
+    chosen = {"method": args.method, "clip": args.clip, "mix": args.mix}
     PipelineConfig(width_to_depth=args.ratio)  # validates the ratio before any work
-    progress(args, f"compressing {depth.shape[1]}x{depth.shape[0]} by {cfg.method}")
+    progress(args, f"compressing {depth.shape[1]}x{depth.shape[0]} by {args.method}")
     t = time.perf_counter()
-    relief = compress(depth, mask, cfg, width_to_depth=args.ratio)
+    relief = compress(depth, mask, **chosen, width_to_depth=args.ratio)
     times["compress"] = time.perf_counter() - t
     t = time.perf_counter()
     picture = _render(relief, mask, args.light, args.material)
@@ -114,9 +120,10 @@ def run(args) -> int:
         if mesh is not None:
             times["mesh"] = time.perf_counter() - t
         write_json(out / "report.json", report(
-            command=NAME, source=str(args.depth), heights=relief, mask=mask, method=cfg.method, lights=[args.light],
+            command=NAME, source=str(args.depth), heights=relief, mask=mask, method=args.method, lights=[args.light],
             width_to_depth=args.ratio, timings=times, warnings=warnings,
-            config={"compress": to_dict(cfg), "depth_scale": args.depth_scale, "invert": bool(args.invert),
+            config={"compress": {**COMPRESSION, **chosen}, "depth_scale": args.depth_scale,
+                    "invert": bool(args.invert),
                     "render": {"light": list(args.light), "material": args.material},
                     "export": None if export is None else to_dict(export)},
             scale=scale, extra={"mask": str(args.mask) if args.mask else "depth above its minimum",

@@ -18,11 +18,12 @@ render.png, relief.stl (the mesh options of ``make``, or ``--no-mesh``) and repo
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
 
-from ..config import WIDTH_TO_DEPTH, PipelineConfig, PSConfig, SFSConfig, to_dict
+from ..config import WIDTH_TO_DEPTH, PipelineConfig, to_dict
 from ..core.errors import ConfigError, InputError
 from ..core.geometry import RENDER_LIGHT, unit
 from ..core.files import atomic_dir, write_json
@@ -199,6 +200,14 @@ def _solver(args) -> str:
     return "photometric stereo, eq. 2 (orthonormal lights)" if is_orthonormal(ls) else "photometric stereo, least squares"
 
 
+def _parameters(method: str) -> dict:
+    """The recovery's parameters as it runs them, its own defaults (for report.json)."""
+    from ..shape import RECOVERIES
+
+    return {name: p.default for name, p in inspect.signature(RECOVERIES[method]).parameters.items()
+            if p.kind is p.KEYWORD_ONLY and name not in ("width_to_depth", "init")}
+
+
 def run(args) -> int:
     from ..shape import recover
 
@@ -211,7 +220,6 @@ def run(args) -> int:
     images, mask = _read_inputs(args)
     if args.method == "ps" and len(images) < 3:
         raise ConfigError(f"photometric stereo needs at least 3 images with their lights, got {len(images)}")
-    cfg = SFSConfig() if args.method == "sfs" else PSConfig()
     found = "given"
     if mask is None:
         mask = object_mask(images)
@@ -223,7 +231,7 @@ def run(args) -> int:
     progress(args, f"recovering a {w}x{h} relief by {args.method} from {len(images)} image(s)")
     t = time.perf_counter()
     start = dome_start(mask, (h, w), args.ratio) if args.method == "sfs" and args.start == "dome" else None
-    relief = recover(images, args.light, mask, args.method, cfg, width_to_depth=args.ratio, init=start)
+    relief = recover(images, args.light, mask, args.method, width_to_depth=args.ratio, init=start)
     times["shape"] = time.perf_counter() - t
     t = time.perf_counter()
     picture = _render(relief, mask)
@@ -240,7 +248,8 @@ def run(args) -> int:
         write_json(out / "report.json", report(
             command=NAME, source=[str(p) for p in args.images], heights=relief, mask=mask, method=args.method,
             lights=lights, width_to_depth=args.ratio, timings=times, warnings=warnings,
-            config={args.method: to_dict(cfg), "export": None if export is None else to_dict(export)}, scale=scale,
+            config={args.method: _parameters(args.method), "export": None if export is None else to_dict(export)},
+            scale=scale,
             extra={"solver": _solver(args), "mesh": mesh,
                    "mask": str(args.mask) if args.mask else ("found in the images" if found else None),
                    "start": args.start if args.method == "sfs" else None,

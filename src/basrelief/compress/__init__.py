@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import WIDTH_TO_DEPTH, CompressConfig
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..shape.scale import scale_to_ratio
 from .ahe import adaptive_equalize
@@ -50,26 +50,55 @@ def linear_shape(depth: np.ndarray, mask: np.ndarray, gradient_threshold: float 
     return gradient_compress(depth, mask, threshold=gradient_threshold, beta=1.0)
 
 
-def compress(depth: np.ndarray, mask: np.ndarray | None = None, cfg: CompressConfig = CompressConfig(),
-             width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:
-    """Compress a depth map into a bas-relief by ``cfg.method``, scaled to ``W / width_to_depth``.
+def compress(depth: np.ndarray, mask: np.ndarray | None = None, *, method: str = "ahe", bins: int = 64,
+             windows: tuple[int, ...] = (16, 32, 64, 128), clip: float = 4.0, gradient_threshold: float = 5.0,
+             mix: float = 0.5, attenuation_alpha: float = 0.1, attenuation_beta: float = 0.9, detail_boost: float = 0.0,
+             detail_sigma: float = 4.0, width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:
+    """Compress a depth map into a bas-relief by ``method``, scaled to ``W / width_to_depth``.
 
-    For ``"ahe"`` the equalised heights (in [0, 1]) are blended by ``cfg.mix`` (1 = equalised only)
+    For ``"ahe"`` the equalised heights (in [0, 1]) are blended by ``mix`` (1 = equalised only)
     with :func:`linear_shape` of the depth normalised to [0, 1]; the blend is then linearly scaled
     (paper: width:depth 50:1).
+
+    Parameters
+    ----------
+    method : "ahe" (Sun et al. 2009, the paper's: :func:`~.ahe.adaptive_equalize`) or "gradient"
+        (:func:`~.gradient.gradient_compress`).
+    bins : AHE histogram bins over the foreground's height range (the mapping is linear inside a bin).
+    windows : AHE window sizes in pixels, averaged (multi-window).
+    clip : AHE clip limit: the largest local mapping slope as a multiple of the linear one (1 = linear).
+    gradient_threshold : gradients steeper than this (pixel units) are silhouette jumps.
+    mix : AHE: weight of the equalised heights against the linearly scaled heights.
+    attenuation_alpha, attenuation_beta : gradient method: the Fattal-style attenuation's strength and exponent.
+    detail_boost : gradient method: unsharp-mask gain on the slopes' detail finer than ``detail_sigma`` pixels
+        (0 = off).
     """
+    _check(method, bins, windows, clip, gradient_threshold, mix, attenuation_alpha, attenuation_beta, detail_boost,
+           detail_sigma)
     depth, mask = _checked(depth, mask)
-    if cfg.method == "ahe":
-        eq = adaptive_equalize(depth, mask, windows=cfg.windows, bins=cfg.bins, clip=cfg.clip,
-                               gradient_threshold=cfg.gradient_threshold)
-        if cfg.mix < 1.0:
-            eq = cfg.mix * eq + (1.0 - cfg.mix) * _unit_range(linear_shape(depth, mask, cfg.gradient_threshold), mask)
+    if method == "ahe":
+        eq = adaptive_equalize(depth, mask, windows=windows, bins=bins, clip=clip,
+                               gradient_threshold=gradient_threshold)
+        if mix < 1.0:
+            eq = mix * eq + (1.0 - mix) * _unit_range(linear_shape(depth, mask, gradient_threshold), mask)
         return scale_to_ratio(eq, mask, width_to_depth)
-    if cfg.method == "gradient":
-        h = gradient_compress(depth, mask, threshold=cfg.gradient_threshold, alpha=cfg.attenuation_alpha,
-                              beta=cfg.attenuation_beta, boost=cfg.detail_boost, sigma=cfg.detail_sigma)
-        return scale_to_ratio(h, mask, width_to_depth)
-    raise ConfigError(f"compression method must be 'ahe' or 'gradient', got {cfg.method!r}")
+    h = gradient_compress(depth, mask, threshold=gradient_threshold, alpha=attenuation_alpha, beta=attenuation_beta,
+                          boost=detail_boost, sigma=detail_sigma)
+    return scale_to_ratio(h, mask, width_to_depth)
+
+
+def _check(method, bins, windows, clip, gradient_threshold, mix, alpha, beta, boost, sigma) -> None:
+    if method not in ("ahe", "gradient"):
+        raise ConfigError(f"compression method must be 'ahe' or 'gradient', got {method!r}")
+    if not (bins > 0 and len(windows) > 0 and all(w >= 2 for w in windows)):
+        raise ConfigError(f"bins must be positive and windows sizes >= 2, got {bins} and {windows}")
+    if not clip >= 1:
+        raise ConfigError(f"clip must be >= 1 (1 = linear scaling), got {clip}")
+    if not (gradient_threshold > 0 and 0 <= mix <= 1):
+        raise ConfigError(f"gradient_threshold must be positive and mix in [0, 1], got {gradient_threshold} and {mix}")
+    if not (alpha > 0 and 0 < beta <= 1 and boost >= 0 and sigma > 0):
+        raise ConfigError(f"attenuation_alpha must be positive, attenuation_beta in (0, 1], detail_boost >= 0 and "
+                          f"detail_sigma positive, got {alpha}, {beta}, {boost} and {sigma}")
 
 
 def synthetic_head(height: int = 841, width: int = 701) -> tuple[np.ndarray, np.ndarray, dict]:

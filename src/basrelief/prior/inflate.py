@@ -90,4 +90,4 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     if top <= 0:  # a silhouette thinner than a solve pixel: only the ramp is left
         dome = np.where(m, 1.0, 0.0).astype(np.float32)
         top = 1.0
-    return bounded_edge(dome * np.float32(height / top), m, edge_slope, smooth=smooth)
+    return bounded_edge(dome * np.float32(height / top), m, edge_slope, smooth=smooth, roll=0.0)

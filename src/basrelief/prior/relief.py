@@ -21,11 +21,12 @@ All heights are pixel units, larger = nearer the viewer, 0 off the mask.
 from __future__ import annotations
 
 import functools
+import inspect
 
 import cv2
 import numpy as np
 
-from ..config import WIDTH_TO_DEPTH, CompressConfig, PriorConfig
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..shape.scale import scale_to_ratio
 
@@ -98,7 +99,7 @@ def _template_relief(size: tuple[int, int], region: str | None = None) -> tuple[
     from ..config import FaceConfig
 
     maps, points = template_maps(tuple(size), face=FaceConfig() if region is None else FaceConfig(region=region))
-    relief = compress(maps.depth, maps.mask, CompressConfig())
+    relief = compress(maps.depth, maps.mask)
     relief.setflags(write=False)
     return relief, maps.mask, points
 
@@ -143,7 +144,7 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
 
     The compression runs at ``scale`` of the frame's resolution (depth and AHE windows scaled with it, so every
     slope and window covers what it does at full size) and is brought back up. The fused relief keeps the prior's
-    low-pass (``PriorConfig.sigma``, 7 px at 701 px), which a coarse field holds whole (a Gaussian of 7 px passes
+    low-pass (:func:`fuse`'s ``sigma``, 7 px at 701 px), which a coarse field holds whole (a Gaussian of 7 px passes
     3e-10 at the Nyquist frequency of a 0.3 grid), and its band finer than 3 px, which the coarse field holds
     better than a full-resolution one: there the AHE's bins stand as kinks (tuning faces 6101-6103, fused detail 0.598 at
     scale 1, 0.633 at 0.5, 0.643 at 0.3; bench/README.md).
@@ -157,15 +158,16 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     h, w = m.shape
     small = (max(2, round(w * scale)), max(2, round(h * scale)))
     if scale == 1 or small == (w, h):
-        return compress(d, m, CompressConfig(), width_to_depth=width_to_depth)
+        return compress(d, m, width_to_depth=width_to_depth)
     cover = cv2.resize(m.astype(np.float32), small, interpolation=cv2.INTER_AREA)
     m_small = cover >= 0.5
     if not m_small.any():  # a subject thinner than two pixels: nothing to gain, compress it as it is
-        return compress(d, m, CompressConfig(), width_to_depth=width_to_depth)
+        return compress(d, m, width_to_depth=width_to_depth)
     d_small = cv2.resize(np.where(m, d, 0.0).astype(np.float32), small, interpolation=cv2.INTER_AREA)
     d_small = d_small / np.maximum(cover, _TINY) * np.float32(small[0] / w)  # pixel units of the small grid
-    cfg = CompressConfig(windows=tuple(max(2, round(win * small[0] / w)) for win in CompressConfig().windows))
-    coarse = compress(d_small, m_small, cfg, width_to_depth=width_to_depth).astype(np.float32)
+    windows = inspect.signature(compress).parameters["windows"].default  # the AHE's own, scaled with the grid
+    coarse = compress(d_small, m_small, windows=tuple(max(2, round(win * small[0] / w)) for win in windows),
+                      width_to_depth=width_to_depth).astype(np.float32)
     # Grow the coarse field two pixels past its mask, so the full mask's rim reads its own heights, not the
     # field's 0, when it is brought back up.
     grown = coarse
@@ -175,41 +177,62 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     return scale_to_ratio(np.where(m, np.maximum(up, 0.0), 0.0), m, width_to_depth)
 
 
-def prior_relief(frame_points: np.ndarray, mask: np.ndarray, cfg: PriorConfig = PriorConfig(), *,
+def prior_relief(frame_points: np.ndarray, mask: np.ndarray, *, source: str = "template", compress: bool = True,
                  warp=None, face=None, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
-    """The prior relief for a face with ``frame_points`` on ``mask`` (H, W), by ``cfg.source``:
-    ``(heights scaled to W / width_to_depth over the known part of the mask, known (H, W) bool)``.
-    ``warp`` is the template-to-face warp the relighting already made (made here if not given); ``face``
-    the FaceConfig whose region placed the template."""
+    """The prior relief for a face with ``frame_points`` on ``mask`` (H, W), where the frame holds no depth of its
+    own (the fitted head's or the subject's): ``(heights scaled to W / width_to_depth over the known part of the
+    mask, known (H, W) bool)``.
+
+    Parameters
+    ----------
+    source : "template": the mean template head's relief warped onto the landmarks; "landmarks": the landmarks'
+        own z, interpolated over the mask.
+    compress : "landmarks" source: the interpolated z compressed like the training data (AHE).
+    warp : the template-to-face warp the relighting already made (made here if not given).
+    face : the FaceConfig whose region placed the template.
+    """
+    from ..compress import compress as compress_depth
+
     m = np.asarray(mask, bool)
     h, w = m.shape
-    if cfg.source == "template":
+    if source == "template":
         if warp is None:
             from ..face.align import landmark_warp
 
             warp = landmark_warp(_template_relief((w, h), None if face is None else face.region)[2], frame_points, (w, h))
         heights, known = template_prior(warp, (w, h), face)
-    elif cfg.source == "landmarks":
+    elif source == "landmarks":
         heights, known = landmark_prior(frame_points, m), m
-        if cfg.compress:
-            from ..compress import compress
-
-            heights = compress(heights, m, CompressConfig())
+        if compress:
+            heights = compress_depth(heights, m)
     else:
-        raise ConfigError(f"prior source must be 'template' or 'landmarks', got {cfg.source!r}")
+        raise ConfigError(f"prior source must be 'template' or 'landmarks', got {source!r}")
     known = known & m
     if not known.any():
         raise ConfigError("the face prior covers none of the face mask")
     return scale_to_ratio(heights, known, width_to_depth), known
 
 
-def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, cfg: PriorConfig = PriorConfig(), *,
-         prior_mask: np.ndarray | None = None, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
-    """The fused relief and the recovered detail: :func:`frequency_split` at ``cfg.sigma`` and ``cfg.fine_sigma``
-    (fractions of the frame width) and ``cfg.detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
-    ``(fused heights, detail)``, (H, W) float32."""
+def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: float = 0.01,
+         fine_sigma: float = 0.0071, detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
+         width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
+    """The fused relief and the recovered detail: :func:`frequency_split` at ``sigma`` and ``fine_sigma``
+    and ``detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
+    ``(fused heights, detail)``, (H, W) float32.
+
+    Parameters
+    ----------
+    sigma : the low-pass sigma / frame width (7 px at 701): below it the prior gives the relief, above it the
+        recovery (measured on ICT faces, bench_prior.py).
+    fine_sigma : below this sigma / frame width (5 px at 701) the detail is the prior's again, not the recovery's:
+        there the shaded relief images carry the mapping's blur, and the prior refined by the photo's shading lies
+        closer to the truth. 0: the recovery's whole band. Below ``sigma``.
+    detail_gain : weight of the recovered detail on the prior's low-pass.
+    """
+    if not (0 < sigma <= 1 and 0 <= fine_sigma < sigma and 0 <= detail_gain <= 10):
+        raise ConfigError(f"fuse needs sigma in (0, 1], fine_sigma in [0, sigma) (fractions of the frame width) and "
+                          f"detail_gain in [0, 10], got {sigma}, {fine_sigma} and {detail_gain}")
     m = np.asarray(mask, bool)
-    sigma = cfg.sigma * m.shape[1]
-    fused, detail = frequency_split(prior, recovered, m, sigma, cfg.detail_gain, prior_mask,
-                                    fine_sigma=cfg.fine_sigma * m.shape[1])
+    fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
+                                    fine_sigma=fine_sigma * m.shape[1])
     return scale_to_ratio(fused, m, width_to_depth), detail

@@ -7,8 +7,8 @@ Under the light the photo was taken in, a Lambertian face is ``I = A (n . l) + B
 light's strength, ``B`` the ambient light times the albedo). The refinement:
 
 1. the light: ``I ~ n0 . v + b`` by least squares over the face, ``n0`` the fitted head's normals, ``l = v / |v|``;
-2. the target shading: ``A`` and ``B`` fitted locally (a Gaussian window of ``GAIN_WINDOW``) to the fitted head's
-   own shading ``s0 = n0 . l``, ``A`` held near its global value (a ridge of ``GAIN_RIDGE``), and the photo
+2. the target shading: ``A`` and ``B`` fitted locally (a Gaussian window of ``gain_window``) to the fitted head's
+   own shading ``s0 = n0 . l``, ``A`` held near its global value (a ridge of ``gain_ridge``), and the photo
    brought onto that shading, ``(I - B) / A``. What the window holds, the albedo's slow changes and the light's
    error, goes into ``B``; what is finer, the face's small forms, stays in the target;
 3. Horn's variational shape from shading (:func:`~basrelief.shape.variational.refine_heights`) from the fitted
@@ -18,13 +18,13 @@ light's strength, ``B`` the ambient light times the albedo). The refinement:
    (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light. Only where the
    head's own shading is lit: a normal facing away from the light has no cone to be put on.
 
-Pixels darker than the ambient light plus ``SHADOW`` of the direct light (:func:`cast_shadow`: a cap's or the
+Pixels darker than the ambient light plus ``shadow`` of the direct light (:func:`cast_shadow`: a cap's or the
 nose's shadow, a pupil) carry the head's own shading, and the light is estimated again without them; so do the
 lips and brows, whose pictures are lipstick, teeth and hair (the caller leaves them out of ``face``). It works on
 the true depth (the head's own scale, not the relief's), so the shading is the photo's, not a relief's.
 
 Measured with ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light; the
-weights below were chosen there; the held-out faces are in bench/README.md), the default fused relief's
+defaults were chosen there; the held-out faces are in bench/README.md), the default fused relief's
 detail r (convexity) went from 0.660 (92.7%) to 0.748 (95.1%) for neutral faces, and from 0.624 (92.6%) to
 0.722 (94.8%) smiling. Done on the face's box only, it takes 0.1 s at 701x841. What the parts give, on neutral
 faces, detail r:
@@ -48,24 +48,14 @@ import numpy as np
 from ..core.errors import ConfigError
 from ..core.geometry import height_to_normals, lambert, unit
 
-GAIN_WINDOW = 0.0157  # sigma of the local gain's window / frame width (11 px at 701): detail r 0.716 at 6 px, 0.730 at
-# 8, 0.737 at 11, 0.738 at 14 (with the earlier shadow rule)
-GAIN_RIDGE = 0.1  # pull of the local gain A toward its global value (in units of the shading's local variance)
-REFINE_PRIOR = 1e-2  # Horn's tie to the fitted depth (0.68 at 3e-4, 0.70 at 3e-3, 0.71 at 1e-2, 0.71 at 3e-2)
-REFINE_SMOOTH = 1e-2  # weight of the curvature term (3e-3 and 3e-2 gave the same)
-REFINE_ITERATIONS = 2  # Levenberg-Marquardt steps per level (3 and 5 gave the same)
-REFINE_SCALE = 0.5  # Horn's solve at this fraction of the frame's resolution (6104-6106: detail r 0.742, 0.733 at 0.36)
-BOX_MARGIN = 0.06  # the face's box is grown by this fraction of the frame width (42 px at 701) before the work
-SHADOW = 0.05  # darker than the ambient plus this share of the direct light: no shading (a cast shadow, a pupil, a brow)
-SHADOW_MARGIN = 1  # pixels the shadows are grown by (the penumbra)
-LIGHT_PASSES = 2  # the light estimated again without the shadows the first estimate finds
-LIT = 0.15  # pixels whose fitted shading is below this (near the terminator) do not set the gain
 _TINY = 1e-6
 
 
-def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray,
+                   lit: float) -> tuple[np.ndarray, float, float] | None:
     """The photo's light from the fitted head's ``normals`` over ``face``: ``(unit light, gain, offset)`` of
-    ``I ~ gain * (n . l) + offset``, or None where no light in front of the face explains the photo."""
+    ``I ~ gain * (n . l) + offset``, or None where no light in front of the face explains the photo. The gain and
+    offset are fitted where the head's shading under that light is above ``lit`` (away from the terminator)."""
     f = np.asarray(face, bool) & (np.linalg.norm(normals, axis=-1) > 0.5)
     if f.sum() < 64:
         return None
@@ -76,16 +66,16 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray) -> 
         return None
     light = unit(v[:3])
     shading = lambert(normals, light)
-    lit = f & (shading > LIT)
-    if lit.sum() < 64:
+    where = f & (shading > lit)
+    if where.sum() < 64:
         return None
-    a = np.column_stack([shading[lit], np.ones(int(lit.sum()))]).astype(np.float64)
-    gain, offset = np.linalg.lstsq(a, np.asarray(photo, np.float64)[lit], rcond=None)[0]
+    a = np.column_stack([shading[where], np.ones(int(where.sum()))]).astype(np.float64)
+    gain, offset = np.linalg.lstsq(a, np.asarray(photo, np.float64)[where], rcond=None)[0]
     return (light, float(gain), float(offset)) if gain > _TINY else None
 
 
-def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float = SHADOW,
-                margin: int = SHADOW_MARGIN) -> np.ndarray:
+def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float,
+                margin: int) -> np.ndarray:
     """Where the photo is darker than the ambient light plus ``share`` of the direct light the head's ``shading``
     would get, ``I < offset + share * gain * shading``, grown by ``margin`` pixels (the penumbra): a cast shadow
     (a cap's peak, the nose's), or what is far darker than skin (a pupil, a brow). Bool (H, W)."""
@@ -96,7 +86,7 @@ def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: flo
 
 
 def shading_target(photo: np.ndarray, shading: np.ndarray, weights: np.ndarray, window: float, gain: float,
-                   offset: float, ridge: float = GAIN_RIDGE) -> np.ndarray:
+                   offset: float, ridge: float) -> np.ndarray:
     """The photo brought onto ``shading`` by a local gain and offset: ``(I - B) / A``, clipped to [0, 1].
 
     ``A`` and ``B`` are the weighted least-squares line of ``I`` on ``shading`` in a Gaussian window of sigma
@@ -141,13 +131,33 @@ def _faded(change: np.ndarray, known: np.ndarray, margin: int) -> np.ndarray:
     return (change - np.float32(level)) * np.clip(edge / max(margin, 1), 0.0, 1.0)
 
 
-def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarray, face: np.ndarray) -> np.ndarray:
+def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarray, face: np.ndarray, *,
+                          gain_window: float = 0.0157, gain_ridge: float = 0.1, refine_prior: float = 1e-2,
+                          refine_smooth: float = 1e-2, refine_iterations: int = 2, refine_scale: float = 0.5,
+                          box_margin: float = 0.06, shadow: float = 0.05, shadow_margin: int = 1,
+                          light_passes: int = 2, lit: float = 0.15) -> np.ndarray:
     """The fitted depth (pixel units, larger = nearer; ``known`` where it is defined) refined by the aligned grey
     ``photo``'s shading inside ``face`` (module docstring): (H, W) float32, 0 off ``known``. The depth as given
     where the photo's light cannot be estimated (a face lit from behind, a black image).
 
-    The work is done on the face's box (grown by ``BOX_MARGIN``), at ``REFINE_SCALE`` of the frame's resolution for
-    Horn's solve; the correction fades to nothing at the box's edge."""
+    The work is done on the face's box (grown by ``box_margin``), at ``refine_scale`` of the frame's resolution
+    for Horn's solve; the correction fades to nothing at the box's edge.
+
+    Parameters
+    ----------
+    gain_window : sigma of the local gain's window / frame width (11 px at 701): wide enough to hold the albedo's
+        slow changes and the light's error, narrow enough to leave the face's small forms in the target.
+    gain_ridge : pull of the local gain ``A`` toward its global value (in units of the shading's local variance).
+    refine_prior : Horn's tie to the fitted depth. refine_smooth : the weight of the curvature term.
+    refine_iterations : Levenberg-Marquardt steps per level.
+    refine_scale : Horn's solve at this fraction of the frame's resolution (the cone step puts the fine detail back).
+    box_margin : the face's box is grown by this fraction of the frame width (42 px at 701) before the work.
+    shadow : darker than the ambient plus this share of the direct light: no shading (a cast shadow, a pupil, a
+        brow); ``shadow_margin`` pixels the shadows are grown by (the penumbra).
+    light_passes : the light is estimated again without the shadows the previous estimate finds, this many times
+        in all.
+    lit : pixels whose fitted shading is below this (near the terminator) do not set the gain.
+    """
     from ..shape.sfs import cone_detail, filled_prior
     from ..shape.variational import refine_heights
 
@@ -160,29 +170,29 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     f_all = np.asarray(face, bool) & k
     if f_all.sum() < 64:
         return out
-    margin = max(2, int(round(BOX_MARGIN * i.shape[1])))
+    margin = max(2, int(round(box_margin * i.shape[1])))
     box = _face_box(f_all, margin)
     zb, kb, ib, f = z0[box], k[box], i[box], f_all[box]
     normals = height_to_normals(np.where(kb, zb, 0.0))
-    found = estimate_light(ib, normals, f)
-    for _ in range(LIGHT_PASSES - 1):  # a cast shadow is no shading: the light again without it
+    found = estimate_light(ib, normals, f, lit)
+    for _ in range(light_passes - 1):  # a cast shadow is no shading: the light again without it
         if found is None:
             break
         light, gain, offset = found
-        lit = f & ~cast_shadow(ib, lambert(normals, light), gain, offset, margin=0)
-        found = estimate_light(ib, normals, lit)
+        unshadowed = f & ~cast_shadow(ib, lambert(normals, light), gain, offset, shadow, 0)
+        found = estimate_light(ib, normals, unshadowed, lit)
     if found is None:
         return out
     light, gain, offset = found
     shading = lambert(normals, light)
-    f &= ~cast_shadow(ib, shading, gain, offset)
-    weights = (f & (shading > LIT)).astype(np.float32)
-    target = shading_target(ib, shading, weights, GAIN_WINDOW * i.shape[1], gain, offset)
+    f &= ~cast_shadow(ib, shading, gain, offset, shadow, shadow_margin)
+    weights = (f & (shading > lit)).astype(np.float32)
+    target = shading_target(ib, shading, weights, gain_window * i.shape[1], gain, offset, gain_ridge)
     target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
     start, _ = filled_prior(np.where(kb, zb, np.nan), kb)  # no cliff at the mask's edge for the slopes to see
-    side = max(8, int(round(REFINE_SCALE * max(kb.shape))))
-    z = refine_heights(target, light, kb, start, smooth=REFINE_SMOOTH, prior=REFINE_PRIOR,
-                       iterations=REFINE_ITERATIONS, cg_iterations=10, levels=2, side=side)
-    change = np.where(kb, cone_detail(z, target, light, kb, where=shading > LIT) - zb, 0.0).astype(np.float32)
+    side = max(8, int(round(refine_scale * max(kb.shape))))
+    z = refine_heights(target, light, kb, start, smooth=refine_smooth, prior=refine_prior,
+                       iterations=refine_iterations, cg_iterations=10, levels=2, side=side)
+    change = np.where(kb, cone_detail(z, target, light, kb, where=shading > lit) - zb, 0.0).astype(np.float32)
     out[box] = np.where(kb, zb + _faded(change, kb, margin), 0.0)
     return out

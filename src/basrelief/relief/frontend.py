@@ -22,6 +22,7 @@ import numpy as np
 from ..core import geometry
 from ..core.concurrency import together
 from ..config import PipelineConfig
+from ..core.errors import ConfigError
 from ..relight.bootstrap import Bootstrap
 
 DOME_HEIGHT = 0.06  # the subject dome's peak / frame width: shoulders and hair stay below the face
@@ -38,7 +39,8 @@ class Frame:
     eyes : the eye regions (NPR's eye correction; empty without a face).
     warp : the template-to-face warp (None with similarity alignment or without a face).
     depth : the subject's depth (:func:`~basrelief.prior.portrait.portrait_depth`); in the face region the fitted
-        head's depth with prior source "fitted", else None (the mean template's relief is warped instead).
+        head's depth (:func:`face_frame`'s ``source="fitted"``), else None (the mean template's relief is warped
+        instead).
     depth_mask : where ``depth`` is known (the subject, or the whole fitted head): what it is compressed over.
     """
 
@@ -51,18 +53,24 @@ class Frame:
     depth_mask: np.ndarray | None = None
 
 
-def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None) -> Frame:
+def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None, *,
+               source: str = "fitted") -> Frame:
     """The relighting template and the masks for a face whose landmarks are ``frame_points`` in the
     working frame. With dense alignment the template is warped onto the landmarks; the face region is
     what the template covers of the face oval. With a ``subject`` silhouette (the portrait regions) the
-    template is carried over all of it and the relief holds all of it."""
+    template is carried over all of it and the relief holds all of it.
+
+    ``source`` is the head: "fitted", the ICT face fitted to this person's landmarks, posed, for the relighting
+    and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
 
+    if source not in ("fitted", "template"):
+        raise ConfigError(f"the frame's head must be 'fitted' or 'template', got {source!r}")
     size = cfg.face.size
     warp = None
-    if cfg.prior.source == "fitted":  # this person's head, posed: no warp needed to follow the photo
+    if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..prior.fit import fit_face
         from ..relight.bootstrap import bootstrap_from_maps
         from ..relight.template import fitted_template_maps
@@ -84,7 +92,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     eyes = eye_regions(frame_points, size, cfg.face)
     if subject is None:
         bootstrap = make_bootstrap()
-        if cfg.prior.source == "fitted":  # the whole head is compressed, as the truth is, not the face alone
+        if source == "fitted":  # the whole head is compressed, as the truth is, not the face alone
             return Frame(bootstrap, face, face, eyes, warp, maps.depth, maps.mask)
         return Frame(bootstrap, face, face, eyes, warp)
     subject = np.asarray(subject, bool) | face

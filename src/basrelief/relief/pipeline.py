@@ -5,7 +5,7 @@ times them and keeps their pictures (Wu et al., Fig. 1b).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -19,14 +19,6 @@ from ..core.stages import Progress, StageRecorder
 from ..variants import REGIONS, shape_method
 
 STAGES = ("face", "subject", "align", "npr", "relight", "mapping", "shape")
-# With a prior the recovery gives only the detail (the prior's low-pass replaces its own), and conjugate gradients
-# settle the low frequencies last: integrating the normals to a relative residual of 1e-2 instead of 1e-5 takes 3
-# iterations instead of 10 and leaves the detail band within 0.3 % (rms) of the converged one (astronaut, 701x841).
-DETAIL_ONLY_TOL = 1e-2
-# For the same reason shape from shading runs two smooth-and-project iterations at its finest level, not three (a
-# fifth less of its work; held-out faces, tuning seeds 6101-6103, bench_portrait.py's measures with --region face:
-# face curvature 0.838 -> 0.837). Its coarsest level stays: without it that curvature fell to 0.832.
-DETAIL_ONLY_ITERATIONS = 2
 
 
 @dataclass
@@ -188,7 +180,7 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
                       warnings=warnings)
 
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
-    prior_made = beside(lambda: _prior(frame, frame_points, aligned, cfg)) if method.prior else None
+    prior_made = beside(lambda: _prior(frame, frame_points, aligned, method, cfg)) if method.prior else None
 
     with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
         toned = match_tone(abstraction.result(), frame)
@@ -209,29 +201,25 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
         rec.keep("relief_images", mapped)
 
     with rec.stage("shape"):
-        shape_cfg = cfg.sfs if method.recovery == "sfs" else cfg.ps
-        if method.prior and method.recovery == "sfs":
-            shape_cfg = replace(shape_cfg, integration_tol=max(shape_cfg.integration_tol, DETAIL_ONLY_TOL),
-                                iterations=min(shape_cfg.iterations, DETAIL_ONLY_ITERATIONS))
         start = None
         # The face prior (and for a portrait, the dome of the silhouette) gives the low frequencies, the
-        # recovery the detail; with ``prior.sfs_start`` shape from shading also starts from it, so waits for it.
-        if method.prior and cfg.prior.sfs_start and method.recovery == "sfs":
+        # recovery the detail; with the preset's ``sfs_start`` shape from shading also starts from it, so waits for it.
+        start_sigma = method.prior_params.get("sfs_start")
+        if method.prior and start_sigma and method.recovery == "sfs":
             from ..prior.relief import masked_lowpass
 
             prior, known = prior_made.result()
             # The start is the prior's low frequencies (its finer kinks - the compression's bins - are no
             # detail to keep), at the paper's 50:1 the relief images stand for, whatever the ratio asked for.
-            low = masked_lowpass(prior, known, cfg.prior.sigma * size[0])
+            low = masked_lowpass(prior, known, start_sigma * size[0])
             start = np.where(known, low * np.float32(cfg.width_to_depth / WIDTH_TO_DEPTH), np.nan)
-        heights = recover(list(mapped), lights, frame.mask, method.recovery, shape_cfg,
-                          width_to_depth=cfg.width_to_depth, init=start)
+        heights = recover(list(mapped), lights, frame.mask, method.recovery, width_to_depth=cfg.width_to_depth,
+                          init=start, **method.recovery_params)
         if method.prior:
             from ..prior.relief import fuse
 
             prior, known = prior_made.result()
-            heights, detail = fuse(heights, prior, frame.mask, cfg.prior, prior_mask=known,
-                                   width_to_depth=cfg.width_to_depth)
+            heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if subject is not None:
@@ -243,15 +231,15 @@ def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Pro
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
 
 
-def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
+def _prior(frame, frame_points, aligned: np.ndarray, method, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
     """The prior relief and where it is known: the subject's depth or the fitted head's, compressed, when the
-    frame has one (the fitted head first refined by the ``aligned`` photo's shading); else the template's relief
-    warped onto the landmarks."""
+    frame has one (the fitted head first refined by the ``aligned`` photo's shading where a face was found and the
+    ``method``'s preset asks for it); else the template's relief warped onto the landmarks."""
     from ..prior.relief import prior_relief, subject_prior
 
     if frame.depth is not None:
         depth = frame.depth
-        if cfg.prior.photo_refined and frame_points is not None:
+        if method.prior_params.get("shading") and frame_points is not None:
             from ..face.mask import painted_regions
             from ..prior.shading import shading_refined_depth
 
@@ -260,8 +248,7 @@ def _prior(frame, frame_points, aligned: np.ndarray, cfg: PipelineConfig) -> tup
             depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
         return (subject_prior(depth, frame.depth_mask, width_to_depth=cfg.width_to_depth),
                 frame.mask & frame.depth_mask)
-    return prior_relief(frame_points, frame.mask, cfg.prior, warp=frame.warp, face=cfg.face,
-                        width_to_depth=cfg.width_to_depth)
+    return prior_relief(frame_points, frame.mask, warp=frame.warp, face=cfg.face, width_to_depth=cfg.width_to_depth)
 
 
 def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouette: bool, cfg: PipelineConfig,
@@ -279,21 +266,20 @@ def _photo_method(method, aligned: np.ndarray, subject: np.ndarray, has_silhouet
     with rec.stage("npr"):
         rec.keep("npr", aligned)  # no NPR: these methods take the photograph as it is
     if method.recovery == "image_match":
-        lights = np.stack([geometry.unit(l) for l in cfg.image_match.lights])
+        lights = np.stack([geometry.unit(l) for l in cfg.design_lights])
         mask = subject
         with rec.stage("relight"):
             rec.keep("relit", np.stack([aligned] * len(lights)))  # the picture each design light is to show
         with rec.stage("shape"):
-            heights = recover([aligned] * len(lights), lights, mask, "image_match", cfg.image_match,
-                              width_to_depth=cfg.width_to_depth)
+            heights = recover([aligned] * len(lights), lights, mask, "image_match", width_to_depth=cfg.width_to_depth)
         rec.keep("relief_images", np.stack([np.clip(radiance(heights.astype(np.float64), l), 0, 1) for l in lights]
                                            ).astype(np.float32))
         return heights, mask, lights
     lights = np.zeros((0, 3))
     with rec.stage("shape"):
-        layers = rubbing_layers(aligned, subject, cfg.rubbing)
+        layers = rubbing_layers(aligned, subject)
         rec.keep("relit", np.stack([layers.base, np.clip(layers.detail * 2.0 + 0.5, 0, 1)]))  # the two layers
-        heights = recover([aligned], lights, subject, "rubbing", cfg.rubbing, width_to_depth=cfg.width_to_depth)
+        heights = recover([aligned], lights, subject, "rubbing", width_to_depth=cfg.width_to_depth)
         if has_silhouette:
             heights = _strikeable(heights, subject, cfg)
     rec.keep("relief_images", rec.images["relit"])
@@ -425,4 +411,4 @@ def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig) -> n
     from ..shape.edge import bounded_edge
     from ..shape.scale import scale_to_ratio
 
-    return scale_to_ratio(bounded_edge(heights, mask, cfg.edge_slope, roll=cfg.edge_roll), mask, cfg.width_to_depth)
+    return scale_to_ratio(bounded_edge(heights, mask), mask, cfg.width_to_depth)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import WIDTH_TO_DEPTH, ImageMatchConfig, PSConfig, RubbingConfig, SFSConfig
 from ..core.errors import ConfigError
 from .enhance import enhance_gradients, enhance_normals
 from .image_match import image_match_relief
@@ -21,9 +20,8 @@ from .photometric import PSResult, photometric_stereo, ps_least_squares, ps_orth
 from .scale import scale_to_ratio
 from .sfs import sfs_average, sfs_normals, sfs_relief
 
-# The recoveries a method of basrelief.variants.SHAPE_METHODS names, each with the config class it takes.
-RECOVERIES = {"sfs": (sfs_average, SFSConfig), "ps": (ps_relief, PSConfig),
-              "image_match": (image_match_relief, ImageMatchConfig), "rubbing": (rubbing_relief, RubbingConfig)}
+# The recoveries a method of basrelief.variants.SHAPE_METHODS names; each function's keywords are its parameters.
+RECOVERIES = {"sfs": sfs_average, "ps": ps_relief, "image_match": image_match_relief, "rubbing": rubbing_relief}
 
 __all__ = [
     "RECOVERIES", "recover", "integrate_gradients", "integrate_normals", "sfs_normals", "sfs_relief", "sfs_average",
@@ -32,32 +30,30 @@ __all__ = [
 ]
 
 
-def recover(images, lights, mask: np.ndarray | None = None, method: str = "sfs", cfg=None, *,
-            width_to_depth: float = WIDTH_TO_DEPTH, init: np.ndarray | None = None) -> np.ndarray:
-    """Relief heights (H, W) float32 from ``images`` under ``lights`` (one per image, camera frame).
+def recover(images, lights, mask: np.ndarray | None, recovery: str, *, width_to_depth: float,
+            init: np.ndarray | None = None, **params) -> np.ndarray:
+    """Relief heights (H, W) float32 from ``images`` under ``lights`` (one per image, camera frame), by the
+    ``recovery`` of :data:`RECOVERIES`, ``params`` its keywords (its own defaults for the rest).
 
-    ``method="sfs"``: :func:`sfs_average` (any number of images, ``cfg`` an :class:`SFSConfig`);
-    ``method="ps"``: :func:`ps_relief` (3 or more images, ``cfg`` a :class:`PSConfig`).
-    ``method="image_match"``: :func:`image_match_relief` (Alexa & Matusik 2010: the images are what the relief's
-    shading under each light is to show; ``cfg`` an :class:`ImageMatchConfig`).
-    ``method="rubbing"``: :func:`rubbing_relief` (Li et al. 2012: one image taken as a rubbing, no lights;
-    ``cfg`` a :class:`RubbingConfig`).
+    ``"sfs"``: :func:`sfs_average` (any number of images); ``"ps"``: :func:`ps_relief` (3 or more images).
+    ``"image_match"``: :func:`image_match_relief` (Alexa & Matusik 2010: the images are what the relief's
+    shading under each light is to show). ``"rubbing"``: :func:`rubbing_relief` (Li et al. 2012: one image taken
+    as a rubbing, no lights).
     ``init``: optional prior heights (H, W) in the images' pixel units, at the depth of the relief the
-    images show (a face prior); SFS then refines from it (:func:`sfs_normals`). PS ignores it: three
-    lights fix the normals without one.
+    images show (a face prior); SFS then refines from it (:func:`sfs_normals`). PS ignores it (three lights
+    fix the normals without one), and so do the single-image methods.
     """
     images = list(images)
     lights = [tuple(map(float, l)) for l in lights]
-    if method != "rubbing" and len(images) != len(lights):
+    if recovery != "rubbing" and len(images) != len(lights):
         raise ConfigError(f"each image needs its light: got {len(images)} images and {len(lights)} lights")
-    if method not in RECOVERIES:
-        raise ConfigError(f"shape recovery must be one of {', '.join(RECOVERIES)}, got {method!r}")
-    solve, config_class = RECOVERIES[method]
-    cfg = cfg if cfg is not None else config_class()
-    if method == "sfs":
-        return solve(images, lights, mask, cfg, width_to_depth=width_to_depth, init=init)
-    if method == "rubbing":  # one photo, taken as a rubbing: no lights
+    if recovery not in RECOVERIES:
+        raise ConfigError(f"shape recovery must be one of {', '.join(RECOVERIES)}, got {recovery!r}")
+    solve = RECOVERIES[recovery]
+    if recovery == "sfs":
+        return solve(images, lights, mask, width_to_depth=width_to_depth, init=init, **params)
+    if recovery == "rubbing":  # one photo, taken as a rubbing: no lights
         if len(images) != 1:
             raise ConfigError(f"rubbing restores a relief from one image, got {len(images)}")
-        return solve(images[0], mask, cfg, width_to_depth=width_to_depth)
-    return solve(images, lights, mask, cfg, width_to_depth=width_to_depth)
+        return solve(images[0], mask, width_to_depth=width_to_depth, **params)
+    return solve(images, lights, mask, width_to_depth=width_to_depth, **params)

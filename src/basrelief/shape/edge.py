@@ -41,17 +41,20 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     return np.maximum(smooth, np.minimum(d, 0.5))
 
 
-def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smooth: float = 1.5,
-                 roll: float = 0.0) -> np.ndarray:
+def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5,
+                 roll: float = 12.0) -> np.ndarray:
     """A height field that meets the flat field (0 outside ``mask``) with slope at most ``max_slope``.
 
     Parameters
     ----------
     heights : (H, W) heights in pixel units, larger = nearer (values outside ``mask`` are ignored).
     mask : (H, W) bool, the relief's silhouette.
-    max_slope : the largest slope (height per pixel) allowed where the relief meets the field.
+    max_slope : the largest slope (height per pixel) allowed where the relief meets the field: a portrait's
+        default, 24 degrees at 50:1, meets it with no cliff yet leaves the jaw and cheeks their own slopes (a
+        lower bound caps them too).
     smooth : Gaussian sigma, pixels, of a blur of the capped relief that rounds its kinks.
-    roll : Gaussian sigma, pixels, over which the relief rolls over into the cap (0: a hard ``min``).
+    roll : Gaussian sigma, pixels, over which the relief rolls over into the cap (0: a hard ``min``): by default as
+        a head curves away, not at a ridge.
 
     Returns
     -------

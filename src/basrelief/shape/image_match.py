@@ -37,7 +37,7 @@ import numpy as np
 import scipy.fft as sfft
 from scipy.sparse.linalg import LinearOperator, cg
 
-from ..config import WIDTH_TO_DEPTH, ImageMatchConfig
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..core.geometry import unit
 from .scale import scale_to_ratio
@@ -210,15 +210,31 @@ def _step(h, targets, lights, mu, lam, tol, max_iter):
     return h + d.reshape(h.shape)
 
 
-def image_match_relief(images, lights, mask: np.ndarray | None = None, cfg: ImageMatchConfig | None = None, *,
-                       width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:
+def image_match_relief(images, lights, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
+                       compress: float = 0.0, height_weight: float = 1e-12, smooth_weight: float = 1e-3,
+                       iterations: int = 1, tol: float = 1e-4, max_iter: int = 8) -> np.ndarray:
     """A relief (H, W) float32, pixel units, ``W / width_to_depth`` deep, whose shading under ``lights[i]``
     looks like ``images[i]`` (grey (H, W) in [0, 1]; one image may be given for every light).
 
-    ``mask``: the relief's foreground (its heights are scaled over it; the design uses the whole frame,
-    as the paper's Fig. 13 shows [5] with its background).
+    Parameters
+    ----------
+    mask : the relief's foreground (its heights are scaled over it; the design uses the whole frame,
+        as the paper's Fig. 13 shows [5] with its background).
+    compress : the image gradients compressed ``sign(g) log(1 + a|g|) / a`` with this ``a`` (0 = off): fewer edges
+        spend the depth, at the cost of the likeness.
+    height_weight : ``mu`` of ``mu ||h||^2``, per pixel of a frame 701 wide; larger: more contrast, less likeness.
+    smooth_weight : weight of ``||Lap h||^2``: no ripples at the frequencies central differences cannot see.
+    iterations : linearised solves; more re-linearise the radiance at the last heights (Gauss-Newton), which at
+        50:1 spends depth on ramps the light cannot see, so one is the default.
+    tol : conjugate gradients' relative residual.
+    max_iter : conjugate-gradient iterations per solve (0: the preconditioner's mirrored-frame solve).
     """
-    cfg = cfg or ImageMatchConfig()
+    if not (compress >= 0 and height_weight > 0 and smooth_weight >= 0 and 0 < tol < 1):
+        raise ConfigError(f"image-match needs compress >= 0, height_weight > 0, smooth_weight >= 0 and tol in (0, 1), "
+                          f"got {compress}, {height_weight}, {smooth_weight} and {tol}")
+    if not (isinstance(iterations, int) and iterations >= 1 and isinstance(max_iter, int) and max_iter >= 0):
+        raise ConfigError(f"image-match's iterations must be a whole number >= 1 and max_iter one >= 0, got "
+                          f"{iterations!r} and {max_iter!r}")
     images = [np.asarray(i, np.float64) for i in images]
     if not images or any(i.ndim != 2 or i.shape != images[0].shape for i in images):
         raise ConfigError("image-match needs one or more grey (H, W) images of one size")
@@ -237,8 +253,8 @@ def image_match_relief(images, lights, mask: np.ndarray | None = None, cfg: Imag
     w = shape[1]
     # The weights are per pixel of a frame as wide as the paper's: a wider frame sees the same relief, finer.
     scale = w / 701.0
-    mu, lam = cfg.height_weight / scale**4, cfg.smooth_weight
-    targets = [tuple(compress_gradients(g, cfg.compress) for g in _image_gradients(img)) for img in images]
+    mu, lam = height_weight / scale**4, smooth_weight
+    targets = [tuple(compress_gradients(g, compress) for g in _image_gradients(img)) for img in images]
     depth = w / width_to_depth
     m = np.ones(shape, bool) if mask is None else np.asarray(mask, bool)
     if m.shape != shape or not m.any():
@@ -247,11 +263,11 @@ def image_match_relief(images, lights, mask: np.ndarray | None = None, cfg: Imag
     # The flat relief's step is the linear least-squares problem (k = 1): in the small-slope regime of a
     # bas-relief the radiance's variation is linear in the heights, so its solution, scaled to the depth,
     # is the design at any depth (with the contrast the depth allows).
-    h = _step(np.zeros(shape), targets, ls, mu, lam, cfg.tol, cfg.max_iter)
+    h = _step(np.zeros(shape), targets, ls, mu, lam, tol, max_iter)
     span = float(h[m].max() - h[m].min())
     s = depth / span if span > 0 else 1.0
     h *= s
     targets = [(c * s, r * s) for c, r in targets]
-    for _ in range(cfg.iterations - 1):  # Gauss-Newton: the radiance linearised again at the last heights
-        h = _step(h, targets, ls, mu, lam, cfg.tol, cfg.max_iter)
+    for _ in range(iterations - 1):  # Gauss-Newton: the radiance linearised again at the last heights
+        h = _step(h, targets, ls, mu, lam, tol, max_iter)
     return scale_to_ratio(h, m, width_to_depth)

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..config import WIDTH_TO_DEPTH, PSConfig
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..core.geometry import normals_to_gradients, ps_lights, unit
 from .enhance import enhance_gradients
@@ -115,15 +115,25 @@ def photometric_stereo(images, lights=None, mask: np.ndarray | None = None, *, s
     return ps_least_squares(images, ls, mask, shadow=shadow)
 
 
-def ps_relief(images, lights=None, mask: np.ndarray | None = None, cfg: PSConfig = PSConfig(), *,
-              width_to_depth: float = WIDTH_TO_DEPTH) -> np.ndarray:
+def ps_relief(images, lights=None, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
+              enhance: float = 1.0, enhance_sigma: float = 4.0, shadow: float = 0.02) -> np.ndarray:
     """The paper's PS route: normals (eq. 2 or least squares), enhancement, integration, scaling.
+
+    Parameters
+    ----------
+    enhance : strength of the enhancement of salient features (:func:`~basrelief.shape.enhance.enhance_gradients`;
+        0 = off).
+    enhance_sigma : scale (pixels) of the base that the enhancement boosts the detail against.
+    shadow : with more than 3 lights, observations darker than this are left out as shadow.
 
     Returns heights (H, W) float32 spanning ``W / width_to_depth`` over the mask, 0 outside.
     """
-    res = photometric_stereo(images, lights, mask, shadow=cfg.shadow)
+    if not (enhance >= 0 and enhance_sigma > 0 and 0 <= shadow < 1):
+        raise ConfigError(f"enhance must be >= 0, enhance_sigma positive and shadow in [0, 1), got {enhance}, "
+                          f"{enhance_sigma} and {shadow}")
+    res = photometric_stereo(images, lights, mask, shadow=shadow)
     m = np.ones(res.albedo.shape, bool) if mask is None else np.asarray(mask, bool)
     p, q = normals_to_gradients(res.normals, min_nz=0.05)
-    p, q = enhance_gradients(p, q, m, strength=cfg.enhance, sigma=cfg.enhance_sigma)
+    p, q = enhance_gradients(p, q, m, strength=enhance, sigma=enhance_sigma)
     h = integrate_gradients(p, q, mask)
     return scale_to_ratio(h, m, width_to_depth)

@@ -24,11 +24,13 @@ weight under the paper's oblique lights is far worse (median normal error 18 deg
 
 from __future__ import annotations
 
+import inspect
+
 import cv2
 import numpy as np
 
 from ..core.concurrency import together
-from ..config import WIDTH_TO_DEPTH, SFSConfig
+from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..core.geometry import height_to_normals, normals_to_gradients, sfs_lights, unit
 from .integrate import integrate_gradients, integrate_normals
@@ -169,15 +171,15 @@ def filled_prior(init, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return z0, known
 
 
-def _refined_heights(images, lights, m, init, cfg: SFSConfig) -> np.ndarray:
+def _refined_heights(images, lights, m, init, s: dict) -> np.ndarray:
     """Horn's variational SFS from the prior heights ``init``, one surface for all ``images`` (the
-    caller has divided them by the albedo), solved at a reduced resolution (``cfg.refine_side``)."""
+    caller has divided them by the albedo), solved at a reduced resolution (``refine_side``)."""
     z0, known = filled_prior(init, m)
-    if cfg.refine_iterations == 0:
+    if s["refine_iterations"] == 0:
         return np.where(m, z0, 0.0).astype(np.float32)
-    return refine_heights(np.stack(images), np.stack(lights), m, z0, smooth=cfg.refine_smooth, prior=cfg.refine_prior,
-                          iterations=cfg.refine_iterations, cg_iterations=cfg.refine_cg, levels=cfg.refine_levels,
-                          side=cfg.refine_side, known=known)
+    return refine_heights(np.stack(images), np.stack(lights), m, z0, smooth=s["refine_smooth"], prior=s["refine_prior"],
+                          iterations=s["refine_iterations"], cg_iterations=s["refine_cg"], levels=s["refine_levels"],
+                          side=s["refine_side"], known=known)
 
 
 def _on_cone(z, img, l, m) -> np.ndarray:
@@ -189,9 +191,9 @@ def _on_cone(z, img, l, m) -> np.ndarray:
     return n
 
 
-def _refined(img, l, m, init, cfg: SFSConfig) -> tuple[np.ndarray, np.ndarray]:
+def _refined(img, l, m, init, s: dict) -> tuple[np.ndarray, np.ndarray]:
     """One image's refined heights and their normals on its cones."""
-    z = _refined_heights([img], [l], m, init, cfg)
+    z = _refined_heights([img], [l], m, init, s)
     return z, _on_cone(z, img, l, m)
 
 
@@ -229,25 +231,25 @@ def cone_detail(z: np.ndarray, image: np.ndarray, light, mask: np.ndarray, where
     return np.where(m, z + integrate_gradients(dp, dq, m, sampling="forward"), 0.0)
 
 
-def _refined_relief(images, lights, m, init, cfg: SFSConfig, width_to_depth: float) -> np.ndarray:
+def _refined_relief(images, lights, m, init, s: dict, width_to_depth: float) -> np.ndarray:
     """The relief of ``images`` under ``lights``, refined from ``init``: heights ``z`` and, from each
     image, the fine detail of :func:`_slope_excess` integrated once.
 
-    ``cfg.refine_joint`` (default): one ``z`` that fits every image at once (their data terms add
+    ``refine_joint`` (default): one ``z`` that fits every image at once (their data terms add
     up, so two lights fix both slopes), each image's excess over it averaged. Otherwise the paper's
     mean of one relief per image (section 3.4), each ``z_i + I(e_i)`` scaled by ``a_i = 1 / ptp(z_i)``
     before the mean; ``I`` is linear, so that mean is ``mean(a_i z_i) + I(mean(a_i e_i))`` (the
     paper scales by the whole relief's ptp: ``z_i`` lacks only the fine detail, which moves the
     weight of one light against another by a few percent). The final scaling sets the depth exactly.
     """
-    images = [img / cfg.albedo for img in images]
-    if cfg.refine_joint:
-        z = _refined_heights(images, lights, m, init, cfg)
+    images = [img / s["albedo"] for img in images]
+    if s["refine_joint"]:
+        z = _refined_heights(images, lights, m, init, s)
         parts = [(1.0, z, _on_cone(z, img, l, m)) for img, l in zip(images, lights)]
     else:
         parts = []
         for img, l in zip(images, lights):
-            z, n = _refined(img, l, m, init, cfg)
+            z, n = _refined(img, l, m, init, s)
             parts.append((1.0 / max(float(np.ptp(z[m])), _EPS), z, n))
     z_sum, p_sum, q_sum = 0.0, 0.0, 0.0
     for a, z, n in parts:
@@ -258,67 +260,75 @@ def _refined_relief(images, lights, m, init, cfg: SFSConfig, width_to_depth: flo
     return scale_to_ratio(h, m, width_to_depth)
 
 
-def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, cfg: SFSConfig = SFSConfig(),
-                init: np.ndarray | None = None) -> np.ndarray:
+def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, *, init: np.ndarray | None = None,
+                **params) -> np.ndarray:
     """Needle map (H, W, 3) float32 of a Lambertian ``image`` lit from ``light`` (camera frame, any z > 0).
 
     Parameters
     ----------
     image : (H, W) float array in [0, 1]
-        Brightness; ``cfg.albedo`` is the brightness of a surface facing the light.
+        Brightness; ``albedo`` is the brightness of a surface facing the light.
     light : three numbers
         Light direction in the camera frame of :mod:`basrelief.core.geometry`; normalised here.
     mask : (H, W) bool, optional
         Foreground. Outside it the normals are 0 and nothing outside influences the inside.
-    cfg : SFSConfig
-        ``iterations`` at the finest level (each coarser level doubles them), ``levels`` of the
-        pyramid, ``smoothing`` (spatial sigma in pixels), ``kernel_sigma`` (the final robust range
-        width), ``albedo``, ``init_sigma`` (image blur for the initial azimuths).
-
     init : (H, W) heights, optional
         A prior surface in the image's pixel units (e.g. the fused method's face prior at the
         relief's depth), NaN where it is unknown. Given, the normals are those of Horn's variational
-        SFS started from it (:mod:`.variational`, ``cfg.refine_*``) instead of Worthington-Hancock's.
+        SFS started from it (:mod:`.variational`, the ``refine_*`` parameters) instead of Worthington-Hancock's.
+    **params
+        The shape-from-shading parameters of :func:`sfs_average`, with its defaults: here ``iterations`` at the
+        finest level (each coarser level doubles them), ``levels`` of the pyramid, ``smoothing``, ``kernel_sigma``,
+        ``albedo``, ``init_sigma``, ``convexity``, and ``refine_*`` with ``init``.
 
     Every foreground normal satisfies ``n . l = I / albedo`` (clipped to [0, 1]) exactly, except
     where that would tip the normal away from the viewer.
     """
+    s = _settings(params)
     img, l, m = _check_inputs(image, light, mask)
     if init is not None:
-        return _refined(img / cfg.albedo, l, m, init, cfg)[1]
+        return _refined(img / s["albedo"], l, m, init, s)[1]
     lf = l.astype(np.float32)
     fallback = _perp_frame(l)
-    imgs, masks = _pyramid(img, m, cfg.levels)
+    imgs, masks = _pyramid(img, m, s["levels"])
     n = None
     for level in range(len(imgs) - 1, -1, -1):
         im, mk = imgs[level], masks[level]
-        cos_t, sin_t = _cone(im, cfg.albedo)
-        iters = cfg.iterations * 2**level
+        cos_t, sin_t = _cone(im, s["albedo"])
+        iters = s["iterations"] * 2**level
         if n is None:
-            n = _initial_normals(im, mk, lf, cos_t, sin_t, fallback, cfg.init_sigma / 2**level, cfg.convexity)
+            n = _initial_normals(im, mk, lf, cos_t, sin_t, fallback, s["init_sigma"] / 2**level, s["convexity"])
             sigma_from = 4.0  # wider than any difference of unit normals: plain smoothing first
         else:
             n = cv2.resize(n, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
             n = _project(n, lf, cos_t, sin_t, fallback)
             n[~mk] = 0.0
-            sigma_from = 2.0 * cfg.kernel_sigma
-        n = _iterate(n, mk, lf, cos_t, sin_t, fallback, iters, cfg.smoothing, sigma_from, cfg.kernel_sigma)
+            sigma_from = 2.0 * s["kernel_sigma"]
+        n = _iterate(n, mk, lf, cos_t, sin_t, fallback, iters, s["smoothing"], sigma_from, s["kernel_sigma"])
     return n.astype(np.float32)
 
 
-def sfs_relief(image: np.ndarray, light, mask: np.ndarray | None = None, cfg: SFSConfig = SFSConfig(), *,
-               width_to_depth: float = WIDTH_TO_DEPTH, init: np.ndarray | None = None) -> np.ndarray:
-    """Relief heights (H, W) float32 from one image: SFS normals, integrated, scaled to ``width_to_depth``.
+def sfs_relief(image: np.ndarray, light, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
+               init: np.ndarray | None = None, **params) -> np.ndarray:
+    """Relief heights (H, W) float32 from one image: SFS normals, integrated (to ``integration_tol``), scaled to
+    ``width_to_depth``.
 
-    ``init``: optional prior heights in the image's pixel units, see :func:`sfs_normals`."""
+    ``init``: optional prior heights in the image's pixel units, see :func:`sfs_normals`; ``params``: the
+    shape-from-shading parameters of :func:`sfs_average`, with its defaults."""
+    s = _settings(params)
     img, l, m = _check_inputs(image, light, mask)
     if init is not None:
-        return _refined_relief([img], [l], m, init, cfg, width_to_depth)
-    return scale_to_ratio(integrate_normals(sfs_normals(img, l, m, cfg), m, tol=cfg.integration_tol), m, width_to_depth)
+        return _refined_relief([img], [l], m, init, s, width_to_depth)
+    normals = sfs_normals(img, l, m, **s)
+    return scale_to_ratio(integrate_normals(normals, m, tol=s["integration_tol"]), m, width_to_depth)
 
 
-def sfs_average(images, lights=None, mask: np.ndarray | None = None, cfg: SFSConfig = SFSConfig(), *,
-                width_to_depth: float = WIDTH_TO_DEPTH, init: np.ndarray | None = None) -> np.ndarray:
+def sfs_average(images, lights=None, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
+                init: np.ndarray | None = None, iterations: int = 3, levels: int = 3, smoothing: float = 1.0,
+                kernel_sigma: float = 0.3, albedo: float = 1.0, init_sigma: float = 2.0, convexity: float = 0.01,
+                integration_tol: float = 1e-5, refine_iterations: int = 2, refine_levels: int = 2,
+                refine_smooth: float = 1e-2, refine_prior: float = 1e-3, refine_cg: int = 5, refine_joint: bool = True,
+                refine_side: int = 200) -> np.ndarray:
     """The paper's combination (section 3.4): one relief per image, each scaled, then their mean.
 
     ``lights`` defaults to the paper's (1,1,1) and (-1,1,1). Averaging reduces the artefacts of
@@ -326,19 +336,67 @@ def sfs_average(images, lights=None, mask: np.ndarray | None = None, cfg: SFSCon
     their mean, which spans at most that, is scaled once more so that the ratio the user asked for
     holds exactly (the paper leaves the average a little shallower). ``init``: optional prior
     heights in the images' pixel units (NaN where unknown), shared by every light (see
-    :func:`sfs_normals`); with ``cfg.refine_joint`` (the default) the refinement then fits one surface
+    :func:`sfs_normals`); with ``refine_joint`` (the default) the refinement then fits one surface
     to all the images at once instead of one per image (:func:`_refined_relief`): measured on held-out
     ICT reliefs' exact images, median normal error at 10:1 0.8 degrees against 1.7 one per image and 0.9
     for Worthington-Hancock's average (50:1 images), 1.0-1.2 against 1.7-2.0 and 1.8 (10:1 images).
+
+    Parameters
+    ----------
+    iterations : smooth-and-project iterations at the finest level; each coarser level doubles them.
+    levels : coarse-to-fine pyramid levels.
+    smoothing : spatial sigma (pixels) of the smoothing between projections.
+    kernel_sigma : final width of the robust kernel on normal differences (about radians).
+    albedo : brightness of a surface facing the light: the cone is ``arccos(I / albedo)``.
+    init_sigma : blur (pixels) of the image whose gradient gives the initial azimuths.
+    convexity : weight of the downhill-gradient azimuth against "face the viewer" at the start.
+    integration_tol : relative residual where the normals' integration stops.
+    refine_iterations, refine_levels, refine_smooth, refine_prior, refine_cg, refine_side : with ``init``, Horn's
+        variational refinement from it (:func:`~basrelief.shape.variational.refine_heights`): Levenberg-Marquardt
+        steps per pyramid level (0: the prior as given), pyramid levels, the weight of the curvature term
+        ``sum (Laplacian z)^2``, the weight of the tie to the prior heights (one image fixes only the slope along
+        its light: the rest comes from the prior), conjugate-gradient iterations per linear solve, and the solve's
+        finest level's longer side at most (pixels; the fine detail comes from the cones at full resolution).
+    refine_joint : several images with ``init``: one surface fits them all (else one per image, then the mean).
     """
+    s = _settings({name: value for name, value in locals().items() if name in _DEFAULTS})
     imgs = [np.asarray(i) for i in images]
     ls = sfs_lights() if lights is None else [unit(v) for v in lights]
     if len(imgs) == 0 or len(imgs) != len(ls):
         raise ConfigError(f"SFS averaging needs one light per image, got {len(imgs)} images and {len(ls)} lights")
     if init is not None:
         checked = [_check_inputs(i, l, mask) for i, l in zip(imgs, ls)]
-        return _refined_relief([c[0] for c in checked], [c[1] for c in checked], checked[0][2], init, cfg,
+        return _refined_relief([c[0] for c in checked], [c[1] for c in checked], checked[0][2], init, s,
                                width_to_depth)
-    reliefs = together(*[(lambda i=i, l=l: sfs_relief(i, l, mask, cfg, width_to_depth=width_to_depth))
+    reliefs = together(*[(lambda i=i, l=l: sfs_relief(i, l, mask, width_to_depth=width_to_depth, **s))
                          for i, l in zip(imgs, ls)])  # each light's relief on a core of its own
     return scale_to_ratio(np.mean(reliefs, axis=0), mask, width_to_depth)
+
+
+# The shape-from-shading parameters, with their defaults: sfs_average's keywords but the inputs'.
+_DEFAULTS = {name: p.default for name, p in inspect.signature(sfs_average).parameters.items()
+             if p.kind is p.KEYWORD_ONLY and name not in ("width_to_depth", "init")}
+
+
+def _settings(params: dict) -> dict:
+    """``params`` (names of :data:`_DEFAULTS`) with the defaults for the rest, checked."""
+    unknown = sorted(set(params) - set(_DEFAULTS))
+    if unknown:
+        raise TypeError(f"unexpected shape-from-shading parameter(s): {', '.join(unknown)}")
+    s = {**_DEFAULTS, **params}
+    for name in ("iterations", "levels", "smoothing", "kernel_sigma", "albedo", "refine_levels", "refine_prior",
+                 "refine_cg"):
+        if not s[name] > 0:
+            raise ConfigError(f"{name} must be positive, got {s[name]}")
+    for name in ("init_sigma", "convexity", "refine_smooth"):
+        if not s[name] >= 0:
+            raise ConfigError(f"{name} must be >= 0, got {s[name]}")
+    if not 0 < s["integration_tol"] < 1:
+        raise ConfigError(f"integration_tol must be in (0, 1), got {s['integration_tol']}")
+    if not (isinstance(s["refine_iterations"], int) and s["refine_iterations"] >= 0):
+        raise ConfigError(f"refine_iterations must be a whole number >= 0, got {s['refine_iterations']}")
+    if not isinstance(s["refine_joint"], bool):
+        raise ConfigError(f"refine_joint must be true or false, got {s['refine_joint']!r}")
+    if not (isinstance(s["refine_side"], int) and s["refine_side"] >= 8):
+        raise ConfigError(f"refine_side must be a whole number of pixels >= 8, got {s['refine_side']}")
+    return s
