@@ -30,15 +30,14 @@ from scipy import ndimage
 from scipy.stats import spearmanr
 
 from basrelief.compress import compress, synthetic_head
-from basrelief.config import CompressConfig
 
 import stagejson  # bench/: the --json rows
 
-CONFIGS = {
-    "ahe": CompressConfig(method="ahe"),
-    "ahe mix=1": CompressConfig(method="ahe", mix=1.0),
-    "gradient": CompressConfig(method="gradient"),
-    "gradient boost=2": CompressConfig(method="gradient", detail_boost=2.0),
+CONFIGS = {  # compress's keywords
+    "ahe": {"method": "ahe"},
+    "ahe mix=1": {"method": "ahe", "mix": 1.0},
+    "gradient": {"method": "gradient"},
+    "gradient boost=2": {"method": "gradient", "detail_boost": 2.0},
 }
 
 
@@ -90,7 +89,7 @@ def main(argv=None) -> int:
             times, cpu = [], []
             for _ in range(max(1, args.runs)):
                 t, c = time.perf_counter(), time.process_time()
-                r = compress(d, m, cfg)
+                r = compress(d, m, **cfg)
                 times.append(time.perf_counter() - t)
                 cpu.append(time.process_time() - c)
             fine, low = bands(r, m, inner)

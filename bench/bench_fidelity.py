@@ -40,6 +40,7 @@ error is against the ideal relief, as a relief is not the depth map.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -75,11 +76,33 @@ def pose_name(yaw: float, pitch: float) -> str:
     return f"yaw{yaw:+.0f} pitch{pitch:+.0f}"
 
 
+@contextlib.contextmanager
+def fused_prior(shading: bool, source: str | None = None):
+    """The pipeline's fused method with its prior made otherwise while in the block: the preset's ``shading``, and
+    with a ``source`` ("landmarks", "template") the frame built on the mean template, that prior in the face region."""
+    from dataclasses import replace
+    from functools import partial
+    from unittest import mock
+
+    from basrelief.prior import relief as prior
+    from basrelief.relief import frontend
+    from basrelief.variants import SHAPE_METHODS
+
+    fused = SHAPE_METHODS["fused"]
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(mock.patch.dict(SHAPE_METHODS, {
+            "fused": replace(fused, prior_params={**fused.prior_params, "shading": shading})}))
+        if source is not None:
+            stack.enter_context(mock.patch.object(frontend, "face_frame", partial(frontend.face_frame, source="template")))
+            stack.enter_context(mock.patch.object(prior, "prior_relief", partial(prior.prior_relief, source=source)))
+        yield
+
+
 def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
     """Each row's height field in the pipeline's frame, and the fused run (for its affine and landmarks)."""
     from dataclasses import replace
 
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.relief.pipeline import make_relief
 
     base = PipelineConfig(face=FaceConfig(width=size[0], height=size[1], region=region))
@@ -92,10 +115,12 @@ def reliefs(photo: np.ndarray, size, region: str, methods) -> tuple[dict, dict]:
     ref = runs[methods[0]]
     if "prior" in ref.images:
         out["refined"] = np.where(ref.mask, ref.images["prior"], 0.0)
-        fit_only = make_relief(photo, replace(base, method="fused", prior=PriorConfig(shading=False)))
+        with fused_prior(shading=False):
+            fit_only = make_relief(photo, replace(base, method="fused"))
         if np.allclose(fit_only.affine, ref.affine):
             out["fitted"] = np.where(fit_only.mask, fit_only.images["prior"], 0.0)
-    lm = make_relief(photo, replace(base, method="fused", prior=PriorConfig(source="landmarks")))
+    with fused_prior(shading=False, source="landmarks"):
+        lm = make_relief(photo, replace(base, method="fused"))
     if np.allclose(lm.affine, ref.affine):
         out["landmarks"] = np.where(lm.mask, lm.images["prior"], 0.0)
     return out, {"run": ref, "seconds": seconds}

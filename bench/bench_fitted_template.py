@@ -59,7 +59,7 @@ def frames(points: np.ndarray, cfg):
     from basrelief.relight.bootstrap import bootstrap_from_maps
     from basrelief.relight.template import fitted_template_maps
 
-    mean = face_frame(points[:, :2], cfg)
+    mean = face_frame(points[:, :2], cfg, source="template")
     maps, _ = fitted_template_maps(fit_face(points), SIZE)
     bootstrap = bootstrap_from_maps(maps, cfg.relight.n_objects, seed=0)
     mask = face_mask(points[:, :2], SIZE, cfg.face) & bootstrap.mask

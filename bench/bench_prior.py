@@ -97,16 +97,14 @@ def figures(h: np.ndarray, d: dict) -> dict:
 
 def variants(d: dict, sources, sigmas, gains) -> dict[str, np.ndarray]:
     """Every relief of one case by name: sfs, ps, each prior alone, each fused variant."""
-    from basrelief.config import PriorConfig
     from basrelief.prior.relief import fuse, prior_relief
 
     out = {"sfs": d["sfs_h"], "ps": d["ps_h"]}
     for src in sources:
-        cfg = PriorConfig(source=src.split(":")[0], compress=not src.endswith(":raw"))
-        prior, known = prior_relief(d["fp"], d["mask"], cfg)
+        prior, known = prior_relief(d["fp"], d["mask"], source=src.split(":")[0], compress=not src.endswith(":raw"))
         out[f"prior[{src}]"] = prior
         for det, s, g in itertools.product(("sfs", "ps"), sigmas, gains):
-            fz, _ = fuse(d[det + "_h"], prior, d["mask"], PriorConfig(sigma=s, detail_gain=g), prior_mask=known)
+            fz, _ = fuse(d[det + "_h"], prior, d["mask"], sigma=s, detail_gain=g, prior_mask=known)
             out[f"fused[{src},{det},s={s:g},g={g:g}]"] = fz
     return out
 

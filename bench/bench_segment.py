@@ -34,7 +34,7 @@ def main():
     print(f"subject_mask person (astronaut) 701x841: {median_ms(lambda: subject_mask(ast)):.1f} ms")
     print(f"subject_mask salient (chelsea) 701x841: {median_ms(lambda: subject_mask(cat)):.1f} ms")
     print(f"inflate 701x841: {median_ms(lambda: inflate(mask, height=30.0)):.1f} ms")
-    print(f"bounded_edge 701x841: {median_ms(lambda: bounded_edge(heights * 3, mask, 0.5)):.1f} ms")
+    print(f"bounded_edge 701x841: {median_ms(lambda: bounded_edge(heights * 3, mask, 0.5, roll=0.0)):.1f} ms")
 
 
 if __name__ == "__main__":

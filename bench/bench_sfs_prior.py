@@ -12,7 +12,7 @@ images, mask and lights then go through three shape routes:
   the variational refinement of shape/variational.py, one surface for both images), then the same ``fuse``;
 - ``init``: that refined SFS relief alone, not fused;
 - ``init/light``, ``fused+init/light``: the same with one refined surface per image, then their mean
-  (``SFSConfig(refine_joint=False)``, the paper's averaging).
+  (``refine_joint=False``, the paper's averaging).
 
 Each is scored against the true relief in the frame (tests/support/groundtruth.py ``compare`` and
 ``convexity``, as bench/experiments.py scores its methods) and by the correlation of the band-passed
@@ -54,29 +54,30 @@ def unknown_outside(prior: np.ndarray, known: np.ndarray) -> np.ndarray:
 
 def shape_routes(r, cfg) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """The three reliefs of the module docstring from one pipeline run ``r``, and SFS seconds."""
-    from basrelief.config import WIDTH_TO_DEPTH, replace
+    from basrelief.config import WIDTH_TO_DEPTH
     from basrelief.face.align import transform_points
     from basrelief.shape import recover
     from basrelief.prior.relief import fuse, prior_relief
+    from basrelief.variants import SHAPE_METHODS
 
     mapped, mask, lights = list(r.images["relief_images"]), r.mask, [tuple(l) for l in r.lights]
     points = transform_points(r.landmarks, r.affine)
-    prior, known = prior_relief(points, mask, cfg.prior, width_to_depth=cfg.width_to_depth)
+    ratio = cfg.width_to_depth
+    prior, known = prior_relief(points, mask, width_to_depth=ratio)
     assert np.allclose(prior, r.images["prior"], atol=1e-3), "the prior differs from the pipeline's"
     # The relief images stand for a 50:1 relief (the mapping's training targets): the start at that depth.
-    start, _ = prior_relief(points, mask, cfg.prior, width_to_depth=WIDTH_TO_DEPTH)
+    start, _ = prior_relief(points, mask, width_to_depth=WIDTH_TO_DEPTH)
     t0 = time.perf_counter()
-    plain = recover(mapped, lights, mask, "sfs", cfg.sfs, width_to_depth=cfg.width_to_depth)
+    plain = recover(mapped, lights, mask, "sfs", width_to_depth=ratio, **SHAPE_METHODS["fused"].recovery_params)
     t1 = time.perf_counter()
-    refined = recover(mapped, lights, mask, "sfs", cfg.sfs, width_to_depth=cfg.width_to_depth,
-                      init=unknown_outside(start, known))
+    refined = recover(mapped, lights, mask, "sfs", width_to_depth=ratio, init=unknown_outside(start, known))
     t2 = time.perf_counter()
-    per_light = recover(mapped, lights, mask, "sfs", replace(cfg.sfs, refine_joint=False),
-                        width_to_depth=cfg.width_to_depth, init=unknown_outside(start, known))
-    fused_plain, _ = fuse(plain, prior, mask, cfg.prior, prior_mask=known, width_to_depth=cfg.width_to_depth)
+    per_light = recover(mapped, lights, mask, "sfs", width_to_depth=ratio, init=unknown_outside(start, known),
+                        refine_joint=False)
+    fused_plain, _ = fuse(plain, prior, mask, prior_mask=known, width_to_depth=ratio)
     assert np.allclose(fused_plain, r.heights, atol=1e-3), "the fused branch differs from the pipeline's"
-    fused_init, _ = fuse(refined, prior, mask, cfg.prior, prior_mask=known, width_to_depth=cfg.width_to_depth)
-    fused_light, _ = fuse(per_light, prior, mask, cfg.prior, prior_mask=known, width_to_depth=cfg.width_to_depth)
+    fused_init, _ = fuse(refined, prior, mask, prior_mask=known, width_to_depth=ratio)
+    fused_light, _ = fuse(per_light, prior, mask, prior_mask=known, width_to_depth=ratio)
     return ({"sfs": plain, "fused": fused_plain, "init": refined, "fused+init": fused_init,
              "init/light": per_light, "fused+init/light": fused_light},
             {"sfs": t1 - t0, "init": t2 - t1})

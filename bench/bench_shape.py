@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from basrelief.config import PSConfig, SFSConfig
 from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, ps_lights, sfs_lights, unit
 from basrelief.shape import integrate_normals, ps_relief, sfs_average, sfs_normals
 from support.roundtrip import (HELD_OUT_SEED, ROUNDTRIP_LIGHTS, exact_images, exaggerate, held_out_relief,
@@ -101,16 +100,16 @@ def main(argv=None) -> int:
     rows.append(("integrate normals (masked)", t, f"max |err| {np.abs(e - e.mean()).max():.3f} px"))
     t, out = _median_time(lambda: integrate_normals(n), args.runs)
     rows.append(("integrate normals (full frame)", t, f"corr {corr(out):.5f}"))
-    t, out = _median_time(lambda: sfs_average(sfs_imgs, sfs_lights(), m, SFSConfig()), args.runs)
+    t, out = _median_time(lambda: sfs_average(sfs_imgs, sfs_lights(), m), args.runs)
     rows.append(("SFS two lights + integrate + average", t, f"corr {corr(out):.4f}"))
     tmpl, tmask = template_relief(m.shape)
     rel, rm = held_out_relief(shape=m.shape)
     prior_imgs = exact_images(rel, sfs_lights())
-    t, out = _median_time(lambda: sfs_average(prior_imgs, sfs_lights(), rm, SFSConfig(), init=unknown_outside(tmpl, tmask)),
+    t, out = _median_time(lambda: sfs_average(prior_imgs, sfs_lights(), rm, init=unknown_outside(tmpl, tmask)),
                           args.runs)
     err = median_normal_error(height_to_normals(exaggerate(out, rm, 10.0)), exaggerate(rel, rm, 10.0), rm)
     rows.append(("SFS two lights from a prior (ICT 5001)", t, f"median normal err {err:.2f} deg at 10:1"))
-    t, out = _median_time(lambda: ps_relief(ps_imgs, ps_lights(), m, PSConfig()), args.runs)
+    t, out = _median_time(lambda: ps_relief(ps_imgs, ps_lights(), m), args.runs)
     err = np.median(angular_error_deg(height_to_normals(out * (h[m].max() / out[m].max())), n, m))
     rows.append(("PS + enhance + integrate", t, f"corr {corr(out):.4f}, median normal err {err:.2f} deg"))
     print(f"shape recovery at 701x841 (foreground {m.mean():.0%}), median of {args.runs} runs")

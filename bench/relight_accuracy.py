@@ -40,13 +40,13 @@ def rendered(template: str) -> list[dict]:
     import dataclasses
 
     from basrelief.core import geometry
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+    from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.relief.frontend import face_frame, relight_to
     from basrelief.training import mapping as T
 
     source, alignment = ("fitted", "dense") if template == "fitted" else ("template", template)
     # The training renders' frame (the face region), the front end the pipeline runs.
-    cfg = PipelineConfig(alignment=alignment, prior=PriorConfig(source=source), face=FaceConfig(region="face"))
+    cfg = PipelineConfig(alignment=alignment, face=FaceConfig(region="face"))
     rows = []
     for seed in T.HELD_OUT_SEEDS[4:6]:
         for yaw, pitch in POSES:
@@ -54,7 +54,7 @@ def rendered(template: str) -> list[dict]:
                 sc = T.Scene("ict", seed, "neutral", "smooth", yaw, pitch, albedo_seed=seed, photo_light=(a, e),
                              ambient=0.2, background=0.6)
                 view = T.render_view(sc)
-                frame = face_frame(view.points, cfg)
+                frame = face_frame(view.points, cfg, source=source)
                 frame = dataclasses.replace(frame, mask=frame.mask & view.mask, face=frame.face & view.mask)
                 mask = frame.mask
                 relit = relight_to(view.photo, frame, geometry.sfs_lights(), cfg)
