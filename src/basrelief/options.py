@@ -18,7 +18,7 @@ import math
 from typing import Any, Callable, Mapping
 
 from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, LEGEND_STYLES, SIZE_MM, WIDTH_TO_DEPTH,
-                     DesignConfig, ExportConfig, ImageMatchConfig, PipelineConfig, to_dict)
+                     DesignConfig, ExportConfig, PipelineConfig, to_dict)
 from .core.errors import ConfigError
 from .core.imageio import MAX_PIXELS
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
@@ -329,8 +329,8 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
     v = parse_all(options or {})  # max_pixels is accepted and unused: the door that reads the photo holds the limit
     pipeline = PipelineConfig(method=v["method"], use_npr=v["npr"], width_to_depth=v["ratio"],
                               alignment=v["alignment"], face_index=v["face"], require_face=v["require_face"],
-                              size=v["frame_size"], region=v["region"],
-                              image_match=ImageMatchConfig(lights=v["design_light"]), crop=v["crop"])
+                              size=v["frame_size"], region=v["region"], design_lights=v["design_light"],
+                              crop=v["crop"])
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     design = DesignConfig(**{k: v[k] for k in DESIGN_FIELDS})
     export = ExportConfig(design=design, **{k: val for k, val in v.items() if k in export_fields})
