@@ -219,7 +219,7 @@ def test_shape_from_shading_finds_the_relief_without_a_mask(tmp_path, capsys):
 # ------------------------------------------------------------------------------ 9: an upside-down photo
 
 def test_turn_matrix_follows_numpy_rot90():
-    from basrelief.relief.pipeline import turn_matrix
+    from basrelief.relief.locate import turn_matrix
 
     photo = np.zeros((5, 7))
     photo[1, 4] = 1  # x 4, y 1

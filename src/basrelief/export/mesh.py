@@ -374,13 +374,7 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
     """
     h, mask = shapes.check_height_field(heights, mask)
-    if grid_mm is not None and not 0 < grid_mm < 1e6:
-        raise ConfigError(f"grid_mm must be positive, got {grid_mm}")
-    if grid_mm is not None and cfg.across_mm / grid_mm > GRID_CELLS:
-        raise ConfigError(f"grid_mm {grid_mm} gives {cfg.across_mm / grid_mm:.0f} grid cells across {cfg.across_mm:g} mm; "
-                          f"the finest allowed is {cfg.across_mm / GRID_CELLS:.4g} mm ({GRID_CELLS} cells)")
-    if not -1 < inscription_at < 1:
-        raise ConfigError(f"inscription_at must be within the disc (-1, 1), got {inscription_at}")
+    _check_keywords(cfg, grid_mm, inscription_at)
     source = (h, mask, cfg, {"width_to_depth": width_to_depth, "inscription_at": inscription_at})
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
@@ -437,6 +431,16 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
                        base_mm=cfg.base_mm, top_mm=cfg.base_mm + top_rel + sunk, depth_mm=depth,
                        rim_height_mm=rim_h, grid_top=np.where(used, z_grid, np.nan), grid_faces=2 * int(cells.sum()),
                        cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None, source=source)
+
+
+def _check_keywords(cfg: ExportConfig, grid_mm: float | None, inscription_at: float) -> None:
+    if grid_mm is not None and not 0 < grid_mm < 1e6:
+        raise ConfigError(f"grid_mm must be positive, got {grid_mm}")
+    if grid_mm is not None and cfg.across_mm / grid_mm > GRID_CELLS:  # gigabytes of triangles, not a finer coin
+        raise ConfigError(f"grid_mm {grid_mm} gives {cfg.across_mm / grid_mm:.0f} grid cells across {cfg.across_mm:g} mm; "
+                          f"the finest allowed is {cfg.across_mm / GRID_CELLS:.4g} mm ({GRID_CELLS} cells)")
+    if not -1 < inscription_at < 1:
+        raise ConfigError(f"inscription_at must be within the disc (-1, 1), got {inscription_at}")
 
 
 def _rim_height(cfg: ExportConfig, depth_mm: float) -> float:

@@ -237,3 +237,27 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
     fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
                                     fine_sigma=fine_sigma * m.shape[1])
     return scale_to_ratio(fused, m, width_to_depth), detail
+
+
+def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *, size: tuple[int, int],
+                 region: str = DEFAULT_REGION, width_to_depth: float = WIDTH_TO_DEPTH, shading: bool = True,
+                 sfs_start: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The prior relief of a working frame and where it is known (the fused method's low frequencies).
+
+    ``frame`` (a :class:`~basrelief.relief.frontend.Frame`) carries the depth its relighting rendered: the subject's
+    or the fitted head's. That depth is compressed (:func:`subject_prior`), the fitted head first refined by the
+    ``aligned`` photo's own shading when a face was found (``frame_points``) and ``shading`` asks for it; a frame
+    without one (similarity alignment, the mean template) gets the template's relief warped onto the landmarks
+    (:func:`prior_relief`). ``sfs_start`` is the preset's key for the shape recovery's start, not used here.
+    """
+    if frame.depth is None:
+        return prior_relief(frame_points, frame.mask, warp=frame.warp, region=region, width_to_depth=width_to_depth)
+    depth = frame.depth
+    if shading and frame_points is not None:
+        from ..face.mask import painted_regions
+        from .shading import shading_refined_depth
+
+        # The lips' and brows' pictures are colour more than shading: there the head's own forms stay.
+        skin = frame.face & ~painted_regions(frame_points, size)
+        depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
+    return (subject_prior(depth, frame.depth_mask, width_to_depth=width_to_depth), frame.mask & frame.depth_mask)

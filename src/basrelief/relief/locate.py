@@ -1,0 +1,286 @@
+"""Locate the subject: find the face (turning a photo that shows one only turned), part the subject's silhouette
+from the background, and align the photo into the working frame, with the masks the relief holds.
+
+The first three stages of every method (face, subject, align); what they find (:class:`Located`) is what each
+method's route (:mod:`basrelief.relief.pipeline`) builds on.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Future
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..config import PipelineConfig
+from ..core.concurrency import beside
+from ..core.errors import FaceNotFoundError
+from ..core.geometry import LUMA
+from ..core.stages import StageRecorder
+from ..variants import REGIONS, ShapeMethod
+
+
+@dataclass
+class Located:
+    """The subject in the working frame.
+
+    aligned : (H, W) float32 grey photo in the working frame.
+    affine : (2, 3) the (upright) photo's pixels to the frame's.
+    held : (H, W) bool, what the relief holds (the whole frame for a method of the whole frame).
+    landmarks : (468, 3) in the upright photo's pixels, (0, 3) without a face; ``frame_points`` in the frame's
+        (None without a face).
+    frame : the relit methods' :class:`~basrelief.relief.frontend.Frame` (template, masks, depth); None otherwise.
+    abstraction : the NPR abstraction, made beside the rest (relit methods only).
+    silhouette : the relief is bounded by the subject's silhouette (its edge is made strikeable).
+    turn : quarter turns (counter-clockwise) that made the photo upright; ``photo_shape`` its (H, W) as given.
+    """
+
+    aligned: np.ndarray
+    affine: np.ndarray
+    held: np.ndarray
+    landmarks: np.ndarray
+    frame_points: np.ndarray | None
+    frame: object | None
+    abstraction: Future | None
+    silhouette: bool
+    turn: int
+    photo_shape: tuple[int, int]
+
+
+def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: StageRecorder,
+           warnings: list[str]) -> Located:
+    """The face, subject and align stages of ``rgb`` (float32 RGB in [0, 1]); warnings are appended to ``warnings``."""
+    photo_shape = rgb.shape[:2]
+    with rec.stage("face"):
+        lm, turn, no_face = _find_face(rgb, cfg)
+        if turn:
+            rgb = np.ascontiguousarray(np.rot90(rgb, turn))
+            warnings.append(turn_warning(turn))
+    with rec.stage("subject"):
+        subject = _subject(rgb, lm, cfg, method)
+        if lm is None:
+            warnings.append(f"{no_face}; the relief is of the photo's main subject ({subject.kind} mask), "
+                            "with no face template")
+        elif lm.faces > 1:
+            warnings.append(several_faces_warning(lm.faces, cfg.face_index))
+    with rec.stage("align"):
+        grey = np.ascontiguousarray(rgb @ LUMA, dtype=np.float32)
+        if lm is not None:
+            located = _face_in_frame(grey, lm, subject, cfg, method)
+        else:
+            located = _subject_in_frame(grey, subject, no_face, cfg, method)
+        located.turn, located.photo_shape = turn, photo_shape
+        rec.keep("input", located.aligned)
+        small = magnification_warning(photo_shape, located.affine, cfg.size)
+        if small:
+            warnings.append(small)
+        rec.keep("subject", located.held)
+    return located
+
+
+def _find_face(rgb: np.ndarray, cfg: PipelineConfig):
+    """``(landmarks or None, turn, why none)``: the face, looked for turned too when the photo shows none upright
+    (or one that may be an upside-down face taken for an upright one)."""
+    from ..face.landmarks import find_landmarks
+
+    try:
+        lm = find_landmarks(rgb, cfg.face_index)
+    except FaceNotFoundError as exc:
+        # Only now, and so at no cost to an upright photo: an upside-down or sideways one has its face found turned.
+        lm, turn = _turned_face(rgb, cfg, TURNS)
+        if lm is None and (cfg.require_face or cfg.face_index != "largest"):  # a face asked for by its index
+            raise
+        return lm, turn, (str(exc) if lm is None else "")
+    if lm.detection.score < DOUBTFUL_SCORE:  # perhaps an upside-down face taken for an upright one
+        turned, turn = _turned_face(rgb, cfg, (2,), beat=lm.detection.score + TURN_MARGIN)
+        if turned is not None:
+            return turned, turn, ""
+    return lm, 0, ""
+
+
+def _subject(rgb: np.ndarray, lm, cfg: PipelineConfig, method: ShapeMethod):
+    """The subject's silhouette in the photo (:func:`~basrelief.face.segment.subject_mask`), or None where the relief
+    needs none: the face region holds the face alone, and a method of the whole frame designs it all."""
+    from ..face.landmarks import NOSE_TIP
+    from ..face.segment import subject_mask
+
+    if lm is not None and (REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame):
+        return None
+    return subject_mask(rgb, nose=None if lm is None else lm.points[NOSE_TIP, :2],
+                        face=None if lm is None else _face_of(lm.detection),
+                        others=() if lm is None else [_face_of(d) for d in lm.others])
+
+
+def _face_in_frame(grey: np.ndarray, lm, subject, cfg: PipelineConfig, method: ShapeMethod) -> Located:
+    """A face's photo aligned into the frame (a similarity: it keeps its proportions; the dense alignment warps the
+    template onto the photo's 468 landmarks instead), with the masks its method needs."""
+    from ..face.align import align_face
+    from ..face.mask import eye_regions
+    from .frontend import face_frame, npr_abstraction, relief_outline
+
+    size, region = cfg.size, REGIONS[cfg.region]
+    aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
+    aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
+    abstraction = None
+    if method.relit:  # the abstraction needs the eyes, not the template: made beside the template's fit
+        eyes = eye_regions(frame_points, size)
+        abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
+    outline = None
+    if subject is not None:
+        outline = _warp_mask(subject.mask, affine, size) & _below_chin_cut(frame_points, region, size)
+    # A method of the whole frame needs no template or mask: the photo is all it designs from; one that takes the
+    # photo as it is (not relit) needs the mask only, not the template behind it.
+    frame, held, face_held = None, None, None  # held: the relief's mask; None = the whole frame
+    if method.relit:
+        frame = face_frame(frame_points, cfg, outline)
+        held, face_held = frame.mask, frame.face
+    elif not method.whole_frame:
+        held = face_held = relief_outline(frame_points, cfg, outline)
+    if held is not None and face_held.sum() < 64:
+        raise FaceNotFoundError("the face is almost entirely outside the working frame; crop the photo around the face")
+    held = np.ones(aligned.shape, bool) if held is None else held
+    return Located(aligned, affine, held, lm.points, frame_points, frame, abstraction, subject is not None, 0,
+                   aligned.shape)
+
+
+def _subject_in_frame(grey: np.ndarray, subject, no_face: str, cfg: PipelineConfig, method: ShapeMethod) -> Located:
+    """A photo without a face: its main subject centred in the frame, its silhouette what the relief holds."""
+    from .frontend import npr_abstraction, subject_frame
+
+    size = cfg.size
+    affine = _subject_affine(subject.mask, size)
+    aligned = cv2.warpAffine(grey, affine, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REFLECT_101)
+    aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
+    in_frame = _warp_mask(subject.mask, affine, size)
+    if cv2.erode(in_frame.astype(np.uint8), np.ones((5, 5), np.uint8)).sum() < 64:  # thinner than a relief
+        raise FaceNotFoundError(f"nothing to sculpt: {no_face}, and the photo's subject is too thin to "
+                                "make a relief of")
+    abstraction, frame = None, None
+    if method.relit:  # no eyes to correct: the abstraction made beside the subject's dome
+        abstraction = beside(lambda: npr_abstraction(aligned, np.zeros(aligned.shape, bool), cfg))
+        frame = subject_frame(in_frame, cfg)
+    held = frame.mask if method.relit else np.ones(aligned.shape, bool) if method.whole_frame else in_frame
+    return Located(aligned, affine, held, np.zeros((0, 3), np.float32), None, frame, abstraction, True, 0,
+                   aligned.shape)
+
+
+TURNS = (2, 1, 3)  # quarter turns tried when the photo shows no face upright: upside down first, then either side
+# The detector takes an upside-down face for an upright one, and the landmark model fits it so (mouth on the eyes),
+# but scores it lower: measured 0.52-0.64 upside down against 0.79-0.96 upright (the astronaut: colour, grey, cropped,
+# 128 px; the camera man). Below DOUBTFUL_SCORE the photo turned 180 degrees is looked at too, and taken when its face
+# scores TURN_MARGIN more; an upright photo scoring above it costs nothing more.
+DOUBTFUL_SCORE = 0.75
+TURN_MARGIN = 0.15
+
+
+def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], beat: float = 0.0):
+    """``(landmarks, k)`` of the face found in the photo turned ``k`` quarter turns counter-clockwise (``np.rot90``),
+    the first of ``turns`` that shows one whose detection scores more than ``beat``; ``(None, 0)`` when none does."""
+    from ..face.landmarks import find_landmarks
+
+    for k in turns:
+        try:
+            lm = find_landmarks(np.ascontiguousarray(np.rot90(rgb, k)), cfg.face_index)
+        except FaceNotFoundError:
+            continue
+        if lm.detection.score > beat:
+            return lm, k
+    return None, 0
+
+
+def turn_warning(turn: int) -> str:
+    """What a user is told when the face was found only in the photo turned ``turn`` quarter turns."""
+    how = {1: "90 degrees counter-clockwise", 2: "180 degrees (it was upside down)", 3: "90 degrees clockwise"}[turn]
+    return (f"the face is upright only with the photo turned {how}: the relief is of the turned photo "
+            "(report.json's affine and landmarks are still in the photo's own pixels)")
+
+
+def turn_matrix(turn: int, shape: tuple[int, int]) -> np.ndarray:
+    """The 3x3 map from a photo's pixels (x, y) to those of ``np.rot90(photo, turn)``; ``shape`` is the photo's (H, W)."""
+    h, w = shape
+    return {0: np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]),
+            1: np.array([[0.0, 1, 0], [-1, 0, w - 1], [0, 0, 1]]),  # (x, y) -> (y, W-1-x)
+            2: np.array([[-1.0, 0, w - 1], [0, -1, h - 1], [0, 0, 1]]),  # (x, y) -> (W-1-x, H-1-y)
+            3: np.array([[0.0, -1, h - 1], [1, 0, 0], [0, 0, 1]])}[turn % 4]  # (x, y) -> (H-1-y, x)
+
+
+def in_photo(landmarks: np.ndarray, affine: np.ndarray, turn: int, shape: tuple[int, int]):
+    """The landmarks and the photo-to-frame affine of a turned photo, in the pixels of the photo as it was given."""
+    if turn == 0:
+        return landmarks, affine
+    t = turn_matrix(turn, shape)
+    back = np.linalg.inv(t)
+    points = np.array(landmarks, np.float32, copy=True)
+    if len(points):
+        xy1 = np.c_[points[:, :2].astype(np.float64), np.ones(len(points))]
+        points[:, :2] = (xy1 @ back.T)[:, :2]
+    return points, np.asarray(affine, np.float64) @ t
+
+
+def _face_of(detection) -> tuple[np.ndarray, float]:
+    """A detected face as what the subject's silhouette is parted by: its centre and size, photo pixels."""
+    return detection.centre, detection.size
+
+
+def several_faces_warning(faces: int, index) -> str:
+    """What a user is told when the photo holds more than one face: which was taken, and how to take another."""
+    taken = "face 0, the largest" if index == "largest" else f"face {index}"
+    return (f"the photo has {faces} faces; the relief is of {taken} (the others are left out of it); "
+            f"pick another with --face N, N from 0 to {faces - 1}, largest first")
+
+
+# The bundled astronaut (512x512) is magnified 2x into the default frame; past 3x the frame's pixels are mostly
+# interpolated ones and the relief shows the photo's pixels as soft steps.
+MAX_MAGNIFICATION = 3.0
+
+
+def magnification(affine: np.ndarray) -> float:
+    """How many working-frame pixels one photo pixel becomes along each side (the similarity's scale)."""
+    a = np.asarray(affine, np.float64)[:, :2]
+    return float(np.sqrt(abs(np.linalg.det(a))))
+
+
+def magnification_warning(photo_shape: tuple[int, int], affine: np.ndarray, size: tuple[int, int],
+                          limit: float = MAX_MAGNIFICATION) -> str | None:
+    """A warning when the photo is too small for the working frame (magnified more than ``limit`` times into it),
+    naming its size and the size at which it would fill the frame at the frame's own resolution; else None."""
+    s = magnification(affine)
+    if s <= limit:
+        return None
+    h, w = photo_shape
+    return (f"the photo is only {w}x{h} pixels: the {size[0]}x{size[1]} working frame magnifies it {s:.1f}x, so the "
+            f"relief shows its pixels as soft steps; the frame needs a photo of about {round(w * s)}x{round(h * s)} "
+            "pixels (give a larger photo, or a smaller --frame-size)")
+
+
+def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smooth: float = 0.004) -> np.ndarray:
+    """A photo's mask moved into the working frame by the photo-to-frame affine, its outline smoothed over
+    ``smooth`` of the frame height (a jagged silhouette would stand as ribs on the relief's edge)."""
+    m = cv2.warpAffine(mask.astype(np.float32), affine, size, flags=cv2.INTER_LINEAR)
+    return cv2.GaussianBlur(m, (0, 0), max(smooth * size[1], 0.5)) >= 0.5
+
+
+def _below_chin_cut(frame_points: np.ndarray, region, size: tuple[int, int]) -> np.ndarray:
+    """The rows a region keeps of the silhouette: all (bust), or down to ``below_chin`` face heights under the chin."""
+    w, h = size
+    keep = np.ones((h, w), bool)
+    if region.below_chin is not None:
+        from ..face.landmarks import CHIN, FOREHEAD
+
+        p = np.asarray(frame_points, np.float64)
+        face_px = float(np.hypot(*(p[CHIN, :2] - p[FOREHEAD, :2])))
+        keep[int(np.ceil(p[CHIN, 1] + region.below_chin * face_px)):] = False
+    return keep
+
+
+def _subject_affine(mask: np.ndarray, size: tuple[int, int], fill: float = 0.9) -> np.ndarray:
+    """The photo-to-frame similarity that centres a subject's bounding box in the frame, ``fill`` of it."""
+    w, h = size
+    rows, cols = np.nonzero(mask)
+    y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    s = fill * min(w / (x1 - x0), h / (y1 - y0))
+    cx, cy = (x0 + x1 - 1) / 2, (y0 + y1 - 1) / 2
+    return np.array([[s, 0.0, (w - 1) / 2 - s * cx], [0.0, s, (h - 1) / 2 - s * cy]])
+
+
