@@ -34,7 +34,9 @@ def test_the_ratio_sets_the_mesh_depth_too(tmp_path):
         assert cli.main(["make", str(ASTRONAUT), "-o", str(out), "--frame-size", "201x241", "--ratio", ratio,
                          "--no-sheet", "-q"]) == 0
         heights, report = _folder(out)
-        assert report["width_to_depth"] == float(ratio) and report["config"]["export"]["width_to_depth"] == float(ratio)
+        # the ratio once, on the run: the relief and the solid read the same one
+        assert report["width_to_depth"] == float(ratio) == report["config"]["pipeline"]["width_to_depth"]
+        assert "width_to_depth" not in report["config"]["export"]
         depth[ratio] = report["mesh"]["depth_mm"]
         assert heights.max() == pytest.approx(201 / float(ratio), rel=1e-5)
     assert depth["20"] / depth["50"] == pytest.approx(2.5)
