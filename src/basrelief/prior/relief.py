@@ -146,8 +146,8 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     slope and window covers what it does at full size) and is brought back up. The fused relief keeps the prior's
     low-pass (:func:`fuse`'s ``sigma``, 7 px at 701 px), which a coarse field holds whole (a Gaussian of 7 px passes
     3e-10 at the Nyquist frequency of a 0.3 grid), and its band finer than 3 px, which the coarse field holds
-    better than a full-resolution one: there the AHE's bins stand as kinks (tuning faces 6101-6103, fused detail 0.598 at
-    scale 1, 0.633 at 0.5, 0.643 at 0.3; bench/README.md).
+    better than a full-resolution one: there the AHE's bins stand as kinks (bench/README.md, "Tuning record": the
+    prior's ``scale``).
     """
     from ..compress import compress
 

@@ -167,9 +167,9 @@ def _subject_in_frame(grey: np.ndarray, subject, no_face: str, cfg: PipelineConf
 
 TURNS = (2, 1, 3)  # quarter turns tried when the photo shows no face upright: upside down first, then either side
 # The detector takes an upside-down face for an upright one, and the landmark model fits it so (mouth on the eyes),
-# but scores it lower: measured 0.52-0.64 upside down against 0.79-0.96 upright (the astronaut: colour, grey, cropped,
-# 128 px; the camera man). Below DOUBTFUL_SCORE the photo turned 180 degrees is looked at too, and taken when its face
-# scores TURN_MARGIN more; an upright photo scoring above it costs nothing more.
+# but scores it lower than an upright face (bench/README.md, "Tuning record": the turned face). Below DOUBTFUL_SCORE
+# the photo turned 180 degrees is looked at too, and taken when its face scores TURN_MARGIN more; an upright photo
+# scoring above it costs nothing more.
 DOUBTFUL_SCORE = 0.75
 TURN_MARGIN = 0.15
 
