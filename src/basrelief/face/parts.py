@@ -55,8 +55,8 @@ PATCH_RADIUS = 0.035  # face heights
 WORK_UNIT = 128.0  # pixels a face height at which the parts are found (a crop round the head, resampled)
 GLASSES_UNIT = 220.0  # and at which the rings round the eyes are searched for frames (their rims are thin)
 # The crop, in face heights about the eyes' mid-point along (u) and across (v, up) the eye line: the head's reach
-# (:func:`head_reach`) and the neck down to a face height under the chin. Below it all the subject is clothes.
-WORK_BOX = ((-1.2, 1.2), (-1.7, 1.8))
+# (:func:`head_reach`) and the neck down to 0.9 face heights under the chin. Below it all the subject is clothes.
+WORK_BOX = ((-1.1, 1.1), (-1.5, 1.8))
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,13 @@ class Parts:
     def areas(self) -> dict[str, dict[str, float]]:
         """Each part found: its pixels and its share of the subject (see :func:`part_areas`)."""
         return part_areas(self.labels, self.names)
+
+    def moved(self, affine: np.ndarray, size: tuple[int, int]) -> "Parts":
+        """The map moved into another frame of ``size = (W, H)`` by the 2x3 ``affine`` (these pixels to that
+        frame's), each pixel taking the label of the nearest; background outside."""
+        moved = cv2.warpAffine(self.labels.astype(np.uint8), np.asarray(affine, np.float64), tuple(size),
+                               flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=BACKGROUND)
+        return Parts(moved.astype(np.int8), self.names)
 
 
 def part_areas(labels: np.ndarray, names: tuple[str, ...] = PART_NAMES) -> dict[str, dict[str, float]]:
@@ -320,7 +327,7 @@ def head_reach(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (u / 0.95) ** 2 + ((v - 0.5) / 1.25) ** 2 <= 1.0
 
 
-NECK_REACH = ((0.45, 0.0), (1.2, 0.6))  # (half-width, face heights under the chin): a neck, widening to shoulders
+NECK_REACH = ((0.45, 0.0), (1.1, 0.6))  # (half-width, face heights under the chin): a neck, widening to shoulders
 
 
 def neck_reach(points: np.ndarray, axes: FaceAxes, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -345,6 +352,7 @@ RIM_BAND = (0.6, 1.45)  # the ring round an eye, in eye widths from its centre (
 RIM_SECTORS = 24
 LOWER_RIM, SIDE_RIM = 0.6, 0.5  # shares of the ring's lower sectors, and of its outer side's, holding a line
 BRIDGE_SHARE = 0.5  # share of the columns across the nose's bridge holding a line
+RIM_ARC = 0.4  # eye widths: the least extent of a piece of a rim
 
 
 def dark_lines(lightness: np.ndarray, width: float) -> np.ndarray:
@@ -405,20 +413,24 @@ def glasses_mask(lightness: np.ndarray, points: np.ndarray) -> np.ndarray:
     eyes = _polygon(p[list(RIGHT_EYE)], shape, convex=True) | _polygon(p[list(LEFT_EYE)], shape, convex=True)
     brows = _polygon(p[list(RIGHT_BROW)], shape, convex=True) | _polygon(p[list(LEFT_BROW)], shape, convex=True)
     blocked = _dilate(eyes | brows, 0.03 * axes.unit)
-    found, sides = np.zeros(shape, bool), []
+    found, sides, widths = np.zeros(shape, bool), [], []
     for eye, corners, sign in ((RIGHT_EYE, RIGHT_EYE_CORNERS, -1.0), (LEFT_EYE, LEFT_EYE_CORNERS, 1.0)):
         width = float(np.hypot(*(p[corners[0]] - p[corners[1]])))
         lower, outer, px = _ring_cover(lines, blocked, p[list(eye)].mean(axis=0), width, axes, sign)
         sides.append((lower, outer))
+        widths.append(width)
         found |= px
     bridge, bridge_px = _bridge(lines, p, axes)
     rings = all(lower >= LOWER_RIM for lower, _ in sides)
     sided = all(outer >= SIDE_RIM for _, outer in sides)
     if not (rings and (bridge >= BRIDGE_SHARE or sided)):
         return np.zeros(shape, bool)
-    # The rims as lines: the ring's line pixels in pieces of some length (not a lash's dots), slightly widened.
-    frame = _without_small_pieces(found | bridge_px, (0.02 * axes.unit) ** 2)
-    return _dilate(frame, 0.005 * axes.unit)
+    # The rims as lines: the ring's line pixels in pieces as long as a rim's arc (a third of an eye's width: not a
+    # lash, a crease at the eye's corner, a strand of hair at the temple), slightly widened.
+    n, pieces, stats, _ = cv2.connectedComponentsWithStats((found | bridge_px).astype(np.uint8), connectivity=8)
+    long = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]) >= RIM_ARC * float(np.mean(widths))
+    long[0] = False
+    return _dilate(long[pieces], 0.005 * axes.unit)
 
 
 # ------------------------------------------------------------------------------------------ beard and moustache
@@ -492,7 +504,7 @@ SMOOTH = 1.2  # L units of fine texture under which cloth, felt or plastic is sm
 
 
 def not_hair_colour(lab: np.ndarray) -> np.ndarray:
-    """Colours no hair has, bool (H, W): a hue outside :data:`HAIR_HUES` (blue, green, purple, pink), or more
+    """Colours no hair has, bool (...) of Lab pixels (..., 3): a hue outside :data:`HAIR_HUES` (blue, green, purple, pink), or more
     chroma than any hair (:data:`HAIR_CHROMA`). Hue is judged by chromaticity, so a dark navy has one."""
     a, b = lab[..., 1], lab[..., 2]
     chroma = np.hypot(a, b)
@@ -510,7 +522,9 @@ def hair_and_headwear(lab: np.ndarray, skin: np.ndarray, fine: np.ndarray, candi
     the :func:`texture`, ``u`` and ``v`` the face coordinates, ``unit`` pixels a face height."""
     head = _touching(_open(candidates, 0.01 * unit), rim)
     area = HEADWEAR_AREA * unit ** 2
-    headwear = _without_small_pieces(_open(head & not_hair_colour(lab), 0.01 * unit), area)
+    off_colour = np.zeros_like(head)
+    off_colour[head] = not_hair_colour(lab[head])
+    headwear = _without_small_pieces(_open(off_colour, 0.01 * unit), area)
     # The rest is hair unless a piece of it is smooth and either crosses the forehead beside the coloured
     # headwear (a peak, a band: hair under a hat shows at the sides) or meets the forehead along one hard, smooth
     # edge without coming down beside the face below the eyes (a brim, a helmet's rim; hair that frames the face
@@ -522,9 +536,11 @@ def hair_and_headwear(lab: np.ndarray, skin: np.ndarray, fine: np.ndarray, candi
     found = headwear.copy()
     for k in range(1, n):  # a loop over the pieces (a few); each test is vectorised
         size = stats[k, cv2.CC_STAT_AREA]
-        if size < 0.2 * area:
-            continue
         piece = pieces == k
+        if size < 0.2 * area:  # a sliver: the headwear's own edge (its colour blended with the background's), or hair
+            if (piece & near_hat).any():
+                found |= piece
+            continue
         if float(np.median(fine[piece])) >= SMOOTH:
             continue
         if (piece & near_hat).any():
@@ -591,8 +607,10 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     below = sil & ~head_side & ~oval & neck_reach(p, axes, u, v)
     jaw_band = _dilate(oval, 0.03 * axes.unit) & ~head_side
     labels[_touching(_open(below & skin, 0.01 * axes.unit), jaw_band)] = NECK
-    face = sil & (oval | (head_side & skin))
-    labels[face] = FACE
+    # The face: the oval, and skin above the jaw joined to it (the ears, a bald scalp; not the pale rim where the
+    # hair's outline blends into a light background).
+    bare = sil & head_side & skin & ~oval
+    labels[sil & (oval | _touching(bare, _dilate(oval, 2)))] = FACE
     # Hair and headwear: not skin, above the jaw, within the head's reach; over the oval only above the brows.
     brow_v = float(axes.coords(p[list(LEFT_BROW + RIGHT_BROW), :2])[:, 1].max())
     upper = v > brow_v + 0.03
@@ -602,6 +620,12 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     grow = max(1.0, 0.04 * axes.unit)
     rim = _dilate(oval, grow) & ~_erode(oval, grow) & upper
     hair, headwear = hair_and_headwear(lab, hair_skin, fine, candidates, rim, u, v, axes.unit)
+    # A peak or a fringe may come down over the forehead to the brows: what is not skin (a shadow under the peak is)
+    # between the brows' top and the eyes, joined to it, is its too; the brows themselves are the face's.
+    brows = _polygon(p[list(RIGHT_BROW)], shape, convex=True) | _polygon(p[list(LEFT_BROW)], shape, convex=True)
+    low = sil & oval & ~upper & (v > 0.05) & ~skin & ~_dilate(brows, 0.02 * axes.unit)
+    for mask in (headwear, hair):
+        mask |= _touching(low | mask, mask) & low
     # Their small holes (a highlight of the skin's colour) and their ragged edges are theirs; an ear is not a hole.
     taken = hair | headwear
     for part, mask in ((HAIR, hair), (HEADWEAR, headwear)):
