@@ -91,6 +91,11 @@ def crop_relief(relief, box: tuple[float, float, float, float] | None, ratio: fl
     affine = np.asarray(relief.affine, np.float64).copy()
     affine[:, 2] -= (col, row)  # photo pixels -> the cut frame's pixels (landmarks stay in photo pixels)
     config = relief.config if ratio is None else replace(relief.config, width_to_depth=ratio)
+    parts = relief.parts
+    if parts is not None:  # the parts' map is the frame's too; outside it is background
+        from ..face.parts import BACKGROUND
+
+        parts = dataclasses.replace(parts, labels=crop_array(parts.labels, px, BACKGROUND))
     return dataclasses.replace(relief, heights=crop_array(relief.heights, px, 0), normals=normals,
                                mask=crop_array(relief.mask, px, False), images=images, affine=affine, config=config,
-                               warnings=[*relief.warnings, *([warning] if warning else [])])
+                               warnings=[*relief.warnings, *([warning] if warning else [])], parts=parts)

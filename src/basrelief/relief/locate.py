@@ -34,6 +34,7 @@ class Located:
     abstraction : the NPR abstraction, made beside the rest (relit methods only).
     silhouette : the relief is bounded by the subject's silhouette (its edge is made strikeable).
     turn : quarter turns (counter-clockwise) that made the photo upright; ``photo_shape`` its (H, W) as given.
+    parts : the portrait's parts in the frame (:class:`~basrelief.face.parts.Parts`); None without a face.
     """
 
     aligned: np.ndarray
@@ -46,6 +47,7 @@ class Located:
     silhouette: bool
     turn: int
     photo_shape: tuple[int, int]
+    parts: object | None = None
 
 
 def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: StageRecorder,
@@ -68,6 +70,7 @@ def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: Stage
         grey = np.ascontiguousarray(rgb @ LUMA, dtype=np.float32)
         if lm is not None:
             located = _face_in_frame(grey, lm, subject, cfg, method)
+            located.parts = portrait_parts(rgb, lm, subject, located.affine, cfg.size)
         else:
             located = _subject_in_frame(grey, subject, no_face, cfg, method)
         located.turn, located.photo_shape = turn, photo_shape
@@ -142,6 +145,22 @@ def _face_in_frame(grey: np.ndarray, lm, subject, cfg: PipelineConfig, method: S
     held = np.ones(aligned.shape, bool) if held is None else held
     return Located(aligned, affine, held, lm.points, frame_points, frame, abstraction, subject is not None, 0,
                    aligned.shape)
+
+
+def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple[int, int]):
+    """The portrait's parts (:func:`~basrelief.face.parts.face_parts`) of the photo, within the subject's
+    silhouette, moved into the working frame by the photo-to-frame ``affine``. A method or region that needed no
+    silhouette (or found only the whole frame) has the person's found here (the selfie model alone)."""
+    from ..face.landmarks import NOSE_TIP
+    from ..face.parts import face_parts
+
+    if subject is None or subject.kind == "frame":
+        from ..face.segment import component_at, person_probability
+
+        silhouette = component_at(person_probability(rgb) > 0.5, lm.points[NOSE_TIP, :2])
+    else:
+        silhouette = subject.mask
+    return face_parts(rgb, lm.points, silhouette).moved(affine, size)
 
 
 def _subject_in_frame(grey: np.ndarray, subject, no_face: str, cfg: PipelineConfig, method: ShapeMethod) -> Located:

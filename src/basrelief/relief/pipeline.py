@@ -32,6 +32,7 @@ class Relief:
     lights : (k, 3) the light of each relit / relief image.
     landmarks : (468, 3) in input-photo pixels ((0, 3) when no face was found); ``affine`` (2x3) maps
         input-photo pixels to height-map pixels.
+    parts : the portrait's parts in height-map pixels (:class:`~basrelief.face.parts.Parts`); None without a face.
     """
 
     heights: np.ndarray
@@ -44,6 +45,7 @@ class Relief:
     affine: np.ndarray
     config: PipelineConfig
     warnings: list[str] = field(default_factory=list)
+    parts: object | None = None
 
     @property
     def depth(self) -> float:
@@ -92,7 +94,8 @@ def _make_relief(image: np.ndarray, cfg: PipelineConfig, progress: Progress | No
     rec.done()
     landmarks, affine = in_photo(where.landmarks, where.affine, where.turn, where.photo_shape)
     return Relief(heights=heights, normals=normals, mask=mask, images=rec.images, lights=lights,
-                  timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings)
+                  timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings,
+                  parts=where.parts)
 
 
 def _route(method: ShapeMethod) -> str:
