@@ -47,6 +47,15 @@ class Folder:
     report: dict
 
 
+def _parts_panels(relief: Relief) -> list[tuple[str, np.ndarray]]:
+    """The portrait's parts over the aligned photo, with their legend (none without a face)."""
+    if relief.parts is None or "input" not in relief.images:
+        return []
+    from .render.parts import parts_picture
+
+    return [("parts", parts_picture(relief.images["input"], relief.parts.labels, relief.parts.names))]
+
+
 def _grey_panels(name: str, stack: np.ndarray, lights: np.ndarray) -> list[tuple[str, np.ndarray]]:
     return [(f"{name} ({', '.join(f'{v:+.2f}' for v in l)})", img) for img, l in zip(stack, lights)]
 
@@ -108,6 +117,7 @@ def relief_sheet(relief: Relief, picture: np.ndarray | None = None, cell_width: 
         tinted = np.repeat(np.asarray(im["input"], np.float32)[..., None], 3, axis=-1)
         tinted[im["subject"]] = 0.55 * tinted[im["subject"]] + 0.45 * np.array([0.85, 0.62, 0.2], np.float32)
         panels.append((f"subject ({relief.config.region})", tinted))
+    panels += _parts_panels(relief)
     panels += _grey_panels("relit", im["relit"], relief.lights)
     panels += _grey_panels("relief image", im["relief_images"], relief.lights)
     small, small_mask = shown(*ordered)
@@ -134,7 +144,7 @@ def _photo_method_sheet(relief: Relief, method, picture, cell_width: int, ordere
     from .render.sheet import contact_sheet
 
     im = relief.images
-    panels = [("input (aligned)", im["input"])]
+    panels = [("input (aligned)", im["input"]), *_parts_panels(relief)]
     if method.recovery == "image_match":
         panels += _grey_panels("shading under design light", im["relief_images"], relief.lights)
     else:
@@ -236,6 +246,8 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s
         scale = write_height_files(tmp, relief.heights, picture, files)
         extra = {"npr": relief.config.use_npr, "affine_photo_to_height": np.asarray(relief.affine).tolist(),
                  "landmarks_photo_px": np.asarray(relief.landmarks).round(2).tolist(), **solid_extra}
+        if relief.parts is not None:  # the portrait's parts found, with their areas in height-map pixels
+            extra["parts"] = relief.parts.areas()
         if relief.config.method == "image-match":  # the lights its shading was designed for
             extra["design_lights"] = np.asarray(relief.lights, np.float64).round(6).tolist()
         if run.sheet:

@@ -14,7 +14,7 @@ SHEET_BACKGROUND = (0.96, 0.96, 0.95)
 TEXT_COLOUR = (30, 30, 30)
 
 
-def _font(size: int):
+def label_font(size: int):
     try:
         return ImageFont.load_default(size=size)  # Pillow >= 10.1 with FreeType: a scalable font
     except TypeError:
@@ -76,7 +76,7 @@ def contact_sheet(panels: Sequence[tuple[str, np.ndarray]], columns: int = 4, ce
         w = max(1, min(cell_width, int(round(a.shape[1] * cell_h / a.shape[0]))))
         interp = cv2.INTER_AREA if w < a.shape[1] else cv2.INTER_LINEAR
         scaled.append(cv2.resize(a, (w, cell_h), interpolation=interp))
-    font = _font(label_size)
+    font = label_font(label_size)
     captions = [_wrap(str(name), font, cell_width) for name, _ in panels]
     ascent, descent = font.getmetrics()
     line_h = ascent + descent + 2
