@@ -168,6 +168,12 @@ def _open(mask: np.ndarray, radius: float) -> np.ndarray:
     return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, _disc(radius)).astype(bool)
 
 
+def _close(mask: np.ndarray, radius: float) -> np.ndarray:
+    if radius < 0.5:
+        return mask.astype(bool)
+    return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, _disc(radius)).astype(bool)
+
+
 def _touching(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The 8-connected pieces of ``mask`` that hold a pixel of ``seeds``."""
     n, lab = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
@@ -425,7 +431,7 @@ def glasses_mask(lightness: np.ndarray, points: np.ndarray) -> np.ndarray:
     sided = all(outer >= SIDE_RIM for _, outer in sides)
     if not (rings and (bridge >= BRIDGE_SHARE or sided)):
         return np.zeros(shape, bool)
-    # The rims as lines: the ring's line pixels in pieces as long as a rim's arc (a third of an eye's width: not a
+    # The rims as lines: the ring's line pixels in pieces as long as a rim's arc (:data:`RIM_ARC`: not a
     # lash, a crease at the eye's corner, a strand of hair at the temple), slightly widened.
     n, pieces, stats, _ = cv2.connectedComponentsWithStats((found | bridge_px).astype(np.uint8), connectivity=8)
     long = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]) >= RIM_ARC * float(np.mean(widths))
@@ -436,7 +442,7 @@ def glasses_mask(lightness: np.ndarray, points: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------ beard and moustache
 
 BEARD_TEXTURE = 2.0  # L units of fine texture (:func:`texture`) above which a pixel may be a beard's
-BEARD_DARKER = 1.5  # or this many of the skin's lightness deviations darker than it, with any texture at all
+BEARD_DARKER = 1.5  # or this many of the skin's lightness deviations darker than it, with half that texture
 BEARD_DENSITY = 0.6  # share of such pixels round a pixel (a disc of 0.03 face heights) that makes it a beard's
 BEARD_SHARE = 0.08  # share of the lower face a beard or moustache must cover to be one (stubble is skin)
 
@@ -504,8 +510,9 @@ SMOOTH = 1.2  # L units of fine texture under which cloth, felt or plastic is sm
 
 
 def not_hair_colour(lab: np.ndarray) -> np.ndarray:
-    """Colours no hair has, bool (...) of Lab pixels (..., 3): a hue outside :data:`HAIR_HUES` (blue, green, purple, pink), or more
-    chroma than any hair (:data:`HAIR_CHROMA`). Hue is judged by chromaticity, so a dark navy has one."""
+    """Colours no hair has, bool (...) of Lab pixels (..., 3): a hue outside :data:`HAIR_HUES` (blue, green,
+    purple, pink), or more chroma than any hair (:data:`HAIR_CHROMA`). Hue is judged by chromaticity, so a dark navy
+    has one; the ``chroma > 3`` floor keeps the near-black pixels' noise out."""
     a, b = lab[..., 1], lab[..., 2]
     chroma = np.hypot(a, b)
     hued = chroma * (100.0 / (lab[..., 0] + 16.0)) > HUED
@@ -606,11 +613,17 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     # The neck: skin below the jaw, under the chin, joined to the face's lower outline.
     below = sil & ~head_side & ~oval & neck_reach(p, axes, u, v)
     jaw_band = _dilate(oval, 0.03 * axes.unit) & ~head_side
-    labels[_touching(_open(below & skin, 0.01 * axes.unit), jaw_band)] = NECK
+    neck = _touching(_open(below & skin, 0.01 * axes.unit), jaw_band)
+    # Its speckles (a shadow's pixels that fail the skin's test) are its too: closed over, within reach.
+    labels[sil & below & (fill_holes(neck) | _close(neck, 0.02 * axes.unit))] = NECK
     # The face: the oval, and skin above the jaw joined to it (the ears, a bald scalp; not the pale rim where the
     # hair's outline blends into a light background).
+    # Opened, so that no thread of skin-like pixels leads into the hair's pale highlights; an ear, which in a turned
+    # head the hair may part from the oval, is a piece of skin of its size beside the face at the ear's height.
     bare = sil & head_side & skin & ~oval
-    labels[sil & (oval | _touching(bare, _dilate(oval, 2)))] = FACE
+    joined = _touching(_open(bare, 0.015 * axes.unit), _dilate(oval, 2))
+    ears = _without_small_pieces(bare & (v < 0.15) & (v > -0.45), 0.005 * axes.unit ** 2)
+    labels[sil & (oval | joined | ears)] = FACE
     # Hair and headwear: not skin, above the jaw, within the head's reach; over the oval only above the brows.
     brow_v = float(axes.coords(p[list(LEFT_BROW + RIGHT_BROW), :2])[:, 1].max())
     upper = v > brow_v + 0.03
@@ -626,32 +639,55 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     low = sil & oval & ~upper & (v > 0.05) & ~skin & ~_dilate(brows, 0.02 * axes.unit)
     for mask in (headwear, hair):
         mask |= _touching(low | mask, mask) & low
-    # Their small holes (a highlight of the skin's colour) and their ragged edges are theirs; an ear is not a hole.
-    taken = hair | headwear
+    # Their small holes (a highlight of the skin's colour) are theirs, an ear is not a hole; and so is what is left
+    # of the head beside them (their ragged edges, a pale highlight that is neither skin nor dark).
     for part, mask in ((HAIR, hair), (HEADWEAR, headwear)):
         if mask.any():
             holes = fill_holes(mask) & ~mask & ~oval
             holes &= ~_without_small_pieces(holes, 0.005 * axes.unit ** 2)
-            edge = _dilate(mask, 0.02 * axes.unit) & reach & ~oval & ~taken & (labels != FACE)
+            edge = _dilate(mask, 0.05 * axes.unit) & reach & ~oval & (labels == CLOTHES)
             labels[mask | holes | edge] = part
     labels[beard_mask(lab, model, strict, fine, p, axes.unit, lower_face(p, axes, oval, v) & sil, oval)] = BEARD
     return labels
 
 
-def _resampled(img: np.ndarray, box: tuple[int, int, int, int], scale: float) -> np.ndarray:
-    """``img[box]`` resampled by ``scale`` (area-averaged when shrinking)."""
+def _crop_scales(box: tuple[int, int, int, int], scale: float) -> tuple[tuple[int, int], np.ndarray]:
+    """The size (w, h) of ``img[box]`` resampled by about ``scale``, and the 2x3 affine from the photo's pixels to
+    the resampled crop's (pixel centres; each axis scaled exactly, as the resampling does)."""
     y0, y1, x0, x1 = box
-    crop = np.ascontiguousarray(img[y0:y1, x0:x1])
-    if scale == 1.0:
-        return crop
     size = (max(1, round((x1 - x0) * scale)), max(1, round((y1 - y0) * scale)))
-    return cv2.resize(crop, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+    sx, sy = size[0] / (x1 - x0), size[1] / (y1 - y0)
+    return size, np.array([[sx, 0.0, (0.5 - x0) * sx - 0.5], [0.0, sy, (0.5 - y0) * sy - 0.5]])
 
 
-def _points_in(points: np.ndarray, box: tuple[int, int, int, int], scale: float) -> np.ndarray:
-    """Landmarks (pixel centres) moved into ``img[box]`` resampled by ``scale``."""
-    p = np.asarray(points, np.float64)[:, :2] - [box[2], box[0]]
-    return (p + 0.5) * scale - 0.5
+def _resampled(img: np.ndarray, box: tuple[int, int, int, int], size: tuple[int, int]) -> np.ndarray:
+    """``img[box]`` resampled to ``size`` (w, h), area-averaged when shrinking (a bool mask as float32)."""
+    y0, y1, x0, x1 = box
+    crop = np.ascontiguousarray(img[y0:y1, x0:x1], np.float32)
+    if size == (x1 - x0, y1 - y0):
+        return crop
+    return cv2.resize(crop, size, interpolation=cv2.INTER_AREA if size[0] < x1 - x0 else cv2.INTER_LINEAR)
+
+
+def _moved(points: np.ndarray, affine: np.ndarray) -> np.ndarray:
+    return np.asarray(points, np.float64)[:, :2] @ affine[:, :2].T + affine[:, 2]
+
+
+def _into(labels: np.ndarray, crop_to_out: np.ndarray, size: tuple[int, int], outside: int) -> np.ndarray:
+    """A crop's label map (uint8) brought into the output frame of ``size`` (w, h) by ``crop_to_out``, each pixel
+    the nearest label, ``outside`` off the crop."""
+    return cv2.warpAffine(labels.astype(np.uint8), crop_to_out, size, flags=cv2.INTER_NEAREST,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=outside)
+
+
+def _compose(outer: np.ndarray, inner: np.ndarray) -> np.ndarray:
+    """The 2x3 affine ``outer`` after ``inner``."""
+    o, i = np.vstack([outer, [0, 0, 1]]), np.vstack([inner, [0, 0, 1]])
+    return (o @ i)[:2]
+
+
+def _inverse(affine: np.ndarray) -> np.ndarray:
+    return cv2.invertAffineTransform(np.asarray(affine, np.float64))
 
 
 def _work_box(axes: FaceAxes, shape: tuple[int, int]) -> tuple[int, int, int, int]:
@@ -661,15 +697,18 @@ def _work_box(axes: FaceAxes, shape: tuple[int, int]) -> tuple[int, int, int, in
 
 
 def face_parts(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray | None = None, *,
-               magnification: float = 1.0) -> Parts:
+               magnification: float = 1.0, frame: tuple[np.ndarray, tuple[int, int]] | None = None) -> Parts:
     """The portrait's parts (:class:`Parts`) of a photo ``rgb`` (H, W, 3) in [0, 1] (grey (H, W) accepted) whose
     face has the 468 landmarks ``points`` (in its pixels), within the subject's ``silhouette`` (bool (H, W);
-    None: the whole frame is the subject). ``magnification``: how many of ``rgb``'s pixels one pixel of the photo
-    it was resampled from became (the working frame's magnification): texture finer than that is not the photo's.
+    None: the whole photo is the subject). ``magnification``: how many of ``rgb``'s pixels one pixel of the photo
+    it was resampled from became: texture finer than that is not the photo's. ``frame = (affine, (W, H))``: the
+    map in that frame (the photo's pixels moved by the 2x3 ``affine``, as the working frame's are) instead of the
+    photo's pixels.
 
-    Found on a crop round the head and neck (:data:`WORK_BOX`) at :data:`WORK_UNIT` pixels a face height, its
-    labels then brought back to ``rgb``'s pixels and cut by the silhouette there; the subject outside the crop is
-    clothes. Later labels win over earlier ones: clothes, neck, face, hair, headwear, beard, glasses."""
+    Found on a crop round the head and neck (:data:`WORK_BOX`) at :data:`WORK_UNIT` pixels a face height (the
+    glasses on one round the eyes at :data:`GLASSES_UNIT`), its labels then brought into the output's pixels (the
+    nearest) and cut by the silhouette there; the subject outside the crop is clothes. Later labels win over earlier
+    ones: clothes, neck, face, hair, headwear, beard, glasses."""
     img = np.asarray(rgb, np.float32)
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=-1)
@@ -677,37 +716,34 @@ def face_parts(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray | Non
     sil = np.ones(shape, bool) if silhouette is None else np.asarray(silhouette, bool)
     p = np.asarray(points, np.float64)[:, :2]
     axes = face_axes(p)
-    labels = np.where(sil, CLOTHES, BACKGROUND).astype(np.int8)
+    to_out, size = (np.eye(2, 3), shape[::-1]) if frame is None else (np.asarray(frame[0], np.float64), tuple(frame[1]))
+    out_sil = sil if frame is None else _into(sil, to_out, size, 0).astype(bool)
+    labels = np.where(out_sil, CLOTHES, BACKGROUND).astype(np.int8)
     box = _work_box(axes, shape)
-    y0, y1, x0, x1 = box
-    if y1 - y0 < 8 or x1 - x0 < 8:
+    if box[1] - box[0] < 8 or box[3] - box[2] < 8:
         return Parts(labels)
-    scale = min(1.0, WORK_UNIT / axes.unit)
-    small = _resampled(img, box, scale)
+    crop_size, to_crop = _crop_scales(box, min(1.0, WORK_UNIT / axes.unit))
+    small = _resampled(img, box, crop_size)
     # The silhouette a little wider at the crop's scale: brought back, the photo's own silhouette cuts it.
-    small_sil = _resampled(sil.astype(np.float32), box, scale) > 0.25
-    texture_scale = max(0.006 * WORK_UNIT, 0.8 * float(magnification) * scale)
-    found = _labels(small, _points_in(p, box, scale), small_sil, texture_scale)
-    back = cv2.resize(found, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
-    crop = labels[y0:y1, x0:x1]
-    crop[sil[y0:y1, x0:x1]] = np.where(back == BACKGROUND, CLOTHES, back)[sil[y0:y1, x0:x1]]
-    labels[_glasses(img, p, axes) & sil] = GLASSES
+    small_sil = _resampled(sil, box, crop_size) > 0.25
+    texture_scale = max(0.006 * WORK_UNIT, 0.8 * float(magnification) * to_crop[0, 0])
+    found = _labels(small, _moved(p, to_crop), small_sil, texture_scale)
+    back = _into(found, _compose(to_out, _inverse(to_crop)), size, 255)  # 255: off the crop
+    inside = out_sil & (back != 255) & (back != BACKGROUND)
+    labels[inside] = back[inside]
+    labels[_glasses(img, p, axes, to_out, size) & out_sil] = GLASSES
     return Parts(labels)
 
 
-def _glasses(img: np.ndarray, points: np.ndarray, axes: FaceAxes) -> np.ndarray:
-    """:func:`glasses_mask` on a crop round the eyes at :data:`GLASSES_UNIT` pixels a face height, in ``img``'s
-    pixels."""
-    shape = img.shape[:2]
-    out = np.zeros(shape, bool)
-    box = _box(points[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)], shape, 0.3 * axes.unit)
-    y0, y1, x0, x1 = box
-    if y1 - y0 < 8 or x1 - x0 < 8:
-        return out
-    scale = min(1.0, GLASSES_UNIT / axes.unit)
-    small = _resampled(img, box, scale)
-    found = glasses_mask(lab_image(small)[..., 0], _points_in(points, box, scale))
-    if found.any():
-        out[y0:y1, x0:x1] = cv2.resize(found.astype(np.uint8), (x1 - x0, y1 - y0),
-                                       interpolation=cv2.INTER_NEAREST).astype(bool)
-    return out
+def _glasses(img: np.ndarray, points: np.ndarray, axes: FaceAxes, to_out: np.ndarray,
+             size: tuple[int, int]) -> np.ndarray:
+    """:func:`glasses_mask` on a crop round the eyes at :data:`GLASSES_UNIT` pixels a face height, brought into the
+    output frame (``to_out`` from ``img``'s pixels, ``size`` (w, h))."""
+    box = _box(points[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)], img.shape[:2], 0.3 * axes.unit)
+    if box[1] - box[0] < 8 or box[3] - box[2] < 8:
+        return np.zeros(size[::-1], bool)
+    crop_size, to_crop = _crop_scales(box, min(1.0, GLASSES_UNIT / axes.unit))
+    found = glasses_mask(lab_image(_resampled(img, box, crop_size))[..., 0], _moved(points, to_crop))
+    if not found.any():
+        return np.zeros(size[::-1], bool)
+    return _into(found, _compose(to_out, _inverse(to_crop)), size, 0).astype(bool)

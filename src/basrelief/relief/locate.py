@@ -160,7 +160,7 @@ def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple
         silhouette = component_at(person_probability(rgb) > 0.5, lm.points[NOSE_TIP, :2])
     else:
         silhouette = subject.mask
-    return face_parts(rgb, lm.points, silhouette).moved(affine, size)
+    return face_parts(rgb, lm.points, silhouette, frame=(affine, size))
 
 
 def _subject_in_frame(grey: np.ndarray, subject, no_face: str, cfg: PipelineConfig, method: ShapeMethod) -> Located:
