@@ -55,6 +55,21 @@ def test_the_affine_maps_photo_landmarks_into_the_relief(astronaut_relief):
     assert r.mask[int(nose[1]), int(nose[0])]
 
 
+def test_the_relief_carries_the_portraits_parts_and_the_sheet_shows_them(astronaut_relief, monkeypatch):
+    from basrelief.face.parts import FACE, HAIR
+    from basrelief.outputs import relief_sheet
+
+    parts = astronaut_relief.parts
+    assert parts.labels.shape == astronaut_relief.heights.shape
+    assert np.mean(parts.labels[astronaut_relief.mask] > 0) > 0.95  # what the relief holds is the subject's
+    assert {FACE, HAIR} <= set(np.unique(parts.labels).tolist())
+    shown = []
+    monkeypatch.setattr("basrelief.render.sheet.contact_sheet", lambda panels, **kw: shown.extend(panels))
+    relief_sheet(astronaut_relief)
+    (picture,) = [img for name, img in shown if name == "parts"]
+    assert picture.shape == (*parts.labels.shape, 3)
+
+
 def test_deterministic(astronaut):
     cfg = PipelineConfig(**SMALL)
     a = make_relief(astronaut, cfg).heights
@@ -100,6 +115,10 @@ def test_make_writes_every_promised_file(tmp_path, capsys):
     assert {"height.tiff", "height.png", "relief.stl", "render.png", "sheet.png", "report.json"} <= names
     report = json.loads((out / "report.json").read_text())
     assert report["method"] == "fused" and len(report["landmarks_photo_px"]) == 468
+    parts = report["parts"]  # the portrait's parts found, in height-map pixels (issue 26)
+    assert {"background", "face", "hair", "clothes"} <= set(parts) and not {"glasses", "beard"} & set(parts)
+    assert sum(v["pixels"] for v in parts.values()) == 351 * 421
+    assert abs(sum(v["share"] for k, v in parts.items() if k != "background") - 1.0) < 1e-3
     assert np.array(report["affine_photo_to_height"]).shape == (2, 3)
     h = read_height(out / "height.tiff")
     assert h.shape == (421, 351)
@@ -118,4 +137,5 @@ def test_make_on_a_photo_without_a_face_makes_its_subject_or_refuses_when_asked(
     assert code == 0
     report = json.loads((out / "report.json").read_text())
     assert report["landmarks_photo_px"] == [] and "main subject" in report["warnings"][0]
+    assert "parts" not in report  # no face, no portrait's parts
     assert "main subject" in capsys.readouterr().err  # the warning is on stderr too

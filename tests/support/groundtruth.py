@@ -200,3 +200,56 @@ def convex_share(h, h_valid, truth, truth_valid, region, sigma: float = 4.0) -> 
         return float("nan")
     convex = m & (lt < -0.25 * np.std(lt[m]))
     return float(np.mean(lh[convex] < 0)) if convex.any() else float("nan")
+
+
+# ------------------------------------------------------------------ the portrait's parts against a bust's
+# The dressed bust's parts (support.props.PARTS) as the portrait's (basrelief.face.parts.PART_NAMES): its bare
+# skin above the jaw (the ears, the scalp under the cap) is the face's, the cap with its peak headwear, the collar
+# and the shoulders clothes.
+TRUE_PART = {"face": "face", "scalp": "face", "neck": "neck", "cap": "headwear", "collar": "clothes",
+             "shoulders": "clothes"}
+
+
+def bust_parts_in_frame(parts: np.ndarray, affine: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A render's true part map (:func:`render_bust_photo`'s, -1 off the bust) as portrait-part labels (indices of
+    ``PART_NAMES``, 0 the background) in the pipeline's frame, by its photo-to-frame ``affine`` (nearest pixel)."""
+    import cv2
+
+    from basrelief.face.parts import PART_NAMES
+    from .props import PARTS
+
+    table = np.array([PART_NAMES.index(TRUE_PART[name]) for name in PARTS] + [0], np.uint8)  # -1 -> background
+    labels = table[np.where(np.asarray(parts) < 0, len(PARTS), parts)]
+    return cv2.warpAffine(labels, np.asarray(affine, np.float64), tuple(size), flags=cv2.INTER_NEAREST,
+                          borderValue=0)
+
+
+def part_scores(found: np.ndarray, truth: np.ndarray, names) -> dict[str, dict[str, float]]:
+    """Per part of ``names`` present in either label map: intersection over union, precision (of ``found``) and
+    recall (of ``truth``)."""
+    out = {}
+    for k, name in enumerate(names):
+        a, b = found == k, truth == k
+        if not (a.any() or b.any()):
+            continue
+        both = float(np.sum(a & b))
+        out[name] = {"iou": both / max(float(np.sum(a | b)), 1.0), "precision": both / max(float(a.sum()), 1.0),
+                     "recall": both / max(float(b.sum()), 1.0)}
+    return out
+
+
+def located_parts(photo: np.ndarray, size: tuple[int, int] = (701, 841), region: str = "bust"):
+    """The portrait's parts of ``photo`` as the pipeline finds them (its face, subject and align stages, for a
+    method that takes the photo as it is), and the photo-to-frame affine."""
+    from basrelief.config import PipelineConfig
+    from basrelief.core.stages import StageRecorder
+    from basrelief.relief.locate import locate
+    from basrelief.variants import shape_method
+
+    rgb = np.asarray(photo, np.float32)
+    if rgb.ndim == 2:  # grey, as the pipeline takes it
+        rgb = np.repeat(rgb[..., None], 3, axis=-1)
+    cfg = PipelineConfig(size=tuple(size), region=region, method="rubbing")
+    where = locate(rgb, cfg, shape_method("rubbing"),
+                   StageRecorder(["face", "subject", "align"]), [])
+    return where.parts, where.affine

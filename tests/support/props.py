@@ -422,3 +422,55 @@ def bust_framing(bust: DressedBust, rotation: np.ndarray, shape: tuple[int, int]
     scale = fill * shape[0] / max(hi[1] - lo[1], 1e-12)
     centre_cam = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
     return float(scale), centre_cam @ np.asarray(rotation, np.float64)  # back to the head frame
+
+
+# ------------------------------------------------------------------------------------------ photo props
+# No geometry yet wears glasses or a beard: these draw them on a photo at its landmarks, so that the parts'
+# detectors (basrelief.face.parts) have something to find.
+
+def draw_glasses(photo: np.ndarray, points: np.ndarray, *, rim: float = 0.012, colour=(0.05, 0.05, 0.05)) -> tuple:
+    """``(photo with glasses, the frame's pixels)``: a dark elliptical rim round each eye (0.95 x 0.7 eye widths,
+    ``rim`` face heights thick) and a bridge between the rims over the nose, drawn anti-aliased at the 468
+    landmarks ``points`` (photo pixels)."""
+    import cv2
+
+    from basrelief.face.landmarks import LEFT_EYE, RIGHT_EYE
+
+    p = np.asarray(points, np.float64)[:, :2]
+    thick = max(1, int(round(rim * np.hypot(*(p[10] - p[152])))))
+    drawn = np.zeros(photo.shape[:2], np.float32)
+    ends = []
+    for eye, (outer, inner), side in ((RIGHT_EYE, (33, 133), 1.0), (LEFT_EYE, (263, 362), -1.0)):
+        centre, width = p[list(eye)].mean(axis=0), float(np.hypot(*(p[outer] - p[inner])))
+        cv2.ellipse(drawn, (int(centre[0] * 16), int(centre[1] * 16)), (int(0.95 * width * 16), int(0.7 * width * 16)),
+                    0, 0, 360, 1.0, thick, cv2.LINE_AA, 4)
+        ends.append(centre + np.array([side * 0.95 * width, -0.1 * width]))
+    (ax, ay), (bx, by) = ends
+    cv2.line(drawn, (int(ax * 16), int(ay * 16)), (int(bx * 16), int(by * 16)), 1.0, thick, cv2.LINE_AA, 4)
+    alpha = drawn[..., None]
+    out = np.asarray(photo, np.float32) * (1 - alpha) + np.asarray(colour, np.float32) * alpha
+    return out.astype(np.float32), drawn > 0.5
+
+
+def paint_beard(photo: np.ndarray, points: np.ndarray, *, seed: int = 0, dark: float = 0.4) -> tuple:
+    """``(photo with a beard, the beard's pixels)``: the face oval below the nose's base, the mouth left out,
+    darkened to ``dark`` of its own brown and textured with vertical strands (blurred noise), its edge feathered,
+    at the 468 landmarks ``points`` (photo pixels)."""
+    import cv2
+
+    from basrelief.face.parts import face_axes, face_oval, lips_region, lower_face
+
+    img = np.asarray(photo, np.float32)
+    shape = img.shape[:2]
+    p = np.asarray(points, np.float64)[:, :2]
+    axes = face_axes(p)
+    _, v = axes.grid(shape)
+    oval = face_oval(p, shape)
+    zone = lower_face(p, axes, oval, v) & oval & ~lips_region(p, shape, 0.01 * axes.unit)
+    noise = cv2.GaussianBlur(np.random.default_rng(seed).standard_normal(shape).astype(np.float32), (0, 0), 0.8)
+    noise = cv2.GaussianBlur(noise, (1, 7), 0) * 2.5  # strands run down the chin
+    soft = cv2.GaussianBlur(zone.astype(np.float32), (0, 0), 0.01 * axes.unit)[..., None]
+    # The skin darkened to a brown (its shading kept, as a real beard keeps the jaw's) with the strands over it.
+    tint = dark * np.array([1.0, 0.8, 0.65], np.float32)
+    hair = np.clip(img * tint * (1 + 0.6 * noise[..., None]), 0, 1)
+    return (img * (1 - soft) + hair * soft).astype(np.float32), zone
