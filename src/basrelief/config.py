@@ -56,7 +56,6 @@ class DesignConfig:
     legend_font: str = ""  # a TTF/OTF file; "" = the bundled Roman capitals (Quattrocento, OFL)
     border: str = "none"  # beads, denticles or a line inside the rim
     field: str = "flat"  # flat, or basin: dished, lowest at the centre, as mints strike large coins
-    inscription: tuple[str, ...] = ()  # lines set straight in the portrait's place (a reverse: ONE DOLLAR, 2026)
 
     def __post_init__(self):
         check(self.legend_style in LEGEND_STYLES,
@@ -65,9 +64,8 @@ class DesignConfig:
         check(self.field in FIELDS, f"field must be one of {', '.join(FIELDS)}, got {self.field!r}")
         check(self.legend_mm is None or 0 < self.legend_mm < 1e6,
               f"legend_mm must be positive, got {self.legend_mm}")
-        for text in (self.legend, self.legend_bottom, *self.inscription):
-            check(isinstance(text, str) and "\n" not in text, f"a legend or inscription must be one line of text, "
-                                                               f"got {text!r}")
+        for text in (self.legend, self.legend_bottom):
+            check(isinstance(text, str) and "\n" not in text, f"a legend must be one line of text, got {text!r}")
 
     @property
     def legends(self) -> bool:
@@ -78,10 +76,6 @@ class DesignConfig:
         """Legends, a border or a basin: parts of a coin's rings."""
         return self.legends or self.border != "none" or self.field != "flat"
 
-    @property
-    def plain(self) -> bool:
-        """Nothing to set: the portrait alone on a flat field."""
-        return not self.coin_only and not any(t.strip() for t in self.inscription)
 
 
 SIZE_MM = {"rectangle": 60.0, "ellipse": 60.0, "coin": 38.6}  # each outline's size when none is asked (a coin: a

@@ -57,7 +57,6 @@ def run(args) -> int:
     lines = tuple(t for t in args.text if t.strip())
     if not (lines or args.image or cfg.design.legends):
         raise ConfigError("a reverse needs something to show: --text, --image or a --legend")
-    cfg = dataclasses.replace(cfg, design=dataclasses.replace(cfg.design, inscription=lines))
     inscription_at = ABOVE_EMBLEM if args.image and lines else 0.0  # below the emblem, or centred
     depth = cfg.relief_depth_mm()
     if args.image:
@@ -72,7 +71,7 @@ def run(args) -> int:
     times: dict[str, float] = {"read": time.perf_counter() - t0}
     t = time.perf_counter()
     # the square fills the disc, as emblem_scale says
-    solid = relief_solid(heights, np.ones(heights.shape, bool), cfg, inscription_at=inscription_at)
+    solid = relief_solid(heights, np.ones(heights.shape, bool), cfg, inscription=lines, inscription_at=inscription_at)
     times["solid"] = time.perf_counter() - t
     with atomic_dir(args.output, replaces=OUTPUT_NAMES) as out:
         files: dict[str, float] = {"solid": times["solid"]}

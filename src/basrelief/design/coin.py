@@ -72,11 +72,13 @@ def _check_spans(reach: dict[bool, float], design: DesignConfig) -> None:
 
 
 def design_heights(xy: np.ndarray, design: DesignConfig, layout: CoinLayout | None, disc_r: float, size_mm: float,
-                   depth_mm: float, grid_mm: float, mirror: bool = False, inscription_at: float = 0.0) -> np.ndarray:
+                   depth_mm: float, grid_mm: float, mirror: bool = False, inscription: tuple[str, ...] = (),
+                   inscription_at: float = 0.0) -> np.ndarray:
     """The design's heights (mm) at the points ``xy`` (n, 2; mm from the centre, +y up the picture): the
     field, plus the border, plus raised letters or minus incuse ones, plus an inscription in the disc of
     ``disc_r`` (a coin's ``layout`` gives the rings; None for a plaque's outline). ``depth_mm`` is the
-    relief's; ``mirror``: the die's, evaluated at ``(-x, y)``; ``inscription_at``: the inscription's centre, in
+    relief's; ``mirror``: the die's, evaluated at ``(-x, y)``; ``inscription``: lines set straight in the disc (a
+    reverse's), ``inscription_at`` their centre, in
     radii of the disc above its centre."""
     if mirror:
         xy = xy * np.array([-1.0, 1.0])
@@ -89,7 +91,7 @@ def design_heights(xy: np.ndarray, design: DesignConfig, layout: CoinLayout | No
         if layout.legend is not None:
             letters = drafted(legend_distance(xy, layout, design, grid_mm), height, LETTER_DRAFT_DEG)
             out = out + (letters if design.legend_style == "raised" else -letters)
-    if any(t.strip() for t in design.inscription):
-        out = out + inscription_heights(xy, design.inscription, disc_r, inscription_at, size_mm, height,
+    if any(t.strip() for t in inscription):
+        out = out + inscription_heights(xy, inscription, disc_r, inscription_at, size_mm, height,
                                         grid_mm, design.legend_font or None)
     return out

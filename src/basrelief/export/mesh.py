@@ -353,7 +353,7 @@ def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: 
 
 def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: ExportConfig = ExportConfig(), *,
                  width_to_depth: float = WIDTH_TO_DEPTH, grid_mm: float | None = None,
-                 inscription_at: float = 0.0) -> ReliefSolid:
+                 inscription: tuple[str, ...] = (), inscription_at: float = 0.0) -> ReliefSolid:
     """Build the watertight solid of ``cfg.shape`` (see the module notes) from a height field.
 
     Parameters
@@ -367,15 +367,18 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     width_to_depth : the run's width : depth ratio, which gives the depth unless ``cfg.depth_mm`` does.
     grid_mm : the top lattice's step; None: one height-field pixel (the full resolution). A coarser one makes a
         preview (the web page's) or a solid within a triangle budget.
-    inscription_at : where a reverse's inscription (``cfg.design.inscription``) is centred, in radii of the
+    inscription : a reverse's lines, set straight in the field (the portrait's disc on a coin).
+    inscription_at : where the inscription is centred, in radii of the
         portrait's disc above its centre (below an emblem: negative).
 
     A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
     """
     h, mask = shapes.check_height_field(heights, mask)
-    _check_keywords(cfg, grid_mm, inscription_at)
-    source = (h, mask, cfg, {"width_to_depth": width_to_depth, "inscription_at": inscription_at})
+    inscription = tuple(t for t in inscription if t.strip())
+    _check_keywords(cfg, grid_mm, inscription, inscription_at)
+    source = (h, mask, cfg, {"width_to_depth": width_to_depth, "inscription": inscription,
+                             "inscription_at": inscription_at})
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
         mask = None if mask is None else mask[:, ::-1]
@@ -404,13 +407,13 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
         rel = rel + frame_heights(gx, gy, a, b, cfg.shape, cfg.rim_width_mm, rim_h)
         if rel_o is not None:
             rel_o = rel_o + frame_heights(outline[0][:, 0], outline[0][:, 1], a, b, cfg.shape, cfg.rim_width_mm, rim_h)
-    if not cfg.design.plain:  # the design's heights follow the depth asked, even round a flat field (a reverse)
+    if cfg.design.coin_only or inscription:  # the design's heights follow the depth asked, even round a flat field
         disc_r, inside = min(lattice.extent_mm) / 2 * DISC_SHARE, used
         if layout is not None:
             disc_r, inside = layout.portrait, used & (np.hypot(gx, gy) < layout.rim_inner)
         rel[inside] += design_heights(np.column_stack([gx[inside], gy[inside]]), cfg.design, layout, disc_r,
                                       cfg.across_mm, asked, lattice.spacing, mirror=cfg.die,
-                                      inscription_at=inscription_at)
+                                      inscription=inscription, inscription_at=inscription_at)
     sunk = max(0.0, -float(rel[used].min()))  # incuse letters and a basin reach below the field
     top_rel = max(float(rel[used].max()), rim_h)
 
@@ -433,12 +436,16 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
                        cells=cells, clearance_mm=(rim_h - float(rel[used].max())) if rim_h else None, source=source)
 
 
-def _check_keywords(cfg: ExportConfig, grid_mm: float | None, inscription_at: float) -> None:
+def _check_keywords(cfg: ExportConfig, grid_mm: float | None, inscription: tuple[str, ...],
+                    inscription_at: float) -> None:
     if grid_mm is not None and not 0 < grid_mm < 1e6:
         raise ConfigError(f"grid_mm must be positive, got {grid_mm}")
     if grid_mm is not None and cfg.across_mm / grid_mm > GRID_CELLS:  # gigabytes of triangles, not a finer coin
         raise ConfigError(f"grid_mm {grid_mm} gives {cfg.across_mm / grid_mm:.0f} grid cells across {cfg.across_mm:g} mm; "
                           f"the finest allowed is {cfg.across_mm / GRID_CELLS:.4g} mm ({GRID_CELLS} cells)")
+    for text in inscription:
+        if not isinstance(text, str) or "\n" in text:
+            raise ConfigError(f"an inscription's line must be one line of text, got {text!r}")
     if not -1 < inscription_at < 1:
         raise ConfigError(f"inscription_at must be within the disc (-1, 1), got {inscription_at}")
 
