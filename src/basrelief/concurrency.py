@@ -17,6 +17,8 @@ from typing import Callable, Iterator, TypeVar
 
 T = TypeVar("T")
 
+FFT_WORKERS = 2  # scipy.fft threads of one transform; the machines this runs on have few cores and many users
+
 
 def machine_cores() -> int:
     """The cores this process may run on (its CPU affinity)."""

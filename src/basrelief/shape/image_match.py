@@ -35,56 +35,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft as sfft
-from scipy.sparse.linalg import LinearOperator, cg
 
 from ..config import WIDTH_TO_DEPTH, ImageMatchConfig
+from ..core.numerics import (central_gradient, central_gradient_adjoint, conjugate_gradients, dct_inverse,
+                             forward_gradient, gradient_adjoint, laplacian_eigenvalues, neg_laplacian)
 from ..errors import ConfigError
 from ..geometry import unit
 from .scale import scale_to_ratio
-
-_WORKERS = 2
-
-
-def _dx(h: np.ndarray) -> np.ndarray:
-    """p = dh/dcol by central differences, one-sided at the borders (np.gradient's)."""
-    out = np.empty_like(h)
-    out[:, 1:-1] = 0.5 * (h[:, 2:] - h[:, :-2])
-    out[:, 0] = h[:, 1] - h[:, 0]
-    out[:, -1] = h[:, -1] - h[:, -2]
-    return out
-
-
-def _dx_t(g: np.ndarray) -> np.ndarray:
-    """The adjoint of :func:`_dx`."""
-    out = np.zeros_like(g)
-    out[:, 2:] += 0.5 * g[:, 1:-1]
-    out[:, :-2] -= 0.5 * g[:, 1:-1]
-    out[:, 1] += g[:, 0]
-    out[:, 0] -= g[:, 0]
-    out[:, -1] += g[:, -1]
-    out[:, -2] -= g[:, -1]
-    return out
-
-
-def _dy(h: np.ndarray) -> np.ndarray:
-    """q = dh/dy = -dh/drow (y up)."""
-    return -_dx(h.T).T
-
-
-def _dy_t(g: np.ndarray) -> np.ndarray:
-    return -_dx_t(g.T).T
-
-
-def _neg_laplacian(x: np.ndarray) -> np.ndarray:
-    """G^T G for G the forward differences between 4-neighbours (reflecting borders): -L, SPD up to constants."""
-    out = np.zeros_like(x)
-    dc = np.diff(x, axis=1)
-    dr = np.diff(x, axis=0)
-    out[:, :-1] -= dc
-    out[:, 1:] += dc
-    out[:-1, :] -= dr
-    out[1:, :] += dr
-    return out
 
 
 def compress_gradients(g: np.ndarray, strength: float) -> np.ndarray:
@@ -92,21 +49,6 @@ def compress_gradients(g: np.ndarray, strength: float) -> np.ndarray:
     if strength <= 0:
         return g
     return np.sign(g) * np.log1p(strength * np.abs(g)) / strength
-
-
-def _image_gradients(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return np.diff(img, axis=1), np.diff(img, axis=0)
-
-
-def _grad_t(gc: np.ndarray, gr: np.ndarray) -> np.ndarray:
-    """Adjoint of the forward differences (column edges (H, W-1), row edges (H-1, W)) -> (H, W)."""
-    h, w = gr.shape[0] + 1, gc.shape[1] + 1
-    out = np.zeros((h, w), gc.dtype)
-    out[:, :-1] -= gc
-    out[:, 1:] += gc
-    out[:-1, :] -= gr
-    out[1:, :] += gr
-    return out
 
 
 def _symbol(shape: tuple[int, int], lights: np.ndarray, mu: float, lam: float) -> np.ndarray:
@@ -121,12 +63,12 @@ def _symbol(shape: tuple[int, int], lights: np.ndarray, mu: float, lam: float) -
     fh, fw = shape
     wr = np.pi * np.arange(fh)[:, None] / fh
     wc = np.pi * np.arange(fw)[None, :] / fw
-    lap = (2 - 2 * np.cos(wr)) + (2 - 2 * np.cos(wc))  # -L
+    lap = laplacian_eigenvalues(shape)  # -L
     directional = np.zeros((fh, fw))
     for lx, ly, _ in lights:
         directional += (lx * np.sin(wc)) ** 2 + (ly * np.sin(wr)) ** 2
     out = directional * lap + mu + lam * lap**2
-    out[0, 0] = 1.0  # the constant: fixed afterwards (the relief stands on its lowest point)
+    out[0, 0] = 0.0  # the constant: left free, fixed afterwards (the relief stands on its lowest point)
     return out
 
 
@@ -143,47 +85,39 @@ class _Normal:
         self.h, self.w = shape
         self.coefficients, self.mu, self.lam = coefficients, mu, lam
         # A prime side (701) makes an FFT slow: the frame is padded (with nothing) to a quick size first.
-        self.fh, self.fw = (sfft.next_fast_len(n, real=True) for n in shape)
-        self.symbol = _symbol((self.fh, self.fw), lights, mu, lam)
+        fh, fw = (sfft.next_fast_len(n, real=True) for n in shape)
+        self.inverse = dct_inverse(_symbol((fh, fw), lights, mu, lam))  # pads to the quick frame, crops back
 
     def forward(self, x):
-        p, q = _dx(x), _dy(x)
+        p, q = central_gradient(x)
         return [ap * p + aq * q for ap, aq in self.coefficients]
 
     def adjoint(self, rs):
         out = np.zeros((self.h, self.w))
         for (ap, aq), r in zip(self.coefficients, rs):
-            out += _dx_t(ap * r) + _dy_t(aq * r)
+            out += central_gradient_adjoint(ap * r, aq * r)
         return out
 
     def regulariser(self, x):
         y = self.mu * x
         if self.lam:
-            y = y + self.lam * _neg_laplacian(_neg_laplacian(x))
+            y = y + self.lam * neg_laplacian(neg_laplacian(x))
         return y
 
     def apply(self, x):
-        return self.adjoint([_neg_laplacian(r) for r in self.forward(x)]) + self.regulariser(x)
-
-    def inverse(self, r):
-        padded = np.zeros((self.fh, self.fw))
-        padded[: self.h, : self.w] = r
-        c = sfft.dctn(padded, type=2, norm="ortho", workers=_WORKERS)
-        c /= self.symbol
-        c[0, 0] = 0.0
-        return sfft.idctn(c, type=2, norm="ortho", workers=_WORKERS)[: self.h, : self.w]
+        return self.adjoint([neg_laplacian(r) for r in self.forward(x)]) + self.regulariser(x)
 
 
 def radiance(h: np.ndarray, light) -> np.ndarray:
     """Lambertian radiance (unclipped) of heights ``h`` under the unit ``light``: the shading the design matches."""
-    p, q = _dx(h), _dy(h)
+    p, q = central_gradient(h)
     lx, ly, lz = light
     return (lz - lx * p - ly * q) / np.sqrt(1.0 + p * p + q * q)
 
 
 def _coefficients(h: np.ndarray, lights) -> list[tuple[np.ndarray, np.ndarray]]:
     """``(dR/dp, dR/dq)`` of each light's radiance at the heights ``h`` (the Gauss-Newton linearisation)."""
-    p, q = _dx(h), _dy(h)
+    p, q = central_gradient(h)
     k = 1.0 / np.sqrt(1.0 + p * p + q * q)
     out = []
     for lx, ly, lz in lights:
@@ -199,15 +133,13 @@ def _step(h, targets, lights, mu, lam, tol, max_iter):
     rhs = -op.regulariser(h)
     for l, (ap, aq), (cc, cr) in zip(lights, coeffs, targets):
         r = radiance(h, l)
-        g = _grad_t(cc - np.diff(r, axis=1), cr - np.diff(r, axis=0))  # G^T (c - G R(h))
-        rhs += _dx_t(ap * g) + _dy_t(aq * g)
-    n = h.size
-    A = LinearOperator((n, n), matvec=lambda v: op.apply(v.reshape(h.shape)).ravel(), dtype=np.float64)
-    M = LinearOperator((n, n), matvec=lambda v: op.inverse(v.reshape(h.shape)).ravel(), dtype=np.float64)
+        rc, rr = forward_gradient(r)
+        g = gradient_adjoint(cc - rc, cr - rr)  # G^T (c - G R(h))
+        rhs += central_gradient_adjoint(ap * g, aq * g)
     # From a flat relief the preconditioner's own solve is the start; a later step starts from no change.
     start = op.inverse(rhs) if not h.any() else np.zeros_like(h)
-    d, _ = cg(A, rhs.ravel(), x0=start.ravel(), M=M, rtol=tol, maxiter=max_iter)
-    return h + d.reshape(h.shape)
+    d, _ = conjugate_gradients(op.apply, rhs, precond=op.inverse, x0=start, rtol=tol, maxiter=max_iter)
+    return h + d
 
 
 def image_match_relief(images, lights, mask: np.ndarray | None = None, cfg: ImageMatchConfig | None = None, *,
@@ -238,7 +170,7 @@ def image_match_relief(images, lights, mask: np.ndarray | None = None, cfg: Imag
     # The weights are per pixel of a frame as wide as the paper's: a wider frame sees the same relief, finer.
     scale = w / 701.0
     mu, lam = cfg.height_weight / scale**4, cfg.smooth_weight
-    targets = [tuple(compress_gradients(g, cfg.compress) for g in _image_gradients(img)) for img in images]
+    targets = [tuple(compress_gradients(g, cfg.compress) for g in forward_gradient(img)) for img in images]
     depth = w / width_to_depth
     m = np.ones(shape, bool) if mask is None else np.asarray(mask, bool)
     if m.shape != shape or not m.any():

@@ -25,41 +25,10 @@ import numpy as np
 import scipy.fft as sfft
 from scipy import ndimage
 
+from ..core.numerics import (conjugate_gradients, dct_inverse, gradient_adjoint, laplacian_eigenvalues,
+                             neg_laplacian, poisson_neumann)
 from ..errors import ConfigError
 from ..geometry import normals_to_gradients
-
-_WORKERS = 2  # scipy.fft threads; the machines this runs on have few cores and many users
-
-
-def _laplacian_eigenvalues(h: int, w: int, dtype) -> np.ndarray:
-    """Eigenvalues (<= 0) of the Neumann 5-point Laplacian in the DCT-II basis, (h, w); [0,0] set to 1."""
-    ky = 2.0 * np.cos(np.pi * np.arange(h) / h) - 2.0
-    kx = 2.0 * np.cos(np.pi * np.arange(w) / w) - 2.0
-    den = (ky[:, None] + kx[None, :]).astype(dtype)
-    den[0, 0] = 1.0
-    return den
-
-
-def _dct_poisson(rhs: np.ndarray, den: np.ndarray) -> np.ndarray:
-    """Zero-mean solution of ``L x = rhs`` on the full frame with Neumann borders."""
-    c = sfft.dctn(rhs, type=2, norm="ortho", workers=_WORKERS)
-    c /= den
-    c[0, 0] = 0.0
-    return sfft.idctn(c, type=2, norm="ortho", workers=_WORKERS)
-
-
-def _divergence(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-    """Adjoint of the forward difference: (H, W) from column edges (H, W-1) and row edges (H-1, W).
-
-    Sign: ``_divergence(diff(h)) == L h`` with ``L`` the (negative semi-definite) graph Laplacian.
-    """
-    h, w = gy.shape[0] + 1, gx.shape[1] + 1
-    d = np.zeros((h, w), dtype=gx.dtype)
-    d[:, :-1] += gx
-    d[:, 1:] -= gx
-    d[:-1, :] += gy
-    d[1:, :] -= gy
-    return d
 
 
 def _edge_values(p: np.ndarray, q: np.ndarray, sampling: str) -> tuple[np.ndarray, np.ndarray]:
@@ -81,40 +50,15 @@ def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, in
     eh = (mask[:, :-1] & mask[:, 1:]).astype(dtype)
     ev = (mask[:-1, :] & mask[1:, :]).astype(dtype)
     m = mask.astype(dtype)
-    den = _laplacian_eigenvalues(*mask.shape, dtype)
-
-    def neg_lap(x):  # SPD on the masked edge graph: -div(w * grad x)
-        return -_divergence(eh * np.diff(x, axis=1), ev * np.diff(x, axis=0))
+    full_frame = dct_inverse(laplacian_eigenvalues(mask.shape).astype(dtype))
 
     def precond(r):  # (-L_full)^-1 of r, kept to the mask
-        return -_dct_poisson(r, den) * m
+        return full_frame(r) * m
 
-    b = -_divergence(eh * gx, ev * gy)
-    nb = float(np.linalg.norm(b))
-    x = precond(b)  # the full-frame solution with the silhouette edges cut: a good start
-    if nb == 0.0:
-        return np.zeros_like(x), 0
-    r = b - neg_lap(x)
-    z = precond(r)
-    d = z.copy()
-    rz = float(np.vdot(r, z))
-    it = 0
-    for it in range(1, max_iter + 1):
-        ad = neg_lap(d)
-        dad = float(np.vdot(d, ad))
-        if dad <= 0.0:  # only the null space is left
-            break
-        alpha = rz / dad
-        x += alpha * d
-        r -= alpha * ad
-        if float(np.linalg.norm(r)) <= tol * nb:
-            break
-        z = precond(r)
-        rz_new = float(np.vdot(r, z))
-        d *= rz_new / rz
-        d += z
-        rz = rz_new
-    return x, it
+    b = gradient_adjoint(eh * gx, ev * gy)  # SPD system on the masked edge graph: G^T W G x = G^T W g
+    # The start: the full-frame solution with the silhouette edges cut, a good one.
+    return conjugate_gradients(lambda x: neg_laplacian(x, eh, ev), b, precond=precond, x0=precond(b), rtol=tol,
+                               maxiter=max_iter)
 
 
 def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -173,7 +117,7 @@ def integrate_gradients(
         if min(p.shape) < 2:  # a single row or column: the DCT needs two; the masked solve pads
             return integrate_gradients(p, q, np.ones(p.shape, bool), sampling=sampling, tol=tol, max_iter=max_iter)
         gx, gy = _edge_values(p, q, sampling)
-        h = _dct_poisson(_divergence(gx, gy), _laplacian_eigenvalues(*p.shape, np.float64))
+        h = poisson_neumann(gradient_adjoint(gx, gy))
         return (h - h.mean()).astype(np.float32)
 
     mask = np.asarray(mask, dtype=bool)

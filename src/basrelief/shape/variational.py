@@ -34,35 +34,13 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import scipy.fft as sfft
 
-from .integrate import _divergence, _laplacian_eigenvalues
+from ..core.numerics import (central_gradient, central_gradient_adjoint, conjugate_gradients, dct_inverse,
+                             laplacian_eigenvalues, neg_laplacian)
 
-_WORKERS = 2
-
-
-def _grad_c(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Camera-frame central-difference gradients ``p = dz/dcol``, ``q = -dz/drow`` (np.gradient's rule)."""
-    d_row, d_col = np.gradient(z)
-    return d_col, -d_row
-
-
-def _grad_adjoint_1d(y: np.ndarray, axis: int) -> np.ndarray:
-    """Adjoint of np.gradient along ``axis`` (central inside, one-sided at the two ends)."""
-    y = np.moveaxis(y, axis, 0)
-    out = np.zeros_like(y)
-    out[2:] += 0.5 * y[1:-1]
-    out[:-2] -= 0.5 * y[1:-1]
-    out[1] += y[0]
-    out[0] -= y[0]
-    out[-1] += y[-1]
-    out[-2] -= y[-1]
-    return np.moveaxis(out, 0, axis)
-
-
-def _lap(z: np.ndarray) -> np.ndarray:
-    """Neumann 5-point Laplacian of the whole box (symmetric, so its own adjoint)."""
-    return _divergence(np.diff(z, axis=1), np.diff(z, axis=0))
+# The linear solves stop at this relative residual: a solve this exact is enough in float32, and going on makes
+# denormal numbers, which are slow.
+_CG_RTOL = 1e-6
 
 
 def _residual(z, l, image, data_w):
@@ -71,7 +49,7 @@ def _residual(z, l, image, data_w):
     ``l`` is (k, 3), ``image`` (k, h, w): one image per light. Pixels in attached shadow (``I = 0``)
     only ask that ``n.l <= 0``: no residual once it is.
     """
-    p, q = _grad_c(z)
+    p, q = central_gradient(z)
     s = np.sqrt(1.0 + p * p + q * q)
     lx, ly, lz = (l[:, i, None, None] for i in range(3))
     a = -p * lx - q * ly + lz
@@ -84,38 +62,14 @@ def _residual(z, l, image, data_w):
 
 def _energy(z, l, image, data_w, prior_w, z_prior, smooth):
     r = _residual(z, l, image, data_w)[0]
-    return float(np.sum(r * r) + smooth * np.sum(_lap(z) ** 2) + np.sum(prior_w * (z - z_prior) ** 2))
-
-
-def _solve(apply_a, b, precond, iterations: int) -> np.ndarray:
-    """A few preconditioned conjugate-gradient iterations for ``A x = b`` from 0."""
-    x = np.zeros_like(b)
-    r = b.copy()
-    zv = precond(r)
-    d = zv.copy()
-    rz = float(np.vdot(r, zv))
-    stop = 1e-12 * rz  # a solve this exact is enough; going on makes denormal numbers, which are slow
-    for _ in range(iterations):
-        ad = apply_a(d)
-        dad = float(np.vdot(d, ad))
-        if dad <= 0.0 or rz <= stop:
-            break
-        alpha = rz / dad
-        x += alpha * d
-        r -= alpha * ad
-        zv = precond(r)
-        rz_new = float(np.vdot(r, zv))
-        d = zv + (rz_new / rz) * d
-        rz = rz_new
-    return x
+    return float(np.sum(r * r) + smooth * np.sum(neg_laplacian(z) ** 2) + np.sum(prior_w * (z - z_prior) ** 2))
 
 
 def _refine_level(image, mask, known, l, z, z_prior, smooth, prior, iterations, cg_iterations):
     """Levenberg-Marquardt on one level; arrays are the mask's box, float32."""
     data_w = mask.astype(np.float32)
     prior_w = np.float32(prior) * (mask & known).astype(np.float32)
-    den = -_laplacian_eigenvalues(*z.shape, np.float32)  # >= 0; [0, 0] is 1 there, fixed below
-    den[0, 0] = 0.0
+    den = laplacian_eigenvalues(z.shape).astype(np.float32)  # >= 0
     mu = 1e-3
     energy = _energy(z, l, image, data_w, prior_w, z_prior, smooth)
     for _ in range(iterations):
@@ -123,19 +77,18 @@ def _refine_level(image, mask, known, l, z, z_prior, smooth, prior, iterations, 
         # J^T J summed over the lights is, per pixel, the 2x2 form [[a, b], [b, c]] on (p, q).
         jpp, jpq, jqq = np.sum(dp * dp, axis=0), np.sum(dp * dq, axis=0), np.sum(dq * dq, axis=0)
         c = 0.5 * float(np.mean((jpp + jqq)[mask]))
-        g = (_grad_adjoint_1d(np.sum(dp * r, axis=0), 1) - _grad_adjoint_1d(np.sum(dq * r, axis=0), 0)
-             + smooth * _lap(_lap(z)) + prior_w * (z - z_prior))
+        g = (central_gradient_adjoint(np.sum(dp * r, axis=0), np.sum(dq * r, axis=0))
+             + smooth * neg_laplacian(neg_laplacian(z)) + prior_w * (z - z_prior))
 
         def apply_a(x, mu_=None):
-            px, qx = _grad_c(x)
-            return (_grad_adjoint_1d(jpp * px + jpq * qx, 1) - _grad_adjoint_1d(jpq * px + jqq * qx, 0)
-                    + smooth * _lap(_lap(x)) + (prior_w + mu_) * x)
+            px, qx = central_gradient(x)
+            return (central_gradient_adjoint(jpp * px + jpq * qx, jpq * px + jqq * qx)
+                    + smooth * neg_laplacian(neg_laplacian(x)) + (prior_w + mu_) * x)
 
         for _try in range(4):
             eig = (c * den + smooth * den * den + prior + mu).astype(np.float32)
-            precond = lambda v: sfft.idctn(sfft.dctn(v, norm="ortho", workers=_WORKERS) / eig, norm="ortho",
-                                           workers=_WORKERS)
-            step = _solve(lambda x: apply_a(x, mu), g, precond, cg_iterations)
+            step, _ = conjugate_gradients(lambda x: apply_a(x, mu), g, precond=dct_inverse(eig), rtol=_CG_RTOL,
+                                          maxiter=cg_iterations)
             trial = z - step
             e = _energy(trial, l, image, data_w, prior_w, z_prior, smooth)
             if e < energy:

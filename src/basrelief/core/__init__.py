@@ -1,0 +1,1 @@
+"""The package's shared core: what every stage builds on."""

@@ -1,0 +1,296 @@
+"""The numerics the stages share: one of each, so that every method solves, differentiates and smooths alike.
+
+* Differences on the pixel grid. :func:`forward_gradient` is the height difference across each edge between
+  4-neighbours; :func:`gradient_adjoint` is its exact adjoint ``G^T`` (the negative divergence), so that
+  ``G^T G`` (:func:`neg_laplacian`) is the 5-point graph Laplacian with reflecting (Neumann) borders, negated:
+  symmetric positive semi-definite. :func:`central_gradient` and :func:`central_gradient_adjoint` are the
+  camera-frame central differences the renderer shades with (``np.gradient``'s rule) and their adjoint.
+* The Neumann Poisson solve. The type-II DCT diagonalises ``G^T G`` on the full frame (its eigenvalues
+  :func:`laplacian_eigenvalues`), and any constant-coefficient operator built from it; :func:`dct_inverse`
+  inverts such an operator with one forward and one inverse DCT, :func:`poisson_neumann` is the Poisson case.
+  For a masked problem the full-frame inverse is the preconditioner of :func:`conjugate_gradients`, which is
+  SciPy's ``cg``. Masks with a zero (Dirichlet) border are solved directly: :func:`poisson_dirichlet`.
+* :func:`masked_gaussian`: the Gaussian mean of values over the pixels their weights allow (normalised
+  convolution), with :func:`gaussian`'s one border convention.
+
+Border convention, one for all: the frame is extended by reflection about its edges, half a pixel outside the
+outermost pixel centres (``cba|abcd|dcb``, OpenCV's ``BORDER_REFLECT``): the even extension that the type-II DCT
+assumes, and the Neumann border of the difference operators (no edge leaves the frame).
+
+References
+----------
+.. [1] T. Simchony, R. Chellappa, M. Shao, "Direct analytical methods for solving Poisson equations in computer
+   vision problems", IEEE TPAMI 12(5), 435-446, 1990.
+.. [2] G. Strang, "The discrete cosine transform", SIAM Review 41(1), 135-147, 1999.
+.. [3] M. R. Hestenes, E. Stiefel, "Methods of conjugate gradients for solving linear systems", J. Res. NBS 49(6),
+   409-436, 1952; Y. Saad, "Iterative methods for sparse linear systems", 2nd ed., SIAM 2003, algorithm 9.1.
+.. [4] A. Chambolle, "An algorithm for total variation minimization and applications", J. Math. Imaging Vis.
+   20, 89-97, 2004 (the discrete gradient and the divergence as its negative adjoint).
+.. [5] H. Knutsson, C.-F. Westin, "Normalized and differential convolution", CVPR 1993, 515-523.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import cv2
+import numpy as np
+import scipy.fft as sfft
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..concurrency import FFT_WORKERS
+
+BORDER = cv2.BORDER_REFLECT  # the one border convention of the smoothing (module docstring)
+TINY_WEIGHT = 1e-6  # the smoothed weight below which masked_gaussian's mean fades to 0
+
+
+# --------------------------------------------------------------------------------------------- differences
+
+def forward_gradient(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward differences of ``x`` (H, W) across the edges between 4-neighbours.
+
+    Returns
+    -------
+    gx : (H, W-1) array
+        ``x[r, c+1] - x[r, c]`` (column edges).
+    gy : (H-1, W) array
+        ``x[r+1, c] - x[r, c]`` (row edges, rows pointing down).
+    """
+    return np.diff(x, axis=1), np.diff(x, axis=0)
+
+
+def gradient_adjoint(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """The adjoint ``G^T`` of :func:`forward_gradient`: (H, W) from column edges (H, W-1) and row edges (H-1, W).
+
+    ``<G x, (gx, gy)> = <x, G^T (gx, gy)>`` exactly; ``G^T`` is the negative divergence with no flux through
+    the frame's border [4]_, and ``G^T G`` the negated 5-point Laplacian with Neumann borders.
+    """
+    h, w = gy.shape[0] + 1, gx.shape[1] + 1
+    out = np.zeros((h, w), gx.dtype)
+    out[:, :-1] -= gx
+    out[:, 1:] += gx
+    out[:-1, :] -= gy
+    out[1:, :] += gy
+    return out
+
+
+def neg_laplacian(x: np.ndarray, wx: np.ndarray | None = None, wy: np.ndarray | None = None) -> np.ndarray:
+    """``G^T W G x``: the negated 5-point graph Laplacian of ``x`` (H, W), symmetric positive semi-definite.
+
+    ``wx`` (H, W-1) and ``wy`` (H-1, W) weight the column and row edges (1 where None); weighting an edge 0 cuts
+    it, so a mask's Laplacian is ``neg_laplacian(x, mask[:, :-1] & mask[:, 1:], mask[:-1] & mask[1:])``.
+    """
+    gx, gy = forward_gradient(x)
+    if wx is not None:
+        gx = wx * gx
+    if wy is not None:
+        gy = wy * gy
+    return gradient_adjoint(gx, gy)
+
+
+def central_gradient(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame central differences ``p = dz/dcol``, ``q = -dz/drow`` (one-sided at the border).
+
+    The rule of ``np.gradient`` and of :func:`basrelief.geometry.height_gradients`, in ``z``'s float dtype.
+    """
+    d_row, d_col = np.gradient(z)
+    return d_col, -d_row
+
+
+def _central_adjoint_1d(y: np.ndarray, axis: int) -> np.ndarray:
+    """The adjoint of ``np.gradient`` along ``axis`` (central inside, one-sided at the two ends)."""
+    y = np.moveaxis(y, axis, 0)
+    out = np.zeros_like(y)
+    out[2:] += 0.5 * y[1:-1]
+    out[:-2] -= 0.5 * y[1:-1]
+    out[1] += y[0]
+    out[0] -= y[0]
+    out[-1] += y[-1]
+    out[-2] -= y[-1]
+    return np.moveaxis(out, 0, axis)
+
+
+def central_gradient_adjoint(gp: np.ndarray, gq: np.ndarray) -> np.ndarray:
+    """The adjoint of :func:`central_gradient`: ``D_col^T gp - D_row^T gq``, (H, W) from two (H, W) fields."""
+    return _central_adjoint_1d(gp, 1) - _central_adjoint_1d(gq, 0)
+
+
+# --------------------------------------------------------------------------------------- Neumann Poisson (DCT)
+
+def laplacian_eigenvalues(shape: tuple[int, int]) -> np.ndarray:
+    """Eigenvalues (H, W) float64 of ``G^T G`` (:func:`neg_laplacian`) on a frame of ``shape`` in the DCT-II basis.
+
+    ``(2 - 2 cos(pi k / H)) + (2 - 2 cos(pi l / W))`` for the cosine ``(k, l)`` [1]_ [2]_: >= 0, and 0 only at
+    ``[0, 0]``, the constant, which the Neumann problem leaves free.
+    """
+    h, w = shape
+    wr = np.pi * np.arange(h)[:, None] / h
+    wc = np.pi * np.arange(w)[None, :] / w
+    return (2 - 2 * np.cos(wr)) + (2 - 2 * np.cos(wc))
+
+
+def dct_inverse(eigenvalues: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The inverse of the operator whose eigenvalues in the orthonormal DCT-II basis are ``eigenvalues``.
+
+    Such an operator is any polynomial of :func:`neg_laplacian` with reflecting borders (and the approximations
+    of one that a preconditioner is made of); its inverse is one forward DCT, a division and one inverse DCT.
+
+    Parameters
+    ----------
+    eigenvalues : (Fh, Fw) array
+        In the dtype the solves run in. A zero eigenvalue (the constant of a Neumann Laplacian) is a free
+        component: it is left out of the solution (a Poisson solution of mean 0).
+
+    Returns
+    -------
+    solve : callable
+        ``solve(rhs)`` for ``rhs`` (h, w) with ``h <= Fh``, ``w <= Fw``: a smaller ``rhs`` is padded with zeros
+        to the frame (a size the FFT is quick at, say) and the solution cropped back to (h, w).
+    """
+    eig = np.array(eigenvalues, copy=True)
+    null = np.flatnonzero(eig == 0)
+    eig.reshape(-1)[null] = 1
+    frame = eig.shape
+
+    def solve(rhs: np.ndarray) -> np.ndarray:
+        shape = rhs.shape
+        if shape != frame:
+            padded = np.zeros(frame, rhs.dtype)
+            padded[: shape[0], : shape[1]] = rhs
+            rhs = padded
+        c = sfft.dctn(rhs, type=2, norm="ortho", workers=FFT_WORKERS)
+        c /= eig
+        c.reshape(-1)[null] = 0.0
+        x = sfft.idctn(c, type=2, norm="ortho", workers=FFT_WORKERS)
+        return x if shape == frame else x[: shape[0], : shape[1]]
+
+    return solve
+
+
+def poisson_neumann(rhs: np.ndarray) -> np.ndarray:
+    """The mean-zero solution ``x`` of ``G^T G x = rhs`` (``-Laplacian x = rhs``, Neumann borders) on the frame.
+
+    Exact to rounding, by one DCT pair [1]_. The least-squares integral of a gradient field ``(gx, gy)`` is
+    ``poisson_neumann(gradient_adjoint(gx, gy))``. ``rhs`` (H, W), H, W >= 2; float32 stays float32.
+    """
+    return dct_inverse(laplacian_eigenvalues(rhs.shape).astype(rhs.dtype))(rhs)
+
+
+# ------------------------------------------------------------------------------------- conjugate gradients
+
+def conjugate_gradients(apply: Callable[[np.ndarray], np.ndarray], b: np.ndarray, *,
+                        precond: Callable[[np.ndarray], np.ndarray] | None = None, x0: np.ndarray | None = None,
+                        rtol: float = 1e-5, atol: float = 0.0, maxiter: int | None = None) -> tuple[np.ndarray, int]:
+    """Solve ``A x = b`` for a symmetric positive (semi-)definite ``A`` by SciPy's preconditioned ``cg`` [3]_.
+
+    Parameters
+    ----------
+    apply : callable
+        ``x -> A x`` on arrays of ``b``'s shape (matrix-free).
+    b : array
+        The right-hand side, any shape; the solve runs in its dtype.
+    precond : callable, optional
+        ``r -> M^-1 r``, an approximate inverse of ``A`` that is symmetric positive definite on the range
+        that matters: for a masked Laplacian the full frame's :func:`dct_inverse` (a fictitious-domain
+        preconditioner, which differs from the inverse only along the mask's border).
+    x0 : array, optional
+        The start (zeros by default); a good one, such as ``precond(b)``, saves iterations.
+    rtol, atol : float
+        Stop once ``||b - A x|| < max(atol, rtol ||b||)`` (``scipy.sparse.linalg.cg``'s test).
+    maxiter : int, optional
+        At most this many iterations (SciPy's default: ten times the unknowns).
+
+    Returns
+    -------
+    x : array of ``b``'s shape
+    iterations : int
+        The iterations taken (each one product with ``A``).
+    """
+    shape, n = b.shape, b.size
+    op = spla.LinearOperator((n, n), matvec=lambda v: apply(v.reshape(shape)).ravel(), dtype=b.dtype)
+    m = None if precond is None else spla.LinearOperator(
+        (n, n), matvec=lambda v: precond(v.reshape(shape)).ravel(), dtype=b.dtype)
+    count = [0]
+
+    def counted(_x):
+        count[0] += 1
+
+    x, _ = spla.cg(op, b.ravel(), x0=None if x0 is None else x0.ravel(), M=m, rtol=rtol, atol=atol,
+                   maxiter=maxiter, callback=counted)
+    return x.reshape(shape), count[0]
+
+
+# ------------------------------------------------------------------------------------- Dirichlet Poisson
+
+def dirichlet_laplacian(mask: np.ndarray) -> sp.csc_matrix:
+    """The negative 5-point Laplacian (unit grid spacing) over ``mask``'s pixels, in row-major order, with
+    every pixel outside the mask a fixed 0 (Dirichlet): sparse, symmetric positive-definite."""
+    m = np.asarray(mask, bool)
+    n = int(m.sum())
+    index = -np.ones(m.shape, np.int64)
+    index[m] = np.arange(n)
+    padded = np.pad(index, 1, constant_values=-1)
+    rows, cols = [], []
+    centre = padded[1:-1, 1:-1][m]
+    for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        nb = padded[1 + dy : padded.shape[0] - 1 + dy, 1 + dx : padded.shape[1] - 1 + dx][m]
+        inside = nb >= 0  # a neighbour outside the mask is a Dirichlet zero: it only adds to the diagonal
+        rows.append(centre[inside])
+        cols.append(nb[inside])
+    diag = np.arange(n)
+    r, c = np.concatenate(rows + [diag]), np.concatenate(cols + [diag])
+    v = np.concatenate([np.full(len(r) - n, -1.0), np.full(n, 4.0)])
+    return sp.csc_matrix((v, (r, c)), shape=(n, n))
+
+
+def poisson_dirichlet(rhs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``h`` (H, W) float64 with ``-Laplacian(h) = rhs`` on ``mask``'s pixels and ``h = 0`` on every other pixel
+    (5-point Laplacian, unit spacing): a sparse direct solve over the mask's pixels; 0 outside."""
+    m = np.asarray(mask, bool)
+    out = np.zeros(m.shape, np.float64)
+    if m.any():
+        out[m] = spla.spsolve(dirichlet_laplacian(m), np.asarray(rhs, np.float64)[m])
+    return out
+
+
+# --------------------------------------------------------------------------------------------- smoothing
+
+def gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian blur of ``a`` (H, W), ``sigma`` pixels, with the core's reflecting border (OpenCV's kernel,
+    truncated at 4 sigma); float32 stays float32, float64 float64."""
+    return cv2.GaussianBlur(a, (0, 0), sigma, borderType=BORDER)
+
+
+def masked_gaussian(values: np.ndarray, weights: np.ndarray, sigma: float, *,
+                    premultiplied: bool = False) -> np.ndarray:
+    """The Gaussian mean of ``values`` over ``weights``: ``G*(v w) / G*(w)`` (normalised convolution [5]_).
+
+    Parameters
+    ----------
+    values : (H, W) array
+        Only where ``weights > 0`` are they read: elsewhere they may hold anything (NaN included).
+    weights : (H, W) array, >= 0
+        A mask (bool) or a certainty per pixel.
+    sigma : float
+        The Gaussian's standard deviation, pixels; 0 or less: no smoothing (the values where the weight is
+        positive, 0 elsewhere).
+    premultiplied : bool
+        ``values`` already holds ``values * weights`` (for planes that were area-averaged onto a coarser grid
+        together, where the product and the averaging do not commute).
+
+    Returns
+    -------
+    (H, W) array, float64 for float64 values, float32 otherwise
+        Each pixel the weighted mean of the values around it: a constant stays that constant wherever any
+        weight reaches, up to the mask's edge and beyond it. Where the smoothed weight falls below
+        :data:`TINY_WEIGHT` (no weight within reach) the mean fades to 0. The frame's border reflects
+        (:data:`BORDER`, the module docstring's convention).
+    """
+    dtype = np.float64 if np.asarray(values).dtype == np.float64 else np.float32
+    w = np.asarray(weights, dtype)
+    v = np.asarray(values, dtype)
+    if not sigma > 0:
+        return np.where(w > 0, v / np.maximum(w, TINY_WEIGHT) if premultiplied else v, 0.0).astype(dtype)
+    vw = v if premultiplied else np.where(w > 0, v, 0.0) * w
+    return gaussian(vw, sigma) / np.maximum(gaussian(w, sigma), TINY_WEIGHT)
