@@ -13,44 +13,19 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from ..core.numerics import poisson_dirichlet
 from ..errors import ConfigError
 from ..geometry import as_height_field
 
 SOLVE_SIDE = 128  # longer side, pixels, of the grid the Poisson equation is solved on
 
 
-def dirichlet_laplacian(mask: np.ndarray) -> sp.csc_matrix:
-    """The negative 5-point Laplacian (unit grid spacing) over ``mask``'s pixels, in row-major order, with
-    every pixel outside the mask a fixed 0 (Dirichlet): sparse, symmetric positive-definite."""
-    m = np.asarray(mask, bool)
-    n = int(m.sum())
-    index = -np.ones(m.shape, np.int64)
-    index[m] = np.arange(n)
-    padded = np.pad(index, 1, constant_values=-1)
-    rows, cols = [], []
-    centre = padded[1:-1, 1:-1][m]
-    for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-        nb = padded[1 + dy : padded.shape[0] - 1 + dy, 1 + dx : padded.shape[1] - 1 + dx][m]
-        inside = nb >= 0  # a neighbour outside the mask is a Dirichlet zero: it only adds to the diagonal
-        rows.append(centre[inside])
-        cols.append(nb[inside])
-    diag = np.arange(n)
-    r, c = np.concatenate(rows + [diag]), np.concatenate(cols + [diag])
-    v = np.concatenate([np.full(len(r) - n, -1.0), np.full(n, 4.0)])
-    return sp.csc_matrix((v, (r, c)), shape=(n, n))
-
-
 def poisson_inflation(mask: np.ndarray) -> np.ndarray:
     """``h`` with ``-Laplacian(h) = 1`` on the mask's pixels and ``h = 0`` on all others (5-point
     Laplacian, unit grid spacing), float64; 0 outside. A sparse direct solve over the mask's pixels."""
     m = np.asarray(mask, bool)
-    out = np.zeros(m.shape, np.float64)
-    if m.any():
-        out[m] = spla.spsolve(dirichlet_laplacian(m), np.ones(int(m.sum())))
-    return out
+    return poisson_dirichlet(np.ones(m.shape), m)
 
 
 def _distance_inside(mask: np.ndarray) -> np.ndarray:

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import scipy.sparse.linalg as spla
 
+from ..core.numerics import forward_gradient, gradient_adjoint, masked_gaussian, poisson_dirichlet
 from ..errors import ConfigError
-from .inflate import dirichlet_laplacian, inflate
+from .inflate import inflate
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
@@ -33,24 +33,14 @@ def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -
     """``h`` on ``region`` whose forward differences best match ``gx`` (``h[r, c+1] - h[r, c]``) and ``gy``
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
     Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64."""
-    m = np.asarray(region, bool)
-    out = np.zeros(m.shape, np.float64)
-    if not m.any():
-        return out
-    div = np.zeros(m.shape, np.float64)  # backward differences of the forward-difference field
-    div[:, :-1] += gx[:, :-1]
-    div[:, 1:] -= gx[:, :-1]
-    div[:-1, :] += gy[:-1, :]
-    div[1:, :] -= gy[:-1, :]
-    out[m] = spla.spsolve(dirichlet_laplacian(m), -div[m])
-    return out
+    # G^T g: the negative divergence, backward differences of the forward-difference field
+    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
 
 
 def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gx = np.zeros_like(a)
     gy = np.zeros_like(a)
-    gx[:, :-1] = a[:, 1:] - a[:, :-1]
-    gy[:-1, :] = a[1:, :] - a[:-1, :]
+    gx[:, :-1], gy[:-1, :] = forward_gradient(a)
     return gx, gy
 
 
@@ -133,8 +123,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     depth = cv2.GaussianBlur(depth, (0, 0), 0.5 / k)  # the coarse grid's facets would show as terraces
     # The template's detail finer than the grid, where it is known: its depth minus its own low-pass.
     sigma = 1.0 / k
-    weight = cv2.GaussianBlur(known.astype(np.float32), (0, 0), sigma)
-    low = cv2.GaussianBlur(template, (0, 0), sigma) / np.maximum(weight, 1e-6)
+    low = masked_gaussian(template, known, sigma)
     # Faded out over the blur's own reach of the template's edge: there "detail" is the head curving away from
     # its low-pass (up to -max_slope * sigma), and kept it would cut a groove along the scalp inside the hair.
     reach = 2 * int(np.ceil(2 * sigma)) + 1
