@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import geometry
 from ..config import RelightConfig
+from ..core.numerics import gaussian, masked_gaussian
 from ..errors import ConfigError, InputError
 from .bootstrap import Bootstrap
 
@@ -133,9 +134,7 @@ def _weighted_blur(vw: np.ndarray, ww: np.ndarray, sigma: float) -> tuple[np.nda
     """Normalised convolution: the weighted Gaussian mean of values (given premultiplied ``vw``) and the
     local weight ``ww`` at scale ``sigma`` pixels."""
     s = max(0.5, sigma)
-    bv = cv2.GaussianBlur(vw, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-    bw = cv2.GaussianBlur(ww, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-    return bv / np.maximum(bw, 1e-6), bw
+    return masked_gaussian(vw, ww, s, premultiplied=True), gaussian(ww, s)
 
 
 def regularise_quotient(q: np.ndarray, reliability: np.ndarray, mask: np.ndarray, config: RelightConfig) -> np.ndarray:

@@ -11,18 +11,11 @@ background neither enters the base nor gains detail at the silhouette.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
+from ..core.numerics import masked_gaussian
 from ..errors import ConfigError
 from ..geometry import gradients_to_normals, normals_to_gradients
-
-
-def _masked_blur(a: np.ndarray, weight: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian of ``a`` over the support of ``weight`` (normalised convolution)."""
-    num = cv2.GaussianBlur((a * weight).astype(np.float32), (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-    den = cv2.GaussianBlur(weight, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-    return num / np.maximum(den, 1e-6)
 
 
 def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = None, *,
@@ -46,7 +39,7 @@ def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = No
         return p, q
     out = []
     for g in (p, q):
-        base = _masked_blur(g, m, sigma)
+        base = masked_gaussian(g, m, sigma)
         out.append(((base + (1.0 + strength) * (g - base)) * m).astype(np.float32))
     return out[0], out[1]
 
