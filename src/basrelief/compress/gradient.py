@@ -15,8 +15,8 @@ connected get no common level (each is centred on its own mean before the final 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
+from ..core.numerics import masked_gaussian
 from ..shape.integrate import integrate_gradients
 
 
@@ -33,13 +33,6 @@ def _forward_differences(d: np.ndarray, mask: np.ndarray, threshold: float):
     ok_c &= np.abs(dc) < threshold
     ok_r &= np.abs(dr) < threshold
     return np.where(ok_c, dc, 0.0), np.where(ok_r, dr, 0.0), ok_c, ok_r
-
-
-def _smooth_on(values: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian average of ``values`` over the ``valid`` samples only (normalised convolution)."""
-    num = ndimage.gaussian_filter(np.where(valid, values, 0.0), sigma, mode="constant")
-    den = ndimage.gaussian_filter(valid.astype(np.float64), sigma, mode="constant")
-    return np.where(valid, num / np.maximum(den, 1e-9), 0.0)
 
 
 def gradient_compress(
@@ -78,8 +71,9 @@ def gradient_compress(
     scale = np.where(valid, (a / np.maximum(mag, 1e-3 * a)) ** (1.0 - beta), 0.0)
     dc, dr = dc * scale, dr * scale
     if boost > 0:
-        dc = dc + boost * (dc - _smooth_on(dc, ok_c, sigma))
-        dr = dr + boost * (dr - _smooth_on(dr, ok_r, sigma))
+        # the detail above the slopes' Gaussian average over the valid samples only
+        dc = dc + boost * (dc - np.where(ok_c, masked_gaussian(dc, ok_c, sigma), 0.0))
+        dr = dr + boost * (dr - np.where(ok_r, masked_gaussian(dr, ok_r, sigma), 0.0))
     # integrate_gradients takes camera-frame forward slopes: p along columns, q = -(row difference).
     h = integrate_gradients(dc, -dr, mask, sampling="forward")
     return np.where(mask, h.astype(np.float64), 0.0)

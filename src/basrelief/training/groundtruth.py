@@ -145,12 +145,11 @@ def convexity(heights: np.ndarray, points: np.ndarray, radius: int = 4) -> dict[
 # blur would carry that cliff into every pixel near the silhouette, the eyes and an open mouth.
 
 def masked_blur(h: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian blur of ``h`` over ``valid`` pixels only (normalised convolution): (H, W) float32."""
-    import cv2
+    """Gaussian blur of ``h`` over ``valid`` pixels only (normalised convolution,
+    :func:`~basrelief.core.numerics.masked_gaussian`): (H, W) float32."""
+    from ..core.numerics import masked_gaussian
 
-    v = np.asarray(valid, np.float32)
-    num = cv2.GaussianBlur(np.asarray(h, np.float32) * v, (0, 0), sigma)
-    return num / np.maximum(cv2.GaussianBlur(v, (0, 0), sigma), 1e-6)
+    return masked_gaussian(np.asarray(h, np.float32), valid, sigma)
 
 
 def curvature_agreement(h, h_valid, truth, truth_valid, region, sigma: float = 4.0) -> float:
