@@ -460,10 +460,9 @@ def run_job(job: Job, out_dir: str, chash: str, cores: int | Mapping[str, int] =
 
 def default_workers() -> int:
     """One single-threaded worker process per core this process may use: the numpy/OpenCV work is CPU-bound."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:
-        return max(1, os.cpu_count() or 1)
+    from .concurrency import machine_cores
+
+    return machine_cores()
 
 
 def task_cores(client) -> dict[str, int]:
