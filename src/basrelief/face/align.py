@@ -145,38 +145,14 @@ def warp_image(img: np.ndarray, affine: np.ndarray, size: tuple[int, int] | None
 # ----------------------------------------------------------------------------------- dense warp
 
 def rasterise_triangles(vertices: np.ndarray, triangles: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Which triangle covers each pixel centre: (H, W) int32, -1 outside the mesh.
+    """Which triangle covers each pixel centre: (H, W) int32, -1 outside the mesh, for ``size = (W, H)``.
 
-    Vectorised over triangles: every pixel of every triangle's bounding box is tested at once with
-    barycentric coordinates (about 1.5 times the mesh's area in candidate pixels). Where triangles
+    The renderer's scan conversion (:func:`basrelief.render.raster.triangle_index`). Where triangles
     overlap (folds near the silhouette) the later one wins."""
+    from ..render.raster import triangle_index
+
     w, h = size
-    tri = np.asarray(triangles, np.int64)
-    p = np.asarray(vertices, np.float64)[:, :2][tri]  # (T, 3, 2)
-    lo = np.clip(np.floor(p.min(1)).astype(np.int64), 0, [w - 1, h - 1])
-    hi = np.clip(np.ceil(p.max(1)).astype(np.int64), 0, [w - 1, h - 1])
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    ok = (np.abs(det) > 1e-9) & np.all(hi >= lo, axis=1) & np.all(p.max(1) >= 0, axis=1) & \
-        (p[:, :, 0].min(1) <= w - 1) & (p[:, :, 1].min(1) <= h - 1)
-    ids = np.nonzero(ok)[0]
-    bw = hi[ids, 0] - lo[ids, 0] + 1
-    bh = hi[ids, 1] - lo[ids, 1] + 1
-    counts = bw * bh
-    t = np.repeat(ids, counts)
-    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    bwr = np.repeat(bw, counts)
-    px = lo[t, 0] + k % bwr
-    py = lo[t, 1] + k // bwr
-    dx, dy = px - p[t, 0, 0], py - p[t, 0, 1]
-    inv = 1.0 / det[t]
-    b1 = (dx * e2[t, 1] - dy * e2[t, 0]) * inv
-    b2 = (dy * e1[t, 0] - dx * e1[t, 1]) * inv
-    eps = 1e-9
-    inside = (b1 >= -eps) & (b2 >= -eps) & (b1 + b2 <= 1 + eps)
-    index = np.full((h, w), -1, np.int32)
-    index[py[inside], px[inside]] = t[inside]
-    return index
+    return triangle_index(vertices, triangles, (h, w))
 
 
 @functools.lru_cache(maxsize=4)

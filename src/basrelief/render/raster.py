@@ -99,13 +99,40 @@ class _Fragments:
     bary: np.ndarray  # (K, 3) float32 for the K covered pixels, in ``np.flatnonzero(face >= 0)`` order
 
 
-def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, shape: tuple[int, int],
-          *, cull: bool = True) -> _Fragments:
-    """Z-buffered scan conversion of triangles given in pixel coordinates (nearest = largest z).
+@dataclass(frozen=True)
+class _Planes:
+    """The triangles that are drawn, each as affine functions of the offset (dc, dr) from its bounding box's
+    top-left pixel: barycentrics ``l_i = k_i + a_i dc + b_i dr`` (corners i = 0, 1, 2, ``l_0 = 1 - l_1 - l_2``) and
+    depth ``z = zc_0 + l_1 zc_1 + l_2 zc_2``."""
 
-    With ``cull`` only triangles wound counter-clockwise in the camera's (x, y) = (col, -row) plane
-    are drawn: those facing the viewer for an outward-oriented mesh.
-    """
+    idx: np.ndarray  # (T,) indices of the drawn triangles among those given
+    a: np.ndarray  # (T, 3)
+    b: np.ndarray  # (T, 3)
+    k: np.ndarray  # (T, 3)
+    zc: np.ndarray  # (T, 3)
+    base: np.ndarray  # (T,) flat pixel index of the box's top-left pixel
+    bw: np.ndarray  # (T,) box width, pixels
+    bh: np.ndarray  # (T,) box height, pixels
+
+
+@dataclass(frozen=True)
+class _Spans:
+    """Scanline spans: per (triangle, row) pair the run of ``cnt`` columns from ``lo`` it covers, and the
+    barycentrics and depth at the run's first pixel (``l1_s``, ``l2_s``, ``z_s``), ``z_j`` per column along it."""
+
+    t_row: np.ndarray  # index into _Planes
+    dr: np.ndarray
+    lo: np.ndarray
+    cnt: np.ndarray
+    l1_s: np.ndarray
+    l2_s: np.ndarray
+    z_s: np.ndarray
+    z_j: np.ndarray
+    lin_s: np.ndarray  # flat pixel index of the run's first pixel
+
+
+def _planes(cols, rows, z, tris, shape: tuple[int, int], cull: bool) -> _Planes:
+    """The triangles that face the viewer (all with ``cull`` False), are finite and cover a pixel's box."""
     h, w = shape
     c, r, zz = cols[tris], rows[tris], z[tris]  # (M, 3) each
     # Twice the signed area in the (col, row) plane; rows point down, so a counter-clockwise
@@ -121,9 +148,6 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     idx = np.flatnonzero(ok)
     c, r, zz, d = c[idx], r[idx], zz[idx], d[idx]
     c0, c1, r0, r1 = c0[idx], c1[idx], r0[idx], r1[idx]
-    bw, bh = c1 - c0 + 1, r1 - r0 + 1
-    # Barycentrics as affine functions of the offset (dc, dr) from each box's top-left pixel:
-    # l_i = k_i + a_i dc + b_i dr, for the corners i = 0, 1, 2 (l_0 = 1 - l_1 - l_2).
     inv = 1.0 / d
     a = np.empty((len(idx), 3))
     b = np.empty((len(idx), 3))
@@ -136,13 +160,15 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     k[:, 2] = a[:, 2] * ec + b[:, 2] * er
     k[:, 0] = 1.0 - k[:, 1] - k[:, 2]
     zc = np.stack([zz[:, 0], zz[:, 1] - zz[:, 0], zz[:, 2] - zz[:, 0]], axis=1)
-    base = r0 * w + c0
+    return _Planes(idx, a, b, k, zc, r0 * w + c0, c1 - c0 + 1, r1 - r0 + 1)
 
-    # Scanline spans: each (triangle, row) pair gets the exact column interval where all three
-    # barycentrics are >= -eps, so candidates are (nearly) only covered pixels even for the long
-    # thin triangles whose bounding boxes are mostly empty.
-    t_row = np.repeat(np.arange(len(idx)), bh)
-    dr = np.arange(len(t_row)) - np.repeat(np.cumsum(bh) - bh, bh)
+
+def _spans(pl: _Planes, w: int) -> _Spans:
+    """Each (triangle, row) pair's exact run of columns where all three barycentrics are >= -eps, so candidates
+    are (nearly) only covered pixels even for the long thin triangles whose bounding boxes are mostly empty."""
+    a, b, k = pl.a, pl.b, pl.k
+    t_row = np.repeat(np.arange(len(pl.idx)), pl.bh)
+    dr = np.arange(len(t_row)) - np.repeat(np.cumsum(pl.bh) - pl.bh, pl.bh)
     ar = a[t_row]
     rest = -_EPS - (k[t_row] + b[t_row] * dr[:, None])  # need a_i dc >= rest_i
     flat = np.abs(ar) < 1e-12
@@ -151,7 +177,7 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     lo = np.max(np.where(ar > 0, np.ceil(bound), -1.0), axis=1)
     hi = np.min(np.where(ar < 0, np.floor(bound), np.inf), axis=1)
     lo = np.maximum(lo, 0.0)
-    hi = np.minimum(hi, (bw - 1)[t_row])
+    hi = np.minimum(hi, (pl.bw - 1)[t_row])
     dead = np.any(flat & (rest > 0), axis=1)
     cnt = np.where(dead, 0, np.maximum(hi - lo + 1, 0)).astype(np.int64)
     keep = cnt > 0
@@ -159,18 +185,24 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     # Along a span everything is affine in the column step j: value = value_at_lo + j * per_column.
     l1_s = k[t_row, 1] + a[t_row, 1] * lo + b[t_row, 1] * dr
     l2_s = k[t_row, 2] + a[t_row, 2] * lo + b[t_row, 2] * dr
-    zt = zc[t_row]
+    zt = pl.zc[t_row]
     z_s = zt[:, 0] + l1_s * zt[:, 1] + l2_s * zt[:, 2]
     z_j = a[t_row, 1] * zt[:, 1] + a[t_row, 2] * zt[:, 2]
-    lin_s = base[t_row] + dr * w + lo.astype(np.int64)
+    lin_s = pl.base[t_row] + dr * w + lo.astype(np.int64)
+    return _Spans(t_row, dr, lo, cnt, l1_s, l2_s, z_s, z_j, lin_s)
 
-    zbuf = np.full(h * w, -np.inf)
-    win_span = np.full(h * w, -1, dtype=np.int64)
-    win_j = np.zeros(h * w, dtype=np.int64)
-    scratch = np.full(h * w, -np.inf)
+
+def _depth_test(sp: _Spans, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The z-buffer over ``n`` pixels: per pixel the nearest depth (-inf where empty), the span that wins
+    (-1 where empty) and the column step along it. Spans are taken in chunks of at most ``_CHUNK`` candidates."""
+    zbuf = np.full(n, -np.inf)
+    win_span = np.full(n, -1, dtype=np.int64)
+    win_j = np.zeros(n, dtype=np.int64)
+    scratch = np.full(n, -np.inf)
+    cnt = sp.cnt
     ends = np.cumsum(cnt)
     start = 0
-    while start < len(t_row):
+    while start < len(cnt):
         # As many spans as fit in the candidate budget (at least one).
         done = int(ends[start - 1]) if start else 0
         stop = max(int(np.searchsorted(ends, done + _CHUNK, side="right")), start + 1)
@@ -178,8 +210,8 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
         cn = cnt[sl]
         span = np.repeat(np.arange(start, stop), cn)
         j = np.arange(int(cn.sum())) - np.repeat(ends[sl] - cn - done, cn)
-        zv = z_s[span] + z_j[span] * j
-        lin = lin_s[span] + j
+        zv = sp.z_s[span] + sp.z_j[span] * j
+        lin = sp.lin_s[span] + j
         np.maximum.at(scratch, lin, zv)
         win = (zv == scratch[lin]) & (zv > zbuf[lin])
         scratch[lin] = -np.inf
@@ -188,17 +220,47 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
         win_span[lw] = span[win]
         win_j[lw] = j[win]
         start = stop
+    return zbuf, win_span, win_j
+
+
+def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, shape: tuple[int, int],
+          *, cull: bool = True) -> _Fragments:
+    """Z-buffered scan conversion of triangles given in pixel coordinates (nearest = largest z).
+
+    With ``cull`` only triangles wound counter-clockwise in the camera's (x, y) = (col, -row) plane
+    are drawn: those facing the viewer for an outward-oriented mesh.
+    """
+    h, w = shape
+    pl = _planes(cols, rows, z, tris, shape, cull)
+    sp = _spans(pl, w)
+    zbuf, win_span, win_j = _depth_test(sp, h * w)
     face = np.full(h * w, -1, dtype=np.int64)
     cov = np.flatnonzero(win_span >= 0)
-    sp, jj = win_span[cov], win_j[cov]
-    face[cov] = idx[t_row[sp]]
-    l1buf = l1_s[sp] + a[t_row[sp], 1] * jj
-    l2buf = l2_s[sp] + a[t_row[sp], 2] * jj
+    s, jj = win_span[cov], win_j[cov]
+    t = sp.t_row[s]
+    face[cov] = pl.idx[t]
+    l1buf = sp.l1_s[s] + pl.a[t, 1] * jj
+    l2buf = sp.l2_s[s] + pl.a[t, 2] * jj
     # Pixels on an edge may sit a hair outside their triangle; pull them onto it.
     l1c = np.minimum(np.maximum(l1buf, 0.0), 1.0).astype(np.float32)
     l2c = np.minimum(np.maximum(l2buf, 0.0), 1.0 - l1c).astype(np.float32)
     bary = np.stack([1.0 - l1c - l2c, l1c, l2c], axis=1)
     return _Fragments(face.reshape(h, w).astype(np.int32), zbuf.reshape(h, w), bary)
+
+
+def triangle_index(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Which triangle covers each pixel centre: (H, W) int32, -1 where none does.
+
+    ``points`` (N, >=2) are ``(col, row)`` pixel coordinates (a third column is ignored), ``triangles`` (T, 3)
+    index them, in either winding; ``shape`` is (H, W). Where triangles overlap (folds) the later one wins, and a
+    pixel centre on an edge two triangles share goes to the later. The scan conversion of :func:`rasterize`,
+    with each triangle's depth its index.
+    """
+    tri = np.asarray(triangles, np.int64)
+    corners = np.asarray(points, np.float64)[:, :2][tri].reshape(-1, 2)  # each triangle's own three corners
+    depth = np.repeat(np.arange(len(tri), dtype=np.float64), 3)
+    return _scan(corners[:, 0], corners[:, 1], depth, np.arange(3 * len(tri)).reshape(-1, 3), shape,
+                 cull=False).face
 
 
 def _interp(values: np.ndarray, corner_index: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -264,6 +326,52 @@ def default_framing(mesh: Mesh, rotation: np.ndarray, shape: tuple[int, int], fi
     return float(scale), centre_cam @ rotation  # back to the head frame
 
 
+def _camera(mesh: Mesh, rotation, shape, scale, center) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(rotation, scale, offset)`` of a render (see :class:`Maps`), checked; the defaults of :func:`rasterize`."""
+    h, w = shape
+    rot = np.asarray(rotation, dtype=np.float64)
+    if rot.shape != (3, 3) or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
+        raise ConfigError("rotation must be a 3x3 orthonormal matrix (see geometry.head_rotation)")
+    s0, c0 = default_framing(mesh, rot, (h, w))
+    s = s0 if scale is None else float(scale)
+    if not (np.isfinite(s) and s > 0):
+        raise ConfigError(f"scale must be a positive number of pixels per mesh unit, got {scale}")
+    centre = c0 if center is None else np.asarray(center, dtype=np.float64).reshape(3)
+    cc = rot @ centre
+    zmin = float((mesh.vertices @ rot[2]).min())
+    return rot, s, np.array([(w - 1) / 2 - s * cc[0], (h - 1) / 2 + s * cc[1], -s * zmin])
+
+
+def _surface(mesh: Mesh, rot: np.ndarray, f: np.ndarray, bary: np.ndarray, normal_map: bool):
+    """Unit camera-frame normals (K, 3), z >= 0, and albedo (K, 3) of the K covered pixels (triangles ``f``)."""
+    mapped = normal_map and mesh.normal_map is not None
+    # One table of per-vertex attributes, interpolated in one pass: normal, then tangent and handedness.
+    table = [mesh.vertex_normals @ rot.T]
+    if mapped:
+        tan, hand = mesh.tangent_frames
+        table += [tan @ rot.T, hand[:, None]]
+    attrs = _interp(np.concatenate(table, axis=1).astype(np.float32), mesh.triangles[f], bary)
+    n = _unit_rows(attrs[:, :3])
+    uv = None
+    if mesh.uv is not None and (mesh.albedo is not None or mapped):
+        uv = _interp(mesh.uv.astype(np.float32), mesh.tri_uv[f], bary)
+    if mapped:
+        t = attrs[:, 3:6]
+        t = _unit_rows(t - n * np.einsum("ij,ij->i", t, n)[:, None])
+        b = np.cross(n, t)
+        b *= np.where(attrs[:, 6:7] < 0, np.float32(-1), np.float32(1))
+        ts = sample_texture(mesh.normal_map, uv)
+        n = ts[:, 0:1] * t + ts[:, 1:2] * b + ts[:, 2:3] * n
+    # Interpolated (and mapped) normals can tip past the silhouette; the visible side has z >= 0.
+    n[:, 2] = np.maximum(n[:, 2], 0.0)
+    n = _unit_rows(n)
+    if mesh.albedo is not None:
+        alb = sample_texture(mesh.albedo, uv)  # bilinear: stays within the texture's [0, 1]
+    else:
+        alb = np.broadcast_to(np.asarray(mesh.colour, dtype=np.float32), (len(f), 3))
+    return n, alb
+
+
 def rasterize(mesh: Mesh, rotation: np.ndarray = np.eye(3), shape: tuple[int, int] = FRAME_SIZE[::-1],
               scale: float | None = None, center=None, *, normal_map: bool = True, cull: bool = True) -> Maps:
     """Render ``mesh`` orthographically, viewed along -z, into depth, normal, albedo and mask maps.
@@ -296,50 +404,13 @@ def rasterize(mesh: Mesh, rotation: np.ndarray = np.eye(3), shape: tuple[int, in
     h, w = (int(s) for s in shape)
     if h < 1 or w < 1 or h * w > 64_000_000:
         raise ConfigError(f"a render must be between 1x1 and 64 megapixels, got {w}x{h}")
-    rot = np.asarray(rotation, dtype=np.float64)
-    if rot.shape != (3, 3) or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
-        raise ConfigError("rotation must be a 3x3 orthonormal matrix (see geometry.head_rotation)")
-    s0, c0 = default_framing(mesh, rot, (h, w))
-    s = s0 if scale is None else float(scale)
-    if not (np.isfinite(s) and s > 0):
-        raise ConfigError(f"scale must be a positive number of pixels per mesh unit, got {scale}")
-    centre = c0 if center is None else np.asarray(center, dtype=np.float64).reshape(3)
-    cc = rot @ centre
-    zmin = float((mesh.vertices @ rot[2]).min())
-    offset = np.array([(w - 1) / 2 - s * cc[0], (h - 1) / 2 + s * cc[1], -s * zmin])
+    rot, s, offset = _camera(mesh, rotation, (h, w), scale, center)
     cols, rows, z = _project(mesh.vertices, rot, s, offset)
     frag = _scan(cols, rows, z, mesh.triangles, (h, w), cull=cull)
 
     mask = frag.face >= 0
     cov = np.flatnonzero(mask)
-    f = frag.face.ravel()[cov]
-    bary = frag.bary
-    mapped = normal_map and mesh.normal_map is not None
-    # One table of per-vertex attributes, interpolated in one pass: normal, then tangent and handedness.
-    table = [mesh.vertex_normals @ rot.T]
-    if mapped:
-        tan, hand = mesh.tangent_frames
-        table += [tan @ rot.T, hand[:, None]]
-    attrs = _interp(np.concatenate(table, axis=1).astype(np.float32), mesh.triangles[f], bary)
-    n = _unit_rows(attrs[:, :3])
-    uv = None
-    if mesh.uv is not None and (mesh.albedo is not None or mapped):
-        uv = _interp(mesh.uv.astype(np.float32), mesh.tri_uv[f], bary)
-    if mapped:
-        t = attrs[:, 3:6]
-        t = _unit_rows(t - n * np.einsum("ij,ij->i", t, n)[:, None])
-        b = np.cross(n, t)
-        b *= np.where(attrs[:, 6:7] < 0, np.float32(-1), np.float32(1))
-        ts = sample_texture(mesh.normal_map, uv)
-        n = ts[:, 0:1] * t + ts[:, 1:2] * b + ts[:, 2:3] * n
-    # Interpolated (and mapped) normals can tip past the silhouette; the visible side has z >= 0.
-    n[:, 2] = np.maximum(n[:, 2], 0.0)
-    n = _unit_rows(n)
-    if mesh.albedo is not None:
-        alb = sample_texture(mesh.albedo, uv)  # bilinear: stays within the texture's [0, 1]
-    else:
-        alb = np.broadcast_to(np.asarray(mesh.colour, dtype=np.float32), (len(cov), 3))
-
+    n, alb = _surface(mesh, rot, frag.face.ravel()[cov], frag.bary, normal_map)
     depth = np.zeros(h * w, np.float32)
     depth[cov] = np.maximum(frag.zbuf.ravel()[cov], 0.0)
     normals = np.zeros((h * w, 3), np.float32)
