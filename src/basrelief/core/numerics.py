@@ -67,7 +67,11 @@ def gradient_adjoint(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     the frame's border [4]_, and ``G^T G`` the negated 5-point Laplacian with Neumann borders.
     """
     h, w = gy.shape[0] + 1, gx.shape[1] + 1
-    out = np.zeros((h, w), gx.dtype)
+    return _add_adjoint(np.zeros((h, w), np.result_type(gx, gy)), gx, gy)
+
+
+def _add_adjoint(out: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """``out += G^T (gx, gy)``, in place."""
     out[:, :-1] -= gx
     out[:, 1:] += gx
     out[:-1, :] -= gy
@@ -78,42 +82,58 @@ def gradient_adjoint(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
 def neg_laplacian(x: np.ndarray, wx: np.ndarray | None = None, wy: np.ndarray | None = None) -> np.ndarray:
     """``G^T W G x``: the negated 5-point graph Laplacian of ``x`` (H, W), symmetric positive semi-definite.
 
-    ``wx`` (H, W-1) and ``wy`` (H-1, W) weight the column and row edges (1 where None); weighting an edge 0 cuts
-    it, so a mask's Laplacian is ``neg_laplacian(x, mask[:, :-1] & mask[:, 1:], mask[:-1] & mask[1:])``.
+    ``wx`` (H, W-1) and ``wy`` (H-1, W), in ``x``'s dtype, weight the column and row edges (1 where None);
+    weighting an edge 0 cuts it, so a mask's Laplacian is ``neg_laplacian(x, mask[:, :-1] & mask[:, 1:],
+    mask[:-1] & mask[1:])`` (as floats).
     """
+    out = np.zeros_like(x)  # made before the differences: measured quicker (the allocator reuses their memory)
     gx, gy = forward_gradient(x)
     if wx is not None:
-        gx = wx * gx
+        gx *= wx
     if wy is not None:
-        gy = wy * gy
-    return gradient_adjoint(gx, gy)
+        gy *= wy
+    return _add_adjoint(out, gx, gy)
 
 
 def central_gradient(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame central differences ``p = dz/dcol``, ``q = -dz/drow`` (one-sided at the border).
 
-    The rule of ``np.gradient`` and of :func:`basrelief.geometry.height_gradients`, in ``z``'s float dtype.
+    Bit for bit ``np.gradient``'s rule (that of :func:`basrelief.geometry.height_gradients`) in ``z``'s float
+    dtype; ``z`` (H, W), H, W >= 2.
     """
-    d_row, d_col = np.gradient(z)
-    return d_col, -d_row
+    z = np.asarray(z)
+    if z.dtype.kind != "f":
+        z = z.astype(np.float64)
+    p = np.empty_like(z)
+    p[:, 1:-1] = 0.5 * (z[:, 2:] - z[:, :-2])
+    p[:, 0] = z[:, 1] - z[:, 0]
+    p[:, -1] = z[:, -1] - z[:, -2]
+    q = np.empty_like(z)
+    q[1:-1] = -0.5 * (z[2:] - z[:-2])
+    q[0] = -(z[1] - z[0])
+    q[-1] = -(z[-1] - z[-2])
+    return p, q
 
 
-def _central_adjoint_1d(y: np.ndarray, axis: int) -> np.ndarray:
-    """The adjoint of ``np.gradient`` along ``axis`` (central inside, one-sided at the two ends)."""
-    y = np.moveaxis(y, axis, 0)
+def _central_adjoint(y: np.ndarray) -> np.ndarray:
+    """The adjoint of the central difference along the first axis of ``y`` (one-sided at the two ends); a
+    transposed view gives the other axis."""
     out = np.zeros_like(y)
-    out[2:] += 0.5 * y[1:-1]
-    out[:-2] -= 0.5 * y[1:-1]
+    half = 0.5 * y[1:-1]
+    out[2:] += half
+    out[:-2] -= half
     out[1] += y[0]
     out[0] -= y[0]
     out[-1] += y[-1]
     out[-2] -= y[-1]
-    return np.moveaxis(out, 0, axis)
+    return out
 
 
 def central_gradient_adjoint(gp: np.ndarray, gq: np.ndarray) -> np.ndarray:
     """The adjoint of :func:`central_gradient`: ``D_col^T gp - D_row^T gq``, (H, W) from two (H, W) fields."""
-    return _central_adjoint_1d(gp, 1) - _central_adjoint_1d(gq, 0)
+    out = _central_adjoint(gp.T).T
+    out -= _central_adjoint(gq)
+    return out
 
 
 # --------------------------------------------------------------------------------------- Neumann Poisson (DCT)
