@@ -367,9 +367,8 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     width_to_depth : the run's width : depth ratio, which gives the depth unless ``cfg.depth_mm`` does.
     grid_mm : the top lattice's step; None: one height-field pixel (the full resolution). A coarser one makes a
         preview (the web page's) or a solid within a triangle budget.
-    inscription : a reverse's lines, set straight in the field (the portrait's disc on a coin).
-    inscription_at : where the inscription is centred, in radii of the
-        portrait's disc above its centre (below an emblem: negative).
+    inscription, inscription_at : a reverse's lines, set straight in the field (the portrait's disc on a coin),
+        and where they are centred, in radii of that disc above its centre (below an emblem: negative).
 
     A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is
     ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
@@ -377,8 +376,7 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     h, mask = shapes.check_height_field(heights, mask)
     inscription = tuple(t for t in inscription if t.strip())
     _check_keywords(cfg, grid_mm, inscription, inscription_at)
-    source = (h, mask, cfg, {"width_to_depth": width_to_depth, "inscription": inscription,
-                             "inscription_at": inscription_at})
+    source = (h, mask, cfg, dict(width_to_depth=width_to_depth, inscription=inscription, inscription_at=inscription_at))
     if cfg.die:  # the lattice is symmetric about x = 0, so mirroring the columns mirrors x
         h = h[:, ::-1]
         mask = None if mask is None else mask[:, ::-1]
