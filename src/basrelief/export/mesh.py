@@ -370,8 +370,8 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     inscription, inscription_at : a reverse's lines, set straight in the field (the portrait's disc on a coin),
         and where they are centred, in radii of that disc above its centre (below an emblem: negative).
 
-    A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is
-    ``top_mm - relief(-x, y)``, the relief and any rim cut into a block of the same outline.
+    A die (``cfg.die``) is the same solid's negative, mirrored in x: its top is ``top_mm - relief(-x, y)``, the
+    relief and any rim cut into a block of the same outline.
     """
     h, mask = shapes.check_height_field(heights, mask)
     inscription = tuple(t for t in inscription if t.strip())
