@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH, CompressConfig, PriorConfig
+from ..core.numerics import masked_gaussian
 from ..errors import ConfigError
 from .scale import scale_to_ratio
 
@@ -33,23 +34,18 @@ _TINY = 1e-6
 
 
 def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
-    """Gaussian low-pass of ``h`` over ``mask`` by normalised convolution: G*(h m) / G*(m).
+    """Gaussian low-pass of ``h`` over ``mask`` by normalised convolution: G*(h m) / G*(m)
+    (:func:`~basrelief.core.numerics.masked_gaussian`).
 
     Only foreground pixels contribute, each output is a weighted mean of foreground heights (so a
-    plane stays a plane up to the silhouette and a constant stays that constant). Pixels of the
-    mask that no foreground reaches (weight < 1e-6) get 0. Returns (H, W) float32, 0 off the mask.
+    plane stays a plane up to the silhouette and a constant stays that constant). Returns (H, W)
+    float32, 0 off the mask.
     """
     h = np.asarray(h, np.float32)
     m = np.asarray(mask, bool)
     if h.shape != m.shape:
         raise ConfigError(f"heights {h.shape} and mask {m.shape} differ in shape")
-    if not sigma > 0:
-        return np.where(m, h, 0.0).astype(np.float32)
-    w = m.astype(np.float32)
-    num = cv2.GaussianBlur(np.where(m, h, 0.0).astype(np.float32), (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-    den = cv2.GaussianBlur(w, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-    out = np.where(m & (den > _TINY), num / np.maximum(den, _TINY), 0.0)
-    return out.astype(np.float32)
+    return np.where(m, masked_gaussian(h, m, sigma), 0.0).astype(np.float32)
 
 
 def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, sigma: float,
@@ -72,10 +68,8 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
         raise ConfigError("the prior covers none of the mask")
     low = masked_lowpass(prior, pm, sigma)
     if pm is not m:  # prior holes inside the mask: their low-pass reached from the known part
-        num = cv2.GaussianBlur(low, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
-        den = cv2.GaussianBlur(pm.astype(np.float32), (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
         hole = m & ~pm
-        low[hole] = (num[hole] / np.maximum(den[hole], _TINY))
+        low[hole] = masked_gaussian(low, pm, sigma)[hole]
     rec = np.asarray(recovered, np.float32)
     detail = np.where(m, rec - masked_lowpass(rec, m, sigma), 0.0).astype(np.float32)
     fine = np.zeros_like(detail)
