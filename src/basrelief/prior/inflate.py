@@ -14,7 +14,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..core.numerics import poisson_dirichlet
+from ..core.numerics import masked_gaussian, poisson_dirichlet
 from ..errors import ConfigError
 from ..geometry import as_height_field
 
@@ -100,9 +100,7 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float, *, smo
         cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
         out = np.minimum(h - cut, cap)
     if smooth > 0:
-        w = cv2.GaussianBlur(m.astype(np.float32), (0, 0), smooth)
-        out = cv2.GaussianBlur(np.where(m, out, 0.0).astype(np.float32), (0, 0), smooth) / np.maximum(w, 1e-6)
-        out = np.minimum(out, cap)
+        out = np.minimum(masked_gaussian(out, m, smooth), cap)
     return np.where(m, np.maximum(out, 0.0), 0.0).astype(np.float32)
 
 
