@@ -37,6 +37,7 @@ def positive(name: str, value: float) -> None:
     check(value > 0, f"{name} must be positive, got {value}")
 
 
+GLASSES = ("keep", "remove")
 LEGEND_STYLES = ("raised", "incuse")
 BORDERS = ("none", "beads", "denticles", "line")
 FIELDS = ("flat", "basin")
@@ -172,6 +173,7 @@ class PipelineConfig:
     design_lights: tuple[tuple[float, float, float], ...] = (geometry.RENDER_LIGHT,)
     crop: tuple[float, float, float, float] | None = None  # the part of the working frame the relief holds, x, y, w, h
     # as fractions of it (relief/framing.py); None: all of it
+    glasses: str = "keep"  # glasses found on the face: "keep" (raised frames in front of the eyes) or "remove"
 
     def __post_init__(self):
         check(self.method in SHAPE_METHODS, f"method must be one of {', '.join(SHAPE_METHODS)}, got {self.method!r}")
@@ -189,6 +191,7 @@ class PipelineConfig:
         for l in self.design_lights:
             check(all(math.isfinite(v) for v in l) and l[2] > 0,
                   f"a design light must be finite and shine from in front (z > 0), got {l}")
+        check(self.glasses in GLASSES, f"glasses must be one of {', '.join(GLASSES)}, got {self.glasses!r}")
         check(self.crop is None or (len(self.crop) == 4 and all(math.isfinite(v) for v in self.crop)
                                     and self.crop[2] > 0 and self.crop[3] > 0),
               f"crop is None or x, y, w, h (fractions of the frame, w and h positive), got {self.crop!r}")

@@ -35,6 +35,7 @@ class Located:
     silhouette : the relief is bounded by the subject's silhouette (its edge is made strikeable).
     turn : quarter turns (counter-clockwise) that made the photo upright; ``photo_shape`` its (H, W) as given.
     parts : the portrait's parts in the frame (:class:`~basrelief.face.parts.Parts`); None without a face.
+    glasses : the glasses' frames (whole rims and the bridge), None when none were found.
     """
 
     aligned: np.ndarray
@@ -48,6 +49,7 @@ class Located:
     turn: int
     photo_shape: tuple[int, int]
     parts: object | None = None
+    glasses: np.ndarray | None = None
 
 
 def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: StageRecorder,
@@ -69,8 +71,7 @@ def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: Stage
     with rec.stage("align"):
         grey = np.ascontiguousarray(rgb @ LUMA, dtype=np.float32)
         if lm is not None:
-            located = _face_in_frame(grey, lm, subject, cfg, method)
-            located.parts = portrait_parts(rgb, lm, subject, located.affine, cfg.size)
+            located = _face_in_frame(grey, rgb, lm, subject, cfg, method)
         else:
             located = _subject_in_frame(grey, subject, no_face, cfg, method)
         located.turn, located.photo_shape = turn, photo_shape
@@ -115,9 +116,11 @@ def _subject(rgb: np.ndarray, lm, cfg: PipelineConfig, method: ShapeMethod):
                         others=() if lm is None else [_face_of(d) for d in lm.others])
 
 
-def _face_in_frame(grey: np.ndarray, lm, subject, cfg: PipelineConfig, method: ShapeMethod) -> Located:
+def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: PipelineConfig, method: ShapeMethod) -> Located:
     """A face's photo aligned into the frame (a similarity: it keeps its proportions; the dense alignment warps the
-    template onto the photo's 468 landmarks instead), with the masks its method needs."""
+    template onto the photo's 468 landmarks instead), with its parts (the glasses' frames whole:
+    :mod:`basrelief.relief.accessories`) and the masks its method needs."""
+    from .accessories import glasses_frames
     from ..face.align import align_face
     from ..face.mask import eye_regions
     from .frontend import face_frame, npr_abstraction, relief_outline
@@ -125,6 +128,8 @@ def _face_in_frame(grey: np.ndarray, lm, subject, cfg: PipelineConfig, method: S
     size, region = cfg.size, REGIONS[cfg.region]
     aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
     aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
+    parts = portrait_parts(rgb, lm, subject, affine, size)
+    glasses = glasses_frames(parts, frame_points)
     abstraction = None
     if method.relit:  # the abstraction needs the eyes, not the template: made beside the template's fit
         eyes = eye_regions(frame_points, size)
@@ -144,7 +149,7 @@ def _face_in_frame(grey: np.ndarray, lm, subject, cfg: PipelineConfig, method: S
         raise FaceNotFoundError("the face is almost entirely outside the working frame; crop the photo around the face")
     held = np.ones(aligned.shape, bool) if held is None else held
     return Located(aligned, affine, held, lm.points, frame_points, frame, abstraction, subject is not None, 0,
-                   aligned.shape)
+                   aligned.shape, parts, glasses)
 
 
 def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple[int, int]):

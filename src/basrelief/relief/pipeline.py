@@ -137,8 +137,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
-        if where.silhouette:
-            heights = _strikeable(heights, frame.mask, cfg)
+        heights = _finished(heights, frame.mask, where, cfg)
     return heights, frame.mask, lights
 
 
@@ -190,14 +189,25 @@ def _rubbing_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, re
         layers = rubbing_layers(aligned, mask)
         rec.keep("relit", np.stack([layers.base, np.clip(layers.detail * 2.0 + 0.5, 0, 1)]))  # the two layers
         heights = recover([aligned], lights, mask, "rubbing", width_to_depth=cfg.width_to_depth)
-        if where.silhouette:
-            heights = _strikeable(heights, mask, cfg)
+        heights = _finished(heights, mask, where, cfg)
     rec.keep("relief_images", rec.images["relit"])
     return heights, mask, lights
 
 
 #: Each method's route from the located subject to its heights, mask and lights (:func:`_route`).
 ROUTES = {"relit": _relit_relief, "image_match": _image_match_relief, "rubbing": _rubbing_relief}
+
+
+def _finished(heights: np.ndarray, mask: np.ndarray, where: Located, cfg: PipelineConfig) -> np.ndarray:
+    """The relief as the user asked it: the glasses' frames standing on it (``glasses`` keep), and meeting the field
+    with a bounded slope where a silhouette bounds it, at the exact width : depth ratio."""
+    if where.glasses is None or cfg.glasses != "keep":
+        return _strikeable(heights, mask, cfg) if where.silhouette else heights
+    from ..shape.scale import scale_to_ratio
+    from .accessories import raised_frames
+
+    heights = raised_frames(heights, where.glasses, mask, heights.shape[1] / cfg.width_to_depth)
+    return _strikeable(heights, mask, cfg) if where.silhouette else scale_to_ratio(heights, mask, cfg.width_to_depth)
 
 
 def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
