@@ -1,7 +1,7 @@
 """The import contract: dependencies point down, and no two files import each other (even lazily).
 
 Layers, from the bottom up: the foundation (errors, geometry, config, variants, files, imageio, stages, concurrency,
-version) -> the stage packages -> pipeline (one photo) and photo (its reading) -> outputs and options (one
+version, extras) -> the stage packages -> pipeline (one photo) and photo (its reading) -> outputs and options (one
 folder) -> the doors (commands, web, batch, cli). Offline training sits beside the doors. Read from the source
 with ``ast``, function-level imports included, so a lazy import cannot hide a cycle or an upward dependency.
 """
@@ -16,7 +16,8 @@ import basrelief
 PACKAGE = Path(basrelief.__file__).resolve().parent
 STAGES = ("face", "npr", "relight", "mapping", "shape", "compress", "render", "design", "export", "prior", "frontend")
 ABOVE_STAGES = ("pipeline", "photo", "outputs", "options", "commands", "web", "batch", "cli", "training")
-FOUNDATION = ("errors", "geometry", "config", "variants", "files", "imageio", "stages", "version", "concurrency")
+FOUNDATION = ("errors", "geometry", "config", "variants", "files", "imageio", "stages", "version", "concurrency",
+              "extras")
 
 
 def _modules() -> dict[str, Path]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import sys
 import threading
 import time
 import warnings
@@ -110,6 +111,17 @@ def test_preview_is_the_solid_on_a_coarser_grid(finished):
     # the same outline, base and depth as the downloadable mesh, to a coarse grid's resolution
     assert preview.extents == pytest.approx(s["mesh"]["size_mm"], rel=0.02)
     assert len(preview.faces) < 400_000
+
+
+def test_a_3mf_download_without_lxml_says_which_extra_to_install(finished, monkeypatch):
+    client, s, jobs = finished
+    made = jobs.get(s["id"]).out / "relief.3mf"
+    made.unlink(missing_ok=True)  # converted on demand: as before its first download
+    monkeypatch.setitem(sys.modules, "lxml", None)  # as if lxml were not installed
+    r = client.get(f"/api/jobs/{s['id']}/download/3mf")
+    assert r.status_code == 501, r.text
+    assert "writing 3MF needs lxml, which is not installed: pip install 'basrelief[formats]'" in r.json()["detail"]
+    assert not made.exists()
 
 
 def test_downloads_are_the_same_solid_in_every_format(finished):

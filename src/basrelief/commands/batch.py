@@ -57,7 +57,9 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..batch import batch
+    from ..extras import require
 
+    require("batch", "basrelief batch")
     settings = BatchConfig(retries=args.retries, redo=args.redo)
     check_output(args.output)
     summary = batch(args.input, args.output, options_from_args(args, make.GROUPS), scheduler=args.scheduler,

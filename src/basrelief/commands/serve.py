@@ -39,6 +39,9 @@ def config_from_args(args) -> ServeConfig:
 
 
 def run(args) -> int:
+    from ..extras import require
+
+    require("web", "basrelief serve")
     import uvicorn
 
     from ..web.app import create_app

@@ -11,13 +11,13 @@ mm (0 outside the outline), with a sidecar ``<name>.json`` giving the scale.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .. import extras
 from ..config import ExportConfig
 from ..errors import ConfigError, OutputError
 from ..files import atomic_path, write_json
@@ -33,9 +33,8 @@ _STL_DTYPE = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attr
 def output_kind(path: str | os.PathLike) -> str:
     """``"mesh"`` or ``"heightmap"`` from the file's extension; refuses anything else, and 3MF without lxml."""
     ext = Path(path).suffix.lower()
-    if ext == ".3mf" and importlib.util.find_spec("lxml") is None:
-        raise OutputError(f"{path}: writing 3MF needs the lxml package (pip install lxml); "
-                          "or write .stl, which every slicer reads")
+    if ext == ".3mf" and extras.missing("formats"):
+        raise OutputError(extras.message("formats", f"{path}: writing 3MF") + "; or write .stl, which every slicer reads")
     if ext in MESH_FORMATS:
         return "mesh"
     if ext in HEIGHTMAP_FORMATS:
