@@ -30,6 +30,7 @@ def _one_method(method: str, runs: int) -> dict:
     import numpy as np
 
     from basrelief.commands.make import EXAMPLE_PHOTO
+    from basrelief.concurrency import parts_own_the_cores
     from basrelief.config import PipelineConfig
     from basrelief.imageio import read_image
     from basrelief.pipeline import make_relief
@@ -41,7 +42,8 @@ def _one_method(method: str, runs: int) -> dict:
     totals = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        r = make_relief(image, cfg)
+        with parts_own_the_cores():  # BLAS at one thread, as the doors run it (basrelief make, batch, web)
+            r = make_relief(image, cfg)
         totals.append(time.perf_counter() - t0)
         for k, v in r.timings.items():
             per_stage.setdefault(k, []).append(v)

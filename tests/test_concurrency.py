@@ -1,5 +1,5 @@
 """The relief's parts side by side: the same relief as one after the other, errors that reach the caller, and a BLAS
-limit that the process gets back."""
+limit that the process gets back, set by the doors and never by ``make_relief`` itself."""
 
 from __future__ import annotations
 
@@ -14,9 +14,14 @@ from conftest import ASTRONAUT
 
 
 def _blas_threads() -> list[int]:
+    return list(_blas().values())
+
+
+def _blas() -> dict[str, int]:
+    """Each BLAS library loaded in the process (a relief's stages load more on their way) and its threads."""
     from threadpoolctl import threadpool_info
 
-    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
 
 
 def test_together_keeps_the_order_and_raises_what_a_part_raised():
@@ -51,6 +56,47 @@ def test_the_blas_limit_is_the_last_relief_outs_to_restore():
 
     together(first, second)  # overlapping from two threads, leaving in the other order
     assert _blas_threads() == before
+
+
+def test_a_library_caller_of_make_relief_keeps_its_own_blas_threads():
+    from basrelief.config import FaceConfig, PipelineConfig
+    from basrelief.imageio import read_image
+    from basrelief.pipeline import make_relief
+
+    before = _blas()
+    seen = []
+    make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=FaceConfig(width=201, height=241)),
+                progress=lambda name, done, total: seen.append(_blas()))
+    after = _blas()
+    assert before.items() <= after.items(), (before, after)
+    assert seen and all(s.items() <= after.items() for s in seen), (after, seen)  # at every stage, as they were
+
+
+def test_basrelief_make_holds_blas_to_one_thread_while_it_works_and_gives_it_back(tmp_path):
+    """The door sets the limit: seen from a thread that watches the process's BLAS while ``make`` runs."""
+    from basrelief import cli
+
+    before = _blas()
+    if max(before.values(), default=1) == 1:
+        pytest.skip("BLAS runs one thread here anyway")
+    seen, done = set(), threading.Event()
+
+    def watch():
+        while not done.is_set():
+            seen.add(tuple(sorted(_blas().items())))
+            done.wait(0.02)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        assert cli.main(["make", "--example", "-o", str(tmp_path / "out"), "--frame-size", "201x241", "-q",
+                         "--no-mesh", "--no-sheet"]) == 0
+    finally:
+        done.set()
+        watcher.join()
+    assert any(all(n == 1 for _, n in s) for s in seen), seen
+    after = _blas()
+    assert before.items() <= after.items() and max(after.values()) > 1, (before, after)
 
 
 def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):

@@ -421,6 +421,7 @@ def run_job(job: Job, out_dir: str, chash: str, cores: int | Mapping[str, int] =
     """The task: make one photo's folder, then its completion record. Never raises for a bad photo: the
     failure and its reason come back in the result. ``cores``: how many cores each relief may use, or that
     per worker host (:func:`task_cores`; a host not named: 1)."""
+    from .concurrency import parts_own_the_cores
     from .outputs import make_folder
 
     address = _worker_address()
@@ -437,7 +438,8 @@ def run_job(job: Job, out_dir: str, chash: str, cores: int | Mapping[str, int] =
         # The old record goes first: from here until the new one is written the folder counts as unfinished.
         if folder.is_dir():
             (folder / DONE).unlink(missing_ok=True)
-        made = make_folder(job.photo, job.run, folder)
+        with parts_own_the_cores():
+            made = make_folder(job.photo, job.run, folder)
         res.sha256 = file_sha256(job.photo)
         names = sorted(f.name for f in made.files)
         for stale in set((previous or {}).get("files", [])) - set(names) - {DONE}:

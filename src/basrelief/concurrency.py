@@ -77,7 +77,9 @@ def beside(call: Callable[[], T]) -> Future:
 def parts_own_the_cores() -> Iterator[None]:
     """Keep BLAS to one thread while a relief's parts run side by side: its matmuls here are small (a pixel's
     features by a hidden layer, 3x3 light bases), and its threads, each spinning on a core between calls, took
-    cycles from the parts (the relief's CPU time at 701x841, BLAS at 2 threads and at 1: 3.46 s -> 3.07 s). The limit is the process's: with
+    cycles from the parts (the relief's CPU time at 701x841, BLAS at 2 threads and at 1: 3.46 s -> 3.07 s). The doors
+    hold it around their reliefs (``basrelief make``, a batch worker's task, a web job); ``make_relief`` itself leaves
+    the caller's thread settings as they are. The limit is the process's: with
     several reliefs at once (the web page's workers) the first sets it and the last one out restores it. It is
     set from the calling thread; where threadpoolctl's setting does not reach the parts' threads (seen with three
     OpenBLAS copies loaded), they keep theirs: a cost in speed only."""

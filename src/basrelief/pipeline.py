@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from . import geometry
-from .concurrency import beside, parts_own_the_cores, together
+from .concurrency import beside, together
 from .config import WIDTH_TO_DEPTH, PipelineConfig
 from .errors import ConfigError, FaceNotFoundError
 from .geometry import LUMA
@@ -80,9 +80,12 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
 
     Raises :class:`~basrelief.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
+
+    The caller's thread settings are its own: the doors (``basrelief make``, the batch's workers, the web page's
+    jobs) hold BLAS to one thread around it (:func:`~basrelief.concurrency.parts_own_the_cores`), a library
+    caller may do the same.
     """
-    with parts_own_the_cores():
-        return _make_relief(image, config, progress)
+    return _make_relief(image, config, progress)
 
 
 def _make_relief(image: np.ndarray, config: PipelineConfig | None, progress: Progress | None) -> Relief:

@@ -45,6 +45,7 @@ def _progress_bar(quiet: bool):
 
 
 def run(args) -> int:
+    from ..concurrency import parts_own_the_cores
     from ..options import run_config
     from ..outputs import make_folder
 
@@ -60,7 +61,8 @@ def run(args) -> int:
     check_output(out)  # and the folder known to be writable: a refusal after the work is the work lost
     update, close = _progress_bar(args.quiet)
     try:
-        folder = make_folder(photo, run, out, progress=update, started=getattr(args, "_started", None))
+        with parts_own_the_cores():
+            folder = make_folder(photo, run, out, progress=update, started=getattr(args, "_started", None))
     finally:
         close()
     if not args.quiet:

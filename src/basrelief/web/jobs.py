@@ -171,12 +171,14 @@ def mesh_summary(stats: dict | None, path: Path) -> dict | None:
 def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
     """The real work: the folder every door makes (:func:`~basrelief.outputs.make_folder`) in the job's
     ``out/``, then what the viewer and on-demand downloads need."""
+    from ..concurrency import parts_own_the_cores
     from ..files import atomic_path
     from ..outputs import make_folder
 
     spec = job.spec
     t0 = time.perf_counter()
-    made = make_folder(job.photo, spec.run, job.out, source=spec.source, progress=progress)
+    with parts_own_the_cores():
+        made = make_folder(job.photo, spec.run, job.out, source=spec.source, progress=progress)
     relief = made.relief
     t1 = time.perf_counter()
     with atomic_path(job.folder / "relief.npz") as tmp:
