@@ -76,43 +76,99 @@ def test_bad_parameters_are_refused():
     assert not inflate(np.zeros((20, 20), bool)).any()
 
 
-@pytest.fixture(scope="module")
-def astronaut_relief():
-    """The astronaut's fused bust relief before its strikeable edge (a cap of slope 10 is no cap), 351x421, made as
-    it was before the prior was refined by the photo's shading (and with its finest band at 3 px). The refined face
-    is deeper, so at the same 50:1 the rim of the bust lies lower and the default bound caps it only within 3 px
-    of the silhouette: no crease to see. Even this relief's crease is thin (a few pixels): a weak test."""
-    from basrelief.config import FaceConfig, PipelineConfig, PriorConfig
+def _relief_before_its_edge(ratio: float):
+    """The astronaut's bust relief (fused, 351x421, today's pipeline) before its strikeable edge: a bound of slope 10
+    caps nothing, and no roll."""
+    from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.imageio import read_image
     from basrelief.pipeline import make_relief
     from conftest import ASTRONAUT
 
-    r = make_relief(read_image(ASTRONAUT, colour=True),
-                    PipelineConfig(face=FaceConfig(width=351, height=421), edge_slope=10.0, edge_roll=0.0,
-                                   prior=PriorConfig(shading=False, fine_sigma=0.0043)))
+    r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(face=FaceConfig(width=351, height=421),
+                                                                      width_to_depth=ratio, edge_slope=10.0,
+                                                                      edge_roll=0.0))
     return r.heights, r.mask
 
 
-def test_a_relief_rolls_over_into_its_ramp_within_the_bound(astronaut_relief):
-    """``roll`` (the pipeline's edge_roll): the cut blurred before it is taken rounds the crease where the relief
-    meets its ramp, and on a real relief (the astronaut's bust, fused, at 351x421) keeps the slope bound where the
-    relief meets the field, the ramp's foot above the field, and the relief's interior."""
+@pytest.fixture(scope="module")
+def astronaut_relief():
+    """At the paper's 50:1. Its rim meets the default bound within 3 px of the silhouette: no crease inside."""
+    return _relief_before_its_edge(50.0)
+
+
+@pytest.fixture(scope="module")
+def deep_relief():
+    """At 20:1 (``--ratio 20``), two and a half times as deep: the default bound caps its rim up to 16 px inside
+    the silhouette (90th percentile), so the crease where the cap meets the relief lies inside, for the roll to
+    round."""
+    return _relief_before_its_edge(20.0)
+
+
+def _crease(unbounded, mask, slope):
+    """The ridge where a hard cap passes to the relief, away from the silhouette's own band."""
     import cv2
 
+    capped = (unbounded > bounded_edge(unbounded, mask, slope, smooth=0.0) + 1e-4).astype(np.uint8)
+    return (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
+
+
+def _bend(heights, where) -> float:
+    """How sharply the surface folds down at ``where``: the mean negative Laplacian (> 0 on a ridge)."""
+    import cv2
+
+    return float(np.mean(-cv2.Laplacian(heights.astype(np.float32), cv2.CV_32F)[where]))
+
+
+@pytest.mark.slow
+def test_the_pipelines_edge_keeps_its_bound_its_foot_and_the_interior_on_a_real_relief(astronaut_relief):
+    """``bounded_edge`` as the pipeline calls it (its edge_slope and edge_roll, the default blur) on the relief it
+    calls it on: the roll lowering only, the slope bound where the relief meets the field, the ramp's foot above the field
+    (it starts at the silhouette, not a foot inside it), the interior untouched."""
     from basrelief.config import PipelineConfig
 
-    fused, mask = astronaut_relief
-    slope = PipelineConfig().edge_slope
-    hard = bounded_edge(fused, mask, slope, smooth=0.0)
-    rolled = bounded_edge(fused, mask, slope, smooth=0.0, roll=12.0)
-    assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
-    assert _edge_slope(rolled, mask) <= slope * 1.06  # as the dome's: central differences overshoot a little
+    heights, mask = astronaut_relief
+    cfg = PipelineConfig()
+    hard = bounded_edge(heights, mask, cfg.edge_slope)
+    edged = bounded_edge(heights, mask, cfg.edge_slope, roll=cfg.edge_roll)
+    assert np.all(edged[~mask] == 0) and np.all(edged <= hard + 1e-4)  # the roll only lowers
+    assert _edge_slope(heights, mask) > 1.4 * cfg.edge_slope  # measured 0.70: there is a cliff to cap
+    assert _edge_slope(edged, mask) <= cfg.edge_slope * 1.06  # measured 0.457; central differences overshoot
     rim = mask & (_distance_inside(mask) < 4)
-    assert np.mean(rolled[rim] > 0) > 0.99  # the ramp starts at the silhouette, not a foot inside it
+    assert np.mean(edged[rim] > 0) > 0.99  # measured 1.0
     far = mask & (_distance_inside(mask) > 80)
-    assert np.abs(rolled - hard)[far].max() < 0.02 * hard.max()  # the interior keeps its own heights and detail
-    # the crease, the ridge where the hard min passes from the cap to the relief, is rounded: it bends less there
-    capped = (fused > hard + 1e-4).astype(np.uint8)
-    crease = (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
-    bend = lambda h: float(np.mean(-cv2.Laplacian(h.astype(np.float32), cv2.CV_32F)[crease]))  # noqa: E731
-    assert bend(rolled) < 0.6 * bend(hard)  # measured 0.47
+    assert np.array_equal(edged[far], hard[far])  # the roll changes nothing there
+
+
+@pytest.mark.slow
+def test_a_roll_rounds_the_crease_where_the_cap_meets_the_relief(deep_relief):
+    """``roll`` (the pipeline's edge_roll): the cut blurred before it is taken rounds the ridge a hard ``min``
+    leaves where the cap passes to the relief, lowering only, the foot kept and the interior untouched."""
+    from basrelief.config import PipelineConfig
+
+    heights, mask = deep_relief
+    cfg = PipelineConfig()
+    hard = bounded_edge(heights, mask, cfg.edge_slope, smooth=0.0)
+    rolled = bounded_edge(heights, mask, cfg.edge_slope, smooth=0.0, roll=cfg.edge_roll)
+    crease = _crease(heights, mask, cfg.edge_slope)
+    assert crease.sum() > 1000  # measured 1721 px: a crease to round, inside the silhouette
+    assert _bend(hard, crease) > 0.05  # measured 0.111: the hard cap leaves a ridge there
+    assert _bend(rolled, crease) < 0.3 * _bend(hard, crease)  # measured 0.12 of it
+    assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
+    rim = mask & (_distance_inside(mask) < 4)
+    assert np.mean(rolled[rim] > 0) > 0.99  # measured 0.994
+    far = mask & (_distance_inside(mask) > 80)
+    assert np.abs(rolled - hard)[far].max() < 0.02 * hard.max()  # measured 0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: where the crease lies inside the silhouette the rolled edge meets "
+                   "the field steeper than the bound, 0.57 against 0.45 at 20:1 with the pipeline's 1.5 px blur (0.76 "
+                   "without it); `make --ratio 20` meets the field at 0.65, 0.48 with edge_roll 0")
+def test_a_rolled_deep_relief_keeps_the_slope_bound_where_it_meets_the_field(deep_relief):
+    from basrelief.config import PipelineConfig
+
+    heights, mask = deep_relief
+    cfg = PipelineConfig()
+    assert _edge_slope(bounded_edge(heights, mask, cfg.edge_slope), mask) <= cfg.edge_slope * 1.06  # 0.463
+    rolled = bounded_edge(heights, mask, cfg.edge_slope, roll=cfg.edge_roll)
+    assert _edge_slope(rolled, mask) <= cfg.edge_slope * 1.06
