@@ -1,13 +1,15 @@
 """The page in a real Chromium (Debian's, through Playwright) against the real server on 127.0.0.1.
 
-A maker's session: every control set and sent, the stages ticking off, the relief in the three.js
-viewer (gold, lit, the light and the exaggeration changing it, the view saved as a PNG), every
-download opened (the STL watertight and of the asked size), the job link reopened, a second job that
-clears the first. Then, each on its own page and waiting on the page's state: the form before the viewer,
-the messages for a blank photo, a file over the limit, a file that is not a picture and a photo without a
-face, a reopened job made again from its photo, the methods' labels and the summary, the light from above
-and the saved view, and the photo in the framing preview (two jobs made through the API, reopened).
-``BASRELIEF_SCREENSHOTS=folder`` keeps the screenshots (1280 px and a phone's 390 px).
+Each test on a page of its own, waiting on the page's state, never on the clock. A coin made through the form
+with every control set (once, for the module): the settings reaching the job, the stages ticking off, the relief
+in the three.js viewer (gold, lit, the light and the exaggeration changing it, a turn, the front view, the view
+saved as a PNG), every download opened (the meshes watertight and of the asked size), the job's link reopened
+with its settings, nothing wider than a phone, a second photo that clears the first. Then: the form before the
+viewer, the messages for a number out of range, a blank photo, a file over the limit, a file that is not a
+picture and a photo without a face, a reopened job made again from its photo, the methods' labels and the
+summary, the light from above and the saved view, the photo in the framing preview and a coin's legends (jobs
+made through the API, reopened). ``BASRELIEF_SCREENSHOTS=folder`` keeps the screenshots (1280 px and a phone's
+390 px).
 """
 
 from __future__ import annotations
@@ -80,8 +82,14 @@ def pixels(png: bytes) -> np.ndarray:
 def shot(page, name: str) -> None:
     if SHOTS:
         page.evaluate("window.scrollTo(0, 0)")  # the viewer is sticky: from the top it sits beside the form
-        page.wait_for_timeout(200)
+        settled(page)
         page.screenshot(path=f"{SHOTS}/{name}.png", full_page=True)
+
+
+def settled(page) -> None:
+    """Once the page's fonts and images have arrived and it has been laid out and drawn since."""
+    page.wait_for_function("document.fonts.status === 'loaded' && [...document.images].every(i => i.complete)")
+    page.evaluate("new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))")
 
 
 def open_page(browser, server, errors, viewport=None, hash=""):
@@ -133,7 +141,10 @@ def set_number(page, selector, value):
     page.dispatch_event(selector, "input")
 
 
-def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_path):
+# ---- a coin made through the form with every control set: one job, made once, that each test below reads or
+# reopens on a page of its own
+
+def test_the_page_before_a_photo_names_the_methods_plainly(server, browser):
     errors = []
     page = open_page(browser, server, errors)
     assert page.title().startswith("basrelief")
@@ -142,10 +153,33 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     labels = page.locator("#methods label")
     assert labels.first.inner_text() == "Best measured" and "shape from shading" in labels.first.get_attribute("title")
     shot(page, "idle-1280")
+    assert not errors, errors
+    page.close()
+
+
+def test_a_number_out_of_range_is_refused_before_sending(server, browser):
+    errors = []
+    page = open_page(browser, server, errors)
     page.set_input_files("#photo", str(ASTRONAUT))
     page.wait_for_selector("#go:enabled")  # the file's first bytes are checked before the button opens
+    posts = []
+    page.on("request", lambda r: posts.append(r.url) if r.method == "POST" else None)
+    set_number(page, "#ratio", -1)
+    page.click("#go")
+    playwright.expect(page.locator("#message")).to_contain_text("Width : depth must be more than 0")  # its field named
+    assert not posts and page.evaluate("document.body.dataset.job") == "idle"
+    assert not errors, errors
+    page.close()
 
-    # every control of the form, each to a value that is not its default
+
+@pytest.fixture(scope="module")
+def every_control(server, browser):
+    """Every control of the form set to a value that is not its default, and the coin made: the page it was made on
+    (left as the job left it), what it showed while the job ran, and the job's link and status."""
+    errors = []
+    page = open_page(browser, server, errors)
+    page.set_input_files("#photo", str(ASTRONAUT))
+    page.wait_for_selector("#go:enabled")
     page.click("#methods label:has(input[value=sfs])")
     page.click("#regions label:has(input[value=head])")
     set_number(page, "#ratio", 45)
@@ -164,32 +198,30 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     set_number(page, "#depth-mm", 0.8)
     set_number(page, "#max-error-mm", 0.01)
     set_number(page, "#triangles", 400000)
-    page.fill("#zoom", "125")
-    page.dispatch_event("#zoom", "input")
-    page.fill("#dx", "4")
-    page.dispatch_event("#dx", "input")
+    set_number(page, "#zoom", 125)
+    set_number(page, "#dx", 4)
     page.click("#mesh-advanced summary")
     set_number(page, "#rim-height-mm", 1.0)
     set_number(page, "#margin-mm", 0.4)
     set_number(page, "#blend-mm", 0.6)
     set_number(page, "#grid-mm", 0.1)
-
-    set_number(page, "#ratio", -1)  # out of range: refused before sending, naming the field
-    page.click("#go")
-    assert "Width : depth must be more than 0" in page.inner_text("#message")
-    set_number(page, "#ratio", 45)
-
     page.click("#go")
     page.wait_for_selector("#steps li.done", timeout=30_000)  # stages tick off as the job runs
-    assert page.is_visible("#progress") and page.inner_text("#go") == "Working…"
+    running = {"progress": page.is_visible("#progress"), "go": page.inner_text("#go")}
     shot(page, "running-1280")
     state = wait_done(page)
-    assert page.evaluate("document.body.dataset.job") == "done", page.inner_text("#message")
+    status = job_status(page)
+    yield {"page": page, "running": running, "state": state, "status": status, "link": page.url, "errors": errors}
+    page.close()
+
+
+def test_every_control_reaches_the_job(every_control):
+    page, s = every_control["page"], every_control["status"]
+    assert every_control["running"] == {"progress": True, "go": "Working…"}
+    assert s["status"] == "done", page.inner_text("#message")
     page.wait_for_function("document.getElementById('sheet-img').naturalWidth > 0", timeout=10_000)
     assert page.locator("#steps li").count() == len(STAGES)
     assert not page.is_visible("#viewer-empty") and not page.is_visible("#progress")
-
-    s = job_status(page)
     o = s["options"]
     assert (o["method"], o["region"], o["ratio"], o["npr"], o["frame_size"], o["alignment"], o["face"]) == \
         ("sfs", "head", 45.0, False, "351x421", "similarity", 0)
@@ -202,11 +234,15 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert m["watertight"] and m["decimated"] and m["deviation_mm"]["max"] <= 0.01
     summary = page.inner_text("#summary")
     assert "38.6 × 38.6 × 4 mm" in summary and f"{m['triangles']:,}" in summary and "watertight" in summary
+    state = every_control["state"]
     assert state["hasRelief"] and state["exaggeration"] == 1  # true scale by default
     assert state["size_mm"] == pytest.approx(m["size_mm"], rel=0.02)  # the viewer shows the solid's true size
+    assert not every_control["errors"], every_control["errors"]
 
-    # the viewer: gold, lit, the light and the depth shown change it
-    canvas = page.locator("#view")
+
+def test_the_viewer_shows_the_coin_gold_and_lit_and_the_light_moves(server, browser, every_control):
+    errors = []
+    page = reopen(browser, server, every_control["status"], errors)
     before = canvas_still(page)
     on = lit(before)
     assert on.mean() > 0.2, "the relief covers little of the view"
@@ -214,11 +250,10 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert gold[:, 0].mean() > gold[:, 2].mean() + 30, "the relief is not gold"
     assert gold.std() > 8, "the relief is flat colour, not lit"
     shot(page, "done-1280")
-    page.fill("#light-az", "300")
-    page.dispatch_event("#light-az", "input")
+    set_number(page, "#light-az", 300)
     after = canvas_still(page)
     assert (np.abs(after - before).sum(axis=-1) > 12)[on].mean() > 0.05, "moving the light does not change the picture"
-    box = canvas.bounding_box()  # shift-drag moves the light too
+    box = page.locator("#view").bounding_box()  # shift-drag moves the light too
     page.keyboard.down("Shift")
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.mouse.down()
@@ -226,75 +261,110 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     page.mouse.up()
     page.keyboard.up("Shift")
     assert page.input_value("#light-az") != "300"
+    assert not errors, errors
+    page.close()
+
+
+def test_the_depth_shown_a_turn_and_the_front_view_and_the_saved_view(server, browser, every_control, tmp_path):
+    errors = []
+    page = reopen(browser, server, every_control["status"], errors)
+    canvas = page.locator("#view")
+    box = canvas.bounding_box()
     page.select_option("#exag", "4")
-    assert page.evaluate("window.basreliefViewer.state().exaggeration") == 4
+    page.wait_for_function("window.basreliefViewer.state().exaggeration === 4")
     page.select_option("#exag", "1")
-    drag = pixels(canvas.screenshot(path=f"{SHOTS}/drag.png" if SHOTS else None))
+    page.wait_for_function("window.basreliefViewer.state().exaggeration === 1")
+    drag = canvas_still(page)
+    if SHOTS:
+        canvas.screenshot(path=f"{SHOTS}/drag.png")
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)  # turning: a drag turns it a little
     page.mouse.down()
     page.mouse.move(box["x"] + box["width"] / 2 + 230, box["y"] + box["height"] / 2, steps=8)
     page.mouse.up()
-    canvas_still(page)  # the turn's damping has settled
-    turned = pixels(canvas.screenshot(path=f"{SHOTS}/turned.png" if SHOTS else None))
+    turned = canvas_still(page)  # the turn's damping has settled
+    if SHOTS:
+        canvas.screenshot(path=f"{SHOTS}/turned.png")
     assert covered(turned).mean() > 0.5 * covered(drag).mean(), "230 px of drag turned the coin (nearly) edge-on"
     assert np.abs(turned - drag).mean() > 5, "a drag does not turn it"
     page.click("#front")
-    canvas_still(page)
-    assert framed(pixels(canvas.screenshot(path=f"{SHOTS}/front.png" if SHOTS else None))), "the coin runs off the view"
+    front = canvas_still(page)
+    if SHOTS:
+        canvas.screenshot(path=f"{SHOTS}/front.png")
+    assert framed(front), "the coin runs off the view"
     png = download(page, "#save-png", tmp_path / "view.png")
     view = pixels(png.read_bytes())
     assert view.shape[1] >= 2 * box["width"] - 2 and lit(view).mean() > 0.2  # the view, at twice the size
+    assert not errors, errors
+    page.close()
 
-    # every download opens; the meshes are the job's solid, the STL of the asked size
-    for fmt in ["stl", "3mf", "obj", "ply", "glb"]:
+
+def test_every_download_opens_and_is_the_solid_asked_for(server, browser, every_control, tmp_path):
+    from PIL import Image
+    import tifffile
+
+    errors = []
+    page = reopen(browser, server, every_control["status"], errors)
+    s = every_control["status"]
+    m = s["mesh"]
+    for fmt in ["stl", "3mf", "obj", "ply", "glb"]:  # the meshes are the job's solid, of the asked size
         path = download(page, f".dl[data-format='{fmt}']", tmp_path / f"relief.{fmt}")
         mesh = trimesh.load(path, file_type=fmt, force="mesh")
         assert mesh.is_watertight and len(mesh.faces) == m["triangles"], fmt
         unit = 1e-3 if fmt == "glb" else 1.0  # glTF's unit is the metre; the slicers' formats are in mm
         assert mesh.extents[:2] == pytest.approx([38.6 * unit, 38.6 * unit], rel=2e-3), fmt
         assert mesh.extents[2] == pytest.approx((3 + 1.0) * unit, rel=2e-3), fmt  # base + rim height (the 0.8 relief below)
-    from PIL import Image
-    import tifffile
-
     png16 = Image.open(download(page, ".dl[data-format=png]", tmp_path / "h.png"))
     assert png16.mode.startswith("I") and png16.size == (s["result"]["width"], s["result"]["height"])
     assert tifffile.imread(download(page, ".dl[data-format=tiff]", tmp_path / "h.tiff")).shape == \
         (s["result"]["height"], s["result"]["width"])
     report = json.loads(download(page, ".dl[data-file='report.json']", tmp_path / "r.json").read_text())
     assert report["input"] == "astronaut.png" and report["config"]["crop"] == [0.068, 0.1, 0.8, 0.8]
+    assert not errors, errors
+    page.close()
 
-    # the job's link, reopened: the relief, its summary and downloads, no empty-state medallion
-    link = page.url
+
+def test_the_jobs_link_reopens_with_its_relief_and_its_settings(server, browser, every_control):
+    """The relief, its summary and downloads, no empty-state medallion, the form as the job was made, and a layout
+    that fits the window."""
+    errors = []
     again = browser.new_page(viewport={"width": 1280, "height": 900})
     again.on("pageerror", lambda e: errors.append(str(e)))
-    again.goto(link)
+    again.goto(every_control["link"])
     again.wait_for_function("document.body.dataset.job === 'done'", timeout=20_000)
     again.wait_for_function("window.basreliefViewer.state().hasRelief")
     assert not again.is_visible("#viewer-empty") and again.is_visible("#downloads")
-    assert again.inner_text("#summary") == summary
+    assert again.inner_text("#summary") == every_control["page"].inner_text("#summary")
     again.wait_for_selector("#go:enabled")  # the photo is back: it can be made again
     assert again.inner_text("#go") == "Make it again with these settings"
     # the form shows the job's settings, not the defaults
     assert again.is_checked("input[name=shape][value=coin]") and again.is_checked("input[name=method][value=sfs]")
     assert (again.input_value("#size-mm"), again.input_value("#base-mm"), again.input_value("#zoom"),
             again.input_value("#dx")) == ("38.6", "3", "125", "4")
+    settled(again)  # laid out with the stage sheet in: nothing wider than the window, no row wider than its panel
+    assert again.evaluate("document.documentElement.scrollWidth") <= 1280
+    for box_id in ["tools", "downloads", "form"]:  # (the old tools row was)
+        assert again.evaluate(f"(e => e.scrollWidth <= e.clientWidth)(document.getElementById('{box_id}'))"), box_id
+    assert not errors, errors
     again.close()
 
-    # a phone's width: nothing wider than the screen
-    phone = browser.new_page(viewport=PHONE)
-    phone.goto(link)
-    phone.wait_for_function("document.body.dataset.job === 'done'", timeout=20_000)
-    phone.wait_for_timeout(500)
+
+def test_nothing_is_wider_than_a_phone(server, browser, every_control):
+    errors = []
+    phone = reopen(browser, server, every_control["status"], errors, viewport=PHONE)
+    settled(phone)  # the stage sheet and the fonts in, laid out
     assert phone.evaluate("document.documentElement.scrollWidth") <= PHONE["width"]
     shot(phone, "done-phone")
-    phone.close()
-    assert page.evaluate("document.documentElement.scrollWidth") <= 1280
-    for box_id in ["tools", "downloads", "form"]:  # no row wider than its panel (the old tools row was)
-        assert page.evaluate(f"(e => e.scrollWidth <= e.clientWidth)(document.getElementById('{box_id}'))"), box_id
     assert not errors, errors
+    phone.close()
 
-    # a second photo: the first relief goes while it runs; a cat has no face, so its subject is sculpted
+
+def test_a_second_photo_clears_the_first_and_a_cat_is_its_subject(server, browser, every_control):
+    """The first relief goes while the second runs; a cat has no face, so its subject is sculpted; then deleted."""
+    errors = []
+    page = reopen(browser, server, every_control["status"], errors)
     page.set_input_files("#photo", str(CHELSEA))
+    page.wait_for_selector("#go:enabled")
+    page.click("#relief-advanced summary")  # the face's number is among the advanced settings
     page.select_option("#face", "largest")  # a face asked for by its number must be there; the cat has none
     page.click("#outlines label:has(input[value=ellipse])")
     page.click("#dies label:has(input[value=true])")
@@ -304,11 +374,15 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     assert page.evaluate("window.basreliefViewer.state().hasRelief") is False
     wait_done(page)
     assert page.evaluate("document.body.dataset.job") == "done", page.inner_text("#message")
-    canvas_still(page)
-    assert framed(pixels(canvas.screenshot(path=f"{SHOTS}/medal.png" if SHOTS else None))), "the medal (taller than wide) runs off the view"
+    page.wait_for_function("window.basreliefViewer.state().hasRelief")
+    medal = canvas_still(page)
+    if SHOTS:
+        page.locator("#view").screenshot(path=f"{SHOTS}/medal.png")
+    assert framed(medal), "the medal (taller than wide) runs off the view"
     notice = page.inner_text("#notice")
     assert "No face was found" in notice and "main subject" in notice and notice.count("no face") == 0
     s2 = job_status(page)
+    assert s2["id"] != every_control["status"]["id"]
     assert s2["mesh"]["die"] and s2["options"]["shape"] == "ellipse"
     assert "Die for a medal" in page.inner_text("#summary")
     shot(page, "cat-die-1280")
@@ -317,6 +391,7 @@ def test_a_coin_with_every_control_downloads_and_reopens(server, browser, tmp_pa
     page.wait_for_function("document.getElementById('viewer-empty').textContent.includes('deleted')")
     assert page.evaluate(f"fetch('/api/jobs/{s2['id']}').then(r => r.status)") == 404
     assert not errors, errors
+    page.close()
 
 
 # ---- what a maker trips over (issue 28): each on its own, waiting on the page's state, not on the clock
@@ -355,16 +430,30 @@ def reopen(browser, server, job, errors, viewport=None):
     return page
 
 
+# Resolves once the viewer has stood still for three frames running: its light and depth as they were, its camera
+# moved by less than a hundredth of a millimetre a frame (the damping's tail: what it has left to travel is a tenth
+# of a millimetre, a pixel's fraction; the software renderer draws about a frame a second, and the tail down to
+# the controls' own stop would be a hundred frames more). The viewer draws while anything moves, and two frames
+# after a change, so by then the picture is drawn.
+_SETTLED = """() => new Promise(done => {
+    const now = () => window.basreliefViewer.state();
+    let last = now(), calm = 0;
+    const check = () => {
+        const next = now();
+        const still = next.az === last.az && next.el === last.el && next.exaggeration === last.exaggeration
+            && next.hasRelief === last.hasRelief && next.camera.every((v, i) => Math.abs(v - last.camera[i]) < 0.01);
+        calm = still ? calm + 1 : 0;
+        last = next;
+        if (calm >= 3) done(); else requestAnimationFrame(check);
+    };
+    requestAnimationFrame(check);
+})"""
+
+
 def canvas_still(page) -> np.ndarray:
-    """The viewer's picture once it has stopped changing (the damping settles, the light is drawn)."""
-    page.evaluate("new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))")  # drawn since
-    last = pixels(page.locator("#view").screenshot())
-    for _ in range(20):
-        now = pixels(page.locator("#view").screenshot())
-        if np.abs(now - last).max() < 2:
-            return now
-        last = now
-    return last
+    """The viewer's picture once it has stopped changing (waited for in the page, frame by frame)."""
+    page.evaluate(_SETTLED)
+    return pixels(page.locator("#view").screenshot())
 
 
 FACE_PX = [230, 150]  # about the middle of the astronaut's face, in the photo's pixels
