@@ -167,6 +167,7 @@ def test_make_refuses_with_one_line_and_leaves_nothing(corpus, tmp_path, capsys,
     assert snapshot(tmp_path) == set(), "a failed run left files behind"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["noise.png", "cat.png"])
 def test_make_without_a_face_refuses_only_when_a_face_is_required(corpus, tmp_path, capsys, name):
     rc, err = run_main(["make", corpus[name], "-o", tmp_path / "r", "--require-face", *FAST], capsys)
@@ -278,6 +279,7 @@ def test_render_replaces_an_existing_picture_atomically(corpus, tmp_path, capsys
 ODD_BUT_VALID = ["grey16.png", "cmyk.jpg", "rgba.png", "palette.png", "animated.gif", "exif-rotated.jpg", "two-faces.png"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ODD_BUT_VALID)
 def test_valid_photos_in_odd_encodings_make_a_relief(corpus, tmp_path, capsys, name):
     out = tmp_path / "relief"
@@ -311,6 +313,7 @@ def test_exif_rotation_is_undone_before_the_face_is_found(corpus):
     assert np.abs(raw - ref).mean() > 4 * np.abs(upright - ref).mean()  # the stored pixels really are turned
 
 
+@pytest.mark.slow
 def test_two_faces_pick_by_index(corpus, tmp_path, capsys):
     rc, err = run_main(["make", corpus["two-faces.png"], "-o", tmp_path / "r", "--face", "1", *FAST], capsys)
     assert rc == 0, err
@@ -382,6 +385,7 @@ def test_make_relief_refuses_arrays_that_are_not_pictures(array):
         make_relief(array)
 
 
+@pytest.mark.slow
 def test_make_relief_of_the_subject_answers_every_degenerate_photo(corpus):
     from basrelief.config import PipelineConfig, replace
     from basrelief.pipeline import make_relief

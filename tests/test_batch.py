@@ -140,6 +140,7 @@ def test_csv_refuses_unknown_columns_before_starting(tmp_path):
 
 # ----------------------------------------------------------------------------------- real clusters
 
+@pytest.mark.slow
 def test_batch_records_the_bad_photo_skips_what_is_done_and_redoes_what_changed(photos, tmp_path, cluster):
     folder, good = photos
     out = tmp_path / "out"
@@ -192,6 +193,7 @@ def _worker_state() -> dict:
     return {"cores": concurrency.cores(), "prepared": batch_module._PREPARED, "loads": info.misses, "reuses": info.hits}
 
 
+@pytest.mark.slow
 def test_workers_share_the_cores_and_keep_their_models(tmp_path, cluster):
     client = cluster[1]
     _variants(tmp_path / "in")
@@ -214,6 +216,7 @@ def _imported() -> dict:
     return {m: m in sys.modules for m in ("basrelief.pipeline", "basrelief.shape", "basrelief.export")}
 
 
+@pytest.mark.slow
 def test_local_workers_start_with_what_a_relief_imports():
     """Forked from a fork server that imported them once: no worker imports them again for its first photo."""
     from basrelief.batch import _connect
@@ -227,6 +230,7 @@ def test_local_workers_start_with_what_a_relief_imports():
         cluster.close()
 
 
+@pytest.mark.slow
 def test_a_photo_or_folder_a_worker_cannot_see_fails_naming_the_shared_file_system(tmp_path, cluster):
     client = cluster[1]
     (tmp_path / "out").mkdir()
@@ -240,6 +244,7 @@ def test_a_photo_or_folder_a_worker_cannot_see_fails_naming_the_shared_file_syst
     assert not (tmp_path / "not-shared").exists()
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_batch_loses_nothing(tmp_path, cluster):
     good = _variants(tmp_path / "in")
     out = tmp_path / "out"
@@ -257,6 +262,7 @@ def test_a_worker_killed_mid_batch_loses_nothing(tmp_path, cluster):
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 def test_a_photo_whose_worker_keeps_dying_is_resubmitted(tmp_path):
     """With the scheduler allowing no failure, the kill surfaces as KilledWorker and the batch resubmits."""
     import dask
@@ -278,6 +284,7 @@ def test_a_photo_whose_worker_keeps_dying_is_resubmitted(tmp_path):
     assert all(r.attempts in (1, 2) for r in summary.results)
 
 
+@pytest.mark.slow
 def test_csv_options_per_photo(tmp_path, cluster):
     good = _variants(tmp_path / "photos")
     lst = tmp_path / "list.csv"
@@ -303,6 +310,7 @@ def test_csv_options_per_photo(tmp_path, cluster):
     assert rep["mesh"]["depth_mm"] == pytest.approx(30.0 / 40.0)
 
 
+@pytest.mark.slow
 def test_cli_batch_exit_code_and_resume(tmp_path, capsys):
     folder = tmp_path / "in"
     folder.mkdir()

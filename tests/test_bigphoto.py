@@ -39,6 +39,7 @@ def test_the_search_copy_and_the_reduction_the_frame_allows():
     assert reduction_allowed(2.0, 4) == 1
 
 
+@pytest.mark.slow
 def test_a_jpeg_decodes_reduced_by_dct_scaling_as_the_mean_of_its_blocks(big):
     photo = Photo(big / "big.jpg")
     assert photo.size == (SIDE, SIDE) and photo.reductions == (8, 4, 2, 1)
@@ -62,6 +63,7 @@ def test_a_cameras_mpo_jpeg_decodes_reduced_too(big, tmp_path):
     assert r == 4 and small.shape == (SIDE // 4, SIDE // 4, 3)
 
 
+@pytest.mark.slow
 def test_a_big_jpegs_relief_is_the_relief_of_its_whole_decode(big):
     image, r = read_for_frame(big / "big.jpg", CFG)
     assert r == 4 and image.shape == (SIDE // 4, SIDE // 4, 3)  # the search copy (1/2) is more than needed
@@ -97,6 +99,7 @@ def test_exif_orientation_is_applied_to_the_reduced_decoding(big, tmp_path):
     assert np.abs(a - b).mean() < 0.01
 
 
+@pytest.mark.slow
 def test_a_png_is_decoded_whole_once_and_averaged_over_blocks(big):
     photo = Photo(big / "big.png")
     assert photo.reductions == (1,) and photo.reduction_for((1024, 1024)) == 2

@@ -55,6 +55,7 @@ def test_the_cap_covers_the_crown_and_the_shoulders_are_a_persons(bust, photo):
     assert np.sum(largest_component(cap) & ~cap) < 0.005 * cap.sum()
 
 
+@pytest.mark.slow
 def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(photo):
     """>= 90 % of the cap's and the shoulders' pixels above the field, and off the strikeable edge's ramp (5 % of
     the frame width) convex where the true bust is. Measured at 351x421: raised 100 % (cap and shoulders);

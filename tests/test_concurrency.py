@@ -58,6 +58,7 @@ def test_the_blas_limit_is_the_last_relief_outs_to_restore():
     assert _blas_threads() == before
 
 
+@pytest.mark.slow
 def test_a_library_caller_of_make_relief_keeps_its_own_blas_threads():
     from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.imageio import read_image
@@ -99,6 +100,7 @@ def test_basrelief_make_holds_blas_to_one_thread_while_it_works_and_gives_it_bac
     assert before.items() <= after.items() and max(after.values()) > 1, (before, after)
 
 
+@pytest.mark.slow
 def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):
     from basrelief.config import FaceConfig, PipelineConfig
     from basrelief.imageio import read_image

@@ -63,6 +63,7 @@ def _ocr(picture: np.ndarray, tmp_path, name: str) -> str:
     return re.sub(r"[^A-Z0-9 ]", "", out.stdout.upper()).strip()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("tesseract") is None, reason="needs Debian's tesseract-ocr (.ci/run installs it)")
 def test_the_legends_read_back_by_ocr_from_relief_mm(coin, tmp_path):
     z = read_height(coin / "relief_mm.png")
@@ -72,6 +73,7 @@ def test_the_legends_read_back_by_ocr_from_relief_mm(coin, tmp_path):
     assert _ocr(_unrolled(z, scale["mm_per_pixel"], False), tmp_path, "bottom").replace(" ", "") == "19061992"
 
 
+@pytest.mark.slow
 def test_the_coin_is_watertight_of_the_asked_size_and_its_render_shows_the_coin(coin):
     report = json.loads((coin / "report.json").read_text())
     mesh = report["mesh"]
@@ -91,6 +93,7 @@ def test_the_coin_is_watertight_of_the_asked_size_and_its_render_shows_the_coin(
     assert grey[band].std() > 3 * grey[gap].std()
 
 
+@pytest.mark.slow
 def test_letter_flanks_are_drafted_and_nothing_stands_above_the_rim(coin):
     v, f = read_binary_stl(coin / "relief.stl")
     tri = v[f].astype(np.float64)
@@ -212,6 +215,7 @@ def _ocr_box(z: np.ndarray, spacing: float, x0: float, x1: float, y0: float, y1:
     return np.where(v > np.median(v) + 0.1, 0.0, 1.0).astype(np.float32)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("tesseract") is None, reason="needs Debian's tesseract-ocr (.ci/run installs it)")
 def test_the_reverse_sets_its_lines_in_the_field_under_the_emblem(tmp_path):
     from PIL import Image, ImageDraw

@@ -357,6 +357,7 @@ def test_the_simplified_solid_is_closed_the_same_size_and_within_the_bound(shape
     assert abs(mesh.volume - solid.mesh.volume) <= 0.01 * area
 
 
+@pytest.mark.slow
 def test_the_rtin_bound_holds_at_every_lattice_point_by_brute_force():
     """Every lattice point under each kept triangle, found by barycentrics (sharing no code with
     rasterize_top), is within the tolerance of its height; and a larger tolerance gives fewer triangles."""
@@ -407,6 +408,7 @@ def test_a_triangle_budget_below_the_bound_s_mesh_is_a_limit(tmp_path):
     assert roomy["method"] == "rtin" and roomy["deviation"]["max_mm"] <= 0.01
 
 
+@pytest.mark.slow
 def test_a_60_mm_plaque_of_a_real_photo_is_small_and_within_a_hundredth(tmp_path):
     """The default mesh of the bundled photo's relief at the default 60 mm: <= 0.01 mm, <= 15 MB (issue 16)."""
     from basrelief.config import PipelineConfig

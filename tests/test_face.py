@@ -317,6 +317,7 @@ def test_dark_side_lit_face_is_found_on_the_equalised_copy():
     assert len(d) == 1 and 130 < d[0].centre[0] < 380 and 190 < d[0].centre[1] < 450
 
 
+@pytest.mark.slow
 def test_small_face_in_a_large_canvas_is_found_by_the_tile_pyramid(astronaut):
     small = cv2.resize(astronaut, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
     canvas = np.full((2000, 2000, 3), 0.5, np.float32)

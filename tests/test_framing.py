@@ -72,6 +72,7 @@ def test_a_crop_runs_a_frame_whose_box_is_the_working_size_at_the_asked_ratio():
     assert max(big.face.width, big.face.height) <= 2048 and "not 701x841" in warning
 
 
+@pytest.mark.slow
 def test_make_with_a_crop_keeps_full_resolution_and_the_ratio(tmp_path):
     import json
 

@@ -427,6 +427,7 @@ def world(scratch):
     return ArgvWorld(folder)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**63 - 1))
 def test_random_command_lines_exit_cleanly(world, seed):

@@ -23,6 +23,7 @@ def coin_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_make_and_mesh_size_the_same_coin_from_the_same_heights(coin_run, tmp_path):
     """They gave 0.0342 against 0.0411 mm per pixel and 120,592 against 106,112 triangles: mesh, without
     the relief's mask, fitted a different foreground into the coin."""
@@ -39,6 +40,7 @@ def test_make_and_mesh_size_the_same_coin_from_the_same_heights(coin_run, tmp_pa
     np.testing.assert_array_equal(read_height(tmp_path / "coin.png"), read_height(coin_run / "relief_mm.png"))
 
 
+@pytest.mark.slow
 def test_a_triangle_budget_is_a_limit_and_its_deviation_is_measured(coin_run, tmp_path, capsys):
     """``--triangles 5000`` wrote 25,966 triangles and said 5000 kept the top within 0.0114 mm."""
     for shape in ("rectangle", "coin"):
@@ -52,6 +54,7 @@ def test_a_triangle_budget_is_a_limit_and_its_deviation_is_measured(coin_run, tm
         assert f"keep the top within {measured:.4f} mm" in err  # the warning quotes what was measured
 
 
+@pytest.mark.slow
 def test_glb_is_in_metres_and_stl_obj_ply_in_millimetres(coin_run, tmp_path):
     import trimesh
 
@@ -76,6 +79,7 @@ def test_a_rerun_into_the_same_folder_leaves_no_file_of_the_earlier_run(tmp_path
     assert json.loads((out / "report.json").read_text())["mesh"] is None
 
 
+@pytest.mark.slow
 def test_render_reads_a_mm_maps_scale(coin_run, tmp_path):
     """``mesh -o coin.png`` then ``render coin.png`` came out ~20x too flat: mm taken as pixels."""
     assert main(["mesh", str(coin_run / "height.tiff"), "-o", str(tmp_path / "coin.png"), "--quiet", *COIN]) == 0
@@ -96,6 +100,7 @@ def test_render_reads_a_mm_maps_scale(coin_run, tmp_path):
     assert contrast[0] > 2 * contrast[1], contrast
 
 
+@pytest.mark.slow
 def test_a_plaques_rim_is_a_raised_frame(coin_run, tmp_path):
     """``--rim-mm`` on a rectangle was silently ignored; it is now the plaque's frame, the relief inside it."""
     assert main(["mesh", str(coin_run / "height.tiff"), "-o", str(tmp_path / "p.png"), "--quiet", "--rim-mm", "3"]) == 0

@@ -228,6 +228,7 @@ def test_turn_matrix_follows_numpy_rot90():
         assert tuple(turn_matrix(k, photo.shape) @ [4, 1, 1]) == (x, y, 1), k
 
 
+@pytest.mark.slow
 def test_an_upside_down_photo_is_turned_and_its_affine_stays_the_photos(astronaut, tmp_path, capsys):
     flipped = save(tmp_path / "flipped.png", astronaut[::-1, ::-1])
     rc, err = run_main(["make", ASTRONAUT, "-o", tmp_path / "up", *FAST], capsys)
@@ -260,6 +261,7 @@ def cluster():
         yield c, client
 
 
+@pytest.mark.slow
 def test_a_batch_rerun_with_other_options_says_it_replaced_the_folder(tmp_path, capsys, cluster):
     from basrelief.batch import batch
 
@@ -286,6 +288,7 @@ def test_a_batch_rerun_with_other_options_says_it_replaced_the_folder(tmp_path, 
     assert third.counts["skipped"] == 1 and "replaces" not in capsys.readouterr().err  # the same options: kept
 
 
+@pytest.mark.slow
 def test_a_bad_option_in_a_batch_list_is_a_usage_error(tmp_path, capsys, cluster):
     Image.open(ASTRONAUT).convert("RGB").save(tmp_path / "astro.png")
     (tmp_path / "list.csv").write_text("photo,method,ratio\nastro.png,,40\nastro.png,magic,\n")

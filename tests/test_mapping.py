@@ -128,6 +128,7 @@ def test_load_refuses_garbage(tmp_path):
         MappingNetwork.load(tmp_path / "missing.npz")
 
 
+@pytest.mark.slow
 def test_shipped_weights_map_a_held_out_face_towards_its_relief():
     """A held-out ICT identity (never in training or validation), a held-out expression and pose.
 
@@ -181,6 +182,7 @@ def test_train_command_needs_a_destination(capsys):
     assert "-o DIR" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_wide_fill_matches_the_full_size_normalised_convolution_where_features_look():
     """The wide pass runs on a 4x coarser grid; within the coarse context's reach (24 px) of the face it
     must agree with the full-size 190-pixel blur it replaces."""
@@ -224,6 +226,7 @@ def test_adam_fit_learns_a_nonlinear_map_keeps_its_best_epoch_and_repeats():
         fit_mlp(x, y, (4,), activation="logistic")
 
 
+@pytest.mark.slow
 def test_training_data_do_not_depend_on_the_number_of_processes():
     from basrelief.training import mapping as T
 

@@ -58,6 +58,7 @@ def ict_relief():
     return make_relief(photo.astype(np.float32), PipelineConfig(method="image-match", face=FaceConfig(region="face")))
 
 
+@pytest.mark.slow
 def test_image_match_of_a_held_out_head_looks_like_the_photo_under_its_design_light(ict_relief):
     r = ict_relief
     assert r.config.image_match.lights == ((0.0, 0.5, 1.0),)
@@ -67,6 +68,7 @@ def test_image_match_of_a_held_out_head_looks_like_the_photo_under_its_design_li
     assert relit_likeness(r, (0, 0.5, 1)) >= 0.9
 
 
+@pytest.mark.slow
 def test_image_match_looks_right_under_its_design_light_only(ict_relief):
     """The paper's objection to [5]: under another light the relief no longer shows the photo."""
     design = relit_likeness(ict_relief, (0, 0.5, 1))

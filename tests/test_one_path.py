@@ -27,6 +27,7 @@ def _flags(options: dict) -> list[str]:
     return [a for k, v in options.items() for a in (f"--{k.replace('_', '-')}", v)]
 
 
+@pytest.mark.slow
 def test_the_ratio_sets_the_mesh_depth_too(tmp_path):
     depth = {}
     for ratio in ("50", "20"):
@@ -41,6 +42,7 @@ def test_the_ratio_sets_the_mesh_depth_too(tmp_path):
     assert depth["50"] == pytest.approx(60.0 / 50)  # the default 60 mm plaque at 50:1
 
 
+@pytest.mark.slow
 def test_make_batch_and_web_make_the_same_folder(tmp_path):
     # The command line.
     assert cli.main(["make", str(ASTRONAUT), "-o", str(tmp_path / "make"), *_flags(OPTIONS), "-q"]) == 0

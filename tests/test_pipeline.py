@@ -30,6 +30,7 @@ def astronaut_relief(astronaut):
     return make_relief(astronaut)
 
 
+@pytest.mark.slow
 def test_astronaut_relief_at_the_papers_size_and_ratio(astronaut_relief):
     r = astronaut_relief
     assert r.heights.shape == (841, 701)
@@ -42,12 +43,14 @@ def test_astronaut_relief_at_the_papers_size_and_ratio(astronaut_relief):
     assert r.images["relit"].shape == (2, 841, 701)
 
 
+@pytest.mark.slow
 def test_astronaut_relief_is_convex_where_a_face_is(astronaut_relief):
     r = astronaut_relief
     checks = convexity(r.heights, transform_points(r.landmarks, r.affine))
     assert all(checks.values()), checks
 
 
+@pytest.mark.slow
 def test_the_affine_maps_photo_landmarks_into_the_relief(astronaut_relief):
     r = astronaut_relief
     nose = transform_points(r.landmarks[[1]], r.affine)[0]
@@ -55,6 +58,7 @@ def test_the_affine_maps_photo_landmarks_into_the_relief(astronaut_relief):
     assert r.mask[int(nose[1]), int(nose[0])]
 
 
+@pytest.mark.slow
 def test_deterministic(astronaut):
     cfg = PipelineConfig(face=SMALL)
     a = make_relief(astronaut, cfg).heights
@@ -62,6 +66,7 @@ def test_deterministic(astronaut):
     assert np.array_equal(a, b)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["fused", "sfs", "ps"])
 def test_rendered_head_against_its_true_relief(method):
     """An ICT identity the mapping never saw (seed 5001), turned and lit outside the training poses; the
@@ -81,6 +86,7 @@ def test_rendered_head_against_its_true_relief(method):
     assert all(checks.values()), checks
 
 
+@pytest.mark.slow
 def test_no_face_makes_the_subject_unless_a_face_is_required():
     noise = np.random.default_rng(0).random((300, 300)).astype(np.float32)
     with pytest.raises(FaceNotFoundError, match="no face"):
@@ -107,6 +113,7 @@ def test_make_writes_every_promised_file(tmp_path, capsys):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_make_on_a_photo_without_a_face_makes_its_subject_or_refuses_when_asked(tmp_path, capsys):
     out = tmp_path / "cat"
     code = cli.main(["make", str(PHOTOS / "chelsea.png"), "-o", str(out), "--frame-size", "351x421", "--require-face"])

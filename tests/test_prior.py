@@ -104,6 +104,7 @@ def ict_runs():
     return sfs, fused, truth, tmask
 
 
+@pytest.mark.slow
 def test_fused_relief_beats_sfs_on_a_rendered_ict_head(ict_runs):
     from basrelief.training.groundtruth import compare
 
@@ -117,6 +118,7 @@ def test_fused_relief_beats_sfs_on_a_rendered_ict_head(ict_runs):
     assert c_fused["median_normal_error_deg"] < c_sfs["median_normal_error_deg"]
 
 
+@pytest.mark.slow
 def test_fused_relief_is_finite_at_the_exact_ratio_and_keeps_its_stages(ict_runs):
     _, fused, _, _ = ict_runs
     h, m = fused.heights, fused.mask

@@ -94,6 +94,7 @@ def held_out_face():
     return runs, t_depth, t_mask, region
 
 
+@pytest.mark.slow
 def test_the_photo_s_shading_brings_the_prior_closer_to_this_face(held_out_face):
     runs, t_depth, t_mask, region = held_out_face
     scores = {}
@@ -109,6 +110,7 @@ def test_the_photo_s_shading_brings_the_prior_closer_to_this_face(held_out_face)
     assert detail[True] > detail[False] + 0.03  # and so the fused relief
 
 
+@pytest.mark.slow
 def test_the_painted_regions_hold_the_lips_and_brows_and_not_the_nose(held_out_face):
     run = held_out_face[0][True]
     points = transform_points(run.landmarks, run.affine)

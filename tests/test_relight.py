@@ -146,6 +146,7 @@ def test_clamped_basis_still_relights(scene):
 
 # ------------------------------------------------------------------------------------------ bootstrap
 
+@pytest.mark.slow
 def test_lambertian_basis_fit_rejects_shadows(scene):
     n, m = scene["n"], scene["m"]
     rng = np.random.default_rng(3)
@@ -226,6 +227,7 @@ def yale_root() -> Path | None:
     return root if root.is_dir() else None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(yale_root() is None, reason="Extended Yale B not present (set BASRELIEF_YALE)")
 def test_yale_leave_one_light_out():
     """One person: input and target photos both left out of the basis fit; relit vs the real photo.

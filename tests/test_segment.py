@@ -46,6 +46,7 @@ def test_the_cat_close_up_is_the_whole_frame_not_a_person():
     assert sm.kind == "frame" and sm.mask.all()
 
 
+@pytest.mark.slow
 def test_a_cup_on_its_table_is_a_salient_subject():
     from skimage import data
 

@@ -90,6 +90,7 @@ def test_refusals():
         recover([img], [(0, 0, 1)], None, "magic")
 
 
+@pytest.mark.slow
 def test_cli_sfs_and_ps(tmp_path, face):
     h, m, n, imgs = face
     args = []
@@ -210,6 +211,7 @@ def test_refine_settings_are_checked():
         sfs_normals(img, (0, 0, 1), None, init=np.zeros((20, 30)))
 
 
+@pytest.mark.slow
 def test_cli_sfs_recovers_a_held_out_relief_from_one_exact_image(tmp_path):
     """Issue 15's roundtrip through the command: a held-out ICT relief at 10:1 (so that angles mean
     something), one exact Lambertian image under the paper's light, ``basrelief shape --method sfs``."""

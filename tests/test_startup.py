@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from basrelief.commands import COMMANDS, load
 
@@ -44,6 +45,7 @@ def test_the_command_table_names_each_module_and_its_help():
         assert callable(module.add_arguments) and callable(module.run)
 
 
+@pytest.mark.slow
 def test_make_in_a_fresh_process_loads_only_what_it_uses_and_reports_its_whole_time(tmp_path):
     code = ("import json, sys\nsys.argv = ['basrelief', 'make', '--example', '-o', 'out', '--frame-size', '201x241', '-q']\n"
             "from basrelief import cli\nrc = cli.main()\n"
@@ -74,6 +76,7 @@ def test_the_bundled_skin_texture_is_the_render_it_replaces():
     assert np.array_equal(texture, fresh[0]) and np.array_equal(uv, fresh[1])
 
 
+@pytest.mark.slow
 def test_make_reports_the_wall_time_the_shell_sees(tmp_path):
     """total_s was 0.7 s short of `time basrelief make`: untimed gaps between the stages, and the
     interpreter's teardown after the last file. Now the gaps are the timing "other" and the console script

@@ -68,6 +68,7 @@ def finished(tmp_path_factory):
     app.state.jobs.close()
 
 
+@pytest.mark.slow
 def test_astronaut_job_completes_with_files(finished):
     client, s, _ = finished
     assert s["status"] == "done", s
@@ -150,6 +151,7 @@ def test_downloads_are_the_same_solid_in_every_format(finished):
     assert mm.mode.startswith("I") and scale["units"] == "mm" and scale["width_mm"] == pytest.approx(50.0, rel=0.02)
 
 
+@pytest.mark.slow
 def test_a_coin_comes_back_with_the_sizes_asked_for(make_client):
     """38.6 mm, a 3 mm base, a 1.5 mm rim, decimated to 0.01 mm, the subject framed closer."""
     trimesh = pytest.importorskip("trimesh")
@@ -479,6 +481,7 @@ def test_a_job_gives_its_photo_back_until_it_is_deleted(make_client):
     assert client.get(s["links"]["photo"]).status_code == 404
 
 
+@pytest.mark.slow
 def test_the_result_says_whether_a_face_was_found_and_where_the_frame_is(finished, make_client):
     from conftest import CHELSEA
 

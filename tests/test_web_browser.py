@@ -144,6 +144,7 @@ def set_number(page, selector, value):
 # ---- a coin made through the form with every control set: one job, made once, that each test below reads or
 # reopens on a page of its own
 
+@pytest.mark.slow
 def test_the_page_before_a_photo_names_the_methods_plainly(server, browser):
     errors = []
     page = open_page(browser, server, errors)
@@ -157,6 +158,7 @@ def test_the_page_before_a_photo_names_the_methods_plainly(server, browser):
     page.close()
 
 
+@pytest.mark.slow
 def test_a_number_out_of_range_is_refused_before_sending(server, browser):
     errors = []
     page = open_page(browser, server, errors)
@@ -215,6 +217,7 @@ def every_control(server, browser):
     page.close()
 
 
+@pytest.mark.slow
 def test_every_control_reaches_the_job(every_control):
     page, s = every_control["page"], every_control["status"]
     assert every_control["running"] == {"progress": True, "go": "Working…"}
@@ -240,6 +243,7 @@ def test_every_control_reaches_the_job(every_control):
     assert not every_control["errors"], every_control["errors"]
 
 
+@pytest.mark.slow
 def test_the_viewer_shows_the_coin_gold_and_lit_and_the_light_moves(server, browser, every_control):
     errors = []
     page = reopen(browser, server, every_control["status"], errors)
@@ -265,6 +269,7 @@ def test_the_viewer_shows_the_coin_gold_and_lit_and_the_light_moves(server, brow
     page.close()
 
 
+@pytest.mark.slow
 def test_the_depth_shown_a_turn_and_the_front_view_and_the_saved_view(server, browser, every_control, tmp_path):
     errors = []
     page = reopen(browser, server, every_control["status"], errors)
@@ -298,6 +303,7 @@ def test_the_depth_shown_a_turn_and_the_front_view_and_the_saved_view(server, br
     page.close()
 
 
+@pytest.mark.slow
 def test_every_download_opens_and_is_the_solid_asked_for(server, browser, every_control, tmp_path):
     from PIL import Image
     import tifffile
@@ -323,6 +329,7 @@ def test_every_download_opens_and_is_the_solid_asked_for(server, browser, every_
     page.close()
 
 
+@pytest.mark.slow
 def test_the_jobs_link_reopens_with_its_relief_and_its_settings(server, browser, every_control):
     """The relief, its summary and downloads, no empty-state medallion, the form as the job was made, and a layout
     that fits the window."""
@@ -348,6 +355,7 @@ def test_the_jobs_link_reopens_with_its_relief_and_its_settings(server, browser,
     again.close()
 
 
+@pytest.mark.slow
 def test_nothing_is_wider_than_a_phone(server, browser, every_control):
     errors = []
     phone = reopen(browser, server, every_control["status"], errors, viewport=PHONE)
@@ -358,6 +366,7 @@ def test_nothing_is_wider_than_a_phone(server, browser, every_control):
     phone.close()
 
 
+@pytest.mark.slow
 def test_a_second_photo_clears_the_first_and_a_cat_is_its_subject(server, browser, every_control):
     """The first relief goes while the second runs; a cat has no face, so its subject is sculpted; then deleted."""
     errors = []
@@ -491,6 +500,7 @@ def test_the_form_comes_before_the_viewer(server, browser):
     page.close()
 
 
+@pytest.mark.slow
 def test_a_blank_photo_is_said_to_be_blank(server, browser, tmp_path):
     errors = []
     page = open_page(browser, server, errors)
@@ -506,6 +516,7 @@ def test_a_blank_photo_is_said_to_be_blank(server, browser, tmp_path):
     page.close()
 
 
+@pytest.mark.slow
 def test_a_photo_without_a_face_when_one_is_required(server, browser, tmp_path):
     from PIL import Image
 
@@ -527,6 +538,7 @@ def test_a_photo_without_a_face_when_one_is_required(server, browser, tmp_path):
     page.close()
 
 
+@pytest.mark.slow
 def test_a_refused_upload_clears_the_photo(server, browser, tmp_path):
     """A file over the limit leaves nothing chosen: the photo before it cannot be sent (or made again)."""
     errors = []
@@ -550,6 +562,7 @@ def test_a_refused_upload_clears_the_photo(server, browser, tmp_path):
     page.close()
 
 
+@pytest.mark.slow
 def test_a_reopened_job_gets_its_photo_back_and_is_made_again(server, browser, astronaut_job):
     errors = []
     page = reopen(browser, server, astronaut_job, errors)
@@ -567,6 +580,7 @@ def test_a_reopened_job_gets_its_photo_back_and_is_made_again(server, browser, a
     page.close()
 
 
+@pytest.mark.slow
 def test_method_labels_and_the_summary_name_what_was_made(server, browser, astronaut_job, cat_job):
     errors = []
     page = reopen(browser, server, astronaut_job, errors)
@@ -586,6 +600,7 @@ def test_method_labels_and_the_summary_name_what_was_made(server, browser, astro
     cat.close()
 
 
+@pytest.mark.slow
 def test_a_file_that_is_not_a_picture_is_refused_on_choosing(server, browser, tmp_path):
     errors = []
     page = open_page(browser, server, errors)
@@ -612,6 +627,7 @@ def test_a_file_that_is_not_a_picture_is_refused_on_choosing(server, browser, tm
     page.close()
 
 
+@pytest.mark.slow
 def test_the_light_from_above_keeps_the_gold_and_a_saved_view_is_opaque(server, browser, astronaut_job, tmp_path):
     from PIL import Image
 
@@ -636,6 +652,7 @@ def test_the_light_from_above_keeps_the_gold_and_a_saved_view_is_opaque(server, 
     page.close()
 
 
+@pytest.mark.slow
 def test_the_framing_preview_shows_the_photo_where_the_job_put_it(server, browser, astronaut_job):
     errors = []
     page = open_page(browser, server, errors)
@@ -670,6 +687,7 @@ def test_the_framing_preview_shows_the_photo_where_the_job_put_it(server, browse
     page.close()
 
 
+@pytest.mark.slow
 def test_a_coin_with_legends_is_designed_and_proofed_on_the_page(server, browser):
     """The design's fields show for a coin only; what is typed reaches the job, the proof and the viewer show the
     coin as ordered, and the CNC map in mm is offered."""

@@ -23,6 +23,8 @@ httpx = pytest.importorskip("httpx")
 psutil = pytest.importorskip("psutil")
 pytest.importorskip("uvicorn")
 
+pytestmark = pytest.mark.slow  # fifty uploads against a real server
+
 REQUESTS, WORKERS, QUEUE = 50, 1, 4
 SIZE = "235x281"  # a third of the paper's working size: the queue is under test here, not the relief
 RSS_LIMIT_MB = 2500  # generous: the pipeline at 351x421 needs a few hundred MB; a leak per request would show
