@@ -44,6 +44,7 @@ def fresh(args: list[str], cwd) -> float:
 
 def warm(runs: int) -> list[float]:
     from basrelief.commands.make import EXAMPLE_PHOTO
+    from basrelief.concurrency import parts_own_the_cores
     from basrelief.config import PipelineConfig
     from basrelief.imageio import read_image
     from basrelief.pipeline import make_relief
@@ -53,7 +54,8 @@ def warm(runs: int) -> list[float]:
     times = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        make_relief(image, PipelineConfig())
+        with parts_own_the_cores():  # BLAS at one thread, as `basrelief make` runs it
+            make_relief(image, PipelineConfig())
         times.append(time.perf_counter() - t0)
     return times
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from basrelief import geometry
+from basrelief.concurrency import parts_own_the_cores
 from basrelief.config import PipelineConfig
 from basrelief.imageio import read_image
 from basrelief.pipeline import make_relief
@@ -70,7 +71,8 @@ def main(argv=None) -> int:
             times, cpu, h = timed(lambda: rubbing_relief(aligned, mask), a.runs)
             note = "solver: bilateral base, Poisson-integrated detail, over the subject"
         rows.append(stagejson.row(f"shape: {method}", times, size, note, cpu_median_s=cpu))
-        whole, cpu, _ = timed(lambda: make_relief(photo, PipelineConfig(method=method)), max(1, a.runs // 2))
+        with parts_own_the_cores():  # BLAS at one thread, as the doors run it
+            whole, cpu, _ = timed(lambda: make_relief(photo, PipelineConfig(method=method)), max(1, a.runs // 2))
         rows.append(stagejson.row(f"make_relief: {method}", whole, size, "whole pipeline from the photo",
                                   cpu_median_s=cpu))
     for r in rows:
