@@ -11,6 +11,11 @@ from basrelief.prior.inflate import inflate, poisson_inflation
 from basrelief.shape.edge import _distance_inside, bounded_edge
 
 
+# The pipeline's edge: bounded_edge's defaults.
+SLOPE = inspect.signature(bounded_edge).parameters["max_slope"].default
+ROLL = inspect.signature(bounded_edge).parameters["roll"].default
+
+
 def _disc(h=300, w=300, r=110, cy=150, cx=150):
     rr, cc = np.mgrid[0:h, 0:w]
     return (rr - cy) ** 2 + (cc - cx) ** 2 < r * r
@@ -80,49 +85,91 @@ def test_bad_parameters_are_refused():
     assert not inflate(np.zeros((20, 20), bool)).any()
 
 
-@pytest.fixture(scope="module")
-def astronaut_relief():
-    """The astronaut's fused bust relief before its strikeable edge (a cap of slope 10 is no cap), 351x421, made as
-    it was before the prior was refined by the photo's shading (and with its finest band at 3 px). The refined face
-    is deeper, so at the same 50:1 the rim of the bust lies lower and the default bound caps it only within 3 px
-    of the silhouette: no crease to see. Even this relief's crease is thin (a few pixels): a weak test."""
-    from dataclasses import replace
-
+def _relief_before_its_edge(ratio: float):
+    """The astronaut's bust relief (fused, 351x421, today's pipeline) before its strikeable edge: a bound of slope 10
+    caps nothing, and no roll."""
     from basrelief.config import PipelineConfig
     from basrelief.core.imageio import read_image
-    from basrelief.prior import relief as prior_relief
     from basrelief.relief.pipeline import make_relief
     from basrelief.shape import edge
-    from basrelief.variants import SHAPE_METHODS
     from conftest import ASTRONAUT
 
-    fused = SHAPE_METHODS["fused"]
-    with pytest.MonkeyPatch.context() as mp:  # the stages' keywords as they were then
-        mp.setitem(SHAPE_METHODS, "fused", replace(fused, prior_params={**fused.prior_params, "shading": False}))
-        mp.setattr(prior_relief, "fuse", functools.partial(prior_relief.fuse, fine_sigma=0.0043))
+    with pytest.MonkeyPatch.context() as mp:
         mp.setattr(edge, "bounded_edge", functools.partial(edge.bounded_edge, max_slope=10.0, roll=0.0))
-        r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=(351, 421)))
+        r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=(351, 421), width_to_depth=ratio))
     return r.heights, r.mask
 
 
-def test_a_relief_rolls_over_into_its_ramp_within_the_bound(astronaut_relief):
-    """``roll`` (the pipeline's default): the cut blurred before it is taken rounds the crease where the relief
-    meets its ramp, and on a real relief (the astronaut's bust, fused, at 351x421) keeps the slope bound where the
-    relief meets the field, the ramp's foot above the field, and the relief's interior."""
+@pytest.fixture(scope="module")
+def astronaut_relief():
+    """At the paper's 50:1. Its rim meets the default bound within 3 px of the silhouette: no crease inside."""
+    return _relief_before_its_edge(50.0)
+
+
+@pytest.fixture(scope="module")
+def deep_relief():
+    """At 20:1 (``--ratio 20``), two and a half times as deep: the default bound caps its rim up to 16 px inside
+    the silhouette (90th percentile), so the crease where the cap meets the relief lies inside, for the roll to
+    round."""
+    return _relief_before_its_edge(20.0)
+
+
+def _crease(unbounded, mask, slope):
+    """The ridge where a hard cap passes to the relief, away from the silhouette's own band."""
     import cv2
 
-    fused, mask = astronaut_relief
-    slope = inspect.signature(bounded_edge).parameters["max_slope"].default  # the pipeline's
-    hard = bounded_edge(fused, mask, slope, smooth=0.0, roll=0.0)
-    rolled = bounded_edge(fused, mask, slope, smooth=0.0, roll=12.0)
-    assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
-    assert _edge_slope(rolled, mask) <= slope * 1.06  # as the dome's: central differences overshoot a little
+    capped = (unbounded > bounded_edge(unbounded, mask, slope, smooth=0.0) + 1e-4).astype(np.uint8)
+    return (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
+
+
+def _bend(heights, where) -> float:
+    """How sharply the surface folds down at ``where``: the mean negative Laplacian (> 0 on a ridge)."""
+    import cv2
+
+    return float(np.mean(-cv2.Laplacian(heights.astype(np.float32), cv2.CV_32F)[where]))
+
+
+@pytest.mark.slow
+def test_the_pipelines_edge_keeps_its_bound_its_foot_and_the_interior_on_a_real_relief(astronaut_relief):
+    """``bounded_edge`` as the pipeline calls it (its defaults: the slope bound, the roll, the blur) on the relief it
+    calls it on: the roll lowering only, the slope bound where the relief meets the field, the ramp's foot above the field
+    (it starts at the silhouette, not a foot inside it), the interior untouched."""
+    heights, mask = astronaut_relief
+    hard = bounded_edge(heights, mask, SLOPE)
+    edged = bounded_edge(heights, mask, SLOPE, roll=ROLL)
+    assert np.all(edged[~mask] == 0) and np.all(edged <= hard + 1e-4)  # the roll only lowers
+    assert _edge_slope(heights, mask) > 1.4 * SLOPE  # measured 0.70: there is a cliff to cap
+    assert _edge_slope(edged, mask) <= SLOPE * 1.06  # measured 0.457; central differences overshoot
     rim = mask & (_distance_inside(mask) < 4)
-    assert np.mean(rolled[rim] > 0) > 0.99  # the ramp starts at the silhouette, not a foot inside it
+    assert np.mean(edged[rim] > 0) > 0.99  # measured 1.0
     far = mask & (_distance_inside(mask) > 80)
-    assert np.abs(rolled - hard)[far].max() < 0.02 * hard.max()  # the interior keeps its own heights and detail
-    # the crease, the ridge where the hard min passes from the cap to the relief, is rounded: it bends less there
-    capped = (fused > hard + 1e-4).astype(np.uint8)
-    crease = (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
-    bend = lambda h: float(np.mean(-cv2.Laplacian(h.astype(np.float32), cv2.CV_32F)[crease]))  # noqa: E731
-    assert bend(rolled) < 0.6 * bend(hard)  # measured 0.47
+    assert np.array_equal(edged[far], hard[far])  # the roll changes nothing there
+
+
+@pytest.mark.slow
+def test_a_roll_rounds_the_crease_where_the_cap_meets_the_relief(deep_relief):
+    """``roll`` (the pipeline's): the cut blurred before it is taken rounds the ridge a hard ``min``
+    leaves where the cap passes to the relief, lowering only, the foot kept and the interior untouched."""
+    heights, mask = deep_relief
+    hard = bounded_edge(heights, mask, SLOPE, smooth=0.0)
+    rolled = bounded_edge(heights, mask, SLOPE, smooth=0.0, roll=ROLL)
+    crease = _crease(heights, mask, SLOPE)
+    assert crease.sum() > 1000  # measured 1721 px: a crease to round, inside the silhouette
+    assert _bend(hard, crease) > 0.05  # measured 0.111: the hard cap leaves a ridge there
+    assert _bend(rolled, crease) < 0.3 * _bend(hard, crease)  # measured 0.12 of it
+    assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered
+    rim = mask & (_distance_inside(mask) < 4)
+    assert np.mean(rolled[rim] > 0) > 0.99  # measured 0.994
+    far = mask & (_distance_inside(mask) > 80)
+    assert np.abs(rolled - hard)[far].max() < 0.02 * hard.max()  # measured 0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: where the crease lies inside the silhouette the rolled edge meets "
+                   "the field steeper than the bound, 0.57 against 0.45 at 20:1 with the pipeline's 1.5 px blur (0.76 "
+                   "without it); `make --ratio 20` meets the field at 0.65, 0.48 with edge_roll 0")
+def test_a_rolled_deep_relief_keeps_the_slope_bound_where_it_meets_the_field(deep_relief):
+    heights, mask = deep_relief
+    assert _edge_slope(bounded_edge(heights, mask, SLOPE), mask) <= SLOPE * 1.06  # 0.463
+    rolled = bounded_edge(heights, mask, SLOPE, roll=ROLL)
+    assert _edge_slope(rolled, mask) <= SLOPE * 1.06

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import sys
 import threading
 import time
 import warnings
@@ -68,6 +69,7 @@ def finished(tmp_path_factory):
     app.state.jobs.close()
 
 
+@pytest.mark.slow
 def test_astronaut_job_completes_with_files(finished):
     client, s, _ = finished
     assert s["status"] == "done", s
@@ -113,6 +115,17 @@ def test_preview_is_the_solid_on_a_coarser_grid(finished):
     assert len(preview.faces) < 400_000
 
 
+def test_a_3mf_download_without_lxml_says_which_extra_to_install(finished, monkeypatch):
+    client, s, jobs = finished
+    made = jobs.get(s["id"]).out / "relief.3mf"
+    made.unlink(missing_ok=True)  # converted on demand: as before its first download
+    monkeypatch.setitem(sys.modules, "lxml", None)  # as if lxml were not installed
+    r = client.get(f"/api/jobs/{s['id']}/download/3mf")
+    assert r.status_code == 501, r.text
+    assert "writing 3MF needs lxml, which is not installed: pip install 'basrelief[formats]'" in r.json()["detail"]
+    assert not made.exists()
+
+
 def test_downloads_are_the_same_solid_in_every_format(finished):
     trimesh = pytest.importorskip("trimesh")
     client, s, _ = finished
@@ -139,6 +152,7 @@ def test_downloads_are_the_same_solid_in_every_format(finished):
     assert mm.mode.startswith("I") and scale["units"] == "mm" and scale["width_mm"] == pytest.approx(50.0, rel=0.02)
 
 
+@pytest.mark.slow
 def test_a_coin_comes_back_with_the_sizes_asked_for(make_client):
     """38.6 mm, a 3 mm base, a 1.5 mm rim, decimated to 0.01 mm, the subject framed closer."""
     trimesh = pytest.importorskip("trimesh")
@@ -468,6 +482,7 @@ def test_a_job_gives_its_photo_back_until_it_is_deleted(make_client):
     assert client.get(s["links"]["photo"]).status_code == 404
 
 
+@pytest.mark.slow
 def test_the_result_says_whether_a_face_was_found_and_where_the_frame_is(finished, make_client):
     from conftest import CHELSEA
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core import geometry
-from ..core.concurrency import beside, parts_own_the_cores, together
+from ..core.concurrency import beside, together
 from ..config import WIDTH_TO_DEPTH, PipelineConfig
 from ..core.errors import ConfigError
 from ..core.stages import Progress, StageRecorder
@@ -71,15 +71,18 @@ def make_relief(image: np.ndarray, config: PipelineConfig | None = None, progres
 
     Raises :class:`~basrelief.core.errors.FaceNotFoundError` when there is nothing to sculpt (a blank image),
     or when no face is found and ``config.require_face`` is set.
+
+    The caller's thread settings are its own: the doors (``basrelief make``, the batch's workers, the web page's
+    jobs) hold BLAS to one thread around it (:func:`~basrelief.core.concurrency.parts_own_the_cores`); a library
+    caller may do the same.
     """
     cfg = config or PipelineConfig()
-    with parts_own_the_cores():
-        if cfg.crop is None:
-            return _make_relief(image, cfg, progress)
-        # Framed: the method runs on a frame scaled so that the crop's box is the working size, then the box is cut.
-        framed, size, warning = framed_config(cfg, cfg.crop)
-        relief = _make_relief(image, replace(framed, crop=None), progress)
-        return replace(crop_relief(relief, cfg.crop, cfg.width_to_depth, size, warning), config=cfg)
+    if cfg.crop is None:
+        return _make_relief(image, cfg, progress)
+    # Framed: the method runs on a frame scaled so that the crop's box is the working size, then the box is cut.
+    framed, size, warning = framed_config(cfg, cfg.crop)
+    relief = _make_relief(image, replace(framed, crop=None), progress)
+    return replace(crop_relief(relief, cfg.crop, cfg.width_to_depth, size, warning), config=cfg)
 
 
 def _make_relief(image: np.ndarray, cfg: PipelineConfig, progress: Progress | None) -> Relief:
