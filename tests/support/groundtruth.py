@@ -135,7 +135,7 @@ def convexity(heights: np.ndarray, points: np.ndarray, radius: int = 4) -> dict[
 def masked_blur(h: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian blur of ``h`` over ``valid`` pixels only (normalised convolution,
     :func:`~basrelief.core.numerics.masked_gaussian`): (H, W) float32."""
-    from ..core.numerics import masked_gaussian
+    from basrelief.core.numerics import masked_gaussian
 
     return masked_gaussian(np.asarray(h, np.float32), valid, sigma)
 
