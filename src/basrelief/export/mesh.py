@@ -365,8 +365,7 @@ def relief_solid(heights: np.ndarray, mask: np.ndarray | None = None, cfg: Expor
     cfg : sizes in mm. The relief is scaled so its highest point stands ``cfg.relief_depth_mm(width_to_depth)``
         above its lowest (on a coin, at most the rim's height).
     width_to_depth : the run's width : depth ratio, which gives the depth unless ``cfg.depth_mm`` does.
-    grid_mm : the top lattice's step; None: one height-field pixel (the full resolution). A coarser one makes a
-        preview (the web page's) or a solid within a triangle budget.
+    grid_mm : the top lattice's step; None: one height-field pixel. Coarser: a preview, a triangle budget.
     inscription, inscription_at : a reverse's lines, set straight in the field (the portrait's disc on a coin),
         and where they are centred, in radii of that disc above its centre (below an emblem: negative).
 
