@@ -118,7 +118,7 @@ def _crease(unbounded, mask, slope):
     """The ridge where a hard cap passes to the relief, away from the silhouette's own band."""
     import cv2
 
-    capped = (unbounded > bounded_edge(unbounded, mask, slope, smooth=0.0) + 1e-4).astype(np.uint8)
+    capped = (unbounded > bounded_edge(unbounded, mask, slope, smooth=0.0, roll=0.0) + 1e-4).astype(np.uint8)
     return (cv2.dilate(capped, np.ones((3, 3), np.uint8)) > capped) & mask & (_distance_inside(mask) > 4)
 
 
@@ -135,7 +135,7 @@ def test_the_pipelines_edge_keeps_its_bound_its_foot_and_the_interior_on_a_real_
     calls it on: the roll lowering only, the slope bound where the relief meets the field, the ramp's foot above the field
     (it starts at the silhouette, not a foot inside it), the interior untouched."""
     heights, mask = astronaut_relief
-    hard = bounded_edge(heights, mask, SLOPE)
+    hard = bounded_edge(heights, mask, SLOPE, roll=0.0)
     edged = bounded_edge(heights, mask, SLOPE, roll=ROLL)
     assert np.all(edged[~mask] == 0) and np.all(edged <= hard + 1e-4)  # the roll only lowers
     assert _edge_slope(heights, mask) > 1.4 * SLOPE  # measured 0.70: there is a cliff to cap
@@ -151,7 +151,7 @@ def test_a_roll_rounds_the_crease_where_the_cap_meets_the_relief(deep_relief):
     """``roll`` (the pipeline's): the cut blurred before it is taken rounds the ridge a hard ``min``
     leaves where the cap passes to the relief, lowering only, the foot kept and the interior untouched."""
     heights, mask = deep_relief
-    hard = bounded_edge(heights, mask, SLOPE, smooth=0.0)
+    hard = bounded_edge(heights, mask, SLOPE, smooth=0.0, roll=0.0)
     rolled = bounded_edge(heights, mask, SLOPE, smooth=0.0, roll=ROLL)
     crease = _crease(heights, mask, SLOPE)
     assert crease.sum() > 1000  # measured 1721 px: a crease to round, inside the silhouette
@@ -170,6 +170,6 @@ def test_a_roll_rounds_the_crease_where_the_cap_meets_the_relief(deep_relief):
                    "without it); `make --ratio 20` meets the field at 0.65, 0.48 with edge_roll 0")
 def test_a_rolled_deep_relief_keeps_the_slope_bound_where_it_meets_the_field(deep_relief):
     heights, mask = deep_relief
-    assert _edge_slope(bounded_edge(heights, mask, SLOPE), mask) <= SLOPE * 1.06  # 0.463
+    assert _edge_slope(bounded_edge(heights, mask, SLOPE, roll=0.0), mask) <= SLOPE * 1.06  # 0.463
     rolled = bounded_edge(heights, mask, SLOPE, roll=ROLL)
     assert _edge_slope(rolled, mask) <= SLOPE * 1.06

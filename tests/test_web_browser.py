@@ -323,7 +323,7 @@ def test_every_download_opens_and_is_the_solid_asked_for(server, browser, every_
     assert tifffile.imread(download(page, ".dl[data-format=tiff]", tmp_path / "h.tiff")).shape == \
         (s["result"]["height"], s["result"]["width"])
     report = json.loads(download(page, ".dl[data-file='report.json']", tmp_path / "r.json").read_text())
-    assert report["input"] == "astronaut.png" and report["config"]["crop"] == [0.068, 0.1, 0.8, 0.8]
+    assert report["input"] == "astronaut.png" and report["config"]["pipeline"]["crop"] == [0.068, 0.1, 0.8, 0.8]
     assert not errors, errors
     page.close()
 

@@ -198,11 +198,13 @@ def read_csv(path: Path, options: Mapping[str, Any]) -> list[Job]:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the photo list ({exc})") from None
     reader = csv.DictReader(io.StringIO(text))
-    columns = [FORMER.get(c, c) for c in (c.strip().lower() for c in (reader.fieldnames or []))]
+    # A former name (size, width_mm, diameter_mm) stays as it is here: each row's options take it as the option's
+    # name now (options.current_names), so two former names of one option in one list each count where given.
+    columns = [c.strip().lower() for c in (reader.fieldnames or [])]
     if "photo" not in columns:
         raise InputError(f"{path}: a photo list needs a 'photo' column (photo paths relative to the list); "
                          f"columns: {', '.join(CSV_COLUMNS)}")
-    unknown = [c for c in columns if c not in CSV_COLUMNS]
+    unknown = [c for c in columns if c not in CSV_COLUMNS and c not in FORMER]
     if unknown:
         raise InputError(f"{path}: unknown column(s) {', '.join(unknown)}; known: {', '.join(CSV_COLUMNS)}")
     reader.fieldnames = columns
@@ -219,7 +221,7 @@ def read_csv(path: Path, options: Mapping[str, Any]) -> list[Job]:
     jobs = []
     base = run_config(options)  # the batch's own options are checked before any row
     for row, line, photo, name in zip(rows, lines, photos, names):
-        given = {k: v for k, v in row.items() if k in BY_NAME and (v or "").strip()}
+        given = {k: v for k, v in row.items() if (k in BY_NAME or k in FORMER) and (v or "").strip()}
         try:
             jobs.append(Job(photo=photo.absolute(), name=name, run=run_config({**options, **given})))
         except ConfigError as exc:
