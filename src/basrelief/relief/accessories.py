@@ -25,13 +25,28 @@ MIN_RIM_PIXELS = 20  # fewer found round an eye: no ellipse is fitted there
 def glasses_frames(parts, frame_points: np.ndarray) -> np.ndarray | None:
     """The glasses' frames in the working frame, whole, or None when none were found (``parts``, a
     :class:`~basrelief.face.parts.Parts` in the working frame): each rim an ellipse fitted to the rim found round
-    that eye (:func:`completed_rims`: the finder misses the rims' tops along the brows), the bridge as found."""
+    that eye (:func:`completed_rims`: the finder misses the rims' tops along the brows), and the bridge as found
+    between the eyes."""
     if parts is None:
         return None
     found = np.asarray(parts.labels) == GLASSES
     if not found.any():
         return None
-    return found | completed_rims(found, frame_points)
+    rims = completed_rims(found, frame_points)
+    return rims | (found & _bridge_zone(frame_points, found.shape)) if rims.any() else found
+
+
+def _bridge_zone(frame_points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Where a bridge may be: between the eyes' inner corners, no lower than the eyes (found pixels further down
+    the nose are its shading, not a bridge)."""
+    from ..face.landmarks import LEFT_EYE, LEFT_EYE_INNER, RIGHT_EYE, RIGHT_EYE_INNER
+
+    p = np.asarray(frame_points, np.float64)[:, :2]
+    x0, x1 = sorted((p[RIGHT_EYE_INNER, 0], p[LEFT_EYE_INNER, 0]))
+    eyes = p[list(LEFT_EYE) + list(RIGHT_EYE)]
+    top, bottom = eyes[:, 1].min(), eyes[:, 1].max()
+    rows, cols = np.mgrid[:shape[0], :shape[1]]
+    return (cols >= x0) & (cols <= x1) & (rows >= top - (bottom - top)) & (rows <= bottom)
 
 
 def completed_rims(found: np.ndarray, frame_points: np.ndarray) -> np.ndarray:
