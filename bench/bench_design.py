@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -44,14 +43,6 @@ CASES = {
 }
 
 
-def timed(fn, runs: int) -> list[float]:
-    fn()  # warm-up: imports, the font, the allocator
-    out = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return out
 
 
 def main(argv=None) -> None:
@@ -66,7 +57,7 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name, extra in CASES.items():
             run = run_config({**COIN, **extra})
-            times = timed(lambda: _write(relief, Path(tmp) / "out", run, None), args.runs)
+            times = stagejson.timed(lambda: _write(relief, Path(tmp) / "out", run, None), args.runs)
             medians[name] = statistics.median(times)
             rows.append(stagejson.row(name, times, size))
             print(f"{name:<46} {medians[name]:7.3f} s  ({min(times):.3f}..{max(times):.3f})")
@@ -76,8 +67,8 @@ def main(argv=None) -> None:
     gx, gy = np.meshgrid(solid.lattice.xs, solid.lattice.ys)
     inside = np.hypot(gx, gy) < layout.rim_inner
     points = np.column_stack([gx[inside], gy[inside]])
-    times = timed(lambda: design_heights(points, cfg.design, layout, layout.portrait, cfg.across_mm, solid.depth_mm,
-                                         solid.lattice.spacing), args.runs)
+    times = stagejson.timed(lambda: design_heights(points, cfg.design, layout, layout.portrait, cfg.across_mm,
+                                                   solid.depth_mm, solid.lattice.spacing), args.runs)
     rows.append(stagejson.row("design_heights alone", times, f"{len(points)} points"))
     print(f"{'design_heights alone (' + str(len(points)) + ' points)':<46} {statistics.median(times):7.3f} s")
     cost = medians["coin + legends + beads"] - medians["plain coin"]

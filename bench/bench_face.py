@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from importlib import resources
 from pathlib import Path
 
@@ -23,14 +22,6 @@ from basrelief.core.imageio import read_image
 import stagejson  # bench/: the --json rows
 
 
-def timed(fn, runs: int) -> list[float]:
-    fn()  # warm: model load, allocations
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return times
 
 
 def main(argv=None) -> None:
@@ -59,7 +50,7 @@ def main(argv=None) -> None:
     print(f"median of {args.runs} runs")
     out = []
     for name, fn in rows:
-        times = timed(fn, args.runs)
+        times = stagejson.timed(fn, args.runs)
         print(f"  {name:30s} {1000 * statistics.median(times):8.2f} ms")
         out.append(stagejson.row(name, times, frame if "warp" in name or "mask" in name else photo))
     stagejson.write(args.json, out)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import numpy as np
 from scipy import ndimage
@@ -18,6 +17,8 @@ from basrelief.render.colormap import height_colormap
 from basrelief.render.shade import render_relief
 from basrelief.render.sheet import contact_sheet
 from basrelief.render.views import oblique_view
+
+import stagejson  # bench/: the shared timing
 
 
 def synthetic_face(h: int = 841, w: int = 701) -> tuple[np.ndarray, np.ndarray]:
@@ -32,14 +33,6 @@ def synthetic_face(h: int = 841, w: int = 701) -> tuple[np.ndarray, np.ndarray]:
     return (z * (w / 50) / z.max()).astype(np.float32), mask
 
 
-def timed(fn, repeat: int) -> list[float]:
-    fn()  # warm-up: imports, allocator
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return out
 
 
 def main() -> None:
@@ -58,7 +51,7 @@ def main() -> None:
     }
     print(f"{h.shape[1]}x{h.shape[0]} (W x H), depth {h.max():.1f} px, median of {args.repeat} runs")
     for name, fn in cases.items():
-        t = timed(fn, args.repeat)
+        t = stagejson.timed(fn, args.repeat)
         print(f"  {name:40s} {1000 * statistics.median(t):8.1f} ms   (min {1000 * min(t):.1f}, max {1000 * max(t):.1f})")
 
 

@@ -10,7 +10,19 @@ from __future__ import annotations
 import json
 import os
 import statistics
+import time
 from pathlib import Path
+
+
+def timed(fn, runs: int) -> list[float]:
+    """Wall seconds of each of ``runs`` calls of ``fn``, after one warm-up call (imports, models, the allocator)."""
+    fn()
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return times
 
 
 def row(stage: str, times, size: str, note: str = "", **extra) -> dict:
