@@ -32,8 +32,7 @@ def glasses_frames(parts, frame_points: np.ndarray) -> np.ndarray | None:
     found = np.asarray(parts.labels) == GLASSES
     if not found.any():
         return None
-    rims = completed_rims(found, frame_points)
-    return rims | (found & _bridge_zone(frame_points, found.shape)) if rims.any() else found
+    return completed_rims(found, frame_points) | (found & _bridge_zone(frame_points, found.shape))
 
 
 def _bridge_zone(frame_points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -64,13 +63,13 @@ def completed_rims(found: np.ndarray, frame_points: np.ndarray) -> np.ndarray:
     for eye, (outer, inner) in ((LEFT_EYE, (LEFT_EYE_OUTER, LEFT_EYE_INNER)),
                                 (RIGHT_EYE, (RIGHT_EYE_OUTER, RIGHT_EYE_INNER))):
         centre, span = p[list(eye)].mean(axis=0), float(np.hypot(*(p[outer] - p[inner])))
-        near = xy[np.hypot(*(xy - centre).T) < RIM_SEARCH * span]
-        if len(near) < MIN_RIM_PIXELS:
-            continue
-        (cx, cy), (w, h), angle = cv2.fitEllipse(near)
-        if not (0.5 * span < max(w, h) < 3.0 * span):  # not a rim round this eye (a strand of hair, a brow)
-            continue
-        cv2.ellipse(out, ((cx, cy), (w, h), angle), 1, thick, cv2.LINE_8)
+        close = np.hypot(*(xy - centre).T) < RIM_SEARCH * span
+        near = xy[close]
+        ellipse = cv2.fitEllipse(near) if len(near) >= MIN_RIM_PIXELS else None
+        if ellipse is not None and 0.5 * span < max(ellipse[1]) < 3.0 * span:  # else a strand of hair, a brow
+            cv2.ellipse(out, ellipse, 1, thick, cv2.LINE_8)
+        else:  # what was found round this eye, as it was
+            out[rows[close], cols[close]] = 1
     return out > 0
 
 
