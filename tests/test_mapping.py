@@ -255,3 +255,66 @@ def test_training_and_validation_scenes_share_no_identity_expression_or_pose():
     assert not ({(s.yaw, s.pitch) for s in ict} & {(s.yaw, s.pitch) for s in val}) - {(0.0, 0.0)}
     assert not {s.expression for s in val} - {"neutral"} & set(T.TRAIN_EXPRESSIONS)
     assert len(val) == st.n_val_ict * T.VAL_VIEWS_PER_IDENTITY
+
+
+def _small_net(rng, spec, hidden, activation="relu"):
+    from sklearn.neural_network import MLPRegressor
+
+    model = MLPRegressor(hidden_layer_sizes=hidden, activation=activation, max_iter=5, random_state=0).fit(
+        rng.random((200, spec.n_features)), rng.random(200) * 0.2 + 0.4)
+    return MappingNetwork.from_sklearn(model, spec, rng.random(spec.n_features), 0.5 + rng.random(spec.n_features),
+                                       y_mean=0.1, y_scale=1.5)
+
+
+def test_networks_evaluated_together_match_each_on_its_own_features():
+    """The batched boxes (whole-rectangle features, the mask's read once, bias and output scale folded into the
+    layers) give what each network's own matmuls give on the per-pixel gathered features."""
+    from basrelief.mapping import predict_images
+
+    rng = np.random.default_rng(11)
+    spec = FeatureSpec(radius=2, coarse_radius=1, coarse_step=3, mask_context=True)
+    h, w = 45, 38
+    yy, xx = np.mgrid[:h, :w]
+    mask = ((yy - 22) / 18.0) ** 2 + ((xx - 17) / 14.0) ** 2 < 1  # an oval: boxes hold background pixels too
+    images = [rng.random((h, w)).astype(np.float32) for _ in range(3)]
+    for hidden, activation in (((8,), "relu"), ((6, 5), "tanh")):
+        nets = [_small_net(rng, spec, hidden, activation) for _ in range(3)]
+        for chunk in (65536, 7):
+            got = predict_images(nets, images, mask, chunk=chunk)
+            for net, image, out in zip(nets, images, got):
+                expect = np.clip(net.predict_features(neighbourhood_features(image, mask, spec)), 0, 1)
+                np.testing.assert_allclose(out[mask], expect, atol=2e-6)
+                np.testing.assert_array_equal(out[~mask], image[~mask])
+
+
+def test_mask_boxes_hold_every_foreground_pixel_once_within_the_size():
+    from basrelief.mapping.features import mask_boxes
+
+    rng = np.random.default_rng(12)
+    mask = rng.random((50, 41)) > 0.6
+    mask[:5] = False
+    for most in (1, 7, 300, 10**6):
+        seen = np.zeros(mask.shape, int)
+        for r0, r1, c0, c1 in mask_boxes(mask, most):
+            assert (r1 - r0) * (c1 - c0) <= max(most, 1)
+            seen[r0:r1, c0:c1] += 1
+        assert seen.max() == 1 and np.all(seen[mask] == 1)
+
+
+def test_map_images_takes_unlike_networks_one_by_one(tmp_path):
+    from basrelief.mapping import map_images
+    from basrelief.mapping import network as N
+
+    rng = np.random.default_rng(13)
+    nets = [_small_net(rng, FeatureSpec(radius=1), (4,)), _small_net(rng, FeatureSpec(radius=2), (4,))]
+    for name, net in zip(("sfs_1", "sfs_2"), nets):
+        net.save(tmp_path / f"{name}.npz")
+    images = [rng.random((20, 24)).astype(np.float32) for _ in nets]
+    mask = np.zeros((20, 24), bool)
+    mask[3:17, 5:20] = True
+    assert not N.batchable(nets)
+    with pytest.raises(ConfigError):
+        N.predict_images(nets, images, mask)
+    got = map_images(images, mask, ("sfs_1", "sfs_2"), weights_dir=tmp_path)
+    for net, image, out in zip(nets, images, got):
+        np.testing.assert_allclose(out, net.predict_image(image, mask), atol=1e-6)

@@ -95,15 +95,17 @@ def fill_background(image: np.ndarray, mask: np.ndarray, sigma: float = 4.0) -> 
     todo = ~mask
     num = cv2.GaussianBlur(fg, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
     den = _blurred_mask(mask, sigma, cv2.BORDER_REFLECT)
+    # Divisions written in place where wanted, rather than gathered and scattered through boolean indexing: the same
+    # quotients, in two passes over the frame fewer each.
     ok = todo & (den > 1e-3)
-    out[ok] = num[ok] / den[ok]
+    np.divide(num, den, out=out, where=ok)
     todo &= ~ok
     if todo.any():
         num, den = _wide_fill(fg, mask, 8.0 * sigma)
         ok = todo & (den > 1e-3)
-        out[ok] = num[ok] / den[ok]
+        np.divide(num, den, out=out, where=ok)
         todo &= ~ok
-    out[todo] = float(image[mask].mean())
+    np.copyto(out, np.float32(image[mask].mean()), where=todo)
     return out
 
 
@@ -187,7 +189,7 @@ def features_at(planes: tuple[np.ndarray, ...], rows: np.ndarray, cols: np.ndarr
     order). Gathering whole windows per pixel would cost twice as much, in copies."""
     rows = np.asarray(rows, np.intp)
     cols = np.asarray(cols, np.intp)
-    groups = [(planes[0], spec.radius, 1)] + [(p, spec.coarse_radius, spec.coarse_step) for p in planes[1:]]
+    groups = plane_groups(planes, spec)
     out = np.empty((sum((2 * r + 1) ** 2 for _, r, _ in groups), rows.size), np.float32)
     index = np.empty(rows.size, np.intp)
     k = 0
@@ -201,6 +203,61 @@ def features_at(planes: tuple[np.ndarray, ...], rows: np.ndarray, cols: np.ndarr
             np.take(flat, index, out=out[k])
             k += 1
     return out.T
+
+
+def plane_groups(planes: tuple[np.ndarray, ...], spec: FeatureSpec) -> list[tuple[np.ndarray, int, int]]:
+    """``(plane, radius, step)`` of each of :func:`prepare`'s planes, in the order their features come."""
+    return [(planes[0], spec.radius, 1)] + [(p, spec.coarse_radius, spec.coarse_step) for p in planes[1:]]
+
+
+def group_sizes(spec: FeatureSpec) -> tuple[int, ...]:
+    """How many features each of :func:`prepare`'s planes gives, in order (they sum to ``spec.n_features``)."""
+    sizes = [(2 * spec.radius + 1) ** 2]
+    if spec.coarse_radius > 0:
+        sizes += [(2 * spec.coarse_radius + 1) ** 2] * (2 if spec.mask_context else 1)
+    return tuple(sizes)
+
+
+def box_features(groups: list[tuple[np.ndarray, int, int]], box: tuple[int, int, int, int],
+                 out: np.ndarray) -> np.ndarray:
+    """The features of every pixel of the box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``), foreground
+    or not, into ``out`` (n_features of ``groups``, box area), pixels row-major, in :func:`features_at`'s order.
+
+    A feature of a whole box is one rectangle of its padded plane, shifted by the feature's offset: a strided copy
+    of whole rows, several times cheaper than gathering pixel by pixel at indices (and no index arrays to build).
+    The rectangle of offset 0 starts at the box's own corner: the planes are padded by ``radius * step``."""
+    r0, r1, c0, c1 = box
+    h, w = r1 - r0, c1 - c0
+    k = 0
+    for plane, radius, step in groups:
+        for i in range(0, (2 * radius + 1) * step, step):  # row offsets outer, as in features_at
+            for j in range(0, (2 * radius + 1) * step, step):
+                np.copyto(out[k].reshape(h, w), plane[r0 + i:r1 + i, c0 + j:c1 + j])
+                k += 1
+    return out
+
+
+BAND_ROWS = 16  # rows per box of mask_boxes: the boxes of a face's mask hold 3 % more pixels than it, at 701x841
+
+
+def mask_boxes(mask: np.ndarray, most: int) -> list[tuple[int, int, int, int]]:
+    """Boxes ``(r0, r1, c0, c1)`` that together hold every foreground pixel of ``mask`` once, each of at most
+    ``most`` pixels: bands of :data:`BAND_ROWS` rows cut to their foreground's rows and columns (then into pieces
+    when wider than ``most`` allows). A face or a bust fills its bands' spans almost whole, so the boxes can be
+    evaluated whole, background pixels and all, for little more than the foreground's cost."""
+    band = max(1, min(BAND_ROWS, most))
+    width = max(1, most // band)
+    rows_used = mask.any(axis=1)
+    boxes = []
+    for top in range(0, mask.shape[0], band):
+        rows = np.flatnonzero(rows_used[top:top + band])
+        if rows.size == 0:
+            continue
+        r0, r1 = top + int(rows[0]), top + int(rows[-1]) + 1
+        cols = np.flatnonzero(mask[r0:r1].any(axis=0))
+        c0, c1 = int(cols[0]), int(cols[-1]) + 1
+        boxes += [(r0, r1, c, min(c + width, c1)) for c in range(c0, c1, width)]
+    return boxes
 
 
 def neighbourhood_features(image: np.ndarray, mask: np.ndarray, radius: int | FeatureSpec,

@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.concurrency import cores, together
 from ..core.errors import ConfigError, InputError
 from ..core.geometry import unit
 from ..variants import network_lights
-from .features import FeatureSpec, _check_inputs, features_at, prepare
+from .features import FeatureSpec, _check_inputs, box_features, group_sizes, mask_boxes, plane_groups, prepare
 
 ACTIVATIONS = ("relu", "tanh", "logistic", "identity")
 # The shipped networks, one per light of the methods' table: the paper's two SFS lights and three PS lights.
@@ -109,23 +110,10 @@ class MappingNetwork:
 
         ``image`` is the (NPR-abstracted, relit) face under this network's light, in the canonical
         frame the network was trained in; ``mask`` its foreground. Foreground pixels are predicted
-        ``chunk`` at a time (memory ~ chunk x n_features x 4 bytes); background pixels keep the
-        input's value, so the result still reads as a picture.
+        in boxes of at most ``chunk`` pixels (memory ~ chunk x n_features x 4 bytes); background pixels
+        keep the input's value, so the result still reads as a picture. :func:`predict_images` with one network.
         """
-        image, mask = _check_inputs(image, mask)
-        if chunk < 1:
-            raise ConfigError(f"chunk must be positive, got {chunk}")
-        out = image.copy()
-        rows, cols = np.nonzero(mask)
-        if rows.size == 0:
-            return out
-        planes = prepare(image, mask, self.spec)
-        values = np.empty(rows.size, np.float32)
-        for start in range(0, rows.size, chunk):
-            sl = slice(start, start + chunk)
-            values[sl] = self.predict_features(features_at(planes, rows[sl], cols[sl], self.spec))
-        out[rows, cols] = np.clip(values, 0.0, 1.0)
-        return out
+        return predict_images([self], [image], mask, chunk)[0]
 
     # --------------------------------------------------------------------------------- storage
 
@@ -175,6 +163,126 @@ class MappingNetwork:
                    spec=FeatureSpec.from_dict(header["spec"]), x_mean=x_mean, x_scale=x_scale,
                    y_mean=header["y_mean"], y_scale=header["y_scale"], light=header["light"],
                    name=header.get("name", ""), meta=header.get("meta", {}))
+
+
+def batchable(networks: list[MappingNetwork]) -> bool:
+    """Whether ``networks`` can be evaluated as one (:func:`predict_images`): one feature spec, activation and
+    set of layer shapes."""
+    first = networks[0]
+    return all(n.spec == first.spec and n.activation == first.activation
+               and [w.shape for w in n.weights] == [w.shape for w in first.weights] for n in networks)
+
+
+@dataclass(frozen=True)
+class _Stacked:
+    """The layers of k networks of one shape as batched matrices, transposed to act on features as columns.
+
+    ``first`` (k, h1, n_features + 1): the first layer with its bias as a last column (the features get a row of
+    ones), so that the bias costs no pass of its own over the hidden values. ``weights`` (k, h_next, h) and
+    ``biases`` (k, h_next, 1) of each later layer, the last one's scaled by the output's ``y_scale`` and its bias
+    shifted by ``y_mean``. ``n_shared``: how many of the features, the last before the ones, do not depend on the
+    image (the blurred mask's, with ``mask_context``)."""
+
+    first: np.ndarray
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    n_shared: int
+    activation: str
+
+
+def _stacked(networks: list[MappingNetwork]) -> _Stacked:
+    """The networks' folded layers stacked (:class:`_Stacked`)."""
+    spec = networks[0].spec
+    f32 = np.float32
+    first = np.stack([np.vstack([n._folded_weights[0], n._folded_biases[0][None, :]]).T for n in networks])
+    weights = [np.stack([n._folded_weights[i].T for n in networks]) for i in range(1, len(networks[0].weights))]
+    biases = [np.stack([n._folded_biases[i][:, None] for n in networks]) for i in range(1, len(networks[0].weights))]
+    if not weights:  # one layer: the scale and shift go on the first, as a matrix of no hidden layer
+        first = first * np.array([n.y_scale for n in networks], f32)[:, None, None]
+        first[:, :, -1] += np.array([n.y_mean for n in networks], f32)[:, None]
+    else:
+        scale = np.array([n.y_scale for n in networks], f32)[:, None, None]
+        weights[-1] = weights[-1] * scale
+        biases[-1] = biases[-1] * scale + np.array([n.y_mean for n in networks], f32)[:, None, None]
+    n_shared = group_sizes(spec)[-1] if spec.mask_context and spec.coarse_radius > 0 else 0
+    return _Stacked(first=np.ascontiguousarray(first, f32), weights=tuple(np.ascontiguousarray(w, f32) for w in weights),
+                    biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
+                    activation=networks[0].activation)
+
+
+def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: list, mask: np.ndarray,
+                   out: np.ndarray) -> None:
+    """Evaluate the stacked networks over ``boxes``, writing their foreground pixels into ``out`` (k, H, W).
+
+    ``groups[i]`` are network i's image planes (:func:`~.features.plane_groups`), ``shared`` the mask planes every
+    network reads: their features are copied from a box once, into the first network's rows, and from there to the
+    others' (a plain copy instead of a strided one). One feature buffer serves every box: the boxes are at most
+    ``chunk`` pixels."""
+    k, _, n_in = layers.first.shape
+    n_shared = layers.n_shared
+    own = n_in - 1 - n_shared  # the rows of each network's features its own image gives
+    most = max((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in boxes)
+    buf = np.empty(k * n_in * most, np.float32)
+    for box in boxes:
+        r0, r1, c0, c1 = box
+        n = (r1 - r0) * (c1 - c0)
+        x = buf[:k * n_in * n].reshape(k, n_in, n)
+        for i in range(k):
+            box_features(groups[i], box, x[i, :own])
+        if n_shared:
+            box_features(shared, box, x[0, own:own + n_shared])
+            x[1:, own:own + n_shared] = x[0, own:own + n_shared]
+        x[:, -1] = 1.0  # the bias's row
+        z = np.matmul(layers.first, x)  # (k, h1, n): every network's first layer in one call
+        for w, b in zip(layers.weights, layers.biases):
+            z = np.matmul(w, _act(layers.activation, z))
+            z += b
+        y = z[:, 0, :]  # (k, n): already scaled and shifted to the relief image's range
+        np.clip(y, 0.0, 1.0, out=y)
+        np.copyto(out[:, r0:r1, c0:c1], y.reshape(k, r1 - r0, c1 - c0), where=mask[r0:r1, c0:c1])
+
+
+def _split(boxes: list, parts: int) -> list[list]:
+    """``boxes`` in at most ``parts`` runs of about equal area, for as many threads."""
+    areas = np.cumsum([(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in boxes])
+    cuts = np.searchsorted(areas, areas[-1] * np.arange(1, parts) / parts)
+    edges = [0, *sorted(set(int(c) for c in cuts)), len(boxes)]
+    return [boxes[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def predict_images(networks: list[MappingNetwork], images: list[np.ndarray], mask: np.ndarray,
+                   chunk: int = CHUNK) -> np.ndarray:
+    """The relief images (k, H, W) float32 of networks ``networks[i]`` on ``images[i]``, over one ``mask``: each
+    :meth:`MappingNetwork.predict_image`, computed together.
+
+    The networks must be :func:`batchable`. The foreground is cut into boxes (:func:`~.features.mask_boxes`) whose
+    features are copied as whole rectangles, every network's layer is one batched matmul per box, and the features
+    of the blurred mask, which every network reads alike, are gathered once; the boxes are shared among the cores.
+    Each output equals the network's own to float32 rounding (the sums run in another order)."""
+    if len(networks) != len(images) or not networks:
+        raise ConfigError(f"{len(networks)} networks for {len(images)} images")
+    if not batchable(networks):
+        raise ConfigError("networks of different features or layers cannot be evaluated together")
+    if chunk < 1:
+        raise ConfigError(f"chunk must be positive, got {chunk}")
+    checked = [_check_inputs(image, mask) for image in images]
+    mask = checked[0][1]
+    out = np.stack([image for image, _ in checked])  # background pixels keep the input's value
+    if not mask.any():
+        return out
+    spec = networks[0].spec
+    planes = together(*[(lambda image=image: prepare(image, mask, spec)) for image, _ in checked])
+    groups = [plane_groups(p, spec) for p in planes]
+    layers = _stacked(networks)
+    if layers.n_shared:  # the mask's planes read once, by all: out of each network's own groups
+        shared = groups[0][-1:]
+        groups = [g[:-1] for g in groups]
+    else:
+        shared = []
+    boxes = mask_boxes(mask, chunk)
+    together(*[(lambda part=part: _predict_boxes(layers, groups, shared, part, mask, out))
+               for part in _split(boxes, cores())])
+    return out
 
 
 def _json_default(o):

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core import geometry
-from ..core.concurrency import beside, together
+from ..core.concurrency import beside
 from ..config import WIDTH_TO_DEPTH, PipelineConfig
 from ..core.errors import ConfigError
 from ..core.stages import Progress, StageRecorder
@@ -109,7 +109,7 @@ def _route(method: ShapeMethod) -> str:
 def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec: StageRecorder):
     """The paper's route (Fig. 1b): NPR, relighting to the method's lights, the mapping networks, shape recovery;
     with a prior (``fused``), its low frequencies and finest band fused with the recovered detail."""
-    from ..mapping import map_image
+    from ..mapping import map_images
     from ..prior.relief import fuse, relief_prior
     from ..shape import recover
     from .frontend import match_tone, relight_to
@@ -128,8 +128,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
         relit = relight_to(toned, frame, lights, cfg)
         rec.keep("relit", relit)
     with rec.stage("mapping"):
-        mapped = np.stack(together(*[(lambda img=img, name=name: map_image(img, frame.mask, name))
-                                     for img, name in zip(relit, method.networks)]))
+        mapped = map_images(relit, frame.mask, method.networks)  # the lights' networks together, on all cores
         rec.keep("relief_images", mapped)
     with rec.stage("shape"):
         start = _sfs_start(prior_made, method, cfg) if method.prior else None
