@@ -513,3 +513,45 @@ def test_the_methods_are_named_by_what_was_measured(make_client):
     assert methods["sfs"]["label"] == "The paper's method" and "84%" in methods["sfs"]["help"]
     assert methods["ps"]["label"] == "A little faster"
     assert not any(word in m["label"] for m in methods.values() for word in ("Sharp", "Fast", "Portrait"))
+
+
+def test_the_stage_sheet_comes_after_done_and_its_request_waits_for_it(make_client):
+    """A job is done before its sheet is written (the page shows the relief first); the sheet's request waits for
+    the worker to write it, and a sheet that fails costs that file only."""
+    gate = threading.Event()
+
+    def runner(job, progress):
+        def later():
+            assert gate.wait(20)
+            (job.out / "sheet.png").write_bytes(b"\x89PNG sheet")
+
+        job.out.mkdir()
+        (job.out / "render.png").write_bytes(b"\x89PNG render")
+        job.later = later
+        return {"width": 1, "height": 1}
+
+    client, jobs = make_client(runner=runner)
+    r = client.post("/api/jobs", files={"photo": ("a.png", ASTRONAUT.read_bytes(), "image/png")})
+    s = wait(client, r.json()["id"])
+    base = f"/api/jobs/{s['id']}/files"
+    assert s["status"] == "done"
+    assert client.get(f"{base}/render.png").content == b"\x89PNG render"
+    job = jobs.get(s["id"])
+    assert not (job.out / "sheet.png").exists() and not job.settled.is_set()  # done, the sheet still to come
+    got = {}
+    asking = threading.Thread(target=lambda: got.update(r=client.get(f"{base}/sheet.png")))
+    asking.start()
+    asking.join(0.5)
+    assert asking.is_alive() and "r" not in got  # the request waits for the sheet, instead of a 404
+    gate.set()
+    asking.join(20)
+    assert got["r"].status_code == 200 and got["r"].content == b"\x89PNG sheet"
+
+    def failing(job, progress):
+        job.out.mkdir()
+        job.later = lambda: 1 / 0
+        return {"width": 1, "height": 1}
+
+    client, jobs = make_client(runner=failing)
+    s = wait(client, client.post("/api/jobs", files={"photo": ("a.png", ASTRONAUT.read_bytes(), "image/png")}).json()["id"])
+    assert s["status"] == "done" and client.get(f"/api/jobs/{s['id']}/files/sheet.png").status_code == 404

@@ -499,6 +499,45 @@ def test_the_form_comes_before_the_viewer(server, browser):
     page.close()
 
 
+def test_the_form_is_filled_and_makes_a_relief_without_the_viewer(server, browser):
+    """viewer.js refused outright: the choices are still on the page, they still act, a relief is still made, and
+    its pictures and downloads are shown; only the 3D view says it cannot be shown."""
+    errors, asked = [], []
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page.on("pageerror", lambda e: errors.append(str(e)))
+
+    def refuse(route):
+        asked.append(route.request.url)
+        route.abort()
+
+    page.route("**/static/viewer.js", refuse)
+    page.goto(server + "/")
+    page.wait_for_selector("#methods input", state="attached", timeout=10_000)
+    assert asked, "the viewer's script was never asked for: the test blocks nothing"
+    assert page.locator("#methods input").count() >= 3 and page.locator("#regions input").count() >= 3
+    assert page.locator("#outlines input").count() == 3
+    assert page.input_value("#size-mm") != ""  # the number fields have the table's defaults
+    playwright.expect(page.locator("#viewer-empty p")).to_contain_text("cannot show the 3D view")
+    page.click("#methods label:has(input[value=ps])")  # a choice still changes what the form says
+    assert page.is_checked("#methods input[value=ps]")
+    page.click("#outlines label:has(input[value=coin])")
+    playwright.expect(page.locator("#size-label")).to_have_text("Diameter")
+    page.click("#relief-advanced summary")  # the working size is among the advanced settings
+    page.select_option("#size", "351x421")
+    page.set_input_files("#photo", str(ASTRONAUT))
+    page.wait_for_selector("#go:enabled")
+    page.click("#go")
+    page.wait_for_function("document.body.dataset.job === 'done'", timeout=120_000)
+    s = job_status(page)
+    assert s["status"] == "done" and s["options"]["method"] == "ps" and s["options"]["shape"] == "coin"
+    assert page.is_visible("#results") and page.get_attribute("#sheet-img", "src").endswith("/files/sheet.png")
+    page.wait_for_function("document.getElementById('sheet-img').naturalWidth > 0", timeout=60_000)  # written after done
+    assert page.get_attribute("a.dl[data-format=stl]", "href").endswith("/download/stl")
+    assert page.evaluate("window.basreliefViewer === undefined")
+    assert not errors, errors
+    page.close()
+
+
 @pytest.mark.slow
 def test_a_blank_photo_is_said_to_be_blank(server, browser, tmp_path):
     errors = []

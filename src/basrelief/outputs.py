@@ -15,12 +15,15 @@ from __future__ import annotations
 import platform
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
 from .core import geometry
 from .version import __version__
+from .core.concurrency import beside
 from .core.files import atomic_dir, write_json
 from .relief.framing import framed_config
 from .core.imageio import MAX_PIXELS, write_height_png16, write_height_tiff, write_png
@@ -45,6 +48,8 @@ class Folder:
     relief: Relief
     files: list[Path]
     report: dict
+    later: Callable[[], Path] | None = None  # with make_folder's sheet_later: writes sheet.png, returns its path
+    beside: Any = None  # what make_folder's while_writing returned
 
 
 def _parts_panels(relief: Relief) -> list[tuple[str, np.ndarray]]:
@@ -230,8 +235,13 @@ def write_solid_files(folder: Path, solid, cfg, times: dict, mesh: bool = True):
     return ordered, picture, extra
 
 
+def _write_sheet_later(path: Path, relief: Relief, picture: np.ndarray, ordered) -> Path:
+    """The stage sheet written into a folder already made (write_png is atomic: a reader never sees half a PNG)."""
+    return write_png(path, relief_sheet(relief, picture, ordered=ordered))
+
+
 def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s: float | None = None,
-           started: float | None = None) -> tuple[list[Path], dict]:
+           started: float | None = None, sheet_later: bool = False) -> tuple[list[Path], dict, Callable | None]:
     from .export import relief_solid
 
     t0 = time.perf_counter()
@@ -250,7 +260,10 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s
             extra["parts"] = relief.parts.areas()
         if relief.config.method == "image-match":  # the lights its shading was designed for
             extra["design_lights"] = np.asarray(relief.lights, np.float64).round(6).tolist()
-        if run.sheet:
+        later = None
+        if run.sheet and sheet_later:  # the caller writes it once the rest is there (the web page's "done")
+            later = partial(_write_sheet_later, Path(folder) / "sheet.png", relief, picture, ordered)
+        elif run.sheet:
             t = time.perf_counter()
             write_png(tmp / "sheet.png", relief_sheet(relief, picture, ordered=ordered))
             _lap(files, "sheet.png", t)
@@ -267,7 +280,7 @@ def _write(relief: Relief, folder, run: RunConfig, source: str | None, startup_s
                      timings=timings, warnings=relief.warnings, config=run.to_dict(), scale=scale, extra=extra)
         write_json(tmp / "report.json", rep)
         names = sorted(p.name for p in tmp.iterdir())
-    return [Path(folder) / n for n in names], rep
+    return [Path(folder) / n for n in names], rep, later
 
 
 def write_outputs(relief: Relief, folder: str | Path, *, source: str | None = None, mesh: bool = True,
@@ -282,13 +295,18 @@ def write_outputs(relief: Relief, folder: str | Path, *, source: str | None = No
 
 
 def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source: str | None = None,
-                progress: Progress | None = None, started: float | None = None, max_pixels: int = MAX_PIXELS) -> Folder:
+                progress: Progress | None = None, started: float | None = None, max_pixels: int = MAX_PIXELS,
+                sheet_later: bool = False, while_writing: Callable[[Relief], Any] | None = None) -> Folder:
     """The one path from a photo to its folder: read it, make its relief, write every file.
 
     ``progress(stage, done, total)`` is told each of :data:`STAGES` as it starts, then ``("done", n, n)``.
     ``started``: the ``time.perf_counter()`` at which the caller's process started (the command line
     gives it): the time from then until the photo is read is the report's ``startup`` timing.
     A photo of more than ``max_pixels`` is refused before it is decoded.
+
+    For a caller that can show the rest before the stage sheet (the web page): ``sheet_later`` leaves
+    ``sheet.png`` out of the folder as written and returns its writing as ``Folder.later``; ``while_writing(relief)``
+    runs beside the files' writing (on another core) and its result is ``Folder.beside``.
     """
     n = len(STAGES)
 
@@ -303,7 +321,10 @@ def make_folder(photo: str | Path, run: RunConfig, folder: str | Path, *, source
     relief = in_photo_pixels(make_relief(image, run.pipeline, progress=stage), reduced)
     del image
     stage("outputs", n - 1, n)
-    files, rep = _write(relief, folder, run, str(photo) if source is None else source, startup_s, started)
+    made_beside = beside(partial(while_writing, relief)) if while_writing is not None else None
+    files, rep, later = _write(relief, folder, run, str(photo) if source is None else source, startup_s, started,
+                               sheet_later=sheet_later)
     if progress is not None:
         progress("done", n, n)
-    return Folder(relief=relief, files=files, report=rep)
+    return Folder(relief=relief, files=files, report=rep, later=later,
+                  beside=None if made_beside is None else made_beside.result())

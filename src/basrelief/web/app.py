@@ -57,6 +57,7 @@ DOWNLOADS = {
     "mm": ("relief_mm.png", "image/png", False),  # the solid's top in mm, for CNC (relief_mm.json its scale)
     "tiff": ("height.tiff", "image/tiff", False),
 }
+LATER_WAIT_S = 60.0  # how long a file's request waits for what a done job writes after "done" (the stage sheet)
 FORM_GROUPS = ("relief", "mesh")  # the web always writes the mesh and the sheet: the page shows both
 CHUNK = 1 << 20
 
@@ -470,6 +471,8 @@ def _add_job_files(app: FastAPI, manager: JobManager, meshing: threading.Lock) -
             raise HTTPException(404, f"no such file; a job has {', '.join(FILES)}")
         _done_or_409(job)
         path = job.out / name
+        if not path.is_file():  # written after "done" (the stage sheet): this request waits for it
+            job.settled.wait(LATER_WAIT_S)
         if not path.is_file():
             raise HTTPException(404, f"this job has no {name}")
         headers = {"Cache-Control": "private, max-age=3600"}

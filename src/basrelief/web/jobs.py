@@ -98,6 +98,10 @@ class Job:
     version: int = 0  # bumped on every change, so event streams know when to send
     thread_busy: bool = False
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    # Files written after "done" (the stage sheet: the page shows the relief first): the runner sets ``later``,
+    # the worker runs it once the job is done, and ``settled`` is set when nothing more is coming.
+    later: Callable[[], object] | None = field(default=None, repr=False)
+    settled: threading.Event = field(default_factory=threading.Event, repr=False)
 
     @property
     def out(self) -> Path:
@@ -175,20 +179,28 @@ def make_job_files(job: Job, progress: Callable[[str, int, int], None]) -> dict:
 
     spec = job.spec
     t0 = time.perf_counter()
-    with parts_own_the_cores():
-        made = make_folder(job.photo, spec.run, job.out, source=spec.source, progress=progress)
-    relief = made.relief
-    t1 = time.perf_counter()
-    with atomic_path(job.folder / "relief.npz") as tmp:
-        with open(tmp, "wb") as f:
-            np.savez(f, heights=relief.heights, mask=relief.mask)
-    if spec.run.mesh:
+
+    def viewer_bytes(relief) -> tuple[bytes | None, float]:  # made beside the folder's files, on the other core
+        t = time.perf_counter()
+        if not spec.run.mesh:
+            return None, 0.0
         # sized as make's and mesh's (shapes.standing)
         solid = preview_solid(relief.heights, None, spec.run.export, relief.config.width_to_depth)
+        return preview_bytes(solid.vertices, solid.faces), time.perf_counter() - t
+
+    with parts_own_the_cores():
+        # The stage sheet is not needed for "done" (the page shows the relief, then the sheet below it): it is
+        # written after, by the worker (JobManager._run), and its request waits for it (Job.settled).
+        made = make_folder(job.photo, spec.run, job.out, source=spec.source, progress=progress, sheet_later=True,
+                           while_writing=viewer_bytes)
+    relief = made.relief
+    preview, viewer_s = made.beside
+    if preview is not None:
         with atomic_path(job.out / "preview.bin") as tmp:
-            tmp.write_bytes(preview_bytes(solid.vertices, solid.faces))
+            tmp.write_bytes(preview)
+    job.later = made.later
     h, w = relief.heights.shape
-    timings = {**made.report["timings_s"], "viewer_s": round(time.perf_counter() - t1, 4)}
+    timings = {**made.report["timings_s"], "viewer_s": round(viewer_s, 4)}
     return {"width": w, "height": h, "depth_px": round(relief.depth, 4), "timings_s": timings,
             "total_s": round(time.perf_counter() - t0, 4), "warnings": list(relief.warnings),
             "face_found": len(relief.landmarks) > 0, "frame": working_frame(relief.affine, spec.run),
@@ -377,9 +389,26 @@ class JobManager:
                 job.finished = self.clock()
                 job.version += 1
                 self._durations = (self._durations + [job.finished - job.started])[-20:]
+                later, job.later = job.later, None
+                job.thread_busy = later is not None  # a delete meanwhile leaves the folder to this thread
             else:
+                later = None
                 self._fail(job, *error)
                 shutil.rmtree(job.out, ignore_errors=True)
+        self._finish_later(job, later)
+
+    def _finish_later(self, job: Job, later: Callable[[], object] | None) -> None:
+        """Write what a done job left for after "done" (its stage sheet), then say nothing more is coming. A
+        failure here costs only that file (its request is a 404), never the job."""
+        try:
+            if later is not None:
+                later()
+        except Exception:
+            pass
+        finally:
+            with job.lock:
+                job.thread_busy = False
+            job.settled.set()
 
     # ---- deadlines and expiry
 

@@ -79,8 +79,12 @@ const optionsReady = fetch("/api/options").then((r) => r.json()).then((t) => {
 });
 
 // three.js is a megabyte of modules and a WebGL start-up (seconds in a software renderer): the form and
-// its choices come first, and the viewer is loaded behind them.
-const viewerReady = optionsReady.catch(() => {}).then(() => import("/static/viewer.js")).then(({ createViewer, MAX_ELEVATION }) => {
+// its choices never wait for it. Its modules are fetched from the start, beside the table (the network is
+// idle while the form is filled), but the WebGL start-up, which holds the page's thread, comes after the
+// choices are on the page; a viewer that cannot load leaves the form, the job and the downloads working.
+const viewerModule = import("/static/viewer.js");
+viewerModule.catch(() => {}); // its failure is said once the form is there, below
+const viewerReady = optionsReady.catch(() => {}).then(() => viewerModule).then(({ createViewer, MAX_ELEVATION }) => {
   $("light-el").max = MAX_ELEVATION;
   viewer = createViewer($("view"));
   window.basreliefViewer = viewer; // for the browser test and the curious
