@@ -12,7 +12,9 @@ collar, shoulders: the torso), over the part's pixels (3 px inside it, in the re
            deviation there), the share where the relief is convex too (support.groundtruth.convex_share);
   convex off the rim  the same more than 5% of the frame width inside the bust's silhouette, off the band where
            the strikeable edge ramps down to the field by design (nan for a part wholly in that band);
-  curv     the curvature check of both signs (support.groundtruth.curvature_agreement).
+  curv     the curvature check of both signs (support.groundtruth.curvature_agreement): bench_fidelity's
+           "convexity";
+  detail r Pearson's r of the band-passed heights (2-6 px) with the truth's over the part (as bust_detail_r).
 Over the whole bust: bust_curvature, bust_off_rim_curvature (more than 5% of the frame width inside the
 silhouette, off the strikeable edge's ramp), bust_detail_r (band-passed heights, 2-6 px), and seconds.
 """
@@ -46,6 +48,7 @@ def score(heights, mask, truth, parts, affine, size) -> dict:
         out[f"{name}_convex"] = convex_share(heights, mask, t, tm, held)
         out[f"{name}_convex_off_rim"] = convex_share(heights, mask, t, tm, region & off_rim)
         out[f"{name}_curv"] = curvature_agreement(heights, mask, t, tm, held)
+        out[f"{name}_detail_r"] = detail_correlation(heights, mask, t, tm, held)
     bust = _interior(tm, 3) & mask
     out["bust_curvature"] = curvature_agreement(heights, mask, t, tm, bust)
     out["bust_off_rim_curvature"] = curvature_agreement(heights, mask, t, tm, off_rim)
@@ -82,10 +85,11 @@ def summary(rows: list[dict]) -> dict:
 
 
 def markdown(summ: dict) -> str:
-    lines = ["| part | raised | convex | convex off the rim | curvature |", "|---|---|---|---|---|"]
+    lines = ["| part | raised | convex | convex off the rim | curvature | detail r |", "|---|---|---|---|---|---|"]
     for name in SHOWN:
         lines.append(f"| {name} | {summ[f'{name}_raised']:.3f} | {summ[f'{name}_convex']:.3f} | "
-                     f"{summ[f'{name}_convex_off_rim']:.3f} | {summ[f'{name}_curv']:.3f} |")
+                     f"{summ[f'{name}_convex_off_rim']:.3f} | {summ[f'{name}_curv']:.3f} | "
+                     f"{summ[f'{name}_detail_r']:.3f} |")
     lines.append("")
     lines.append(f"Whole bust (median of {summ['n']} photos): curvature {summ['bust_curvature']:.3f}, off the rim "
                  f"{summ['bust_off_rim_curvature']:.3f}, detail r {summ['bust_detail_r']:.3f}, "

@@ -64,7 +64,7 @@ def _inside(mask: np.ndarray) -> np.ndarray:
 
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
-                   edge_slope: float = 1.5) -> np.ndarray:
+                   edge_slope: float = 1.5, mass: np.ndarray | None = None) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -79,6 +79,8 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
         "Tuning record": ``portrait_depth``).
     edge_slope : the dome's largest slope where it meets the field: as steep as the template's may be, so the
         dome's rim is no gentler than the head it meets.
+    mass : (H, W) depth (pixel units) of what stands on the head that the template lacks (hair, headwear, a
+        beard: :func:`~basrelief.prior.masses.part_masses`), added to the template's or the dome's; None for none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -86,7 +88,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     dome = inflate(s, height=dome_height, edge_slope=edge_slope)
     known = None if template_mask is None else np.asarray(template_mask, bool) & s
     if template_depth is None or known is None or not known.any():
-        return dome
+        return _with_mass(dome, s, mass)
     template = np.where(known, np.asarray(template_depth, np.float32), 0.0).astype(np.float32)
 
     h, w = s.shape
@@ -131,4 +133,11 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
                               (0, 0), sigma)
     detail = np.clip(template - low, -max_slope * sigma, max_slope * sigma)  # no silhouette jump comes back
     depth = depth + np.where(known, inside * detail, 0.0)
-    return np.where(s, np.maximum(depth, 0.0), 0.0).astype(np.float32)
+    return _with_mass(np.where(s, np.maximum(depth, 0.0), 0.0), s, mass)
+
+
+def _with_mass(depth: np.ndarray, subject: np.ndarray, mass: np.ndarray | None) -> np.ndarray:
+    """``depth`` with ``mass`` added over ``subject`` (0 off it), float32."""
+    if mass is None:
+        return np.asarray(depth, np.float32)
+    return np.where(subject, depth + np.maximum(np.asarray(mass, np.float32), 0.0), 0.0).astype(np.float32)

@@ -54,14 +54,16 @@ class Frame:
 
 
 def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None, *,
-               source: str = "fitted") -> Frame:
+               source: str = "fitted", parts=None) -> Frame:
     """The relighting template and the masks for a face whose landmarks are ``frame_points`` in the
     working frame. With dense alignment the template is warped onto the landmarks; the face region is
     what the template covers of the face oval. With a ``subject`` silhouette (the portrait regions) the
     template is carried over all of it and the relief holds all of it.
 
     ``source`` is the head: "fitted", the ICT face fitted to this person's landmarks, posed, for the relighting
-    and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks."""
+    and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks.
+    ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
+    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`)."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
@@ -100,7 +102,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     template_normals = np.dstack([moved(maps.normals[..., k]) for k in range(3)])
     # The template's objects and the subject's depth do not depend on each other: made side by side.
     bootstrap, depth = together(make_bootstrap,
-                                lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg))
+                                lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg,
+                                                       _masses(parts, frame_points)))
     normals = geometry.height_to_normals(depth)
     normals = np.where(known[..., None], template_normals, normals)
     normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-6)
@@ -143,10 +146,19 @@ class _DomeMaps:
     mask: np.ndarray
 
 
-def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig) -> np.ndarray:
+def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None) -> np.ndarray:
     from ..prior.portrait import portrait_depth
 
-    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0])
+    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0], mass=mass)
+
+
+def _masses(parts, frame_points: np.ndarray) -> np.ndarray | None:
+    """The masses of the parts the template lacks (hair, headwear, a beard), or None without a parts map."""
+    if parts is None:
+        return None
+    from ..prior.masses import part_masses
+
+    return part_masses(parts.labels, frame_points)
 
 
 def abstract(aligned: np.ndarray, frame: Frame, cfg: PipelineConfig) -> np.ndarray:

@@ -1,0 +1,143 @@
+"""Shapes for the portrait's parts the head template lacks (issue 26, step 2): hair and headwear stand on the
+scalp as masses with their own outline, a beard or moustache on the jaw and the lip.
+
+The template head is bald: without these, hair and a cap become the skull (or the dome of the silhouette beyond
+it) and the likeness is lost. Each mass is added to the portrait depth (:func:`~basrelief.prior.portrait.
+portrait_depth`) where the parts map (:mod:`basrelief.face.parts`) says so; all sizes are fractions of the face's
+height (its forehead landmark to its chin, :class:`~basrelief.face.parts.FaceAxes`'s ``unit``), so they hold at
+any scale:
+
+* the *shell*: hair and headwear together are an even layer over the skull, :data:`SHELL` face heights thick well
+  inside the part's outline, rising to it over :data:`SHELL_RAMP` from its boundary with skin (the temples, above
+  the ears) and falling to the field no steeper than :data:`EDGE_SLOPE` at the silhouette. Even, not a dome: an
+  inflation of the part's own mask (:func:`~basrelief.prior.inflate.inflate`) is thickest along the middle of a
+  cap's crescent and stands as a ridge where a peak meets the crown, which is a crease (bench_capped_bust.py on
+  identities 6104-6109: the cap's curvature agreement 0.82 with the dome, 0.83 with the even shell, its convex
+  share 0.89 and 0.93);
+* the *lip*: where the part lies over the face (the skin is just below it along the face's own up axis: a fringe
+  over the brow, a cap's band or its peak over the eyes) its edge is a step, not a slope: the mass stands
+  :data:`LIP` (headwear) or :data:`FRINGE` (hair) face heights out there and gives way to the shell over
+  :data:`LIP_WIDTH` face heights above the edge (``1 - smoothstep``: convex at the edge, concave where it meets the
+  shell, as a peak meets a cap's crown). The band under a peak in the photo is its shadow, not a groove: the peak
+  stands out over it;
+* the *beard*: an inflation of the beard's and moustache's mask, :data:`BEARD` face heights at its thickest.
+
+Depths are pixel units, larger = nearer, as the portrait depth's; the masses are (H, W) float32, 0 off their parts.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
+from .inflate import inflate
+
+SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside their outline
+LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)
+FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
+LIP_WIDTH = 0.10  # face heights above that edge over which the lip gives way to the shell
+BEARD_MASS = 0.025  # face heights: a beard's thickest
+EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or a beard meets the skin
+OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
+SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
+LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step
+OUTLINE_SOFT = 0.015  # face heights: the Gaussian that smooths the parts' outlines (a ragged hairline) first
+
+
+def _smoothstep(t: np.ndarray) -> np.ndarray:
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _smoothed(mask: np.ndarray, sigma: float) -> np.ndarray:
+    """``mask`` with its outline smoothed: its Gaussian blur (``sigma`` pixels) over one half."""
+    if not mask.any() or sigma < 0.5:
+        return mask
+    return cv2.GaussianBlur(mask.astype(np.float32), (0, 0), sigma) > 0.5
+
+
+def _shifted(mask: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """``mask`` moved by (``dx``, ``dy``) pixels (nearest; nothing comes in at the frame's edges)."""
+    m = np.asarray(mask, np.uint8)
+    shift = np.float32([[1, 0, dx], [0, 1, dy]])
+    return cv2.warpAffine(m, shift, m.shape[::-1], flags=cv2.INTER_NEAREST, borderValue=0).astype(bool)
+
+
+def over_face_edge(part: np.ndarray, skin: np.ndarray, up: np.ndarray, reach: float) -> np.ndarray:
+    """The pixels of ``part`` with ``skin`` within ``reach`` pixels below them along the face's ``up`` (a unit
+    vector in image coordinates, x right and y down): its edge over the face, (H, W) bool."""
+    step = -np.asarray(up, np.float64) * reach  # from a part pixel towards the chin
+    below = _shifted(skin, -step[0], -step[1])  # skin moved up by the reach: it lands on the part's edge over it
+    # Half way as well, so a thin part is not skipped over.
+    below |= _shifted(skin, -0.5 * step[0], -0.5 * step[1])
+    return part & below
+
+
+def shell_plateau(part: np.ndarray, background: np.ndarray, thickness: float, ramp: float,
+                  edge_slope: float) -> np.ndarray:
+    """A cloth's or hair's even thickness over ``part``: ``thickness`` everywhere but within ``ramp`` pixels of
+    its boundary with anything but the ``background`` (the skin it ends on), where it falls to 0 by a smoothstep,
+    and along the background (the silhouette), where it falls to 0 no steeper than ``edge_slope``; (H, W)
+    float32, smoothed over a quarter of ``ramp``."""
+    inside = np.pad(part, 1).astype(np.uint8)
+    # Distance to the nearest pixel off the part that is not background (the frame's edge counts as background).
+    ends = np.pad(~part & ~background, 1, constant_values=False)
+    d_skin = cv2.distanceTransform((~ends).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    d_any = cv2.distanceTransform(inside, cv2.DIST_L2, 3)[1:-1, 1:-1]
+    level = _smoothstep(d_skin / max(ramp, 1e-6)) * np.minimum(1.0, d_any * edge_slope / max(thickness, 1e-6))
+    out = np.where(part, thickness * level, 0.0).astype(np.float32)
+    return cv2.GaussianBlur(out, (0, 0), max(0.25 * ramp, 0.5))
+
+
+def lip_profile(part: np.ndarray, edge: np.ndarray, width: float) -> np.ndarray:
+    """0-1 over ``part``: 1 at its ``edge`` pixels, giving way to 0 over ``width`` pixels from them
+    (``1 - smoothstep`` of the distance), 0 elsewhere; (H, W) float32."""
+    if not edge.any():
+        return np.zeros(part.shape, np.float32)
+    d = cv2.distanceTransform((~edge).astype(np.uint8), cv2.DIST_L2, 3)
+    t = d / max(width, 1e-6)
+    return np.where(part, 1.0 - _smoothstep(t), 0.0).astype(np.float32)
+
+
+def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float | None = None,
+                lip: float | None = None, fringe: float | None = None, lip_width: float | None = None,
+                beard: float | None = None) -> np.ndarray:
+    """The masses of hair, headwear and a beard (see the module) for the parts' ``labels`` (H, W, indices of
+    :data:`~basrelief.face.parts.PART_NAMES`) of a face whose landmarks are ``frame_points`` (468, 2+), both in
+    the working frame: (H, W) float32 depth (pixel units) to add to the portrait's, 0 where no such part is.
+    The sizes (face heights) default to the module's :data:`SHELL`, :data:`LIP`, :data:`FRINGE`, :data:`LIP_WIDTH`
+    and :data:`BEARD_MASS`."""
+    shell = SHELL if shell is None else shell
+    lip = LIP if lip is None else lip
+    fringe = FRINGE if fringe is None else fringe
+    lip_width = LIP_WIDTH if lip_width is None else lip_width
+    beard = BEARD_MASS if beard is None else beard
+    lab = np.asarray(labels)
+    out = np.zeros(lab.shape, np.float32)
+    hair, hat, whiskers = lab == HAIR, lab == HEADWEAR, lab == BEARD
+    if not (hair.any() or hat.any() or whiskers.any()):
+        return out
+    axes = face_axes(frame_points)
+    unit = axes.unit
+    # The parts' outlines smoothed: a ragged hairline would stand as a ragged cliff.
+    hat = _smoothed(hat, OUTLINE_SOFT * unit)
+    top = _smoothed(hair | hat, OUTLINE_SOFT * unit) & (lab != BACKGROUND)
+    whiskers = _smoothed(whiskers, OUTLINE_SOFT * unit)
+    if top.sum() >= 16:
+        if shell > 0:
+            out += shell_plateau(top, lab == BACKGROUND, shell * unit, SHELL_RAMP * unit, EDGE_SLOPE)
+        skin = (lab == FACE) | (lab == GLASSES)
+        edge = over_face_edge(top, skin, axes.up, OVER * unit)
+        if edge.any() and max(lip, fringe) > 0:
+            # Each part's own lip: a cap's peak stands further out than a fringe.
+            reach = lip_profile(top, edge, lip_width * unit)
+            level = np.where(hat, np.float32(lip * unit), np.float32(fringe * unit))
+            step = reach * level
+            # Only what stands out beyond the shell: the lip is the mass's edge, not a second layer over it.
+            step = np.maximum(step - out, 0.0)
+            step = cv2.GaussianBlur(step, (0, 0), LIP_SOFT * unit)
+            out += np.where(top, step, 0.0).astype(np.float32)
+    if whiskers.sum() >= 16 and beard > 0:
+        out += inflate(whiskers, height=beard * unit, edge_slope=EDGE_SLOPE)
+    return np.where(top | whiskers, out, 0.0).astype(np.float32)  # the blurs kept to the parts' own pixels

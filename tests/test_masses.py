@@ -1,0 +1,130 @@
+"""Hair, headwear and a beard stand on the head as masses with their own outline (issue 26, step 2): the parts the
+bald template lacks (prior.masses), alone on a drawn parts map and in the relief of a capped bust."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from basrelief.face.parts import BACKGROUND, BEARD, FACE, HAIR, HEADWEAR
+from basrelief.prior.masses import FRINGE, LIP, SHELL, part_masses
+
+
+def _head(top_part: int, beard: bool = False):
+    """A drawn parts map (a face disc, a crown of ``top_part`` over its upper third, the temples' skin beside its
+    lower part, a background round them) and
+    468 landmarks whose eye line, forehead (10) and chin (152) make a face 100 px tall, upright."""
+    h, w = 240, 200
+    yy, xx = np.mgrid[0:h, 0:w]
+    labels = np.full((h, w), BACKGROUND, np.int8)
+    head = (xx - 100) ** 2 / 70.0 ** 2 + (yy - 130) ** 2 / 90.0 ** 2 <= 1
+    labels[head] = FACE
+    labels[head & (yy < 85) & (np.abs(xx - 100) < 50)] = top_part  # the temples' skin beside it
+    if beard:
+        labels[head & (yy > 175)] = BEARD
+    points = np.zeros((468, 3), np.float32)
+    points[:, :2] = (100.0, 130.0)
+    points[10, :2], points[152, :2] = (100.0, 85.0), (100.0, 185.0)
+    from basrelief.face.landmarks import LEFT_EYE, RIGHT_EYE
+
+    points[list(RIGHT_EYE), :2] = (80.0, 120.0)  # the image's left: the subject's right eye
+    points[list(LEFT_EYE), :2] = (120.0, 120.0)
+    return labels, points, yy, xx
+
+
+def test_no_part_the_template_lacks_means_no_mass():
+    labels, points, _, _ = _head(FACE)
+    assert not np.any(part_masses(labels, points))
+
+
+def test_a_cap_is_a_mass_on_the_scalp_standing_out_at_its_edge_over_the_face():
+    labels, points, yy, xx = _head(HEADWEAR)
+    m = part_masses(labels, points)
+    unit = 100.0
+    cap = labels == HEADWEAR
+    assert np.all(m[(labels == FACE) & (yy > 95)] == 0)  # nothing on the face below the cap's edge
+    assert np.all(m[labels == BACKGROUND] == 0)
+    # Well inside the cap's outline (the crown) it is about the shell's thickness; at its edge over the forehead
+    # it stands out further (the peak), by most of the lip's height.
+    crown = m[60, 100]
+    assert 0.8 * SHELL * unit <= crown <= 1.2 * SHELL * unit, crown
+    edge = m[80:85, 90:111].max()
+    assert edge >= 0.7 * LIP * unit, edge
+    # At its sides, where the cap meets the temples, it falls to the skull.
+    side = cap & (yy >= 72) & (yy <= 78) & (np.abs(xx - 100) == 49)
+    assert side.any() and m[side].max() < 0.5 * edge
+
+
+def test_hair_stands_out_less_at_a_fringe_than_a_cap_at_its_peak():
+    hair, points, _, _ = _head(HAIR)
+    hat, _, _, _ = _head(HEADWEAR)
+    fringe, peak = part_masses(hair, points)[80:85, 90:111].max(), part_masses(hat, points)[80:85, 90:111].max()
+    assert 0.7 * FRINGE * 100 <= fringe < peak
+
+
+def test_a_beard_is_a_thinner_mass_over_the_jaw():
+    labels, points, yy, _ = _head(HAIR, beard=True)
+    m = part_masses(labels, points)
+    beard = m[labels == BEARD]
+    assert beard.max() > 0 and beard.max() < 0.6 * m[labels == HAIR].max()
+    assert np.all(m[(labels == FACE) & (yy > 110) & (yy < 165)] == 0)  # the cheeks between them stay the skull's
+
+
+def test_the_masses_keep_to_the_drawn_scale():
+    """Sizes are fractions of the face's height: the same head drawn twice as large has masses twice as thick."""
+    import cv2
+
+    labels, points, _, _ = _head(HEADWEAR)
+    big = cv2.resize(labels, (400, 480), interpolation=cv2.INTER_NEAREST)
+    small, large = part_masses(labels, points), part_masses(big, points * np.float32([2, 2, 1]))
+    assert large.max() == pytest.approx(2 * small.max(), rel=0.1)
+
+
+@pytest.mark.slow
+def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over_the_eyes():
+    """In the relief of the capped bust (support.props), the cap's region stands above the bald template's skull
+    (the same relief without the masses) and the peak's edge stands out over the brow, while the cap stays convex
+    where the true cap is. Measured at 351x421 (seed 5101), with the masses and without: the peak's edge 0.161 and
+    0.104 of the relief's depth above the brow's band below it, the cap's median 0.033 and -0.109 of it above the
+    face's, its convex share 0.863 and 0.766, its curvature agreement (both signs) 0.725 and 0.614."""
+    from unittest import mock
+
+    from basrelief.config import PipelineConfig
+    from basrelief.relief import frontend
+    from basrelief.relief.pipeline import make_relief
+    from support.groundtruth import (_interior, convex_share, curvature_agreement, mask_in_frame,
+                                     render_bust_photo, truth_in_frame)
+    from support.props import PARTS, dressed_bust
+
+    size = (351, 421)
+    bust = dressed_bust(np.random.default_rng(5101).standard_normal(100))
+    truth, parts = render_bust_photo(bust, shape=(480, 480))
+    cfg = PipelineConfig(size=size)
+    worn = make_relief(truth.photo, cfg)
+    with mock.patch.object(frontend, "_masses", lambda parts, points: None):
+        bald = make_relief(truth.photo, cfg)
+    assert np.allclose(worn.affine, bald.affine)
+    cap = _interior(mask_in_frame(parts == PARTS.index("cap"), worn.affine, size), 3) & worn.mask & bald.mask
+    # The peak's edge: the cap's lowest rows over the middle of the face, and the brow's band just below them.
+    cols = np.flatnonzero(cap.any(axis=0))
+    mid = np.zeros_like(cap)
+    mid[:, cols[len(cols) // 3]:cols[2 * len(cols) // 3]] = True
+    rows = np.flatnonzero((cap & mid).any(axis=1))
+    peak = cap & mid & (np.arange(size[1])[:, None] >= rows[-1] - 6)
+    brow = mid & ~cap & (np.arange(size[1])[:, None] > rows[-1] + 8) & (np.arange(size[1])[:, None] <= rows[-1] + 20)
+
+    def stand(r):
+        return float((np.median(r.heights[peak]) - np.median(r.heights[brow])) / r.depth)
+
+    assert stand(worn) >= max(stand(bald) + 0.03, 0.13), (stand(worn), stand(bald))
+    # The cap as a whole stands above the bald skull, relative to the face's own level.
+    face = _interior(mask_in_frame(parts == PARTS.index("face"), worn.affine, size), 3)
+
+    def lift(r):
+        return float((np.median(r.heights[cap]) - np.median(r.heights[face])) / r.depth)
+
+    assert lift(worn) >= lift(bald) + 0.08, (lift(worn), lift(bald))
+    t, tm = truth_in_frame(truth, worn.affine, size)
+    for measure, floor in ((convex_share, 0.8), (curvature_agreement, 0.68)):
+        got, without = (measure(r.heights, r.mask, t, tm, cap) for r in (worn, bald))
+        assert got >= max(floor, without + 0.05), (measure.__name__, got, without)
