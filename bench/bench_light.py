@@ -1,7 +1,8 @@
 """One face, one relief (issue 31's protocol): held-out ICT identities photographed under the paper's six Fig. 11
 lights, at Fig. 9's poses, and under a hard side light with little fill, made into reliefs and compared.
 
-    .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear] [--json OUT.json]
+    .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear] [--kinds light,pose,hard]
+        [--json OUT.json]
 
 The photos are as a camera writes them: sRGB-encoded (``--linear`` leaves them linear, as earlier benchmarks
 did), with a smooth random skin tone, cast shadows and ambient light (0.35 of the key; the hard light 0.08). The
@@ -58,20 +59,24 @@ def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, l
     return TruthPhoto(rgb if linear else srgb(rgb), t.relief, t.mask, t.depth)
 
 
-def conditions(seed: int, linear: bool):
-    """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light."""
+def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard")):
+    """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light; only
+    the ``kinds`` asked for."""
     from basrelief.core import geometry
     from basrelief.heads.models import ict_face
     from basrelief.heads.raster import default_framing
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
     framing = default_framing(mesh, geometry.head_rotation(0.0), (SIZE[1], SIZE[0]), fill=0.75)
-    for a, e in FIG11_LIGHTS:
+    lights = FIG11_LIGHTS if "light" in kinds else ()
+    poses = POSES if "pose" in kinds else ()
+    for a, e in lights:
         yield "light", f"az{a:+d} el{e:+d}", photo(seed, (a, e), framing=framing, linear=linear)
-    for y, p in POSES:
+    for y, p in poses:
         yield "pose", f"yaw{y:+d} pitch{p:+d}", photo(seed, (0, 0), y, p, linear=linear)
-    yield "hard", f"az{HARD[0]:+d} el{HARD[1]:+d} ambient {HARD_AMBIENT}", \
-        photo(seed, HARD, ambient=HARD_AMBIENT, framing=framing, linear=linear)
+    if "hard" in kinds:
+        yield "hard", f"az{HARD[0]:+d} el{HARD[1]:+d} ambient {HARD_AMBIENT}", \
+            photo(seed, HARD, ambient=HARD_AMBIENT, framing=framing, linear=linear)
 
 
 def relief(picture: np.ndarray, method: str):
@@ -93,14 +98,14 @@ def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:
     return float(np.sqrt(np.mean(h.var(axis=0))) / span) if span > 0 else float("nan")
 
 
-def measure(seeds, methods, linear: bool) -> list[dict]:
+def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard")) -> list[dict]:
     from support.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
 
     rows = []
     for seed in seeds:
         back: dict[str, list] = {m: [] for m in (*methods, "ideal")}
         masks: list[np.ndarray] = []
-        for kind, name, truth in conditions(seed, linear):
+        for kind, name, truth in conditions(seed, linear, kinds):
             runs = {m: relief(truth.photo, m) for m in methods}
             run = runs[methods[0]]
             t_relief, t_mask = truth_in_frame(truth, run.affine, SIZE)
@@ -154,10 +159,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--methods", default="fused")
     ap.add_argument("--linear", action="store_true", help="photos in linear light (no sRGB encoding)")
+    ap.add_argument("--kinds", default="light,pose,hard", help="which conditions: light, pose, hard")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",") if s]
-    rows = measure(seeds, tuple(args.methods.split(",")), args.linear)
+    rows = measure(seeds, tuple(args.methods.split(",")), args.linear, tuple(args.kinds.split(",")))
     med = summary(rows)
     print("\nMedians over identities " + ", ".join(map(str, seeds)) + " (convexity / detail r; stability):\n")
     print(markdown(med))

@@ -70,6 +70,11 @@ class Parts:
         """Each part found: its pixels and its share of the subject (see :func:`part_areas`)."""
         return part_areas(self.labels, self.names)
 
+    def over_skin(self) -> np.ndarray:
+        """Where something covers the skin, bool (H, W): hair, headwear, glasses and a beard. Their shading is
+        theirs, not the face's form."""
+        return np.isin(self.labels, [self.names.index(n) for n in ("hair", "headwear", "glasses", "beard")])
+
     def moved(self, affine: np.ndarray, size: tuple[int, int]) -> "Parts":
         """The map moved into another frame of ``size = (W, H)`` by the 2x3 ``affine`` (these pixels to that
         frame's), each pixel taking the label of the nearest; background outside."""
@@ -298,6 +303,18 @@ def skin_likeness(lab: np.ndarray, model: SkinModel, chroma: np.ndarray | None =
     near = (chroma_distance(lab, model) if chroma is None else chroma) <= CHROMA_LIMIT
     skin = near & (L >= shadow * mu) & (L <= mu + LIGHT_LIMIT * sd)
     return skin, skin & (np.abs(L - mu) <= 2.0 * sd)
+
+
+def shadowed_skin(lab: np.ndarray, model: SkinModel, chroma: np.ndarray, fine: np.ndarray) -> np.ndarray:
+    """Skin in a deep shadow, bool (H, W): the skin's chromaticity (any in a grey photo) darker than hair's shadow
+    limit, and smooth: its :func:`texture` brought up to the lit skin's lightness (a shadow dims texture as it dims
+    the light) under :data:`SMOOTH`. A hard side light leaves half a bald head this dark; hair of the skin's own
+    hue is as dark but has strands."""
+    L = lab[..., 0]
+    hue = np.ones(L.shape, bool) if model.grey else chroma <= CHROMA_LIMIT
+    dark = L < HAIR_SHADOW_LIMIT * model.lightness
+    lifted = fine * ((model.lightness + 16.0) / (L + 16.0))
+    return hue & dark & (lifted < SMOOTH)
 
 
 def texture(lightness: np.ndarray, scale: float) -> np.ndarray:
@@ -627,7 +644,7 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     # Hair and headwear: not skin, above the jaw, within the head's reach; over the oval only above the brows.
     brow_v = float(axes.coords(p[list(LEFT_BROW + RIGHT_BROW), :2])[:, 1].max())
     upper = v > brow_v + 0.03
-    hair_skin = skin_likeness(lab, model, chroma, HAIR_SHADOW_LIMIT)[0]
+    hair_skin = skin_likeness(lab, model, chroma, HAIR_SHADOW_LIMIT)[0] | shadowed_skin(lab, model, chroma, fine)
     reach = sil & head_side & head_reach(u, v)
     candidates = reach & ~hair_skin & (~oval | upper)
     grow = max(1.0, 0.04 * axes.unit)
@@ -645,6 +662,9 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
         if mask.any():
             holes = fill_holes(mask) & ~mask & ~oval
             holes &= ~_without_small_pieces(holes, 0.005 * axes.unit ** 2)
+            # and what is neither skin nor anything else inside the part's outline, or in a notch of it, at any size:
+            # a highlight on the crown (the astronaut's bob left a pit in its mass there)
+            holes |= fill_holes(_close(mask, 0.06 * axes.unit)) & ~mask & ~oval & (labels == CLOTHES)
             edge = _dilate(mask, 0.05 * axes.unit) & reach & ~oval & (labels == CLOTHES)
             labels[mask | holes | edge] = part
     labels[beard_mask(lab, model, strict, fine, p, axes.unit, lower_face(p, axes, oval, v) & sil, oval)] = BEARD

@@ -281,7 +281,7 @@ def _as_points(points) -> np.ndarray:
 
 
 def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: int = 100, n_expression: int = 57,
-             gaze: bool = False, landmark_sigma: float = 1.0, z_weight: float = 0.05, oval_weight: float = 1.0,
+             gaze: bool = False, landmark_sigma: float = 2.0, z_weight: float = 0.0, oval_weight: float = 1.0,
              identity_prior: float = 0.25, expression_l2: float = 0.1, expression_l1: float = 0.1,
              learned_response: bool = True) -> FittedFace:
     """Fit the ICT face model's pose, identity and expression to 468 landmarks.
@@ -310,9 +310,14 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
         Fit the eyeLook*/PupilDilate shapes too. They turn the eyeballs and shape no face, and on held-out
         faces they fired on MediaPipe's eye-contour errors, so they are left out by default.
     landmark_sigma : float
-        Effective landmark noise in x and y, cm.
+        Effective landmark noise in x and y, cm. The points move with the photo's light (a few pixels between the
+        paper's six Fig. 11 lights), and a fit that trusts them less follows the light less: 2 cm against 1 cm
+        took the relief's spread across those lights from 1.34 % to 1.19 % of its range, for the same depth
+        error and an expression recovery r of 0.69 against 0.72 (bench/README.md, "Tuning record").
     z_weight : float
-        Weight of the landmark model's z against x and y, in [0, 1] (its raw noise ratio, 0.15, fits worse).
+        Weight of the landmark model's z against x and y, in [0, 1] (its raw noise ratio, 0.15, fits worse). Its z
+        follows the light most of all; without it the fit's depth error is the same and the relief moves less
+        with the light, so it is 0 by default: the pose and shape come from x and y through the 3D model.
     oval_weight : float
         Extra weight of the face-oval landmarks, in [0, 1] (their learned reliability already is low).
     identity_prior : float

@@ -235,7 +235,7 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
 
 def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *, size: tuple[int, int],
                  region: str = DEFAULT_REGION, width_to_depth: float = WIDTH_TO_DEPTH, shading: bool = True,
-                 sfs_start: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 sfs_start: float | None = None, covered: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The prior relief of a working frame and where it is known (the fused method's low frequencies).
 
     ``frame`` (a :class:`~basrelief.relief.frontend.Frame`) carries the depth its relighting rendered: the subject's
@@ -253,5 +253,7 @@ def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *,
 
         # The lips' and brows' pictures are colour more than shading: there the head's own forms stay.
         skin = frame.face & ~painted_regions(frame_points, size)
+        if covered is not None:  # a fringe, a cap's peak, glasses or a beard over the face: not its shading
+            skin &= ~np.asarray(covered, bool)
         depth = shading_refined_depth(depth, frame.depth_mask, aligned, skin)
     return (subject_prior(depth, frame.depth_mask, width_to_depth=width_to_depth), frame.mask & frame.depth_mask)

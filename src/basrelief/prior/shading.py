@@ -16,7 +16,11 @@ light's strength, ``B`` the ambient light times the albedo). The refinement:
    heights stay);
 4. each normal put onto its irradiance cone at full resolution and the excess integrated
    (:func:`~basrelief.shape.sfs.cone_detail`): the detail the photo fixes exactly along the light. Only where the
-   head's own shading is lit: a normal facing away from the light has no cone to be put on.
+   head's own shading is lit: a normal facing away from the light has no cone to be put on;
+5. of the correction (3 and 4), only the band finer than ``detail_sigma``: one image fixes each normal only along
+   its light, so the correction's coarse part is where the light fell as much as the face's form. Under the
+   paper's six Fig. 11 lights the whole correction moved the relief 1.3 % of its range between lights, its
+   fine band 0.7 %, for 0.01-0.03 of the detail r (the tuning faces, the landmarks held fixed).
 
 Pixels darker than the ambient light plus ``shadow`` of the direct light (:func:`cast_shadow`: a cap's or the
 nose's shadow, a pupil) carry the head's own shading, and the light is estimated again without them; so do the
@@ -44,6 +48,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import height_to_normals, lambert, unit
+from ..core.numerics import masked_gaussian
 
 _TINY = 1e-6
 
@@ -132,7 +137,7 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
                           gain_window: float = 0.0157, gain_ridge: float = 0.1, refine_prior: float = 1e-2,
                           refine_smooth: float = 1e-2, refine_iterations: int = 2, refine_scale: float = 0.5,
                           box_margin: float = 0.06, shadow: float = 0.05, shadow_margin: int = 1,
-                          light_passes: int = 2, lit: float = 0.15) -> np.ndarray:
+                          light_passes: int = 2, lit: float = 0.15, detail_sigma: float = 0.01) -> np.ndarray:
     """The fitted depth (pixel units, larger = nearer; ``known`` where it is defined) refined by the aligned grey
     ``photo``'s shading inside ``face`` (module docstring): (H, W) float32, 0 off ``known``. The depth as given
     where the photo's light cannot be estimated (a face lit from behind, a black image).
@@ -154,6 +159,9 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     light_passes : the light is estimated again without the shadows the previous estimate finds, this many times
         in all.
     lit : pixels whose fitted shading is below this (near the terminator) do not set the gain.
+    detail_sigma : the correction keeps only its band finer than a Gaussian of this sigma / frame width (7 px at
+        701); 0 keeps it whole. One image fixes each normal only along its light, so what the correction holds
+        coarser than this is where that light fell as much as the face's form, and there the fitted head stays.
     """
     from ..shape.sfs import cone_detail, filled_prior
     from ..shape.variational import refine_heights
@@ -191,5 +199,7 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     z = refine_heights(target, light, kb, start, smooth=refine_smooth, prior=refine_prior,
                        iterations=refine_iterations, cg_iterations=10, levels=2, side=side)
     change = np.where(kb, cone_detail(z, target, light, kb, where=shading > lit) - zb, 0.0).astype(np.float32)
+    if detail_sigma > 0:  # coarser than this, one light's correction is not another's: the fitted head stays
+        change = np.where(kb, change - masked_gaussian(change, kb, detail_sigma * i.shape[1]), 0.0).astype(np.float32)
     out[box] = np.where(kb, zb + _faded(change, kb, margin), 0.0)
     return out

@@ -118,9 +118,10 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
+        covered = None if where.parts is None else where.parts.over_skin()
         prior_made = beside(lambda: relief_prior(frame, where.frame_points, where.aligned, size=cfg.size,
                                                  region=cfg.region, width_to_depth=cfg.width_to_depth,
-                                                 **method.prior_params))
+                                                 covered=covered, **method.prior_params))
     with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
         toned = match_tone(where.abstraction.result(), frame)
         rec.keep("npr", toned)
