@@ -327,7 +327,6 @@ def test_grid_mm_resamples_and_too_coarse_a_grid_is_refused():
 # ------------------------------------------------------------------ the default mesh: the RTIN-simplified top
 
 from basrelief.export.formats import reduce  # noqa: E402
-from basrelief.export.mesh import simplified  # noqa: E402
 from basrelief.export.rtin import simplify  # noqa: E402
 
 

@@ -120,7 +120,6 @@ def object_mask(images: list[np.ndarray], tolerance: float = FIELD_TOLERANCE) ->
     tops are lit as the field is, but lie inside its outline). None when that is not a plausible silhouette."""
     import cv2
 
-    from ..face.mask import fill_holes
     from ..face.segment import largest_component
 
     differs = (field_difference(images) > tolerance).astype(np.uint8)

@@ -18,10 +18,15 @@ from __future__ import annotations
 
 import time
 
+import typing
+
 import numpy as np
 
 from ..core.errors import ConfigError
 from .mesh import Lattice, ReliefSolid, as_trimesh, solid_checks
+
+if typing.TYPE_CHECKING:  # trimesh is imported where it is used; the annotations only name it
+    import trimesh
 
 RASTER_CHUNK = 4_000_000  # (triangle, lattice point) pairs per vectorised pass: ~0.2 GB peak
 _EPS = 1e-9  # barycentric tolerance, so lattice points on shared edges count for both triangles
