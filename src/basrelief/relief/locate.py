@@ -136,7 +136,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
     outline = None
     if subject is not None:
-        outline = _warp_mask(subject.mask, affine, size) & _below_chin_cut(frame_points, region, size)
+        outline = _warp_mask(subject.mask, affine, size) & truncation(frame_points, region, size)
     # A method of the whole frame needs no template or mask: the photo is all it designs from; one that takes the
     # photo as it is (not relit) needs the mask only, not the template behind it.
     frame, held, face_held = None, None, None  # held: the relief's mask; None = the whole frame
@@ -285,17 +285,32 @@ def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smoo
     return cv2.GaussianBlur(m, (0, 0), max(smooth * size[1], 0.5)) >= 0.5
 
 
-def _below_chin_cut(frame_points: np.ndarray, region, size: tuple[int, int]) -> np.ndarray:
-    """The rows a region keeps of the silhouette: all (bust), or down to ``below_chin`` face heights under the chin."""
-    w, h = size
-    keep = np.ones((h, w), bool)
-    if region.below_chin is not None:
-        from ..face.landmarks import CHIN, FOREHEAD
+# The truncation's margin: the field below the bust's lowest point and beside its widest, a share of the frame's
+# height and width, so that the edge's roll (shape.edge.bounded_edge) stands inside the frame, not cut by it.
+TRUNCATION_MARGIN = 0.03
 
-        p = np.asarray(frame_points, np.float64)
+
+def truncation(frame_points: np.ndarray, region, size: tuple[int, int], margin: float = TRUNCATION_MARGIN) -> np.ndarray:
+    """The part of the working frame a region keeps of the subject's silhouette, bool (H, W): down to the chin all
+    of it; below, the inside of a half-ellipse round the face's midline from the chin's row to the bust's lowest row
+    (``below_chin`` face heights under the chin, or the frame's bottom less ``margin``), as wide as the frame less
+    ``margin`` each side (a head's: a face height each side at most). The bust ends in that curve under the shoulders, the truncation a medallist cuts, not in
+    the frame's straight edge, where a relief stood at full height (a cliff on a plaque, a bare strip on a coin)."""
+    from ..face.landmarks import CHIN, FOREHEAD, NOSE_TIP
+
+    w, h = size
+    p = np.asarray(frame_points, np.float64)
+    chin_row, centre = float(p[CHIN, 1]), float(p[NOSE_TIP, 0])
+    lowest, half_width = h - 1 - margin * h, min(centre, w - 1 - centre) - margin * w
+    if region.below_chin is not None:  # a head's neck: cut round under it, a face height either side at most
         face_px = float(np.hypot(*(p[CHIN, :2] - p[FOREHEAD, :2])))
-        keep[int(np.ceil(p[CHIN, 1] + region.below_chin * face_px)):] = False
-    return keep
+        lowest, half_width = min(lowest, chin_row + region.below_chin * face_px), min(half_width, face_px)
+    depth = lowest - chin_row
+    rows, cols = np.ogrid[:h, :w]
+    if depth <= 0 or half_width <= 0:  # a face reaching the frame's bottom or side: only the rows above the chin
+        return np.broadcast_to(rows <= max(chin_row, lowest), (h, w)).copy()
+    inside = ((cols - centre) / half_width) ** 2 + ((rows - chin_row) / depth) ** 2 <= 1.0
+    return (rows <= chin_row) | inside
 
 
 def _subject_affine(mask: np.ndarray, size: tuple[int, int], fill: float = 0.9) -> np.ndarray:
