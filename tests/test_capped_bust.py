@@ -58,14 +58,18 @@ def test_the_cap_covers_the_crown_and_the_shoulders_are_a_persons(bust, photo):
 @pytest.mark.slow
 def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(photo):
     """>= 90 % of the cap's and the shoulders' pixels above the field, and off the strikeable edge's ramp (5 % of
-    the frame width) convex where the true bust is. Measured at 351x421: raised 100 % (cap and shoulders);
+    the frame width) convex where the true bust is; of the shoulders, what the bust's truncation keeps. Measured at
+    351x421: raised 100 % (cap and shoulders);
     convex 99.7 % (cap) and 83 % (shoulders). For scale, on the same pixels: a flat plateau with the same edge
     78 % and 34 %, the silhouette's dome alone 100 % and 100 %."""
     truth, parts = photo
     r = make_relief(truth.photo, PipelineConfig(size=SMALL))
     t, tm = truth_in_frame(truth, r.affine, SMALL)
     off_rim = _interior(tm, round(0.05 * SMALL[0])) & r.mask
+    kept = _interior(r.mask, round(0.05 * SMALL[0]))  # the bust inside its truncation, off its edge's ramp
     for name, convex in (("cap", 0.9), ("shoulders", 0.72)):
         region = _interior(mask_in_frame(parts == PARTS.index(name), r.affine, SMALL), 3)
-        assert np.mean(r.heights[region] > 0.05 * r.depth) >= 0.9, name
+        # the truncation keeps most of the shoulders (measured 82 %, the cap all of it)
+        assert (region & r.mask).sum() >= 0.7 * region.sum(), name
+        assert np.mean(r.heights[region & kept] > 0.05 * r.depth) >= 0.9, name
         assert convex_share(r.heights, r.mask, t, tm, region & off_rim) >= convex, name

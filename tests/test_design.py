@@ -89,8 +89,10 @@ def test_the_coin_is_watertight_of_the_asked_size_and_its_render_shows_the_coin(
     r_mm = np.hypot(rr - (h - 1) / 2, cc - (w - 1) / 2) * (DIAMETER / w)
     grey = picture.mean(axis=2)
     band = (r_mm > LAYOUT.legend[0]) & (r_mm < LAYOUT.legend[1]) & (rr < h / 2)
-    gap = (r_mm > LAYOUT.portrait + 0.1) & (r_mm < LAYOUT.legend[0] - 0.1) & (rr < h / 2)  # bare field
-    assert grey[band].std() > 3 * grey[gap].std()
+    # bare field: the letters' drafted feet reach 0.1-0.2 mm inside the band's inner edge (the flank is centred on
+    # the outline), so the gap stops 0.2 mm short of it; there the proof is flat (s.d. 1e-7 measured)
+    gap = (r_mm > LAYOUT.portrait + 0.1) & (r_mm < LAYOUT.legend[0] - 0.2) & (rr < h / 2)
+    assert grey[gap].std() < 0.01 and grey[band].std() > 0.1  # measured 0.16
 
 
 @pytest.mark.slow

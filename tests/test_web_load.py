@@ -107,7 +107,11 @@ def test_fifty_uploads_against_a_queue_of_four(server):
                         statuses[job_id] = s
             time.sleep(0.2)
         t_all = time.monotonic() - t0
+        # A job is done before its stage sheet is drawn, and its worker is admitted until the sheet is written.
         health = c.get("/api/health").json()
+        while health["admitted"] and time.monotonic() - t0 < 130:
+            time.sleep(0.1)
+            health = c.get("/api/health").json()
         after = c.post("/api/jobs", files={"photo": ("late.png", photo, "image/png")}, data={"frame_size": SIZE})
     stop.set()
     sampler.join(1)
