@@ -656,11 +656,11 @@ def _labels(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray, texture
     low = sil & oval & ~upper & (v > 0.05) & ~skin & ~_dilate(brows, 0.02 * axes.unit)
     for mask in (headwear, hair):
         mask |= _touching(low | mask, mask) & low
-    # Their small holes (a highlight of the skin's colour) are theirs, an ear is not a hole; and so is what is left
-    # of the head beside them (their ragged edges, a pale highlight that is neither skin nor dark).
+    # Their small holes (a highlight of the skin's colour, inside the oval too) are theirs, an ear is not a hole; and
+    # so is what is left of the head beside them (their ragged edges, a pale highlight that is neither skin nor dark).
     for part, mask in ((HAIR, hair), (HEADWEAR, headwear)):
         if mask.any():
-            holes = fill_holes(mask) & ~mask & ~oval
+            holes = fill_holes(mask) & ~mask  # small: a fleck of skin's colour in a fringe is the fringe's too
             holes &= ~_without_small_pieces(holes, 0.005 * axes.unit ** 2)
             # and what is neither skin nor anything else inside the part's outline, or in a notch of it, at any size:
             # a highlight on the crown (the astronaut's bob left a pit in its mass there)
