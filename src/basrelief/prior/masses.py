@@ -42,7 +42,8 @@ EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or
 OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
 SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
 LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step
-OUTLINE_SOFT = 0.015  # face heights: the Gaussian that smooths the parts' outlines (a ragged hairline) first
+OUTLINE_SOFT = 0.04  # face heights: the Gaussian that smooths the parts' outlines first (a ragged hairline stood as a
+# crack across the camera man's brow at 0.015)
 
 
 def _smoothstep(t: np.ndarray) -> np.ndarray:
