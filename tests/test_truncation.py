@@ -23,11 +23,13 @@ def _points(chin=(350.0, 460.0), nose=(352.0, 380.0)):
     return p
 
 
-def test_the_bust_keeps_all_above_the_chin_and_a_half_ellipse_below_it():
+def test_the_bust_keeps_all_above_the_chin_but_the_frames_margin_and_a_half_ellipse_below_it():
     keep = truncation(_points(), REGIONS["bust"], SIZE)
     w, h = SIZE
+    top, side = int(np.ceil(TRUNCATION_MARGIN * h)), int(np.ceil(TRUNCATION_MARGIN * w))
     assert keep.shape == (h, w)
-    assert keep[:461].all()  # down to the chin's row, everything
+    assert keep[top:461, side:-side].all()  # down to the chin's row, everything but the margin along the frame
+    assert not keep[:top - 1].any() and not keep[:, :side - 1].any() and not keep[:, -side + 1:].any()
     lowest = int(np.flatnonzero(keep[:, 352]).max())
     assert abs(lowest - (h - 1 - TRUNCATION_MARGIN * h)) <= 1  # the curve's foot: the margin above the frame's bottom
     assert not keep[-int(TRUNCATION_MARGIN * h):].any()  # the frame's bottom strip is field
@@ -47,7 +49,7 @@ def test_the_head_region_ends_its_neck_in_a_curve_as_deep_as_it_asks():
 
 def test_a_chin_at_the_frame_bottom_keeps_what_lies_above_it():
     keep = truncation(_points(chin=(350.0, 830.0)), REGIONS["bust"], SIZE)
-    assert keep[:816].all() and not keep[-1].any()
+    assert keep[30:816, 30:-30].all() and not keep[-1].any()
 
 
 @pytest.fixture(scope="module")

@@ -291,11 +291,13 @@ TRUNCATION_MARGIN = 0.03
 
 
 def truncation(frame_points: np.ndarray, region, size: tuple[int, int], margin: float = TRUNCATION_MARGIN) -> np.ndarray:
-    """The part of the working frame a region keeps of the subject's silhouette, bool (H, W): down to the chin all
-    of it; below, the inside of a half-ellipse round the face's midline from the chin's row to the bust's lowest row
-    (``below_chin`` face heights under the chin, or the frame's bottom less ``margin``), as wide as the frame less
-    ``margin`` each side (a head's: a face height each side at most). The bust ends in that curve under the shoulders, the truncation a medallist cuts, not in
-    the frame's straight edge, where a relief stood at full height (a cliff on a plaque, a bare strip on a coin)."""
+    """The part of the working frame a region keeps of the subject's silhouette, bool (H, W).
+
+    Down to the chin, all of it but a ``margin`` along the frame's edges. Below, the inside of a half-ellipse round
+    the face's midline, from the chin's row to the bust's lowest row (``below_chin`` face heights under the chin, or
+    the frame's bottom less ``margin``), as wide as the frame less ``margin`` each side (a head's: a face height each
+    side at most). The bust ends in that curve under the shoulders, the truncation a medallist cuts, not in the
+    frame's straight edge, where a relief stood at full height (a cliff on a plaque, a bare strip on a coin)."""
     from ..face.landmarks import CHIN, FOREHEAD, NOSE_TIP
 
     w, h = size
@@ -307,10 +309,12 @@ def truncation(frame_points: np.ndarray, region, size: tuple[int, int], margin: 
         lowest, half_width = min(lowest, chin_row + region.below_chin * face_px), min(half_width, face_px)
     depth = lowest - chin_row
     rows, cols = np.ogrid[:h, :w]
+    # above the chin, a subject running off the frame (a back, big hair) stops the margin short of its edges too
+    inset = (rows >= margin * h) & (cols >= margin * w) & (cols <= w - 1 - margin * w)
     if depth <= 0 or half_width <= 0:  # a face reaching the frame's bottom or side: only the rows above the chin
-        return np.broadcast_to(rows <= max(chin_row, lowest), (h, w)).copy()
+        return inset & (rows <= max(chin_row, lowest))
     inside = ((cols - centre) / half_width) ** 2 + ((rows - chin_row) / depth) ** 2 <= 1.0
-    return (rows <= chin_row) | inside
+    return inset & ((rows <= chin_row) | inside)
 
 
 def _subject_affine(mask: np.ndarray, size: tuple[int, int], fill: float = 0.9) -> np.ndarray:
