@@ -256,12 +256,8 @@ def test_the_viewer_shows_the_coin_gold_and_lit_and_the_light_moves(server, brow
     set_number(page, "#light-az", 300)
     after = canvas_still(page)
     assert (np.abs(after - before).sum(axis=-1) > 12)[on].mean() > 0.05, "moving the light does not change the picture"
-    box = page.locator("#view").bounding_box()  # shift-drag moves the light too
-    page.keyboard.down("Shift")
-    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    page.mouse.down()
-    page.mouse.move(box["x"] + box["width"] / 2 + 80, box["y"] + box["height"] / 2 + 30, steps=5)
-    page.mouse.up()
+    page.keyboard.down("Shift")  # shift-drag moves the light too
+    drag_from_centre(page, page.locator("#view").bounding_box(), 80, 30, steps=5)
     page.keyboard.up("Shift")
     assert page.input_value("#light-az") != "300"
     assert not errors, errors
@@ -281,10 +277,7 @@ def test_the_depth_shown_a_turn_and_the_front_view_and_the_saved_view(server, br
     drag = canvas_still(page)
     if SHOTS:
         canvas.screenshot(path=f"{SHOTS}/drag.png")
-    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)  # turning: a drag turns it a little
-    page.mouse.down()
-    page.mouse.move(box["x"] + box["width"] / 2 + 230, box["y"] + box["height"] / 2, steps=8)
-    page.mouse.up()
+    drag_from_centre(page, box, 230, 0, steps=8)  # turning: a drag turns it a little
     turned = canvas_still(page)  # the turn's damping has settled
     if SHOTS:
         canvas.screenshot(path=f"{SHOTS}/turned.png")
@@ -456,6 +449,15 @@ _SETTLED = """() => new Promise(done => {
     };
     requestAnimationFrame(check);
 })"""
+
+
+def drag_from_centre(page, box, dx: float, dy: float, steps: int) -> None:
+    """A mouse drag from the middle of ``box`` (a bounding box) by (``dx``, ``dy``) pixels, in ``steps`` moves."""
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + dx, y + dy, steps=steps)
+    page.mouse.up()
 
 
 def canvas_still(page) -> np.ndarray:

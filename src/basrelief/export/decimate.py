@@ -17,7 +17,6 @@ in favour of a gentler reduction.
 from __future__ import annotations
 
 import time
-
 import typing
 
 import numpy as np

@@ -101,19 +101,12 @@ def lip_profile(part: np.ndarray, edge: np.ndarray, width: float) -> np.ndarray:
     return np.where(part, 1.0 - _smoothstep(t), 0.0).astype(np.float32)
 
 
-def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float | None = None,
-                lip: float | None = None, fringe: float | None = None, lip_width: float | None = None,
-                beard: float | None = None) -> np.ndarray:
+def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = SHELL, lip: float = LIP,
+                fringe: float = FRINGE, lip_width: float = LIP_WIDTH, beard: float = BEARD_MASS) -> np.ndarray:
     """The masses of hair, headwear and a beard (see the module) for the parts' ``labels`` (H, W, indices of
     :data:`~basrelief.face.parts.PART_NAMES`) of a face whose landmarks are ``frame_points`` (468, 2+), both in
     the working frame: (H, W) float32 depth (pixel units) to add to the portrait's, 0 where no such part is.
-    The sizes (face heights) default to the module's :data:`SHELL`, :data:`LIP`, :data:`FRINGE`, :data:`LIP_WIDTH`
-    and :data:`BEARD_MASS`."""
-    shell = SHELL if shell is None else shell
-    lip = LIP if lip is None else lip
-    fringe = FRINGE if fringe is None else fringe
-    lip_width = LIP_WIDTH if lip_width is None else lip_width
-    beard = BEARD_MASS if beard is None else beard
+    The sizes are in face heights."""
     lab = np.asarray(labels)
     out = np.zeros(lab.shape, np.float32)
     hair, hat, whiskers = lab == HAIR, lab == HEADWEAR, lab == BEARD

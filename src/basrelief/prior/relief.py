@@ -243,6 +243,8 @@ def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *,
     ``aligned`` photo's own shading when a face was found (``frame_points``) and ``shading`` asks for it; a frame
     without one (similarity alignment, the mean template) gets the template's relief warped onto the landmarks
     (:func:`prior_relief`). ``sfs_start`` is the preset's key for the shape recovery's start, not used here.
+    ``covered`` (H, W) bool: where something covers the skin (:meth:`~basrelief.face.parts.Parts.over_skin`); the
+    refinement reads no shading there.
     """
     if frame.depth is None:
         return prior_relief(frame_points, frame.mask, warp=frame.warp, region=region, width_to_depth=width_to_depth)

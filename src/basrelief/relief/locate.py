@@ -298,14 +298,15 @@ def truncation(frame_points: np.ndarray, region, size: tuple[int, int], margin: 
     the frame's bottom less ``margin``), as wide as the frame less ``margin`` each side (a head's: a face height each
     side at most). The bust ends in that curve under the shoulders, the truncation a medallist cuts, not in the
     frame's straight edge, where a relief stood at full height (a cliff on a plaque, a bare strip on a coin)."""
-    from ..face.landmarks import CHIN, FOREHEAD, NOSE_TIP
+    from ..face.landmarks import CHIN, NOSE_TIP
+    from ..face.parts import face_axes
 
     w, h = size
     p = np.asarray(frame_points, np.float64)
     chin_row, centre = float(p[CHIN, 1]), float(p[NOSE_TIP, 0])
     lowest, half_width = h - 1 - margin * h, min(centre, w - 1 - centre) - margin * w
     if region.below_chin is not None:  # a head's neck: cut round under it, a face height either side at most
-        face_px = float(np.hypot(*(p[CHIN, :2] - p[FOREHEAD, :2])))
+        face_px = face_axes(p).unit
         lowest, half_width = min(lowest, chin_row + region.below_chin * face_px), min(half_width, face_px)
     depth = lowest - chin_row
     rows, cols = np.ogrid[:h, :w]
