@@ -83,6 +83,15 @@ def ict_model() -> dict:
     return data
 
 
+@functools.lru_cache(maxsize=2)
+def _modes_f64(name: str) -> np.ndarray:
+    """The model's ``identity_modes`` or ``expression_modes`` in float64, made once: they are stored in float16,
+    and converting all of them for every fitted head cost more than the sum it feeds (55 MB of fresh pages)."""
+    modes = ict_model()[name].astype(np.float64)
+    modes.flags.writeable = False
+    return modes
+
+
 def ict_expression_names() -> list[str]:
     """The 57 ARKit-style expression names of the ICT model, in blend-shape order."""
     return list(ict_model()["names"])
@@ -111,7 +120,7 @@ def ict_face(identity=None, expression=None, *, eyeballs: bool = True) -> Mesh:
         if len(w) > len(d["identity_modes"]) or not np.all(np.isfinite(w)):
             raise ConfigError(f"identity takes at most {len(d['identity_modes'])} finite weights, got {len(w)}")
         if len(w):
-            v = v + np.tensordot(w, d["identity_modes"][: len(w)].astype(np.float64), axes=1)
+            v = v + np.tensordot(w, _modes_f64("identity_modes")[: len(w)], axes=1)
     if expression is not None:
         names = d["names"]
         if isinstance(expression, dict):
@@ -128,7 +137,7 @@ def ict_face(identity=None, expression=None, *, eyeballs: bool = True) -> Mesh:
             raise ConfigError("expression weights must be finite")
         nz = np.flatnonzero(e)
         if len(nz):
-            v = v + np.tensordot(e[nz], d["expression_modes"][nz].astype(np.float64), axes=1)
+            v = v + np.tensordot(e[nz], _modes_f64("expression_modes")[nz], axes=1)
     tris, tuv = d["tris"], d["tris_uv"]
     if not eyeballs:
         first = int(d["eyeball_first_vertex"])

@@ -99,17 +99,14 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         return Frame(bootstrap, face, face, eyes, warp)
     subject = np.asarray(subject, bool) | face
     moved = warp if warp is not None else (lambda a: np.asarray(a, np.float32))
-    template_normals = np.dstack([moved(maps.normals[..., k]) for k in range(3)])
     # The template's objects and the subject's depth do not depend on each other: made side by side.
     bootstrap, depth = together(make_bootstrap,
                                 lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg,
                                                        _masses(parts, frame_points)))
-    normals = geometry.height_to_normals(depth)
-    normals = np.where(known[..., None], template_normals, normals)
-    normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-6)
     from ..relight.bootstrap import extend_bootstrap
 
-    bootstrap = extend_bootstrap(bootstrap, normals.astype(np.float32), subject, in_place=made_here)
+    # The extension reads the normals only where the template has no object (``known`` is its mask): the depth's.
+    bootstrap = extend_bootstrap(bootstrap, geometry.height_to_normals(depth), subject, in_place=made_here)
     return Frame(bootstrap, subject & bootstrap.mask, face, eyes, warp, depth, subject)
 
 

@@ -73,7 +73,9 @@ class Bootstrap:
         basis = np.ascontiguousarray(self.basis, dtype=np.float32)
         if basis.ndim != 4 or basis.shape[1] != 3 or basis.shape[0] < 1:
             raise ConfigError(f"bootstrap basis must be (N, 3, H, W) with N >= 1, got {basis.shape}")
-        if not np.all(np.isfinite(basis)):
+        # One sum instead of a mask of 14 M flags: a NaN or an infinity anywhere makes it non-finite, and images'
+        # values are far too small to overflow it.
+        if not np.isfinite(basis.sum()):
             raise ConfigError("bootstrap basis holds NaN or infinite values")
         lights = np.stack([geometry.unit(l) for l in np.asarray(self.lights, dtype=np.float64)])
         if lights.shape != (3, 3) or np.linalg.cond(lights) > 1e3:

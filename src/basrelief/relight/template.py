@@ -202,7 +202,10 @@ def bootstrap_midtone(bootstrap: Bootstrap, mask: np.ndarray) -> float:
     like with like.
     """
     c = bootstrap.light_coefficients(np.array([0.0, 0.0, 1.0])).astype(np.float32)
-    frontal = np.clip(np.tensordot(c, bootstrap.basis.mean(axis=0), axes=(0, 0)), 0.0, 1.0)
+    n, _, h, w = bootstrap.basis.shape
+    # The mean object under the light, as one pass over the basis: sum_i sum_k (c_k / n) basis[i, k].
+    weights = np.tile(c / np.float32(n), n)
+    frontal = np.clip((weights @ bootstrap.basis.reshape(3 * n, h * w)).reshape(h, w), 0.0, 1.0)
     m = mask & bootstrap.mask & (frontal > 0)
     return float(np.clip(np.median(frontal[m]), 0.05, 0.95)) if m.any() else 0.5
 
@@ -297,16 +300,28 @@ def filled_holes(maps):
     from ..face.mask import fill_holes
 
     full = fill_holes(maps.mask)
-    hole = (full & ~maps.mask).astype(np.uint8)
+    hole = full & ~maps.mask
     if not hole.any():
         return maps
+    # Inpainting reads only the known pixels within its radius of the hole: a box that far round the hole gives
+    # the whole frame's result, for the cost of the box (a mouth's, a hundredth of the frame) instead of the frame.
+    rows, cols = np.nonzero(hole)
+    reach = INPAINT_RADIUS + 2
+    box = (slice(max(rows.min() - reach, 0), rows.max() + reach + 1),
+           slice(max(cols.min() - reach, 0), cols.max() + reach + 1))
+    hole_in_box = hole[box].astype(np.uint8)
 
     def inpaint(a):
-        return cv2.inpaint(np.ascontiguousarray(a, np.float32), hole, 5, cv2.INPAINT_NS)
+        out = np.array(a, np.float32)
+        out[box] = cv2.inpaint(np.ascontiguousarray(out[box]), hole_in_box, INPAINT_RADIUS, cv2.INPAINT_NS)
+        return out
 
-    normals = np.dstack([inpaint(maps.normals[..., k]) for k in range(3)])
-    normals[..., 2] = np.maximum(normals[..., 2], 0.05)
-    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    nx, ny, nz = (inpaint(maps.normals[..., k]) for k in range(3))
+    np.maximum(nz, 0.05, out=nz)  # the background's zero normals become the viewer's direction
+    length = np.sqrt(nx * nx + ny * ny + nz * nz)  # on planes: a norm over an interleaved axis is slower
+    normals = np.dstack([nx / length, ny / length, nz / length])
     albedo = np.clip(np.dstack([inpaint(maps.albedo[..., k]) for k in range(3)]), 0.0, 1.0)
-    return dataclasses.replace(maps, mask=full, depth=inpaint(maps.depth), normals=normals.astype(np.float32),
-                               albedo=albedo.astype(np.float32))
+    return dataclasses.replace(maps, mask=full, depth=inpaint(maps.depth), normals=normals, albedo=albedo)
+
+
+INPAINT_RADIUS = 5  # pixels: how far round its rim a hole's fill looks (filled_holes)
