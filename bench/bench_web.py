@@ -7,6 +7,11 @@ astronaut and times: the job from the POST to ``done`` (what the page's "made in
 ``elapsed_s``, printed beside it); the viewer's preview solid (built in the job, ``viewer_s``) and its
 compressed size on the wire; and the first request of each converted download (3MF, OBJ, PLY, GLB, made
 from the job's STL on demand). Medians over the runs; the 1-min load average is printed (the machine is shared).
+
+Beside the page, as issue 30 compares them: ``basrelief make`` of the same photo with the same frame and shape, a
+fresh process each run as a user runs it (imports, model loading, the relief, the mesh and the stage sheet, all
+files written); and, with ``--page`` (Chromium at /usr/bin/chromium through Playwright), the page's own wait: from
+navigating to the form's choices being there, and to the 3D viewer being ready.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import argparse
 import os
 import socket
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -74,12 +80,46 @@ def one_run(client, size: str, shape: str) -> dict:
     return out
 
 
+def make_run(size: str, shape: str) -> float:
+    """``basrelief make`` of the astronaut in a fresh process, as a user runs it: seconds to its exit."""
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "basrelief.cli", "make", str(ASTRONAUT), "-o", out, "-q",
+                        "--frame-size", size, "--shape", shape], check=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+        return time.perf_counter() - t0
+
+
+def page_runs(base: str, runs: int) -> list[dict]:
+    """The page in Chromium: seconds from navigating to the form's choices, and to the viewer's being ready."""
+    from playwright.sync_api import sync_playwright
+
+    out = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=["--headless", "--no-sandbox",
+                                                                                 "--disable-gpu"])
+        try:
+            for _ in range(runs + 1):  # the first warms the browser's cache, as a returning visitor's is
+                page = browser.new_page(viewport={"width": 1280, "height": 900})
+                t0 = time.perf_counter()
+                page.goto(base + "/", wait_until="commit")
+                page.wait_for_selector("#methods input", state="attached", timeout=30_000)
+                choices = time.perf_counter() - t0
+                page.wait_for_function("window.basreliefViewer !== undefined", timeout=60_000)
+                out.append({"choices_s": choices, "viewer_ready_s": time.perf_counter() - t0})
+                page.close()
+        finally:
+            browser.close()
+    return out[1:]
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", default="701x841", help="working resolution WxH (default the paper's 701x841)")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--shape", default="rectangle", choices=("rectangle", "ellipse", "coin"))
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--page", action="store_true", help="also time the page itself in Chromium (Playwright)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
     import httpx
@@ -89,7 +129,11 @@ def main(argv=None) -> None:
         try:
             with httpx.Client(base_url=base, timeout=600) as client:
                 one_run(client, "235x281", args.shape)  # warm-up: models loaded, caches filled
-                runs = [one_run(client, args.size, args.shape) for _ in range(args.runs)]
+                runs = []
+                for _ in range(args.runs):  # alternating with make, so that both see the machine's same moments
+                    runs.append(one_run(client, args.size, args.shape))
+                    runs[-1]["make_s"] = make_run(args.size, args.shape)
+            pages = page_runs(base, args.runs) if args.page else []
         finally:
             srv.should_exit = True
             app.state.jobs.close()
@@ -97,12 +141,23 @@ def main(argv=None) -> None:
     load = os.getloadavg()[0]
     print(f"web job at {args.size} ({args.shape}), median of {args.runs}, 1-min load {load:.2f}:")
     print(f"  upload to done       {med['job_s']:.2f} s   (the job's own elapsed_s {med['elapsed_s']:.2f} s)")
+    print(f"  basrelief make       {med['make_s']:.2f} s   (a fresh process, files written): the page takes "
+          f"{med['job_s'] / med['make_s']:.2f}x")
+    if pages:
+        choices = statistics.median(p["choices_s"] for p in pages)
+        ready = statistics.median(p["viewer_ready_s"] for p in pages)
+        print(f"  the page             choices shown {choices:.2f} s after navigating, the viewer ready {ready:.2f} s")
     print(f"  viewer's solid       {med['viewer_s']:.3f} s to build, {med['preview_mb']:.2f} MB on the wire, "
           f"{med['preview_get_s']:.3f} s to fetch")
     print(f"  STL                  {med['stl_mb']:.1f} MB, {med['triangles']:,.0f} triangles")
     print("  first download       " + ", ".join(f"{f.upper()} {med[f + '_s']:.2f} s" for f in CONVERTED))
     rows = [stagejson.row("web job (upload to done)", [r["job_s"] for r in runs], args.size,
                           f"{args.shape}; STL {med['stl_mb']:.1f} MB"),
+            stagejson.row("make, a fresh process (the same photo)", [r["make_s"] for r in runs], args.size,
+                          f"{args.shape}; the page's upload to done {med['job_s'] / med['make_s']:.2f}x this"),
+            *([stagejson.row("web page: the form's choices shown", [p["choices_s"] for p in pages], "page"),
+               stagejson.row("web page: the 3D viewer ready", [p["viewer_ready_s"] for p in pages], "page")]
+              if pages else []),
             stagejson.row("web viewer solid", [r["viewer_s"] for r in runs], args.size,
                           f"{med['preview_mb']:.2f} MB compressed"),
             *[stagejson.row(f"web {f.upper()} from the STL", [r[f + "_s"] for r in runs], args.size)
