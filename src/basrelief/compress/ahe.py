@@ -29,6 +29,7 @@ mass goes only to occupied bins (CLAHE spreads it over all), so clipping does no
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
@@ -41,7 +42,6 @@ _GLOBAL_SHARE = 0.05
 # A floor on each valid pixel's weight, as a fraction of the mean gradient, so that a perfectly flat
 # window (all weights zero) still maps by its heights rather than by the global histogram alone.
 _WEIGHT_FLOOR = 0.02
-_BISECT_STEPS = 18
 
 
 def histogram_weights(depth: np.ndarray, mask: np.ndarray, gradient_threshold: float) -> np.ndarray:
@@ -80,9 +80,10 @@ def clip_histograms(p: np.ndarray, clip: float) -> np.ndarray:
 
     The mass cut off is spread evenly over the bins the window occupies (not over all bins, as CLAHE
     does: an empty range of heights is a jump the window does not see, and refilling it would bring
-    the jump back), and the cut level is found by bisection so that after spreading no bin is above
-    the limit. A local mapping's slope is then at most ``clip`` times the linear mapping's. Where the
-    occupied bins cannot hold the mass under the limit, the rest is spread over all bins.
+    the jump back), and the cut level is the one at which, after spreading, the highest bin stands
+    exactly at the limit (:func:`_cut_level`). A local mapping's slope is then at most ``clip`` times
+    the linear mapping's. Where the occupied bins cannot hold the mass under the limit, the rest is
+    spread over all bins.
     """
     B = p.shape[-1]
     limit = clip / B
@@ -90,18 +91,38 @@ def clip_histograms(p: np.ndarray, clip: float) -> np.ndarray:
         return p
     occ = p > 1e-9 / B
     n_occ = np.maximum(occ.sum(axis=-1, keepdims=True), 1)
-    spread = np.where(n_occ * limit >= 1.0, occ / n_occ, 1.0 / B)
-    share = spread.max(axis=-1, keepdims=True)
-    lo = np.zeros(p.shape[:-1] + (1,))
-    hi = np.full_like(lo, limit)
-    for _ in range(_BISECT_STEPS):
-        x = 0.5 * (lo + hi)
-        top = x + (1.0 - np.minimum(p, x).sum(axis=-1, keepdims=True)) * share
-        over = top > limit
-        hi = np.where(over, x, hi)
-        lo = np.where(over, lo, x)
-    c = np.minimum(p, lo)
+    fits = n_occ * limit >= 1.0
+    spread = np.where(fits, occ / n_occ, 1.0 / B)
+    share = np.where(fits, 1.0 / n_occ, 1.0 / B)  # the largest bin's part of what is spread
+    cut = _cut_level(p.reshape(-1, B), share.reshape(-1), limit).reshape(p.shape[:-1] + (1,))
+    c = np.minimum(p, cut)
     return c + (1.0 - c.sum(axis=-1, keepdims=True)) * spread
+
+
+def _cut_level(p: np.ndarray, share: np.ndarray, limit: float) -> np.ndarray:
+    """Per row of ``p`` (N, B), summing to 1: the largest cut ``x <= limit`` at which the top bin after the
+    cut-off mass is spread, ``f(x) = x + (1 - sum(min(p, x))) * share``, is no higher than ``limit``. (N,).
+
+    ``f`` is piecewise linear, increasing and convex in ``x`` (its slope ``1 - share * #(p > x)`` grows with
+    ``x`` and is never negative, since no more bins than ``1 / share`` hold mass), so Newton's method from
+    ``x = limit`` moves down onto the root without overshooting and lands on it exactly once it reaches the
+    root's linear piece: three steps on a face's histograms, where bisection to the same precision took 18
+    passes. The rows still moving are the only ones read again.
+    """
+    x = np.full(len(p), limit)
+    active = np.arange(len(p))
+    pa, xa, sa = p, x, share
+    for _ in range(p.shape[-1] + 1):  # one step per linear piece at the very most
+        over = pa > xa[:, None]
+        excess = xa + (1.0 - np.where(over, xa[:, None], pa).sum(axis=-1)) * sa - limit
+        moving = excess > 1e-12 * limit
+        if not moving.any():
+            break
+        slope = np.maximum(1.0 - over.sum(axis=-1) * sa, 1e-12)  # > 0 wherever the top bin is above the limit
+        active, xa = active[moving], xa[moving] - excess[moving] / slope[moving]
+        x[active] = xa
+        pa, sa = p[active], share[active]
+    return x
 
 
 def _lookup(cdf: np.ndarray, rows: np.ndarray, cols: np.ndarray, v: np.ndarray, cell: int) -> np.ndarray:
@@ -158,15 +179,22 @@ def adaptive_equalize(
     out = np.zeros((H, W))
     if not mask.any():
         return out
-    d = np.where(mask, depth, 0.0)
-    lo, hi = float(d[mask].min()), float(d[mask].max())
+    cell = max(2, min(windows) // 2)
+    # All the work is on the mask's bounding box, on whole cells of the frame's grid, with a cell of background
+    # around it: nothing outside it holds weight, the windows' zero border is the background's zeros, and every
+    # pixel and cell read (a gradient, a window, a neighbouring cell's mapping) is inside it. Exact, not an
+    # approximation; a bust's box is two thirds of the frame.
+    box = _cell_box(mask, cell)
+    d = np.where(mask, depth, 0.0)[box]
+    m = mask[box]
+    lo, hi = float(d[m].min()), float(d[m].max())
     if hi <= lo:
         return out
-    weights = histogram_weights(d, mask, gradient_threshold)
+    weights = histogram_weights(d, m, gradient_threshold)
 
-    cell = max(2, min(windows) // 2)
-    gy, gx = -(-H // cell), -(-W // cell)
-    rows, cols = np.nonzero(mask)
+    h, w = m.shape
+    gy, gx = -(-h // cell), -(-w // cell)
+    rows, cols = np.nonzero(m)
     v = (d[rows, cols] - lo) / (hi - lo)
     b = np.minimum((v * bins).astype(np.int64), bins - 1)
     cell_id = (rows // cell) * gx + cols // cell
@@ -180,20 +208,49 @@ def adaptive_equalize(
     # the equalised fields is one lookup of the averaged CDFs. It reads only the cells next to a foreground
     # one: the CDFs are made for those alone (a bust's frame is a third background).
     used = ndimage.binary_dilation(cells.sum(axis=-1) > 0, np.ones((3, 3), bool))
-    acc = np.zeros((gy, gx, bins + 1))
-    for w in windows:
-        k = w / cell
+    cells32 = cells.astype(np.float32) if smooth_windows else cells
+    acc = np.zeros((int(used.sum()), bins + 1))
+    for win in windows:
+        k = win / cell
         if smooth_windows:
             # A Gaussian window of the box's spread: local mappings then vary smoothly across cells,
             # and the bilinear interpolation between them leaves no visible creases in shading.
-            s = k / np.sqrt(12.0)
-            hist = ndimage.gaussian_filter(cells, (s, s, 0), mode="constant", truncate=3.0) * (k * k)
+            hist = _gaussian_cells(cells32, k / np.sqrt(12.0))[used].astype(np.float64) * (k * k)
         else:
-            hist = _box_sum_cells(cells, max(1, int(round(k))))
-        hist = hist[used] + (_GLOBAL_SHARE * per_cell * k * k) * glob_p
+            hist = _box_sum_cells(cells, max(1, int(round(k))))[used]
+        hist += (_GLOBAL_SHARE * per_cell * k * k) * glob_p
         p = clip_histograms(hist / hist.sum(axis=-1, keepdims=True), clip)
-        cdf = np.concatenate([np.zeros((len(p), 1)), np.cumsum(p, axis=-1)], axis=-1)
-        cdf[..., -1] = 1.0
-        acc[used] += cdf
-    out[rows, cols] = _lookup(acc / len(windows), rows, cols, v, cell)
+        np.cumsum(p, axis=-1, out=p)
+        acc[:, 1:] += p
+    acc[:, -1] = len(windows)  # each CDF ends at exactly 1
+    cdf = np.zeros((gy, gx, bins + 1))
+    cdf[used] = acc / len(windows)
+    out[box][rows, cols] = _lookup(cdf, rows, cols, v, cell)
     return out
+
+
+def _cell_box(mask: np.ndarray, cell: int) -> tuple[slice, slice]:
+    """The mask's bounding box grown to whole cells of ``cell`` pixels (the frame's grid, from its corner) and one
+    cell more on each side, within the frame."""
+    rows, cols = np.nonzero(np.any(mask, axis=1))[0], np.nonzero(np.any(mask, axis=0))[0]
+    h, w = mask.shape
+    r0, c0 = max(0, (rows[0] // cell - 1) * cell), max(0, (cols[0] // cell - 1) * cell)
+    r1, c1 = min(h, (rows[-1] // cell + 2) * cell), min(w, (cols[-1] // cell + 2) * cell)
+    return slice(r0, r1), slice(c0, c1)
+
+
+_CV_CHANNELS = 512  # OpenCV's most channels per array
+
+
+def _gaussian_cells(cells: np.ndarray, sigma: float) -> np.ndarray:
+    """The cell histograms (gy, gx, B) float32 blurred over the cells by a Gaussian of ``sigma`` cells, truncated
+    at 3 sigma, zero beyond the grid (the bins not mixed). OpenCV's separable filter on the bins as channels, 4x
+    quicker than SciPy's in float64; the kernel is SciPy's ``gaussian_filter``'s."""
+    radius = int(3.0 * sigma + 0.5)
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    kernel = np.exp(-0.5 * (x / sigma) ** 2)
+    kernel = (kernel / kernel.sum()).astype(np.float32)
+    parts = [cv2.sepFilter2D(np.ascontiguousarray(cells[..., i:i + _CV_CHANNELS]), -1, kernel, kernel,
+                             borderType=cv2.BORDER_CONSTANT) for i in range(0, cells.shape[-1], _CV_CHANNELS)]
+    return parts[0].reshape(cells.shape) if len(parts) == 1 else np.concatenate(
+        [q.reshape(cells.shape[:2] + (-1,)) for q in parts], axis=-1)

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
 from .inflate import inflate
+from .masked import blur_reach, mask_box, zero_outside
 
 SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside their outline
 LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)
@@ -106,7 +107,10 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
     """The masses of hair, headwear and a beard (see the module) for the parts' ``labels`` (H, W, indices of
     :data:`~basrelief.face.parts.PART_NAMES`) of a face whose landmarks are ``frame_points`` (468, 2+), both in
     the working frame: (H, W) float32 depth (pixel units) to add to the portrait's, 0 where no such part is.
-    The sizes are in face heights."""
+    The sizes are in face heights.
+
+    The shell and the lip are made on the parts' box, grown by as far as their blurs and distances reach
+    (:func:`_reach`): the same numbers as over the whole frame, at a third of the cost on a bust."""
     lab = np.asarray(labels)
     out = np.zeros(lab.shape, np.float32)
     hair, hat, whiskers = lab == HAIR, lab == HEADWEAR, lab == BEARD
@@ -114,14 +118,18 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
         return out
     axes = face_axes(frame_points)
     unit = axes.unit
+    box = mask_box(hair | hat | whiskers, _reach(unit, shell, lip_width))
+    lb = lab[box]
+    hair, hat, whiskers = hair[box], hat[box], whiskers[box]
     # The parts' outlines smoothed: a ragged hairline would stand as a ragged cliff.
     hat = _smoothed(hat, OUTLINE_SOFT * unit)
-    top = _smoothed(hair | hat, OUTLINE_SOFT * unit) & (lab != BACKGROUND)
+    top = _smoothed(hair | hat, OUTLINE_SOFT * unit) & (lb != BACKGROUND)
     whiskers = _smoothed(whiskers, OUTLINE_SOFT * unit)
+    ob = out[box]
     if top.sum() >= 16:
         if shell > 0:
-            out += shell_plateau(top, lab == BACKGROUND, shell * unit, SHELL_RAMP * unit, EDGE_SLOPE)
-        skin = (lab == FACE) | (lab == GLASSES)
+            ob += shell_plateau(top, lb == BACKGROUND, shell * unit, SHELL_RAMP * unit, EDGE_SLOPE)
+        skin = (lb == FACE) | (lb == GLASSES)
         edge = over_face_edge(top, skin, axes.up, OVER * unit)
         if edge.any() and max(lip, fringe) > 0:
             # Each part's own lip: a cap's peak stands further out than a fringe.
@@ -129,9 +137,25 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
             level = np.where(hat, np.float32(lip * unit), np.float32(fringe * unit))
             step = reach * level
             # Only what stands out beyond the shell: the lip is the mass's edge, not a second layer over it.
-            step = np.maximum(step - out, 0.0)
+            step = np.maximum(step - ob, np.float32(0.0))
             step = cv2.GaussianBlur(step, (0, 0), LIP_SOFT * unit)
-            out += np.where(top, step, 0.0).astype(np.float32)
+            ob += zero_outside(step, top)
     if whiskers.sum() >= 16 and beard > 0:
-        out += inflate(whiskers, height=beard * unit, edge_slope=EDGE_SLOPE)
-    return np.where(top | whiskers, out, 0.0).astype(np.float32)  # the blurs kept to the parts' own pixels
+        # The beard's dome over the whole frame: inflate solves on a grid sized by the array it is given.
+        full = np.zeros(lab.shape, bool)
+        full[box] = whiskers
+        ob += inflate(full, height=beard * unit, edge_slope=EDGE_SLOPE)[box]
+    out[box] = zero_outside(ob, top | whiskers)  # the blurs kept to the parts' own pixels
+    return out
+
+
+def _reach(unit: float, shell: float, lip_width: float) -> int:
+    """Pixels beyond the raw parts' box that :func:`part_masses` reads or writes: the outline's blur grows a part
+    by at most its reach; beyond the grown part, the shell's and the lip's distances matter only up to where they
+    saturate (the ramp, the shell's rise at ``EDGE_SLOPE``, the lip's width, the step onto the face), and a blur
+    of a field that is 0 off the part reads its mirror at the box's edge only if the part is within twice its
+    reach of it."""
+    outline = blur_reach(OUTLINE_SOFT * unit)
+    far = max(SHELL_RAMP, shell / EDGE_SLOPE, lip_width, OVER) * unit
+    blurs = max(blur_reach(max(0.25 * SHELL_RAMP * unit, 0.5)), blur_reach(LIP_SOFT * unit))
+    return outline + max(outline, 2 * blurs, int(np.ceil(far))) + 2

@@ -21,8 +21,9 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.numerics import forward_gradient, gradient_adjoint, masked_gaussian, poisson_dirichlet
+from ..core.numerics import forward_gradient, gradient_adjoint, poisson_dirichlet
 from .inflate import inflate
+from .masked import MaskedLowpass, blur_reach, mask_box, zero_outside
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
@@ -89,7 +90,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     known = None if template_mask is None else np.asarray(template_mask, bool) & s
     if template_depth is None or known is None or not known.any():
         return _with_mass(dome, s, mass)
-    template = np.where(known, np.asarray(template_depth, np.float32), 0.0).astype(np.float32)
+    template = zero_outside(template_depth, known)
 
     h, w = s.shape
     k = min(1.0, SOLVE_SIDE / max(h, w))
@@ -122,22 +123,29 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
     coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
-    depth = cv2.GaussianBlur(depth, (0, 0), 0.5 / k)  # the coarse grid's facets would show as terraces
-    # The template's detail finer than the grid, where it is known: its depth minus its own low-pass.
+    # The coarse grid's facets would show as terraces: blurred, where the subject is (its box and the blur's reach
+    # is all that blur reads, and the frame's edges stay its edges).
+    terraces = 0.5 / k
+    box = mask_box(s, blur_reach(terraces))
+    depth[box] = cv2.GaussianBlur(depth[box], (0, 0), terraces)
+    # The template's detail finer than the grid, where it is known: its depth minus its own low-pass; on the known
+    # part's box, as far as its blurs reach.
     sigma = 1.0 / k
-    low = masked_gaussian(template, known, sigma)
+    box = mask_box(known, blur_reach(sigma))
+    kb, tb = known[box], template[box]
+    low = MaskedLowpass(kb)(tb, sigma)
     # Faded out over the blur's own reach of the template's edge: there "detail" is the head curving away from
     # its low-pass (up to -max_slope * sigma), and kept it would cut a groove along the scalp inside the hair.
     reach = 2 * int(np.ceil(2 * sigma)) + 1
-    inside = cv2.GaussianBlur(cv2.erode(known.astype(np.uint8), np.ones((reach, reach), np.uint8)).astype(np.float32),
+    inside = cv2.GaussianBlur(cv2.erode(kb.astype(np.uint8), np.ones((reach, reach), np.uint8)).astype(np.float32),
                               (0, 0), sigma)
-    detail = np.clip(template - low, -max_slope * sigma, max_slope * sigma)  # no silhouette jump comes back
-    depth = depth + np.where(known, inside * detail, 0.0)
-    return _with_mass(np.where(s, np.maximum(depth, 0.0), 0.0), s, mass)
+    detail = np.clip(tb - low, -max_slope * sigma, max_slope * sigma)  # no silhouette jump comes back
+    depth[box] += zero_outside(inside * detail, kb)
+    return _with_mass(zero_outside(np.maximum(depth, np.float32(0.0)), s), s, mass)
 
 
 def _with_mass(depth: np.ndarray, subject: np.ndarray, mass: np.ndarray | None) -> np.ndarray:
     """``depth`` with ``mass`` added over ``subject`` (0 off it), float32."""
     if mass is None:
         return np.asarray(depth, np.float32)
-    return np.where(subject, depth + np.maximum(np.asarray(mass, np.float32), 0.0), 0.0).astype(np.float32)
+    return zero_outside(depth + np.maximum(np.asarray(mass, np.float32), np.float32(0.0)), subject)

@@ -28,16 +28,16 @@ import numpy as np
 
 from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
-from ..core.numerics import masked_gaussian
 from ..shape.scale import scale_to_ratio
 from ..variants import DEFAULT_REGION
+from .masked import MaskedLowpass, blur_reach, mask_box, same_mask, scaled_to_ratio, zero_outside
 
 _TINY = 1e-6
 
 
 def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian low-pass of ``h`` over ``mask`` by normalised convolution: G*(h m) / G*(m)
-    (:func:`~basrelief.core.numerics.masked_gaussian`).
+    (:func:`~basrelief.core.numerics.masked_gaussian`'s, computed on the mask's box).
 
     Only foreground pixels contribute, each output is a weighted mean of foreground heights (so a
     plane stays a plane up to the silhouette and a constant stays that constant). Returns (H, W)
@@ -47,7 +47,13 @@ def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     m = np.asarray(mask, bool)
     if h.shape != m.shape:
         raise ConfigError(f"heights {h.shape} and mask {m.shape} differ in shape")
-    return np.where(m, masked_gaussian(h, m, sigma), 0.0).astype(np.float32)
+    out = np.zeros(m.shape, np.float32)
+    box = mask_box(m, blur_reach(sigma) if sigma > 0 else 0)
+    if box is None:
+        return out
+    mb = m[box]
+    out[box] = zero_outside(MaskedLowpass(mb)(h[box], sigma) if sigma > 0 else h[box], mb)
+    return out
 
 
 def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, sigma: float,
@@ -63,24 +69,34 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     ``mask & prior_mask`` and so fills any hole of the prior inside ``mask`` smoothly (there the detail is the
     recovery's whole band). Unscaled (the caller scales to the width:depth ratio); both (H, W) float32, 0 off
     ``mask``; ``detail`` is what the recovery gave.
+
+    The work is done on the mask's box grown by the blur's reach, each mask blurred once per sigma
+    (:class:`~basrelief.prior.masked.MaskedLowpass`): six blurs where ten were, the same numbers.
     """
     m = np.asarray(mask, bool)
     pm = m if prior_mask is None else (m & np.asarray(prior_mask, bool))
     if not pm.any():
         raise ConfigError("the prior covers none of the mask")
-    low = masked_lowpass(prior, pm, sigma)
-    if pm is not m:  # prior holes inside the mask: their low-pass reached from the known part
-        hole = m & ~pm
-        low[hole] = masked_gaussian(low, pm, sigma)[hole]
-    rec = np.asarray(recovered, np.float32)
-    detail = np.where(m, rec - masked_lowpass(rec, m, sigma), 0.0).astype(np.float32)
+    box = mask_box(m, blur_reach(sigma))  # fine_sigma < sigma reads less far
+    mb, pmb = m[box], pm[box]
+    holes = not same_mask(pmb, mb)
+    on_m = MaskedLowpass(mb)
+    on_pm = MaskedLowpass(pmb) if holes else on_m
+    pr = np.asarray(prior, np.float32)[box]
+    rec = np.asarray(recovered, np.float32)[box]
+    low = zero_outside(on_pm(pr, sigma), pmb)
+    if holes:  # prior holes inside the mask: their low-pass reached from the known part
+        hole = mb & ~pmb
+        low[hole] = on_pm(low, sigma)[hole]
+    detail = zero_outside(rec - on_m(rec, sigma), mb)
     fine = np.zeros_like(detail)
     if 0 < fine_sigma < sigma:
-        known_fine = np.asarray(prior, np.float32) - masked_lowpass(prior, pm, fine_sigma)
-        detail -= np.where(pm, rec - masked_lowpass(rec, m, fine_sigma), 0.0)
-        fine = np.where(pm, known_fine, 0.0).astype(np.float32)
-    fused = np.where(m, low + fine + np.float32(detail_gain) * detail, 0.0).astype(np.float32)
-    return fused, detail
+        fine = zero_outside(pr - on_pm(pr, fine_sigma), pmb)
+        detail -= zero_outside(rec - on_m(rec, fine_sigma), pmb)
+    fused = zero_outside(low + fine + np.float32(detail_gain) * detail, mb)
+    out_fused, out_detail = np.zeros(m.shape, np.float32), np.zeros(m.shape, np.float32)
+    out_fused[box], out_detail[box] = fused, detail
+    return out_fused, out_detail
 
 
 @functools.lru_cache(maxsize=2)
@@ -145,7 +161,7 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     """
     from ..compress import compress
 
-    d = np.asarray(depth, np.float64)
+    d = np.asarray(depth)
     m = np.asarray(mask, bool)
     if not 0 < scale <= 1:
         raise ConfigError(f"the prior's scale must be in (0, 1], got {scale}")
@@ -157,7 +173,7 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     m_small = cover >= 0.5
     if not m_small.any():  # a subject thinner than two pixels: nothing to gain, compress it as it is
         return compress(d, m, width_to_depth=width_to_depth)
-    d_small = cv2.resize(np.where(m, d, 0.0).astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    d_small = cv2.resize(np.where(m, d.astype(np.float32), np.float32(0.0)), small, interpolation=cv2.INTER_AREA)
     d_small = d_small / np.maximum(cover, _TINY) * np.float32(small[0] / w)  # pixel units of the small grid
     windows = inspect.signature(compress).parameters["windows"].default  # the AHE's own, scaled with the grid
     coarse = compress(d_small, m_small, windows=tuple(max(2, round(win * small[0] / w)) for win in windows),
@@ -168,7 +184,8 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     for _ in range(2):
         grown = np.where(m_small | (grown > 0), grown, cv2.dilate(grown, np.ones((3, 3), np.uint8)))
     up = cv2.resize(grown, (w, h), interpolation=cv2.INTER_LINEAR)
-    return scale_to_ratio(np.where(m, np.maximum(up, 0.0), 0.0), m, width_to_depth)
+    return scaled_to_ratio(np.maximum(up, np.float32(0.0)), m, width_to_depth)
+
 
 
 def prior_relief(frame_points: np.ndarray, mask: np.ndarray, *, source: str = "template", compress: bool = True,
@@ -230,7 +247,7 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
     m = np.asarray(mask, bool)
     fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
                                     fine_sigma=fine_sigma * m.shape[1])
-    return scale_to_ratio(fused, m, width_to_depth), detail
+    return scaled_to_ratio(fused, m, width_to_depth), detail
 
 
 def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *, size: tuple[int, int],
