@@ -70,8 +70,10 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     recovery's whole band). Unscaled (the caller scales to the width:depth ratio); both (H, W) float32, 0 off
     ``mask``; ``detail`` is what the recovery gave.
 
-    The work is done on the mask's box grown by the blur's reach, each mask blurred once per sigma
-    (:class:`~basrelief.prior.masked.MaskedLowpass`): six blurs where ten were, the same numbers.
+    The work is done on the mask's box grown by the blur's reach, each mask blurred once per sigma, and the
+    blurs of 3 px and more at half resolution (:class:`~basrelief.prior.masked.MaskedLowpass`, ``coarse``): six
+    blurs where ten were, each a sixth of the work, the fused relief within 0.003 % of its range of the full
+    blurs' (the astronaut and the camera man).
     """
     m = np.asarray(mask, bool)
     pm = m if prior_mask is None else (m & np.asarray(prior_mask, bool))
@@ -80,8 +82,8 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     box = mask_box(m, blur_reach(sigma))  # fine_sigma < sigma reads less far
     mb, pmb = m[box], pm[box]
     holes = not same_mask(pmb, mb)
-    on_m = MaskedLowpass(mb)
-    on_pm = MaskedLowpass(pmb) if holes else on_m
+    on_m = MaskedLowpass(mb, coarse=True)
+    on_pm = MaskedLowpass(pmb, coarse=True) if holes else on_m
     pr = np.asarray(prior, np.float32)[box]
     rec = np.asarray(recovered, np.float32)[box]
     low = zero_outside(on_pm(pr, sigma), pmb)

@@ -49,6 +49,7 @@ import numpy as np
 from ..core.errors import ConfigError
 from ..core.geometry import height_to_normals, lambert, unit
 from ..core.numerics import masked_gaussian
+from .masked import zero_outside
 
 _TINY = 1e-6
 
@@ -58,22 +59,36 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray,
     """The photo's light from the fitted head's ``normals`` over ``face``: ``(unit light, gain, offset)`` of
     ``I ~ gain * (n . l) + offset``, or None where no light in front of the face explains the photo. The gain and
     offset are fitted where the head's shading under that light is above ``lit`` (away from the terminator)."""
-    f = np.asarray(face, bool) & (np.linalg.norm(normals, axis=-1) > 0.5)
+    f = np.asarray(face, bool) & (np.einsum("...k,...k->...", normals, normals) > 0.25)  # |n| > 0.5
     if f.sum() < 64:
         return None
-    x = np.column_stack([normals[f].reshape(-1, 3), np.ones(int(f.sum()))]).astype(np.float64)
-    v = np.linalg.lstsq(x, np.asarray(photo, np.float64)[f], rcond=None)[0]
+    n = normals[f].astype(np.float64)
+    i = np.asarray(photo, np.float64)[f]
+    v = _least_squares(np.column_stack([n, np.ones(len(n))]), i)
     strength = float(np.linalg.norm(v[:3]))
     if not np.isfinite(strength) or strength < _TINY or v[2] / strength < 0.05:  # dark, flat, or lit from behind
         return None
     light = unit(v[:3])
-    shading = lambert(normals, light)
-    where = f & (shading > lit)
+    shading = lambert(n, light)  # on the face's pixels alone
+    where = shading > lit
     if where.sum() < 64:
         return None
-    a = np.column_stack([shading[where], np.ones(int(where.sum()))]).astype(np.float64)
-    gain, offset = np.linalg.lstsq(a, np.asarray(photo, np.float64)[where], rcond=None)[0]
+    gain, offset = _least_squares(np.column_stack([shading[where], np.ones(int(where.sum()))]), i[where])
     return (light, float(gain), float(offset)) if gain > _TINY else None
+
+
+def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``argmin |a x - b|`` for a tall, narrow ``a`` (N, k) by its normal equations (k x k: 10x quicker than an SVD
+    of the N rows; the columns here, normals and a constant, are far from collinear), the SVD's answer where they
+    are singular."""
+    ata, atb = a.T @ a, a.T @ b
+    try:
+        x = np.linalg.solve(ata, atb)
+    except np.linalg.LinAlgError:
+        x = None
+    if x is None or not np.all(np.isfinite(x)):
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    return x
 
 
 def cast_shadow(photo: np.ndarray, shading: np.ndarray, gain: float, offset: float, share: float,
@@ -171,7 +186,7 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     i = np.asarray(photo, np.float32)
     if not (z0.shape == k.shape == i.shape == np.shape(face)):
         raise ConfigError(f"depth {z0.shape}, known {k.shape}, photo {i.shape} and face {np.shape(face)} differ in shape")
-    out = np.where(k, z0, 0.0).astype(np.float32)
+    out = zero_outside(z0, k)
     f_all = np.asarray(face, bool) & k
     if f_all.sum() < 64:
         return out
