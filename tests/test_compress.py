@@ -158,6 +158,36 @@ def test_clip_histograms_properties():
     np.testing.assert_allclose(clip_histograms(flat, 3.0), flat)
 
 
+def _bisected(p, clip, steps=60):
+    """The clipped histograms with the cut level found by plain bisection (the definition clip_histograms meets)."""
+    B = p.shape[-1]
+    limit = clip / B
+    occ = p > 1e-9 / B
+    n_occ = np.maximum(occ.sum(axis=-1, keepdims=True), 1)
+    spread = np.where(n_occ * limit >= 1.0, occ / n_occ, 1.0 / B)
+    share = spread.max(axis=-1, keepdims=True)
+    lo, hi = np.zeros(p.shape[:-1] + (1,)), np.full(p.shape[:-1] + (1,), limit)
+    for _ in range(steps):
+        x = 0.5 * (lo + hi)
+        over = x + (1.0 - np.minimum(p, x).sum(axis=-1, keepdims=True)) * share > limit
+        hi, lo = np.where(over, x, hi), np.where(over, lo, x)
+    c = np.minimum(p, lo)
+    return c + (1.0 - c.sum(axis=-1, keepdims=True)) * spread
+
+
+def test_clip_histograms_meets_the_bisection():
+    # Newton's cut level is the bisection's root, exactly: peaked, flat, one-bin and sparse histograms.
+    rng = np.random.default_rng(1)
+    p = rng.random((400, 64)) ** 6
+    p[rng.random(p.shape) < 0.5] = 0.0
+    p[:10] = 0.0
+    p[:10, 3] = 1.0
+    p[10:20] = 1.0
+    p /= p.sum(axis=-1, keepdims=True)
+    for clip in (1.0, 1.5, 4.0, 30.0):
+        np.testing.assert_allclose(clip_histograms(p, clip), _bisected(p, clip), atol=1e-12)
+
+
 def test_refusals(head):
     with pytest.raises(ConfigError, match="clip"):
         compress(head["d"], head["m"], clip=0.5)

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
 from basrelief.config import PipelineConfig
 from basrelief.core.errors import ConfigError
+from basrelief.core.numerics import masked_gaussian
+from basrelief.prior.masked import MaskedLowpass, mask_box, pyramid_blur, scaled_to_ratio, zero_outside
 from basrelief.prior.relief import frequency_split, fuse, masked_lowpass, prior_relief
+from basrelief.shape.scale import scale_to_ratio
 from basrelief.variants import SHAPE_METHODS
 
 
@@ -71,6 +75,35 @@ def test_frequency_split_fills_holes_of_the_prior():
     hole = mask & ~known
     # a smooth fill from the known part within ~sigma: off the plane by about slope x sigma (0.1 px) at most
     assert np.all(np.isfinite(fused)) and np.abs(fused[hole] - prior[hole]).max() < 0.15
+
+
+def test_the_mask_helpers_are_what_they_stand_for():
+    # The quick forms give the plain forms' numbers: zeroing (NaN off the mask included), the masked low-pass on a
+    # box, the scaling; the half-resolution blur within 1e-3 of the full one on a smooth field.
+    mask, rr, cc = _disc()
+    field = (0.02 * rr + np.sin(cc / 9.0)).astype(np.float32)
+    noisy = np.where(mask, field, np.nan).astype(np.float32)
+    assert np.array_equal(zero_outside(noisy, mask), np.where(mask, field, 0.0).astype(np.float32))
+    for sigma in (2.0, 6.0):
+        want = np.where(mask, masked_gaussian(field, mask, sigma), 0.0)
+        np.testing.assert_allclose(masked_lowpass(noisy, mask, sigma), want, atol=1e-5)
+        got = np.where(mask, MaskedLowpass(mask, coarse=True)(noisy, sigma), 0.0)
+        np.testing.assert_allclose(got, want, atol=2e-3 * np.ptp(field[mask]))
+    smooth = np.exp(-((rr - 80) ** 2 + (cc - 70) ** 2) / 800.0).astype(np.float32)
+    full = cv2.GaussianBlur(smooth, (0, 0), 7.0, borderType=cv2.BORDER_REFLECT)
+    assert np.abs(pyramid_blur(smooth, 7.0) - full).max() < 1e-3
+    np.testing.assert_allclose(scaled_to_ratio(field, mask, 50.0), scale_to_ratio(field, mask, 50.0), atol=1e-5)
+    assert mask_box(np.zeros((4, 4), bool), 2) is None
+    with pytest.raises(ConfigError):
+        scaled_to_ratio(field, mask, 0.0)
+
+
+def test_frequency_split_with_and_without_a_prior_mask_agree_where_it_covers_all():
+    mask, rr, cc = _disc()
+    prior, rec = (0.02 * rr + np.cos(cc / 5.0)).astype(np.float32), np.sin(rr / 4.0).astype(np.float32)
+    a = frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0)
+    b = frequency_split(prior, rec, mask, 7.0, prior_mask=mask.copy(), fine_sigma=5.0)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
 def test_the_prior_s_settings_are_checked():

@@ -92,11 +92,11 @@ def clip_histograms(p: np.ndarray, clip: float) -> np.ndarray:
     occ = p > 1e-9 / B
     n_occ = np.maximum(occ.sum(axis=-1, keepdims=True), 1)
     fits = n_occ * limit >= 1.0
-    spread = np.where(fits, occ / n_occ, 1.0 / B)
-    share = np.where(fits, 1.0 / n_occ, 1.0 / B)  # the largest bin's part of what is spread
+    share = np.where(fits, 1.0 / n_occ, 1.0 / B)  # each receiving bin's part of what is spread
     cut = _cut_level(p.reshape(-1, B), share.reshape(-1), limit).reshape(p.shape[:-1] + (1,))
     c = np.minimum(p, cut)
-    return c + (1.0 - c.sum(axis=-1, keepdims=True)) * spread
+    receives = occ | ~fits  # the occupied bins, or all where they cannot hold it
+    return c + receives * ((1.0 - c.sum(axis=-1, keepdims=True)) * share)
 
 
 def _cut_level(p: np.ndarray, share: np.ndarray, limit: float) -> np.ndarray:
@@ -208,17 +208,21 @@ def adaptive_equalize(
     # the equalised fields is one lookup of the averaged CDFs. It reads only the cells next to a foreground
     # one: the CDFs are made for those alone (a bust's frame is a third background).
     used = ndimage.binary_dilation(cells.sum(axis=-1) > 0, np.ones((3, 3), bool))
-    cells32 = cells.astype(np.float32) if smooth_windows else cells
-    acc = np.zeros((int(used.sum()), bins + 1))
+    at = np.flatnonzero(used)
+    cells32 = cells.astype(np.float32).reshape(gy, gx, bins) if smooth_windows else cells
+    acc = np.zeros((len(at), bins + 1))
     for win in windows:
         k = win / cell
         if smooth_windows:
             # A Gaussian window of the box's spread: local mappings then vary smoothly across cells,
-            # and the bilinear interpolation between them leaves no visible creases in shading.
-            hist = _gaussian_cells(cells32, k / np.sqrt(12.0))[used].astype(np.float64) * (k * k)
+            # and the bilinear interpolation between them leaves no visible creases in shading. (Its weight,
+            # the box's k * k, is taken off the global share instead: the histogram is normalised next.)
+            blurred = _gaussian_cells(cells32, k / np.sqrt(12.0)).reshape(-1, bins)
+            hist = blurred.take(at, axis=0).astype(np.float64)
+            hist += (_GLOBAL_SHARE * per_cell) * glob_p
         else:
             hist = _box_sum_cells(cells, max(1, int(round(k))))[used]
-        hist += (_GLOBAL_SHARE * per_cell * k * k) * glob_p
+            hist += (_GLOBAL_SHARE * per_cell * k * k) * glob_p
         p = clip_histograms(hist / hist.sum(axis=-1, keepdims=True), clip)
         np.cumsum(p, axis=-1, out=p)
         acc[:, 1:] += p
@@ -239,7 +243,7 @@ def _cell_box(mask: np.ndarray, cell: int) -> tuple[slice, slice]:
     return slice(r0, r1), slice(c0, c1)
 
 
-_CV_CHANNELS = 512  # OpenCV's most channels per array
+_CV_CHANNELS = 128  # channels per array OpenCV's Python binding takes (CV_CN_MAX is 128 in OpenCV 5)
 
 
 def _gaussian_cells(cells: np.ndarray, sigma: float) -> np.ndarray:

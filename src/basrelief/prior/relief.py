@@ -89,7 +89,9 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     low = zero_outside(on_pm(pr, sigma), pmb)
     if holes:  # prior holes inside the mask: their low-pass reached from the known part
         hole = mb & ~pmb
-        low[hole] = on_pm(low, sigma)[hole]
+        # At full resolution: deep in a hole the weight is nearly 0, and where its blur falls below
+        # TINY_WEIGHT (the fill fading to 0) must not move with the pyramid's tails.
+        low[hole] = MaskedLowpass(pmb)(low, sigma)[hole]
     detail = zero_outside(rec - on_m(rec, sigma), mb)
     fine = np.zeros_like(detail)
     if 0 < fine_sigma < sigma:
