@@ -90,7 +90,7 @@ def clip_histograms(p: np.ndarray, clip: float) -> np.ndarray:
     if clip >= B:  # one bin may hold everything: nothing to clip
         return p
     occ = p > 1e-9 / B
-    n_occ = np.maximum(occ.sum(axis=-1, keepdims=True), 1)
+    n_occ = np.maximum(np.count_nonzero(occ, axis=-1)[..., None], 1)
     fits = n_occ * limit >= 1.0
     share = np.where(fits, 1.0 / n_occ, 1.0 / B)  # each receiving bin's part of what is spread
     cut = _cut_level(p.reshape(-1, B), share.reshape(-1), limit).reshape(p.shape[:-1] + (1,))
@@ -113,12 +113,12 @@ def _cut_level(p: np.ndarray, share: np.ndarray, limit: float) -> np.ndarray:
     active = np.arange(len(p))
     pa, xa, sa = p, x, share
     for _ in range(p.shape[-1] + 1):  # one step per linear piece at the very most
-        over = pa > xa[:, None]
-        excess = xa + (1.0 - np.where(over, xa[:, None], pa).sum(axis=-1)) * sa - limit
+        excess = xa + (1.0 - np.minimum(pa, xa[:, None]).sum(axis=-1)) * sa - limit
         moving = excess > 1e-12 * limit
         if not moving.any():
             break
-        slope = np.maximum(1.0 - over.sum(axis=-1) * sa, 1e-12)  # > 0 wherever the top bin is above the limit
+        over = np.count_nonzero(pa > xa[:, None], axis=-1)
+        slope = np.maximum(1.0 - over * sa, 1e-12)  # > 0 wherever the top bin is above the limit
         active, xa = active[moving], xa[moving] - excess[moving] / slope[moving]
         x[active] = xa
         pa, sa = p[active], share[active]
@@ -223,9 +223,8 @@ def adaptive_equalize(
         else:
             hist = _box_sum_cells(cells, max(1, int(round(k))))[used]
             hist += (_GLOBAL_SHARE * per_cell * k * k) * glob_p
-        p = clip_histograms(hist / hist.sum(axis=-1, keepdims=True), clip)
-        np.cumsum(p, axis=-1, out=p)
-        acc[:, 1:] += p
+        acc[:, 1:] += clip_histograms(hist / hist.sum(axis=-1, keepdims=True), clip)
+    np.cumsum(acc, axis=-1, out=acc)  # the sum of the windows' CDFs is the CDF of their summed histograms
     acc[:, -1] = len(windows)  # each CDF ends at exactly 1
     cdf = np.zeros((gy, gx, bins + 1))
     cdf[used] = acc / len(windows)
