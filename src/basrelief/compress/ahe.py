@@ -18,7 +18,9 @@ How it is computed (not how the paper phrases it, which is per pixel): the weigh
 small square cells are found with one ``bincount``; the histogram of any window is a box sum of cell
 histograms; the clipped CDF of a window centred on each cell is interpolated bilinearly between cell
 centres (as CLAHE does between tiles) and linearly inside a bin, so the mapping is continuous in both
-position and height and the output has no quantisation steps.
+position and height and the output has no quantisation steps. All of it runs on the foreground's bounding box
+(nothing outside it weighs anything); the clip's cut level is solved for exactly by Newton's method
+(:func:`_cut_level`).
 
 Deviations from the paper: the paper refines heights by up-sampling the field before equalising;
 interpolating inside bins serves the same purpose here at no cost. Windows near the silhouette are

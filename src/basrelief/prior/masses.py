@@ -110,7 +110,7 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
     The sizes are in face heights.
 
     The shell and the lip are made on the parts' box, grown by as far as their blurs and distances reach
-    (:func:`_reach`): the same numbers as over the whole frame, at a third of the cost on a bust."""
+    (:func:`_reach`): the same numbers as over the whole frame, at a quarter of the cost on a bust."""
     lab = np.asarray(labels)
     out = np.zeros(lab.shape, np.float32)
     hair, hat, whiskers = lab == HAIR, lab == HEADWEAR, lab == BEARD

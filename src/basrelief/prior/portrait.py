@@ -96,17 +96,17 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     k = min(1.0, SOLVE_SIDE / max(h, w))
     small = (max(2, round(w * k)), max(2, round(h * k)))
 
-    def down(a):
-        return cv2.resize(np.asarray(a, np.float32), small, interpolation=cv2.INTER_AREA).astype(np.float64)
-
-    s_small = down(s) >= 0.5
-    cover = down(known)
+    # The four fields area-averaged onto the coarse grid in one pass (as channels: half the time of four).
+    planes = cv2.resize(cv2.merge([s.astype(np.float32), known.astype(np.float32), template,
+                                   np.asarray(dome, np.float32)]), small, interpolation=cv2.INTER_AREA)
+    s_down, cover, t_down, dome_down = (planes[..., i].astype(np.float64) for i in range(4))
+    s_small = s_down >= 0.5
     # Trust the template a little inside its coverage: where it ends (the cut of the neck) its level is
     # no better than the dome's, and a step there would stand as a shelf. One coarse pixel (4-5 px at 701x841):
     # more would leave a band of dome inside the scalp.
     known_small = cv2.erode((cover >= 0.999).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    t_small = down(template) / np.maximum(cover, 1e-6)  # the template's mean depth per coarse pixel
-    dx, dy = _forward(down(dome))
+    t_small = t_down / np.maximum(cover, 1e-6)  # the template's mean depth per coarse pixel
+    dx, dy = _forward(dome_down)
     tx, ty = _forward(t_small)
     limit = max_slope / k  # a full-resolution slope, per coarse pixel
     both_x = known_small & np.roll(known_small, -1, axis=1)
