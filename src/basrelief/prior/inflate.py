@@ -46,7 +46,7 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     The equation is solved on a grid of :data:`SOLVE_SIDE` pixels on its longer side (the dome is smooth,
     so nothing is lost) and upsampled.
     """
-    m = np.asarray(mask, bool)
+    m = np.ascontiguousarray(mask, bool)
     if m.ndim != 2 or min(m.shape) < 2:
         raise ConfigError(f"a mask is a 2-D array of at least 2x2, got shape {m.shape}")
     if not (height > 0 and edge_slope > 0 and smooth >= 0):
@@ -61,7 +61,7 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     dome = cv2.resize(dome, (wid, hgt), interpolation=cv2.INTER_LINEAR)
     if smooth > 0:
         dome = cv2.GaussianBlur(dome, (0, 0), smooth)
-    top = float(dome[m].max())
+    top = cv2.minMaxLoc(dome, m.view(np.uint8))[1]  # the mask's highest, without gathering its pixels
     if top <= 0:  # a silhouette thinner than a solve pixel: only the ramp is left
         dome = np.where(m, 1.0, 0.0).astype(np.float32)
         top = 1.0
