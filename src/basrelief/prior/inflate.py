@@ -15,8 +15,8 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.numerics import poisson_dirichlet
 from ..shape.edge import bounded_edge
+from .masked import solve_dirichlet
 
 SOLVE_SIDE = 128  # longer side, pixels, of the grid the Poisson equation is solved on
 
@@ -25,7 +25,7 @@ def poisson_inflation(mask: np.ndarray) -> np.ndarray:
     """``h`` with ``-Laplacian(h) = 1`` on the mask's pixels and ``h = 0`` on all others (5-point
     Laplacian, unit grid spacing), float64; 0 outside. A sparse direct solve over the mask's pixels."""
     m = np.asarray(mask, bool)
-    return poisson_dirichlet(np.ones(m.shape), m)
+    return solve_dirichlet(np.ones(m.shape), m)
 
 
 def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, smooth: float = 2.0) -> np.ndarray:
@@ -46,7 +46,7 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     The equation is solved on a grid of :data:`SOLVE_SIDE` pixels on its longer side (the dome is smooth,
     so nothing is lost) and upsampled.
     """
-    m = np.asarray(mask, bool)
+    m = np.ascontiguousarray(mask, bool)
     if m.ndim != 2 or min(m.shape) < 2:
         raise ConfigError(f"a mask is a 2-D array of at least 2x2, got shape {m.shape}")
     if not (height > 0 and edge_slope > 0 and smooth >= 0):
@@ -61,7 +61,7 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     dome = cv2.resize(dome, (wid, hgt), interpolation=cv2.INTER_LINEAR)
     if smooth > 0:
         dome = cv2.GaussianBlur(dome, (0, 0), smooth)
-    top = float(dome[m].max())
+    top = cv2.minMaxLoc(dome, m.view(np.uint8))[1]  # the mask's highest, without gathering its pixels
     if top <= 0:  # a silhouette thinner than a solve pixel: only the ramp is left
         dome = np.where(m, 1.0, 0.0).astype(np.float32)
         top = 1.0
