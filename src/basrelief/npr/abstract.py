@@ -24,7 +24,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from .flow import edge_tangent_flow
-from .lines import fdog_response, threshold_lines
+from .lines import fdog_line_pair
 from .setmorph import area_closing, area_opening
 
 # Eye lines are refiltered on a crop around the mask with this margin (full-resolution pixels), so
@@ -81,9 +81,7 @@ def _upsample(img: np.ndarray, shapes: list[tuple[int, int]]) -> np.ndarray:
 def _level_lines(image: np.ndarray, *, flow_sigma: float, pre_sigma: float, flow_method: str, sigma_c: float,
                  rho: float, sigma_m: float, flow_step: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     flow = edge_tangent_flow(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
-    h = fdog_response(image, flow, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step)
-    dark = threshold_lines(h, tau)
-    light = threshold_lines(np.float32(1.0 - rho) - h, tau)
+    dark, light = fdog_line_pair(image, flow, tau=tau, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step)
     return flow, dark, light
 
 

@@ -10,6 +10,7 @@ a fixed number of remaps whatever the picture.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -17,20 +18,72 @@ import numpy as np
 # The DoG's surround is 1.6 times its centre: Marr and Hildreth's ratio, which Kang et al. keep.
 SURROUND_RATIO = 1.6
 
+# Pixels per block of the filters. A remap reads the image near its block's pixels only, so a
+# block's working set (a dozen buffers and a band of rows around it) stays in the core's cache,
+# where whole-frame passes would stream every buffer from memory: 2-3x faster at 701x841.
+_BLOCK = 1 << 15
+_BLOCK_WIDTH = 1024  # a block's layout for remap, which takes images under 32767 pixels a side
+
 
 def _gauss(x: np.ndarray, sigma: float) -> np.ndarray:
     g = np.exp(-0.5 * (x / sigma) ** 2)
     return g / g.sum()
 
 
+@lru_cache(maxsize=8)
 def _grid(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (x, y) of a frame, made once per shape (read-only: shared between calls)."""
     h, w = shape
     xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    xs.flags.writeable = ys.flags.writeable = False
     return xs, ys
 
 
-def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation=cv2.INTER_LINEAR) -> np.ndarray:
-    return cv2.remap(img, x, y, interpolation, borderMode=cv2.BORDER_REPLICATE)
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation=cv2.INTER_LINEAR,
+            out: np.ndarray | None = None) -> np.ndarray:
+    return cv2.remap(img, x, y, interpolation, dst=out, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _planes(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # Contiguous planes: arithmetic on them is faster than on strided channels, and OpenCV remaps a
+    # one-channel float image several times faster than a two-channel one.
+    return cv2.split(np.ascontiguousarray(flow, dtype=np.float32))
+
+
+def _dog_taps(sigma_c: float, rho: float) -> tuple[np.ndarray, np.ndarray]:
+    sigma_s = SURROUND_RATIO * sigma_c
+    half = int(math.ceil(3.0 * sigma_s))
+    taps = np.arange(-half, half + 1, dtype=np.float64)
+    return taps, _gauss(taps, sigma_c) - rho * _gauss(taps, sigma_s)
+
+
+def _bands(shape: tuple[int, int]) -> list[slice]:
+    """Row bands of about :data:`_BLOCK` pixels: the whole-frame filters run band by band, so that
+    each band's buffers and the rows its remaps read stay in cache."""
+    h, w = shape
+    rows = max(1, _BLOCK // max(w, 1))
+    return [slice(r, min(r + rows, h)) for r in range(0, h, rows)]
+
+
+def _dog_band(img: np.ndarray, xs: np.ndarray, ys: np.ndarray, nx: np.ndarray, ny: np.ndarray, centre: np.ndarray,
+              taps: np.ndarray, f: np.ndarray) -> np.ndarray:
+    # The taps at -d and +d share their offsets d * n (negation is exact in floating point), so
+    # both are sampled from one product; they are summed in the taps' order all the same.
+    samples = {}
+    off_x, off_y = np.empty_like(xs), np.empty_like(xs)
+    map_x, map_y = np.empty_like(xs), np.empty_like(xs)
+    for d in range(1, len(taps) // 2 + 1):
+        np.multiply(nx, np.float32(d), out=off_x)
+        np.multiply(ny, np.float32(d), out=off_y)
+        for sign, combine in ((-1, np.subtract), (1, np.add)):
+            combine(xs, off_x, out=map_x)
+            combine(ys, off_y, out=map_y)
+            samples[sign * d] = _sample(img, map_x, map_y)
+    out = np.zeros_like(xs)
+    for d, weight in zip(taps, f):
+        tap = centre if d == 0 else samples.pop(int(d))
+        out += np.multiply(tap, np.float32(weight), out=map_x)
+    return out
 
 
 def dog_across_flow(image: np.ndarray, flow: np.ndarray, sigma_c: float = 1.0, rho: float = 0.99) -> np.ndarray:
@@ -38,19 +91,81 @@ def dog_across_flow(image: np.ndarray, flow: np.ndarray, sigma_c: float = 1.0, r
 
     Negative on the dark side of an edge, ``(1 - rho) * I`` in flat regions.
     """
-    img = np.asarray(image, dtype=np.float32)
+    img = np.ascontiguousarray(image, dtype=np.float32)
     xs, ys = _grid(img.shape)
-    nx, ny = flow[..., 1], -flow[..., 0]  # the gradient direction: the tangent turned by 90 degrees
-    sigma_s = SURROUND_RATIO * sigma_c
-    half = int(math.ceil(3.0 * sigma_s))
-    taps = np.arange(-half, half + 1, dtype=np.float64)
-    f = _gauss(taps, sigma_c) - rho * _gauss(taps, sigma_s)
-    out = np.zeros_like(img)
-    for d, weight in zip(taps, f):
-        if d == 0:
-            out += np.float32(weight) * img
-        else:
-            out += np.float32(weight) * _sample(img, xs + np.float32(d) * nx, ys + np.float32(d) * ny)
+    fx, fy = _planes(flow)
+    taps, f = _dog_taps(sigma_c, rho)
+    out = np.empty_like(img)
+    for band in _bands(img.shape):
+        # The gradient direction (nx, ny): the tangent turned by 90 degrees.
+        out[band] = _dog_band(img, xs[band], ys[band], fy[band], -fx[band], img[band], taps, f)
+    return out
+
+
+def _flow_weights(sigma_m: float, step: float) -> tuple[int, np.ndarray]:
+    n_steps = max(1, int(math.ceil(3.0 * sigma_m / step)))
+    return n_steps, _gauss(np.arange(-n_steps, n_steps + 1) * step, sigma_m)
+
+
+def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndarray, y0: np.ndarray,
+                   t0x: np.ndarray, t0y: np.ndarray, centre: np.ndarray, weights: np.ndarray,
+                   step: float) -> np.ndarray:
+    """Kang's H at the points (x0, y0), any 2-D layout: the curves through them followed both ways.
+
+    ``t0x, t0y`` are the tangents and ``centre`` the response at the points themselves. Every
+    buffer is made once and rewritten in place, so a step costs its three remaps and a few
+    passes of arithmetic.
+    """
+    n_steps = len(weights) // 2
+    out = np.float32(weights[n_steps]) * centre
+    step = np.float32(step)
+    x, y = np.empty_like(x0), np.empty_like(y0)
+    dx, dy, tx, ty = (np.empty_like(x0) for _ in range(4))
+    sample, dot, tmp = np.empty_like(out), np.empty_like(out), np.empty_like(out)
+    back = np.empty(out.shape, dtype=bool)
+    for sign in (1.0, -1.0):
+        x[...], y[...] = x0, y0
+        np.multiply(t0x, np.float32(sign), out=dx)
+        np.multiply(t0y, np.float32(sign), out=dy)
+        for s in range(1, n_steps + 1):
+            # Positions may leave the frame; remap's replicated border then stands in for outside.
+            if step == 1:  # 1 * d is d: the product would change nothing
+                x += dx
+                y += dy
+            else:
+                x += np.multiply(dx, step, out=tmp)
+                y += np.multiply(dy, step, out=tmp)
+            _sample(resp, x, y, out=sample)
+            out += np.multiply(sample, np.float32(weights[n_steps + s]), out=sample)
+            if s < n_steps:
+                _sample(fx, x, y, cv2.INTER_NEAREST, out=tx)
+                _sample(fy, x, y, cv2.INTER_NEAREST, out=ty)
+                np.multiply(tx, dx, out=dot)
+                dot += np.multiply(ty, dy, out=tmp)
+                np.less(dot, 0, out=back)
+                np.negative(tx, out=tx, where=back)
+                np.negative(ty, out=ty, where=back)
+                dx, tx, dy, ty = tx, dx, ty, dy  # the re-read tangent is the new direction
+    return out
+
+
+
+
+def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
+                 step: float) -> np.ndarray:
+    """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
+    w = resp.shape[1]
+    out = np.empty(idx.size, dtype=np.float32)
+    for start in range(0, idx.size, _BLOCK):
+        part = idx[start:start + _BLOCK]
+        layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
+        pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
+        pix[:part.size] = part
+        rows, cols = np.divmod(pix, w)
+        x0, y0 = cols.astype(np.float32).reshape(layout), rows.astype(np.float32).reshape(layout)
+        t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (fx, fy, resp))
+        out[start:start + part.size] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
+                                                      step).ravel()[:part.size]
     return out
 
 
@@ -61,33 +176,84 @@ def smooth_along_flow(response: np.ndarray, flow: np.ndarray, sigma_m: float = 3
     once; the tangent is re-read at each point (nearest pixel, because a tangent and its opposite
     would average to nothing) and its sign aligned with the direction travelled so far.
     """
-    resp = np.asarray(response, dtype=np.float32)
-    xs, ys = _grid(resp.shape)
-    n_steps = max(1, int(math.ceil(3.0 * sigma_m / step)))
-    weights = _gauss(np.arange(-n_steps, n_steps + 1) * step, sigma_m)
-    out = np.float32(weights[n_steps]) * resp
-    flow = np.ascontiguousarray(flow, dtype=np.float32)
-    fx, fy = cv2.split(flow)  # the tangent's planes apart: arithmetic on contiguous planes, not strided channels
-    step = np.float32(step)
-    for sign in (1.0, -1.0):
-        x, y = xs.copy(), ys.copy()
-        dx, dy = fx * np.float32(sign), fy * np.float32(sign)
-        for s in range(1, n_steps + 1):
-            # Positions may leave the frame; remap's replicated border then stands in for outside.
-            x += step * dx
-            y += step * dy
-            out += np.float32(weights[n_steps + s]) * _sample(resp, x, y)
-            if s < n_steps:
-                tx, ty = cv2.split(_sample(flow, x, y, cv2.INTER_NEAREST))
-                back = tx * dx + ty * dy < 0
-                dx = np.negative(tx, out=tx, where=back)
-                dy = np.negative(ty, out=ty, where=back)
-    return out
+    resp = np.ascontiguousarray(response, dtype=np.float32)
+    fx, fy = _planes(flow)
+    _, weights = _flow_weights(sigma_m, step)
+    return _integral_at(resp, fx, fy, np.arange(resp.size), weights, step).reshape(resp.shape)
+
+
+def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of :func:`smooth_along_flow`'s result, whatever the flow.
+
+    After ``s`` steps a curve is at most ``s * step`` pixels away in x and in y, and a bilinear
+    sample there reads pixels at most one further; a sample is a convex mix of those pixels, so
+    it lies between their minimum and maximum, which growing box erosions and dilations give.
+    The weights are positive, so the weighted sums of those bounds bound H.
+    """
+    n_steps = len(weights) // 2
+    grows, radius = [], 0
+    for s in range(1, n_steps + 1):
+        grows.append(int(math.ceil(s * step)) + 1 - radius)
+        radius += max(grows[-1], 0)
+    lo, hi = np.empty_like(resp), np.empty_like(resp)
+    h = resp.shape[0]
+    for band in _bands(resp.shape):
+        # Each band with ``radius`` rows about it: rows that far from a cut are all its erosions need.
+        top, bottom = max(band.start - radius, 0), min(band.stop + radius, h)
+        part = resp[top:bottom]
+        keep = slice(band.start - top, band.stop - top)
+        lo_b = np.float32(weights[n_steps]) * part[keep]
+        hi_b = lo_b.copy()
+        mn, mx = part, part
+        tmp = np.empty_like(lo_b)
+        for s, grow in enumerate(grows, start=1):
+            if grow > 0:
+                kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
+                mn, mx = cv2.erode(mn, kernel), cv2.dilate(mx, kernel)  # border pixels outside ignored
+            weight = np.float32(weights[n_steps + s] + weights[n_steps - s])
+            lo_b += np.multiply(mn[keep], weight, out=tmp)
+            hi_b += np.multiply(mx[keep], weight, out=tmp)
+        lo[band], hi[band] = lo_b, hi_b
+    return lo, hi
 
 
 def threshold_lines(h: np.ndarray, tau: float) -> np.ndarray:
     """Kang's binarisation: 0 (line) where ``H < 0`` and ``1 + tanh(H) < tau``, else 1."""
     return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32)
+
+
+def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, sigma_c: float = 1.0,
+                   rho: float = 0.99, sigma_m: float = 3.0, flow_step: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The dark and the light line drawings of ``image`` (0 on lines, 1 elsewhere), as Rosin & Lai draw them:
+    ``threshold_lines(H, tau)`` and ``threshold_lines((1 - rho) - H, tau)`` with H :func:`fdog_response`'s,
+    equal to those pixel for pixel.
+
+    H is computed only where it may pass either threshold: most of a face is smooth, and there
+    the bounds of :func:`_bounds_along_flow` (with a margin far above float32's rounding) show
+    that no curve through the pixel can gather enough response to draw a line. The parameters
+    are :func:`fdog_lines`'.
+    """
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim != 2 or flow.shape != image.shape + (2,):
+        raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
+    response = dog_across_flow(image, flow, sigma_c, rho)
+    fx, fy = _planes(flow)
+    _, weights = _flow_weights(sigma_m, flow_step)
+    lo, hi = _bounds_along_flow(response, weights, flow_step)
+    # threshold_lines draws where H < min(0, atanh(tau - 1)); light lines where (1 - rho) - H is.
+    dark_below = min(0.0, math.atanh(tau - 1.0))
+    ground = np.float32(1.0 - rho)
+    light_above = float(ground) - dark_below
+    margin = 1e-4 * (1.0 + abs(dark_below))
+    quiet = (lo > dark_below + margin) & (hi < light_above - margin)  # NaN: not quiet, so computed
+    dark = np.ones(image.shape, dtype=np.float32)
+    light = np.ones(image.shape, dtype=np.float32)
+    idx = np.flatnonzero(~quiet)
+    if idx.size:
+        h = _integral_at(response, fx, fy, idx, weights, flow_step)
+        dark.ravel()[idx] = threshold_lines(h, tau)
+        light.ravel()[idx] = threshold_lines(ground - h, tau)
+    return dark, light
 
 
 def fdog_response(image: np.ndarray, flow: np.ndarray, *, sigma_c: float = 1.0, rho: float = 0.99,

@@ -25,38 +25,19 @@ import cv2
 import numpy as np
 
 
-def _levels(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct values (ascending: one or two in a binary image) and each pixel's index among them."""
-    if image.dtype == bool or image.dtype in (np.uint8, np.uint16):
-        flat = image.ravel().astype(np.intp)
-        present = np.bincount(flat, minlength=2) > 0
-        lut = np.cumsum(present) - 1
-        return np.flatnonzero(present).astype(image.dtype), lut[flat].reshape(image.shape)
-    values, inv = np.unique(image, return_inverse=True)
-    return values, inv.reshape(image.shape)
+def _opening_two_valued(image: np.ndarray, low, high, area_threshold: float, connectivity: int) -> np.ndarray:
+    """Area opening of an image holding exactly the two values ``low < high``: one labelling of ``{image == high}``.
 
-
-def _opening_labelled(level: np.ndarray, n_levels: int, area_threshold: float, connectivity: int) -> np.ndarray:
-    """Area opening by threshold decomposition: one connected-components labelling per level (one for a
-    binary image).
-
-    A pixel's output is the highest level t whose set ``{level >= t}`` holds it in a component of
-    at least ``area_threshold`` pixels; surviving at t implies surviving at every lower level, so
-    overwriting upwards gives the maximum. Level 0's set is the whole image, which the caller has
-    already checked is large enough.
+    By threshold decomposition a pixel's output is ``high`` where its component of that set has at
+    least ``area_threshold`` pixels, ``low`` elsewhere (the set ``{image >= low}`` is the whole
+    image, which the caller has already checked is large enough).
     """
-    out = np.zeros(level.shape, dtype=np.int64)
-    conn = 4 if connectivity == 1 else 8
-    for t in range(1, n_levels):
-        mask = (level >= t).astype(np.uint8)
-        _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=conn, ltype=cv2.CV_32S)
-        keep = stats[:, cv2.CC_STAT_AREA] >= area_threshold
-        keep[0] = False  # label 0 is the background of the mask
-        survive = keep[labels]
-        if not survive.any():
-            break
-        out[survive] = t
-    return out
+    mask = (image == high).view(np.uint8)  # a bool array's bytes are 0 and 1: the mask without a copy
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=4 if connectivity == 1 else 8,
+                                                           ltype=cv2.CV_32S)
+    keep = stats[:, cv2.CC_STAT_AREA] >= area_threshold
+    keep[0] = False  # label 0 is the background of the mask
+    return np.where(np.take(keep, labels), high, low).astype(image.dtype, copy=False)
 
 
 def _invert(image: np.ndarray) -> np.ndarray:
@@ -76,11 +57,12 @@ def _check(image: np.ndarray, connectivity: int) -> np.ndarray:
         raise ValueError(f"area opening/closing works on 2D images, got shape {image.shape}")
     if connectivity not in (1, 2):
         raise ValueError(f"connectivity must be 1 (4-neighbours) or 2 (8-neighbours), got {connectivity}")
-    if image.dtype != bool:
-        other = ~((image == 0) | (image == 1))
-        if other.any():
-            raise ValueError(f"area opening/closing takes a binary image (bool, or only 0 and 1), got a value "
-                             f"{image[other].flat[0]!r} of dtype {image.dtype}; threshold a grey image first")
+    if image.dtype == bool or (image.dtype in (np.uint8, np.uint16) and (image.size == 0 or image.max() <= 1)):
+        return image  # bytes and words are never negative: at most 1 is 0 or 1, in one pass
+    other = ~((image == 0) | (image == 1))
+    if other.any():
+        raise ValueError(f"area opening/closing takes a binary image (bool, or only 0 and 1), got a value "
+                         f"{image[other].flat[0]!r} of dtype {image.dtype}; threshold a grey image first")
     return image
 
 
@@ -92,8 +74,10 @@ def _area_opening(image: np.ndarray, area_threshold: float, connectivity: int) -
         return np.zeros_like(image)
     if area_threshold <= 1:
         return image.copy()
-    values, level = _levels(image)
-    return values[_opening_labelled(level, values.size, area_threshold, connectivity)].astype(image.dtype, copy=False)
+    low, high = image.min(), image.max()  # the closing's inversion makes 0 and 1 other pairs: 255 and 254...
+    if low == high:
+        return image.copy()  # one level: nothing can be removed
+    return _opening_two_valued(image, low, high, area_threshold, connectivity)
 
 
 def area_opening(image: np.ndarray, area_threshold: float = 64, connectivity: int = 1) -> np.ndarray:
