@@ -92,22 +92,40 @@ def _clean_level(dark: np.ndarray, light: np.ndarray, scale: float, midtone: flo
                       clean_lines(light, close_area, open_area, connectivity), midtone)
 
 
+def _eye_box(eye_mask: np.ndarray) -> tuple[slice, slice]:
+    """The eye mask's bounding box with :data:`_EYE_MARGIN` about it, inside the frame."""
+    rows = np.flatnonzero(eye_mask.any(axis=1))
+    cols = np.flatnonzero(eye_mask.any(axis=0))
+    h, w = eye_mask.shape
+    return (slice(max(rows[0] - _EYE_MARGIN, 0), min(rows[-1] + _EYE_MARGIN + 1, h)),
+            slice(max(cols[0] - _EYE_MARGIN, 0), min(cols[-1] + _EYE_MARGIN + 1, w)))
+
+
 def _eye_overlay(dark: np.ndarray, light: np.ndarray, eye_mask: np.ndarray, scale: float, **clean) -> np.ndarray:
     """Full-resolution three-tone eye lines at the lower thresholds: NaN where nothing is drawn."""
     out = np.full(dark.shape, np.nan, dtype=np.float32)
-    rows, cols = np.nonzero(eye_mask)
-    h, w = dark.shape
-    r0, r1 = max(rows.min() - _EYE_MARGIN, 0), min(rows.max() + _EYE_MARGIN + 1, h)
-    c0, c1 = max(cols.min() - _EYE_MARGIN, 0), min(cols.max() + _EYE_MARGIN + 1, w)
-    crop = _clean_level(dark[r0:r1, c0:c1], light[r0:r1, c0:c1], scale, np.nan, **clean)
-    out[r0:r1, c0:c1] = crop
-    out[~eye_mask] = np.nan
+    box = _eye_box(eye_mask)
+    crop = _clean_level(dark[box], light[box], scale, np.nan, **clean)
+    out[box] = np.where(eye_mask[box], crop, np.float32(np.nan))
     return out
 
 
 def _blend_weight(mask: np.ndarray) -> np.ndarray:
     """A slightly feathered mask, so overlaid eye lines have no hard edge at the mask's border."""
     return cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.5) * mask
+
+
+def _draw_eyes(npr: np.ndarray, eyes: np.ndarray, eye_mask: np.ndarray) -> None:
+    """Draw the eye lines over ``npr`` in place, feathered at the mask's border.
+
+    Only the eye box changes: outside the mask the weight is 0, and the box's margin (far wider
+    than the feathering blur's 6-pixel reach) keeps the blur inside the mask as in the whole frame.
+    """
+    box = _eye_box(eye_mask)
+    sub, base = eyes[box], npr[box]
+    drawn = ~np.isnan(sub)
+    weight = _blend_weight(eye_mask[box]) * drawn
+    npr[box] = base + weight * (np.where(drawn, sub, base) - base)
 
 
 def match_midtone(image: np.ndarray, target_midtone: float, mask: np.ndarray | None = None) -> np.ndarray:
@@ -202,7 +220,7 @@ def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, 
         eye_mask = np.asarray(eye_mask, dtype=bool)
         if eye_mask.shape != img.shape:
             raise ValueError(f"eye_mask must have the image's shape {img.shape}, got {eye_mask.shape}")
-    img = np.clip(np.nan_to_num(img), 0.0, 1.0)
+    img = np.fmin(np.fmax(img, np.float32(0)), np.float32(1))  # NaN (which fmax drops) to 0, infinities to 0 and 1
     midtone = float(np.median(img)) if midtone is None else float(midtone)
     result = NPRResult(final=img, npr=img, midtone=midtone)
     pyramid = _pyramid(img, levels)
@@ -215,20 +233,19 @@ def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, 
         result.light_lines.append(light)
         result.filtered.append(filtered)
         acc += _upsample(filtered, [p.shape for p in pyramid[:k]])
-    npr = acc / len(pyramid)
+    npr = acc / np.float32(len(pyramid))
     if eye_mask is not None and eye_mask.any():
         eyes = _eye_overlay(result.lines[0], result.light_lines[0], eye_mask, eye_area_scale, **clean)
-        drawn = ~np.isnan(eyes)
-        weight = _blend_weight(eye_mask) * drawn
-        npr = npr + weight * (np.where(drawn, eyes, npr) - npr)
+        _draw_eyes(npr, eyes, eye_mask)
         result.eye_lines = eyes
     tone = img
     if tone_sigma > 0:
         # Bilateral: smooths skin texture but not across the contours the lines mark.
         tone = cv2.bilateralFilter(img, -1, 0.1, tone_sigma)
-    final = mix * npr + (1.0 - mix) * tone
-    result.npr = npr.astype(np.float32)
-    result.final = np.clip(final, 0.0, 1.0).astype(np.float32)
+    final = np.multiply(npr, mix, dtype=np.float32)
+    final += np.multiply(tone, 1.0 - mix, dtype=np.float32)
+    result.npr = npr
+    result.final = np.clip(final, 0.0, 1.0, out=final)
     return result
 
 

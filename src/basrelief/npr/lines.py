@@ -92,8 +92,11 @@ def dog_across_flow(image: np.ndarray, flow: np.ndarray, sigma_c: float = 1.0, r
     Negative on the dark side of an edge, ``(1 - rho) * I`` in flat regions.
     """
     img = np.ascontiguousarray(image, dtype=np.float32)
+    return _dog(img, *_planes(flow), sigma_c, rho)
+
+
+def _dog(img: np.ndarray, fx: np.ndarray, fy: np.ndarray, sigma_c: float, rho: float) -> np.ndarray:
     xs, ys = _grid(img.shape)
-    fx, fy = _planes(flow)
     taps, f = _dog_taps(sigma_c, rho)
     out = np.empty_like(img)
     for band in _bands(img.shape):
@@ -236,8 +239,8 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
     image = np.asarray(image, dtype=np.float32)
     if image.ndim != 2 or flow.shape != image.shape + (2,):
         raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
-    response = dog_across_flow(image, flow, sigma_c, rho)
     fx, fy = _planes(flow)
+    response = _dog(np.ascontiguousarray(image), fx, fy, sigma_c, rho)
     _, weights = _flow_weights(sigma_m, flow_step)
     lo, hi = _bounds_along_flow(response, weights, flow_step)
     # threshold_lines draws where H < min(0, atanh(tau - 1)); light lines where (1 - rho) - H is.

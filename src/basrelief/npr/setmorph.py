@@ -33,11 +33,13 @@ def _opening_two_valued(image: np.ndarray, low, high, area_threshold: float, con
     image, which the caller has already checked is large enough).
     """
     mask = (image == high).view(np.uint8)  # a bool array's bytes are 0 and 1: the mask without a copy
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=4 if connectivity == 1 else 8,
-                                                           ltype=cv2.CV_32S)
-    keep = stats[:, cv2.CC_STAT_AREA] >= area_threshold
+    # The labels alone, their areas counted after: OpenCV's statistics (boxes, centroids) cost more
+    # than the labelling, and only the areas are needed.
+    n, labels = cv2.connectedComponents(mask, connectivity=4 if connectivity == 1 else 8, ltype=cv2.CV_32S)
+    keep = np.bincount(labels.ravel(), minlength=n) >= area_threshold
     keep[0] = False  # label 0 is the background of the mask
-    return np.where(np.take(keep, labels), high, low).astype(image.dtype, copy=False)
+    value = np.where(keep, high, low).astype(image.dtype)  # each label's output, then one look-up per pixel
+    return np.take(value, labels)
 
 
 def _invert(image: np.ndarray) -> np.ndarray:
