@@ -7,7 +7,7 @@ Two estimators of the same field are offered:
     Kyprianidis & Doellner's flow-based abstraction). Gradient outer products are averaged, so
     strong edges dominate weak ones, which is what the magnitude weight of Kang's filter does,
     and opposite gradients (the two sides of a thin line) reinforce rather than cancel, which is
-    what Kang's sign flip does. Three Gaussian blurs: ~10 ms at 701x841.
+    what Kang's sign flip does. Three Gaussian blurs, in bands of rows: ~8 ms at 701x841.
 ``"etf"``
     Kang, Lee & Chui's edge tangent flow (Coherent Line Drawing, NPAR 2007, eq. 1-4): tangents
     iteratively averaged with a bilateral kernel of magnitude weight ``(1 + tanh(g(y) - g(x))) / 2``
@@ -35,6 +35,11 @@ def _gradients(image: np.ndarray, pre_sigma: float) -> tuple[np.ndarray, np.ndar
     return gx, gy
 
 
+def _blur_radius(sigma: float) -> int:
+    """The reach in pixels of ``cv2.GaussianBlur(a, (0, 0), sigma)`` on a float image (its kernel: 8 sigma + 1)."""
+    return (int(round(sigma * 8 + 1)) | 1) // 2 if sigma > 0 else 0
+
+
 def _tensor_flow(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
     def blur(a):
         return cv2.GaussianBlur(a, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
@@ -45,6 +50,30 @@ def _tensor_flow(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
     t = np.empty(gx.shape + (2,), dtype=np.float32)
     t[..., 0] = -np.sin(theta)
     t[..., 1] = np.cos(theta)
+    return t
+
+
+# Rows per band of the tensor flow, about 64k pixels at the paper's width: a band's dozen buffers
+# stay in cache, where whole-frame passes would stream each from memory (about 2x faster).
+_BAND_PIXELS = 1 << 16
+
+
+def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> np.ndarray:
+    """:func:`_tensor_flow` of :func:`_gradients`, band of rows after band, equal to the whole frame's.
+
+    Each band is filtered with enough rows about it that the blurs and the derivative, whose reach
+    adds up, never see where it was cut; at the frame's own top and bottom the reflected border is
+    the same as the whole frame's.
+    """
+    h, w = image.shape
+    reach = _blur_radius(pre_sigma) + 1 + _blur_radius(sigma) + 1  # + 1: Sobel's, then one spare
+    rows = max(16, _BAND_PIXELS // max(w, 1))
+    t = np.empty((h, w, 2), dtype=np.float32)
+    for r0 in range(0, h, rows):
+        r1 = min(r0 + rows, h)
+        top, bottom = max(r0 - reach, 0), min(r1 + reach, h)
+        gx, gy = _gradients(image[top:bottom], pre_sigma)
+        t[r0:r1] = _tensor_flow(gx, gy, sigma)[r0 - top:r1 - top]
     return t
 
 
@@ -125,9 +154,8 @@ def edge_tangent_flow(
     image = np.asarray(image, dtype=np.float32)
     if image.ndim != 2:
         raise ValueError(f"edge_tangent_flow needs a grey (H, W) image, got shape {image.shape}")
-    gx, gy = _gradients(image, pre_sigma)
     if method == "tensor":
-        return _tensor_flow(gx, gy, sigma)
+        return _tensor_flow_banded(image, sigma, pre_sigma)
     if method == "etf":
-        return _kang_etf(gx, gy, etf_radius, etf_iterations)
+        return _kang_etf(*_gradients(image, pre_sigma), etf_radius, etf_iterations)
     raise ValueError(f"method must be 'tensor' or 'etf', got {method!r}")
