@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from .flow import edge_tangent_flow
+from .flow import edge_tangent_flow_planes
 from .lines import fdog_line_pair
 from .setmorph import area_closing, area_opening
 
@@ -80,8 +80,9 @@ def _upsample(img: np.ndarray, shapes: list[tuple[int, int]]) -> np.ndarray:
 
 def _level_lines(image: np.ndarray, *, flow_sigma: float, pre_sigma: float, flow_method: str, sigma_c: float,
                  rho: float, sigma_m: float, flow_step: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    flow = edge_tangent_flow(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
-    dark, light = fdog_line_pair(image, flow, tau=tau, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step)
+    flow, fx, fy = edge_tangent_flow_planes(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
+    dark, light = fdog_line_pair(image, flow, tau=tau, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step,
+                                 planes=(fx, fy))
     return flow, dark, light
 
 

@@ -40,17 +40,14 @@ def _blur_radius(sigma: float) -> int:
     return (int(round(sigma * 8 + 1)) | 1) // 2 if sigma > 0 else 0
 
 
-def _tensor_flow(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
+def _tensor_tangents(gx: np.ndarray, gy: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     def blur(a):
         return cv2.GaussianBlur(a, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
 
     exx, exy, eyy = blur(gx * gx), blur(gx * gy), blur(gy * gy)
     # Angle of the major eigenvector (the smoothed gradient); the tangent is perpendicular to it.
     theta = 0.5 * np.arctan2(2.0 * exy, exx - eyy)
-    t = np.empty(gx.shape + (2,), dtype=np.float32)
-    t[..., 0] = -np.sin(theta)
-    t[..., 1] = np.cos(theta)
-    return t
+    return -np.sin(theta), np.cos(theta)
 
 
 # Rows per band of the tensor flow, about 64k pixels at the paper's width: a band's dozen buffers
@@ -58,8 +55,9 @@ def _tensor_flow(gx: np.ndarray, gy: np.ndarray, sigma: float) -> np.ndarray:
 _BAND_PIXELS = 1 << 16
 
 
-def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> np.ndarray:
-    """:func:`_tensor_flow` of :func:`_gradients`, band of rows after band, equal to the whole frame's.
+def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structure tensor's tangents of :func:`_gradients`, band of rows after band, equal to the whole frame's:
+    (H, W, 2) and its two planes.
 
     Each band is filtered with enough rows about it that the blurs and the derivative, whose reach
     adds up, never see where it was cut; at the frame's own top and bottom the reflected border is
@@ -69,12 +67,14 @@ def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> np
     reach = _blur_radius(pre_sigma) + 1 + _blur_radius(sigma) + 1  # + 1: Sobel's, then one spare
     rows = max(16, _BAND_PIXELS // max(w, 1))
     t = np.empty((h, w, 2), dtype=np.float32)
+    tx, ty = np.empty((h, w), dtype=np.float32), np.empty((h, w), dtype=np.float32)
     for r0 in range(0, h, rows):
         r1 = min(r0 + rows, h)
         top, bottom = max(r0 - reach, 0), min(r1 + reach, h)
-        gx, gy = _gradients(image[top:bottom], pre_sigma)
-        t[r0:r1] = _tensor_flow(gx, gy, sigma)[r0 - top:r1 - top]
-    return t
+        bx, by = _tensor_tangents(*_gradients(image[top:bottom], pre_sigma), sigma)
+        tx[r0:r1], ty[r0:r1] = bx[r0 - top:r1 - top], by[r0 - top:r1 - top]
+        t[r0:r1, :, 0], t[r0:r1, :, 1] = tx[r0:r1], ty[r0:r1]
+    return t, tx, ty
 
 
 def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
@@ -151,11 +151,20 @@ def edge_tangent_flow(
     .. [2] Brox, T., Weickert, J., Burgeth, B., & Mrazek, P. (2006). Nonlinear structure tensors.
            Image and Vision Computing, 24(1), 41-55.
     """
+    return edge_tangent_flow_planes(image, sigma, pre_sigma=pre_sigma, method=method, etf_radius=etf_radius,
+                                    etf_iterations=etf_iterations)[0]
+
+
+def edge_tangent_flow_planes(image: np.ndarray, sigma: float = 3.0, *, pre_sigma: float = 1.0, method: str = "tensor",
+                             etf_radius: int = 5, etf_iterations: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`edge_tangent_flow` (same parameters), and its two planes ``[..., 0]`` and ``[..., 1]`` as
+    contiguous arrays: what the FDoG filters read, made here without splitting the flow again."""
     image = np.asarray(image, dtype=np.float32)
     if image.ndim != 2:
         raise ValueError(f"edge_tangent_flow needs a grey (H, W) image, got shape {image.shape}")
     if method == "tensor":
         return _tensor_flow_banded(image, sigma, pre_sigma)
     if method == "etf":
-        return _kang_etf(*_gradients(image, pre_sigma), etf_radius, etf_iterations)
+        t = _kang_etf(*_gradients(image, pre_sigma), etf_radius, etf_iterations)
+        return (t, *cv2.split(t))
     raise ValueError(f"method must be 'tensor' or 'etf', got {method!r}")

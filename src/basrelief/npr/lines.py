@@ -211,7 +211,7 @@ def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tu
         tmp = np.empty_like(lo_b)
         for s, grow in enumerate(grows, start=1):
             if grow > 0:
-                kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
+                kernel = _square(2 * grow + 1)
                 mn, mx = cv2.erode(mn, kernel), cv2.dilate(mx, kernel)  # border pixels outside ignored
             weight = np.float32(weights[n_steps + s] + weights[n_steps - s])
             lo_b += np.multiply(mn[keep], weight, out=tmp)
@@ -220,13 +220,19 @@ def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tu
     return lo, hi
 
 
+@lru_cache(maxsize=8)
+def _square(size: int) -> np.ndarray:
+    return np.ones((size, size), np.uint8)
+
+
 def threshold_lines(h: np.ndarray, tau: float) -> np.ndarray:
     """Kang's binarisation: 0 (line) where ``H < 0`` and ``1 + tanh(H) < tau``, else 1."""
     return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32)
 
 
 def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, sigma_c: float = 1.0,
-                   rho: float = 0.99, sigma_m: float = 3.0, flow_step: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                   rho: float = 0.99, sigma_m: float = 3.0, flow_step: float = 1.0,
+                   planes: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The dark and the light line drawings of ``image`` (0 on lines, 1 elsewhere), as Rosin & Lai draw them:
     ``threshold_lines(H, tau)`` and ``threshold_lines((1 - rho) - H, tau)`` with H :func:`fdog_response`'s,
     equal to those pixel for pixel.
@@ -234,12 +240,13 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
     H is computed only where it may pass either threshold: most of a face is smooth, and there
     the bounds of :func:`_bounds_along_flow` (with a margin far above float32's rounding) show
     that no curve through the pixel can gather enough response to draw a line. The parameters
-    are :func:`fdog_lines`'.
+    are :func:`fdog_lines`'; ``planes``, if given, are the flow's two planes as contiguous arrays
+    (:func:`~basrelief.npr.flow.edge_tangent_flow_planes`), which spares splitting it.
     """
     image = np.asarray(image, dtype=np.float32)
     if image.ndim != 2 or flow.shape != image.shape + (2,):
         raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
-    fx, fy = _planes(flow)
+    fx, fy = _planes(flow) if planes is None else planes
     response = _dog(np.ascontiguousarray(image), fx, fy, sigma_c, rho)
     _, weights = _flow_weights(sigma_m, flow_step)
     lo, hi = _bounds_along_flow(response, weights, flow_step)
