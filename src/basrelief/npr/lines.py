@@ -186,17 +186,19 @@ def smooth_along_flow(response: np.ndarray, flow: np.ndarray, sigma_m: float = 3
 
 
 def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds of :func:`smooth_along_flow`'s result, whatever the flow.
+    """Lower and upper bounds of :func:`smooth_along_flow`'s result, whatever the flow, up to
+    :func:`_bounds_slack`.
 
-    After ``s`` steps a curve is at most ``s * step`` pixels away in x and in y, and a bilinear
-    sample there reads pixels at most one further; a sample is a convex mix of those pixels, so
-    it lies between their minimum and maximum, which growing box erosions and dilations give.
-    The weights are positive, so the weighted sums of those bounds bound H.
+    After ``s`` steps a curve is at most ``r = ceil(s * step)`` pixels away in x and in y, and a
+    bilinear sample at such a point weighs only pixels at most ``r`` away (the next one out would
+    weigh ``1 - frac = 0``); a sample is a convex mix of those pixels, so it lies between their
+    minimum and maximum, which growing box erosions and dilations give. The weights are
+    positive, so the weighted sums of those bounds bound H.
     """
     n_steps = len(weights) // 2
     grows, radius = [], 0
     for s in range(1, n_steps + 1):
-        grows.append(int(math.ceil(s * step)) + 1 - radius)
+        grows.append(int(math.ceil(s * step)) - radius)
         radius += max(grows[-1], 0)
     lo, hi = np.empty_like(resp), np.empty_like(resp)
     h = resp.shape[0]
@@ -225,6 +227,22 @@ def _square(size: int) -> np.ndarray:
     return np.ones((size, size), np.uint8)
 
 
+def _bounds_slack(shape: tuple[int, int], n_steps: int, step: float, resp: np.ndarray) -> float:
+    """How far H may fall outside :func:`_bounds_along_flow`'s bounds through float32 rounding.
+
+    The curves' positions are sums of ``n_steps`` float32 steps, each rounded by at most one unit
+    in the last place of the coordinates (and the unit tangents' lengths are 1 within 1e-6), so a
+    point may lie ``delta`` beyond the box of its step: then pixels one further out weigh at most
+    ``delta`` in x and ``delta`` in y, which moves a sample by at most ``2 delta`` times the
+    response's range. The samples' weights sum to under 1.
+    """
+    if resp.size == 0:
+        return 0.0
+    far = np.float32(max(shape) + n_steps * step + 1)
+    delta = n_steps * (float(np.spacing(far)) + 1e-6 * step)
+    return 2.0 * delta * float(np.max(resp) - np.min(resp))
+
+
 def threshold_lines(h: np.ndarray, tau: float) -> np.ndarray:
     """Kang's binarisation: 0 (line) where ``H < 0`` and ``1 + tanh(H) < tau``, else 1."""
     return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32)
@@ -238,8 +256,9 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
     equal to those pixel for pixel.
 
     H is computed only where it may pass either threshold: most of a face is smooth, and there
-    the bounds of :func:`_bounds_along_flow` (with a margin far above float32's rounding) show
-    that no curve through the pixel can gather enough response to draw a line. The parameters
+    the bounds of :func:`_bounds_along_flow` (with a margin above their slack, :func:`_bounds_slack`,
+    and far above float32's rounding) show that no curve through the pixel can gather enough
+    response to draw a line. The parameters
     are :func:`fdog_lines`'; ``planes``, if given, are the flow's two planes as contiguous arrays
     (:func:`~basrelief.npr.flow.edge_tangent_flow_planes`), which spares splitting it.
     """
@@ -248,13 +267,13 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
         raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
     fx, fy = _planes(flow) if planes is None else planes
     response = _dog(np.ascontiguousarray(image), fx, fy, sigma_c, rho)
-    _, weights = _flow_weights(sigma_m, flow_step)
+    n_steps, weights = _flow_weights(sigma_m, flow_step)
     lo, hi = _bounds_along_flow(response, weights, flow_step)
     # threshold_lines draws where H < min(0, atanh(tau - 1)); light lines where (1 - rho) - H is.
     dark_below = min(0.0, math.atanh(tau - 1.0))
     ground = np.float32(1.0 - rho)
     light_above = float(ground) - dark_below
-    margin = 1e-4 * (1.0 + abs(dark_below))
+    margin = 1e-4 * (1.0 + abs(dark_below)) + _bounds_slack(image.shape, n_steps, flow_step, response)
     quiet = (lo > dark_below + margin) & (hi < light_above - margin)  # NaN: not quiet, so computed
     dark = np.ones(image.shape, dtype=np.float32)
     light = np.ones(image.shape, dtype=np.float32)
