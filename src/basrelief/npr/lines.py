@@ -41,7 +41,10 @@ def _grid(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
 
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation=cv2.INTER_LINEAR,
             out: np.ndarray | None = None) -> np.ndarray:
-    return cv2.remap(img, x, y, interpolation, dst=out, borderMode=cv2.BORDER_REPLICATE)
+    res = cv2.remap(img, x, y, interpolation, dst=out, borderMode=cv2.BORDER_REPLICATE)
+    if out is not None and res is not out:  # OpenCV wrote elsewhere (a view it could not take)
+        out[...] = res
+    return out if out is not None else res
 
 
 def _planes(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,24 +69,24 @@ def _bands(shape: tuple[int, int]) -> list[slice]:
 
 
 def _dog_band(img: np.ndarray, xs: np.ndarray, ys: np.ndarray, nx: np.ndarray, ny: np.ndarray, centre: np.ndarray,
-              taps: np.ndarray, f: np.ndarray) -> np.ndarray:
+              taps: np.ndarray, f: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
+    """One band of :func:`dog_across_flow` into ``out``; ``work`` holds (len(taps) + 3, *band) floats of scratch."""
     # The taps at -d and +d share their offsets d * n (negation is exact in floating point), so
     # both are sampled from one product; they are summed in the taps' order all the same.
-    samples = {}
-    off_x, off_y = np.empty_like(xs), np.empty_like(xs)
-    map_x, map_y = np.empty_like(xs), np.empty_like(xs)
-    for d in range(1, len(taps) // 2 + 1):
+    half = len(taps) // 2
+    samples, (off_x, off_y, map_y) = work[:len(taps)], work[len(taps):]
+    map_x = out  # the band's output is free until the sum: a map meanwhile
+    for d in range(1, half + 1):
         np.multiply(nx, np.float32(d), out=off_x)
         np.multiply(ny, np.float32(d), out=off_y)
         for sign, combine in ((-1, np.subtract), (1, np.add)):
             combine(xs, off_x, out=map_x)
             combine(ys, off_y, out=map_y)
-            samples[sign * d] = _sample(img, map_x, map_y)
-    out = np.zeros_like(xs)
-    for d, weight in zip(taps, f):
-        tap = centre if d == 0 else samples.pop(int(d))
-        out += np.multiply(tap, np.float32(weight), out=map_x)
-    return out
+            _sample(img, map_x, map_y, out=samples[half + sign * d])
+    samples[half] = centre
+    out[...] = 0
+    for tap, weight in zip(samples, f):
+        out += np.multiply(tap, np.float32(weight), out=tap)
 
 
 def dog_across_flow(image: np.ndarray, flow: np.ndarray, sigma_c: float = 1.0, rho: float = 0.99) -> np.ndarray:
@@ -99,9 +102,13 @@ def _dog(img: np.ndarray, fx: np.ndarray, fy: np.ndarray, sigma_c: float, rho: f
     xs, ys = _grid(img.shape)
     taps, f = _dog_taps(sigma_c, rho)
     out = np.empty_like(img)
-    for band in _bands(img.shape):
+    bands = _bands(img.shape)
+    work = np.empty((len(taps) + 3, bands[0].stop - bands[0].start, img.shape[1]), dtype=np.float32)
+    for band in bands:
+        rows = band.stop - band.start
         # The gradient direction (nx, ny): the tangent turned by 90 degrees.
-        out[band] = _dog_band(img, xs[band], ys[band], fy[band], -fx[band], img[band], taps, f)
+        _dog_band(img, xs[band], ys[band], fy[band], np.negative(fx[band]), img[band], taps, f, out[band],
+                  work[:, :rows])
     return out
 
 
@@ -211,10 +218,13 @@ def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tu
         hi_b = lo_b.copy()
         mn, mx = part, part
         tmp = np.empty_like(lo_b)
+        spare = [np.empty_like(part) for _ in range(4)]  # the erosions' outputs, taken in turn
         for s, grow in enumerate(grows, start=1):
             if grow > 0:
                 kernel = _square(2 * grow + 1)
-                mn, mx = cv2.erode(mn, kernel), cv2.dilate(mx, kernel)  # border pixels outside ignored
+                dst_mn, dst_mx = (spare[0], spare[1]) if mn is not spare[0] else (spare[2], spare[3])
+                mn = cv2.erode(mn, kernel, dst=dst_mn)  # border pixels outside ignored
+                mx = cv2.dilate(mx, kernel, dst=dst_mx)
             weight = np.float32(weights[n_steps + s] + weights[n_steps - s])
             lo_b += np.multiply(mn[keep], weight, out=tmp)
             hi_b += np.multiply(mx[keep], weight, out=tmp)
