@@ -131,3 +131,87 @@ def test_bad_inputs(face):
                 dict(close_area=-1.0), dict(connectivity=3), dict(mix=1.5), dict(midtone=1.0)):
         with pytest.raises(ConfigError, match=next(iter(bad))):
             abstract_face(face, **bad)
+
+
+# ----------------------------------------------------------------------------- the fast paths, bit for bit
+
+def _reference_dog(img, flow, sigma_c=1.0, rho=0.99):
+    """dog_across_flow as first written: one remap of the whole frame per tap."""
+    from basrelief.npr.lines import _dog_taps
+
+    h, w = img.shape
+    xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    nx, ny = flow[..., 1], -flow[..., 0]
+    out = np.zeros_like(img)
+    for d, weight in zip(*_dog_taps(sigma_c, rho)):
+        if d == 0:
+            out += np.float32(weight) * img
+        else:
+            out += np.float32(weight) * cv2.remap(img, xs + np.float32(d) * nx, ys + np.float32(d) * ny,
+                                                  cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out
+
+
+def _reference_smooth(resp, flow, sigma_m=3.0, step=1.0):
+    """smooth_along_flow as first written: whole-frame Euler steps, the two-channel flow read by nearest remap."""
+    from basrelief.npr.lines import _flow_weights
+
+    h, w = resp.shape
+    xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    n, weights = _flow_weights(sigma_m, step)
+    out = np.float32(weights[n]) * resp
+    step = np.float32(step)
+    for sign in (1.0, -1.0):
+        x, y = xs.copy(), ys.copy()
+        dx, dy = flow[..., 0] * np.float32(sign), flow[..., 1] * np.float32(sign)
+        for s in range(1, n + 1):
+            x += step * dx
+            y += step * dy
+            out += np.float32(weights[n + s]) * cv2.remap(resp, x, y, cv2.INTER_LINEAR,
+                                                          borderMode=cv2.BORDER_REPLICATE)
+            if s < n:
+                t = cv2.remap(flow, x, y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+                tx, ty = t[..., 0].copy(), t[..., 1].copy()
+                back = tx * dx + ty * dy < 0
+                dx, dy = np.where(back, -tx, tx), np.where(back, -ty, ty)
+    return out
+
+
+@pytest.fixture(scope="module")
+def tall(face):
+    # Taller than one band of the blocked filters at this width, so that the bands' seams are crossed.
+    return np.clip(cv2.resize(face, (96, 720), interpolation=cv2.INTER_LINEAR), 0, 1)
+
+
+@pytest.mark.parametrize("method", ["tensor", "etf"])
+def test_blocked_filters_equal_whole_frame_ones(tall, method):
+    from basrelief.npr.flow import _gradients, _tensor_tangents, edge_tangent_flow_planes
+    from basrelief.npr.lines import dog_across_flow, smooth_along_flow
+
+    flow, fx, fy = edge_tangent_flow_planes(tall, method=method)
+    np.testing.assert_array_equal(flow[..., 0], fx)
+    np.testing.assert_array_equal(flow[..., 1], fy)
+    if method == "tensor":  # the flow made band by band is the whole frame's
+        whole = _tensor_tangents(*_gradients(tall, 1.0), 3.0)
+        np.testing.assert_array_equal(fx, whole[0])
+        np.testing.assert_array_equal(fy, whole[1])
+    response = dog_across_flow(tall, flow)
+    np.testing.assert_array_equal(response, _reference_dog(tall, flow))
+    for step in (1.0, 0.7, 2.0):
+        np.testing.assert_array_equal(smooth_along_flow(response, flow, 3.0, step),
+                                      _reference_smooth(response, flow, 3.0, step))
+
+
+@pytest.mark.parametrize("step,tau", [(1.0, 0.995), (0.7, 0.995), (2.0, 0.98), (1.0, 1.2)])
+def test_line_pair_equals_thresholded_response(tall, disk, step, tau):
+    # Only the pixels whose bounds leave a line possible are integrated; the others must be what H gives.
+    from basrelief.npr.lines import fdog_line_pair, fdog_response, threshold_lines
+
+    rng = np.random.default_rng(3)
+    noisy = np.clip(tall + rng.normal(0, 0.03, tall.shape).astype(np.float32), 0, 1)
+    for img in (tall, noisy, disk[0]):
+        flow = edge_tangent_flow(img)
+        h = fdog_response(img, flow, flow_step=step)
+        dark, light = fdog_line_pair(img, flow, tau=tau, flow_step=step)
+        np.testing.assert_array_equal(dark, threshold_lines(h, tau))
+        np.testing.assert_array_equal(light, threshold_lines(np.float32(0.01) - h, tau))

@@ -59,7 +59,7 @@ def clean_lines(lines: np.ndarray, close_area: float, open_area: float, connecti
 def three_tone(dark: np.ndarray, light: np.ndarray, midtone: float) -> np.ndarray:
     """Rosin & Lai's rendering: black where ``dark`` has a line, white where ``light`` has, grey else."""
     out = np.where(light < 0.5, np.float32(1), np.float32(midtone))
-    return np.where(dark < 0.5, np.float32(0), out).astype(np.float32)
+    return np.where(dark < 0.5, np.float32(0), out).astype(np.float32, copy=False)
 
 
 def _pyramid(image: np.ndarray, levels: int) -> list[np.ndarray]:

@@ -3,8 +3,10 @@
 Kang, Lee & Chui (Coherent Line Drawing, NPAR 2007) filter in two 1D passes shaped by the edge
 tangent flow: a DoG across the flow (along the gradient) finds the dark side of every edge, and a
 Gaussian along the flow's integral curves joins the responses into long coherent lines. Both
-passes are vectorised: each sample offset is one ``cv2.remap`` of the whole image, so the cost is
-a fixed number of remaps whatever the picture.
+passes are vectorised: each sample offset is one ``cv2.remap`` per block of pixels, the blocks
+sized to stay in cache. :func:`fdog_line_pair`, which the abstraction draws with, follows the
+curves only from the pixels where bounds on H leave a line possible, so its cost follows the
+picture's edges; its lines equal those thresholded from :func:`fdog_response` pixel for pixel.
 """
 
 from __future__ import annotations
@@ -159,8 +161,6 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
     return out
 
 
-
-
 def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
                  step: float) -> np.ndarray:
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
@@ -255,7 +255,7 @@ def _bounds_slack(shape: tuple[int, int], n_steps: int, step: float, resp: np.nd
 
 def threshold_lines(h: np.ndarray, tau: float) -> np.ndarray:
     """Kang's binarisation: 0 (line) where ``H < 0`` and ``1 + tanh(H) < tau``, else 1."""
-    return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32)
+    return np.where((h < 0) & (1.0 + np.tanh(h) < tau), np.float32(0), np.float32(1)).astype(np.float32, copy=False)
 
 
 def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, sigma_c: float = 1.0,
