@@ -179,12 +179,21 @@ def _reference_smooth(resp, flow, sigma_m=3.0, step=1.0):
 
 @pytest.fixture(scope="module")
 def tall(face):
-    # Taller than one band of the blocked filters at this width, so that the bands' seams are crossed.
     return np.clip(cv2.resize(face, (96, 720), interpolation=cv2.INTER_LINEAR), 0, 1)
 
 
+@pytest.fixture
+def small_blocks(monkeypatch):
+    """Blocks and bands of a few thousand pixels, so that the test images cross many of their seams."""
+    from basrelief.npr import flow, lines
+
+    monkeypatch.setattr(lines, "_BLOCK", 4096)
+    monkeypatch.setattr(lines, "_BLOCK_WIDTH", 512)
+    monkeypatch.setattr(flow, "_BAND_PIXELS", 96 * 50)
+
+
 @pytest.mark.parametrize("method", ["tensor", "etf"])
-def test_blocked_filters_equal_whole_frame_ones(tall, method):
+def test_blocked_filters_equal_whole_frame_ones(tall, method, small_blocks):
     from basrelief.npr.flow import _gradients, _tensor_tangents, edge_tangent_flow_planes
     from basrelief.npr.lines import dog_across_flow, smooth_along_flow
 
@@ -203,7 +212,7 @@ def test_blocked_filters_equal_whole_frame_ones(tall, method):
 
 
 @pytest.mark.parametrize("step,tau", [(1.0, 0.995), (0.7, 0.995), (2.0, 0.98), (1.0, 1.2)])
-def test_line_pair_equals_thresholded_response(tall, disk, step, tau):
+def test_line_pair_equals_thresholded_response(tall, disk, step, tau, small_blocks):
     # Only the pixels whose bounds leave a line possible are integrated; the others must be what H gives.
     from basrelief.npr.lines import fdog_line_pair, fdog_response, threshold_lines
 
@@ -215,3 +224,27 @@ def test_line_pair_equals_thresholded_response(tall, disk, step, tau):
         dark, light = fdog_line_pair(img, flow, tau=tau, flow_step=step)
         np.testing.assert_array_equal(dark, threshold_lines(h, tau))
         np.testing.assert_array_equal(light, threshold_lines(np.float32(0.01) - h, tau))
+
+
+@pytest.mark.parametrize("step", [1.0, 0.7, 2.0])
+def test_bounds_along_flow_hold(step):
+    # H must lie within the bounds (up to their float32 slack) whatever the flow; isolated spikes on an
+    # axis-aligned flow are read by a curve's last steps at exactly its box's edge, where the bounds are tight.
+    from basrelief.npr.lines import _bounds_along_flow, _bounds_slack, _flow_weights, smooth_along_flow
+
+    rng = np.random.default_rng(5)
+    shape = (50, 64)
+    angle = rng.uniform(0, np.pi, shape).astype(np.float32)
+    flows = {"random": np.stack([np.cos(angle), np.sin(angle)], -1),
+             "rows": np.stack([np.ones(shape), np.zeros(shape)], -1).astype(np.float32),
+             "columns": np.stack([np.zeros(shape), np.ones(shape)], -1).astype(np.float32)}
+    spikes = np.zeros(shape, np.float32)
+    spikes[::11, ::13] = -1.0
+    spikes[5::11, 6::13] = 1.0
+    n, weights = _flow_weights(3.0, step)
+    for resp in (rng.normal(0, 0.1, shape).astype(np.float32), spikes):
+        lo, hi = _bounds_along_flow(resp, weights, step)
+        slack = _bounds_slack(shape, n, step, resp) + 1e-6
+        for name, flow in flows.items():
+            h = smooth_along_flow(resp, flow, 3.0, step)
+            assert (h >= lo - slack).all() and (h <= hi + slack).all(), name

@@ -50,9 +50,9 @@ def _tensor_tangents(gx: np.ndarray, gy: np.ndarray, sigma: float) -> tuple[np.n
     return -np.sin(theta), np.cos(theta)
 
 
-# Rows per band of the tensor flow, about 64k pixels at the paper's width: a band's dozen buffers
+# Rows per band of the tensor flow, about 128k pixels at the paper's width: a band's dozen buffers
 # stay in cache, where whole-frame passes would stream each from memory (about 2x faster).
-_BAND_PIXELS = 1 << 16
+_BAND_PIXELS = 1 << 17
 
 
 def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
