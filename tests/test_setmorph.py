@@ -92,3 +92,16 @@ def test_refuses_a_grey_image(img):
     for fn in (area_opening, area_closing):
         with pytest.raises(ValueError, match="binary image"):
             fn(img, 4)
+
+
+@pytest.mark.parametrize("h,w,density,smooth,area,conn", CASES[:-2])
+def test_clean_lines_is_closing_then_opening(h, w, density, smooth, area, conn):
+    # clean_lines labels the lines and then the white directly: the same as the closing and opening here.
+    from basrelief.npr.abstract import clean_lines
+    from basrelief.npr.setmorph import large_components
+
+    rng = np.random.default_rng(h * 7 + w)
+    img = _image(rng, (h, w), density, smooth)
+    expected = area_opening(area_closing(img, area, conn), max(2, area // 3), conn)
+    np.testing.assert_array_equal(clean_lines(img.astype(np.float32), area, max(2, area // 3), conn), expected)
+    np.testing.assert_array_equal(large_components(img.astype(bool), area, conn), area_opening(img, area, conn) > 0)

@@ -25,7 +25,7 @@ import numpy as np
 from ..core.errors import ConfigError
 from .flow import edge_tangent_flow_planes
 from .lines import fdog_line_pair
-from .setmorph import area_closing, area_opening
+from .setmorph import large_components
 
 # Eye lines are refiltered on a crop around the mask with this margin (full-resolution pixels), so
 # strokes that leave the mask are still measured whole.
@@ -47,13 +47,19 @@ class NPRResult:
 
 
 def clean_lines(lines: np.ndarray, close_area: float, open_area: float, connectivity: int = 2) -> np.ndarray:
-    """Delete line fragments (0) under ``close_area`` pixels, then fill holes (1) under ``open_area``."""
-    out = (np.asarray(lines) >= 0.5).astype(np.uint8)  # binary as bytes: no sort to find the levels
-    if close_area > 1:
-        out = area_closing(out, close_area, connectivity)
-    if open_area > 1:
-        out = area_opening(out, open_area, connectivity)
-    return (out > 0).astype(np.float32)
+    """Delete line fragments (0) under ``close_area`` pixels, then fill holes (1) under ``open_area``.
+
+    The area closing then opening of :mod:`~basrelief.npr.setmorph` on the binary drawing, each as
+    one labelling of the set it filters (the lines, then what is white after).
+    """
+    white = np.asarray(lines) >= 0.5
+    if close_area > 1:  # the closing: white where a line's component is too small
+        white = ~large_components(~white, close_area, connectivity) if white.size >= close_area else \
+            np.ones_like(white)  # an image under the threshold: skimage's closing leaves no line
+    if open_area > 1:  # the opening: white only in components large enough
+        white = large_components(white, open_area, connectivity) if white.size >= open_area else \
+            np.zeros_like(white)  # an image under the threshold: skimage's opening leaves nothing white
+    return white.astype(np.float32)
 
 
 def three_tone(dark: np.ndarray, light: np.ndarray, midtone: float) -> np.ndarray:

@@ -25,6 +25,21 @@ import cv2
 import numpy as np
 
 
+def large_components(mask: np.ndarray, area_threshold: float, connectivity: int = 1) -> np.ndarray:
+    """The pixels of ``mask`` (bool) in connected components of at least ``area_threshold`` pixels: bool.
+
+    The area opening of a binary image is this of its foreground, for images of at least
+    ``area_threshold`` pixels (:func:`area_opening` keeps skimage's answer for smaller ones).
+    """
+    # The labels alone, their areas counted after: OpenCV's statistics (boxes, centroids) cost more
+    # than the labelling, and only the areas are needed.
+    n, labels = cv2.connectedComponents(np.asarray(mask, dtype=bool).view(np.uint8),
+                                        connectivity=4 if connectivity == 1 else 8, ltype=cv2.CV_32S)
+    keep = np.bincount(labels.ravel(), minlength=n) >= area_threshold
+    keep[0] = False  # label 0 is the background of the mask
+    return np.take(keep, labels)
+
+
 def _opening_two_valued(image: np.ndarray, low, high, area_threshold: float, connectivity: int) -> np.ndarray:
     """Area opening of an image holding exactly the two values ``low < high``: one labelling of ``{image == high}``.
 
@@ -32,14 +47,7 @@ def _opening_two_valued(image: np.ndarray, low, high, area_threshold: float, con
     least ``area_threshold`` pixels, ``low`` elsewhere (the set ``{image >= low}`` is the whole
     image, which the caller has already checked is large enough).
     """
-    mask = (image == high).view(np.uint8)  # a bool array's bytes are 0 and 1: the mask without a copy
-    # The labels alone, their areas counted after: OpenCV's statistics (boxes, centroids) cost more
-    # than the labelling, and only the areas are needed.
-    n, labels = cv2.connectedComponents(mask, connectivity=4 if connectivity == 1 else 8, ltype=cv2.CV_32S)
-    keep = np.bincount(labels.ravel(), minlength=n) >= area_threshold
-    keep[0] = False  # label 0 is the background of the mask
-    value = np.where(keep, high, low).astype(image.dtype)  # each label's output, then one look-up per pixel
-    return np.take(value, labels)
+    return np.where(large_components(image == high, area_threshold, connectivity), high, low).astype(image.dtype)
 
 
 def _invert(image: np.ndarray) -> np.ndarray:
