@@ -21,9 +21,11 @@ import numpy as np
 SURROUND_RATIO = 1.6
 
 # Pixels per block of the filters. A remap reads the image near its block's pixels only, so a
-# block's working set (a dozen buffers and a band of rows around it) stays in the core's cache,
-# where whole-frame passes would stream every buffer from memory: 2-3x faster at 701x841.
-_BLOCK = 1 << 15
+# block's working set (a dozen buffers and a band of rows around it) stays in the caches, where
+# whole-frame passes would stream every buffer from memory: the DoG and the line integral ran
+# 2-3x faster so at 701x841 on a loaded machine. Smaller blocks cost more with OpenCV's threads on
+# (each call is shared out), larger ones spill: 64k pixels measured best of 16k-128k.
+_BLOCK = 1 << 16
 _BLOCK_WIDTH = 1024  # a block's layout for remap, which takes images under 32767 pixels a side
 
 
