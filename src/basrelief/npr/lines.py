@@ -54,7 +54,8 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation=cv2.INT
 def _planes(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # Contiguous planes: arithmetic on them is faster than on strided channels, and OpenCV remaps a
     # one-channel float image several times faster than a two-channel one.
-    return cv2.split(np.ascontiguousarray(flow, dtype=np.float32))
+    flow = np.asarray(flow, dtype=np.float32)
+    return np.ascontiguousarray(flow[..., 0]), np.ascontiguousarray(flow[..., 1])
 
 
 def _dog_taps(sigma_c: float, rho: float) -> tuple[np.ndarray, np.ndarray]:
@@ -107,6 +108,8 @@ def _dog(img: np.ndarray, fx: np.ndarray, fy: np.ndarray, sigma_c: float, rho: f
     taps, f = _dog_taps(sigma_c, rho)
     out = np.empty_like(img)
     bands = _bands(img.shape)
+    if not bands or img.size == 0:
+        return out
     work = np.empty((len(taps) + 3, bands[0].stop - bands[0].start, img.shape[1]), dtype=np.float32)
     for band in bands:
         rows = band.stop - band.start
@@ -184,8 +187,8 @@ def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarr
 def smooth_along_flow(response: np.ndarray, flow: np.ndarray, sigma_m: float = 3.0, step: float = 1.0) -> np.ndarray:
     """Kang's H: a 1D Gaussian of ``response`` along the integral curves of ``flow``.
 
-    From every pixel the curve is followed both ways in ``step``-pixel Euler steps, all pixels at
-    once; the tangent is re-read at each point (nearest pixel, because a tangent and its opposite
+    From every pixel the curve is followed both ways in ``step``-pixel Euler steps, all the pixels
+    of a block at once; the tangent is re-read at each point (nearest pixel, because a tangent and its opposite
     would average to nothing) and its sign aligned with the direction travelled so far.
     """
     resp = np.ascontiguousarray(response, dtype=np.float32)
