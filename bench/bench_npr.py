@@ -1,6 +1,6 @@
 """NPR abstraction at the paper's 701x841 (W x H): whole-stage time and area opening+closing vs skimage.
 
-    .venv/bin/python bench/bench_npr.py [--runs 5] [--skimage-runs 2] [--json PATH]
+    .venv/bin/python bench/bench_npr.py [--runs 5] [--skimage-runs 2] [--json PATH] [--against TREE]
 
 Input: the bundled astronaut photo's face, cropped and resized to 701x841 so that the face fills
 the frame as in the paper. Columns: ``median ms`` / ``min ms`` of wall time over the runs, and
@@ -15,6 +15,13 @@ Rows:
 
 Results are checked equal to skimage's before timing. ``--json PATH`` also writes the rows
 (bench/stagejson.py) for run_all.py's stage table.
+
+``--against TREE`` (a checkout or ``git archive`` of another commit) times instead this tree's
+``abstract_face_stages`` and that tree's, alternately in this one process, with OpenCV on one
+thread, and says whether their results are bit-identical: the comparison a loaded machine
+disturbs least. Measured so (CPU ms, median of 9 alternations, this face and eye mask, load
+about 3 on 2 cores): f1cde25 357 and 411 ms, the blocked FDoG of speed-npr 139 and 150 ms,
+2.6-2.7x, bit-identical (on the pipeline's own astronaut and camera-man inputs 2.45-2.6x).
 """
 
 from __future__ import annotations
@@ -53,11 +60,53 @@ def _time(fn, runs: int) -> tuple[float, float, float, list[float]]:
     return statistics.median(wall) * 1e3, min(wall) * 1e3, statistics.median(cpu) * 1e3, wall
 
 
+def _other_tree(tree: Path):
+    """``abstract_face_stages`` of another tree's ``basrelief.npr``, loaded beside this one's (its package's
+    relative imports of the rest of basrelief resolve to this tree's)."""
+    import importlib.util
+    import sys
+
+    import basrelief
+
+    pkg = tree / "src" / "basrelief" / "npr"
+    spec = importlib.util.spec_from_file_location("basrelief._npr_against", pkg / "__init__.py",
+                                                  submodule_search_locations=[str(pkg)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    basrelief._npr_against = module
+    return module.abstract_face_stages
+
+
+def _same(a, b) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in ("final", "npr", "eye_lines")) \
+        and all(np.array_equal(x, y) for k in ("lines", "light_lines", "filtered", "flows")
+                for x, y in zip(getattr(a, k), getattr(b, k)))
+
+
+def against(tree: Path, face: np.ndarray, eyes: np.ndarray, runs: int) -> None:
+    cv2.setNumThreads(1)
+    theirs = _other_tree(tree)
+    same = _same(abstract_face_stages(face, eyes), theirs(face, eyes))
+    cpu = {"this tree": [], str(tree): []}
+    for _ in range(runs):
+        for name, fn in (("this tree", abstract_face_stages), (str(tree), theirs)):
+            c0 = time.process_time()
+            fn(face, eyes)
+            cpu[name].append(time.process_time() - c0)
+    print(f"abstract_face_stages + eye mask at {face.shape[1]}x{face.shape[0]}, {runs} alternations, one thread")
+    for name, times in cpu.items():
+        print(f"{name:40s} cpu ms min {min(times) * 1e3:7.1f} median {statistics.median(times) * 1e3:7.1f}")
+    ratio = statistics.median(cpu[str(tree)]) / statistics.median(cpu["this tree"])
+    print(f"speed-up (medians) {ratio:.2f}x; results bit-identical: {same}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--skimage-runs", type=int, default=2)
     ap.add_argument("--json", type=Path, help="also write the rows as JSON here")
+    ap.add_argument("--against", type=Path, help="time this tree's NPR against that tree's, alternately")
     args = ap.parse_args(argv)
 
     face = _face()
@@ -66,6 +115,8 @@ def main(argv=None) -> None:
     eyes = np.zeros(face.shape, bool)
     s = 701 / 162
     eyes[int(70 * s):int(92 * s), int(35 * s):int(117 * s)] = True
+    if args.against is not None:
+        return against(args.against, face, eyes, max(args.runs, 3))
     lines = (abstract_face_stages(face).lines[0] > 0.5).astype(np.uint8)
 
     def ours(img, area, conn):
