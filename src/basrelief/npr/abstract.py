@@ -23,9 +23,9 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from .flow import edge_tangent_flow
-from .lines import fdog_response, threshold_lines
-from .setmorph import area_closing, area_opening
+from .flow import edge_tangent_flow_planes
+from .lines import fdog_line_pair
+from .setmorph import large_components
 
 # Eye lines are refiltered on a crop around the mask with this margin (full-resolution pixels), so
 # strokes that leave the mask are still measured whole.
@@ -47,19 +47,25 @@ class NPRResult:
 
 
 def clean_lines(lines: np.ndarray, close_area: float, open_area: float, connectivity: int = 2) -> np.ndarray:
-    """Delete line fragments (0) under ``close_area`` pixels, then fill holes (1) under ``open_area``."""
-    out = (np.asarray(lines) >= 0.5).astype(np.uint8)  # binary as bytes: no sort to find the levels
-    if close_area > 1:
-        out = area_closing(out, close_area, connectivity)
-    if open_area > 1:
-        out = area_opening(out, open_area, connectivity)
-    return (out > 0).astype(np.float32)
+    """Delete line fragments (0) under ``close_area`` pixels, then fill holes (1) under ``open_area``.
+
+    The area closing then opening of :mod:`~basrelief.npr.setmorph` on the binary drawing, each as
+    one labelling of the set it filters (the lines, then what is white after).
+    """
+    white = np.asarray(lines) >= 0.5
+    if close_area > 1:  # the closing: white where a line's component is too small
+        white = ~large_components(~white, close_area, connectivity) if white.size >= close_area else \
+            np.ones_like(white)  # an image under the threshold: skimage's closing leaves no line
+    if open_area > 1:  # the opening: white only in components large enough
+        white = large_components(white, open_area, connectivity) if white.size >= open_area else \
+            np.zeros_like(white)  # an image under the threshold: skimage's opening leaves nothing white
+    return white.astype(np.float32)
 
 
 def three_tone(dark: np.ndarray, light: np.ndarray, midtone: float) -> np.ndarray:
     """Rosin & Lai's rendering: black where ``dark`` has a line, white where ``light`` has, grey else."""
     out = np.where(light < 0.5, np.float32(1), np.float32(midtone))
-    return np.where(dark < 0.5, np.float32(0), out).astype(np.float32)
+    return np.where(dark < 0.5, np.float32(0), out).astype(np.float32, copy=False)
 
 
 def _pyramid(image: np.ndarray, levels: int) -> list[np.ndarray]:
@@ -80,10 +86,9 @@ def _upsample(img: np.ndarray, shapes: list[tuple[int, int]]) -> np.ndarray:
 
 def _level_lines(image: np.ndarray, *, flow_sigma: float, pre_sigma: float, flow_method: str, sigma_c: float,
                  rho: float, sigma_m: float, flow_step: float, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    flow = edge_tangent_flow(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
-    h = fdog_response(image, flow, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step)
-    dark = threshold_lines(h, tau)
-    light = threshold_lines(np.float32(1.0 - rho) - h, tau)
+    flow, fx, fy = edge_tangent_flow_planes(image, flow_sigma, pre_sigma=pre_sigma, method=flow_method)
+    dark, light = fdog_line_pair(image, flow, tau=tau, sigma_c=sigma_c, rho=rho, sigma_m=sigma_m, flow_step=flow_step,
+                                 planes=(fx, fy))
     return flow, dark, light
 
 
@@ -94,22 +99,40 @@ def _clean_level(dark: np.ndarray, light: np.ndarray, scale: float, midtone: flo
                       clean_lines(light, close_area, open_area, connectivity), midtone)
 
 
+def _eye_box(eye_mask: np.ndarray) -> tuple[slice, slice]:
+    """The eye mask's bounding box with :data:`_EYE_MARGIN` about it, inside the frame."""
+    rows = np.flatnonzero(eye_mask.any(axis=1))
+    cols = np.flatnonzero(eye_mask.any(axis=0))
+    h, w = eye_mask.shape
+    return (slice(max(rows[0] - _EYE_MARGIN, 0), min(rows[-1] + _EYE_MARGIN + 1, h)),
+            slice(max(cols[0] - _EYE_MARGIN, 0), min(cols[-1] + _EYE_MARGIN + 1, w)))
+
+
 def _eye_overlay(dark: np.ndarray, light: np.ndarray, eye_mask: np.ndarray, scale: float, **clean) -> np.ndarray:
     """Full-resolution three-tone eye lines at the lower thresholds: NaN where nothing is drawn."""
     out = np.full(dark.shape, np.nan, dtype=np.float32)
-    rows, cols = np.nonzero(eye_mask)
-    h, w = dark.shape
-    r0, r1 = max(rows.min() - _EYE_MARGIN, 0), min(rows.max() + _EYE_MARGIN + 1, h)
-    c0, c1 = max(cols.min() - _EYE_MARGIN, 0), min(cols.max() + _EYE_MARGIN + 1, w)
-    crop = _clean_level(dark[r0:r1, c0:c1], light[r0:r1, c0:c1], scale, np.nan, **clean)
-    out[r0:r1, c0:c1] = crop
-    out[~eye_mask] = np.nan
+    box = _eye_box(eye_mask)
+    crop = _clean_level(dark[box], light[box], scale, np.nan, **clean)
+    out[box] = np.where(eye_mask[box], crop, np.float32(np.nan))
     return out
 
 
 def _blend_weight(mask: np.ndarray) -> np.ndarray:
     """A slightly feathered mask, so overlaid eye lines have no hard edge at the mask's border."""
     return cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.5) * mask
+
+
+def _draw_eyes(npr: np.ndarray, eyes: np.ndarray, eye_mask: np.ndarray) -> None:
+    """Draw the eye lines over ``npr`` in place, feathered at the mask's border.
+
+    Only the eye box changes: outside the mask the weight is 0, and the box's margin (far wider
+    than the feathering blur's 6-pixel reach) keeps the blur inside the mask as in the whole frame.
+    """
+    box = _eye_box(eye_mask)
+    sub, base = eyes[box], npr[box]
+    drawn = ~np.isnan(sub)
+    weight = _blend_weight(eye_mask[box]) * drawn
+    npr[box] = base + weight * (np.where(drawn, sub, base) - base)
 
 
 def match_midtone(image: np.ndarray, target_midtone: float, mask: np.ndarray | None = None) -> np.ndarray:
@@ -204,7 +227,7 @@ def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, 
         eye_mask = np.asarray(eye_mask, dtype=bool)
         if eye_mask.shape != img.shape:
             raise ValueError(f"eye_mask must have the image's shape {img.shape}, got {eye_mask.shape}")
-    img = np.clip(np.nan_to_num(img), 0.0, 1.0)
+    img = np.fmin(np.fmax(img, np.float32(0)), np.float32(1))  # NaN (which fmax drops) to 0, infinities to 0 and 1
     midtone = float(np.median(img)) if midtone is None else float(midtone)
     result = NPRResult(final=img, npr=img, midtone=midtone)
     pyramid = _pyramid(img, levels)
@@ -217,20 +240,19 @@ def abstract_face_stages(image: np.ndarray, eye_mask: np.ndarray | None = None, 
         result.light_lines.append(light)
         result.filtered.append(filtered)
         acc += _upsample(filtered, [p.shape for p in pyramid[:k]])
-    npr = acc / len(pyramid)
+    npr = acc / np.float32(len(pyramid))
     if eye_mask is not None and eye_mask.any():
         eyes = _eye_overlay(result.lines[0], result.light_lines[0], eye_mask, eye_area_scale, **clean)
-        drawn = ~np.isnan(eyes)
-        weight = _blend_weight(eye_mask) * drawn
-        npr = npr + weight * (np.where(drawn, eyes, npr) - npr)
+        _draw_eyes(npr, eyes, eye_mask)
         result.eye_lines = eyes
     tone = img
     if tone_sigma > 0:
         # Bilateral: smooths skin texture but not across the contours the lines mark.
         tone = cv2.bilateralFilter(img, -1, 0.1, tone_sigma)
-    final = mix * npr + (1.0 - mix) * tone
-    result.npr = npr.astype(np.float32)
-    result.final = np.clip(final, 0.0, 1.0).astype(np.float32)
+    final = np.multiply(npr, mix, dtype=np.float32)
+    final += np.multiply(tone, 1.0 - mix, dtype=np.float32)
+    result.npr = npr
+    result.final = np.clip(final, 0.0, 1.0, out=final)
     return result
 
 
