@@ -78,27 +78,58 @@ def _perp_frame(l: np.ndarray) -> np.ndarray:
 def _project(v: np.ndarray, l: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Nearest point of each pixel's cone to ``v`` (H, W, 3): keep ``v``'s azimuth about ``l``.
 
-    Written plane by plane on contiguous float32 arrays: this runs every iteration, and numpy's
-    reductions over an interleaved last axis are several times slower.
+    Written plane by plane on contiguous float32 arrays (:func:`_project_planes`): numpy's reductions over an
+    interleaved last axis are several times slower.
     """
-    vx, vy, vz = cv2.split(np.ascontiguousarray(v, dtype=np.float32))
+    planes = cv2.split(np.ascontiguousarray(v, dtype=np.float32))
+    _project_planes(*planes, l, cos_t, sin_t, fallback)
+    return cv2.merge(planes)
+
+
+def _project_planes(vx, vy, vz, l, cos_t, sin_t, fallback, keep=None) -> None:
+    """:func:`_project` in place on the three contiguous float32 planes of ``v``; with ``keep`` (a 0/1 float32
+    plane) the normals are multiplied by it, and a pixel it drops needs no fallback.
+
+    The arithmetic is :func:`_project`'s, operation for operation (the same roundings), on preallocated planes:
+    this runs every iteration, and fresh temporaries and the split and merge cost as much as the sums."""
     lx, ly, lz = (float(c) for c in l)
-    a = vx * lx + vy * ly + vz * lz
-    ex, ey, ez = vx - a * lx, vy - a * ly, vz - a * lz
-    ne2 = ex * ex + ey * ey + ez * ez
+    a = vx * lx
+    t = vy * ly
+    a += t
+    np.multiply(vz, lz, out=t)
+    a += t
+    for p, lc in ((vx, lx), (vy, ly), (vz, lz)):  # e = v - (v . l) l, in place
+        np.multiply(a, lc, out=t)
+        p -= t
+    ne2 = a  # a is spent: its plane takes |e|^2
+    np.multiply(vx, vx, out=ne2)
+    np.multiply(vy, vy, out=t)
+    ne2 += t
+    np.multiply(vz, vz, out=t)
+    ne2 += t
     flat = ne2 < _EPS * _EPS  # no azimuth to keep: take the fallback's
+    if keep is not None:
+        flat &= keep > 0
     if flat.any():
-        ex[flat], ey[flat], ez[flat] = fallback
+        vx[flat], vy[flat], vz[flat] = fallback
         ne2[flat] = 1.0
-    k = sin_t / np.sqrt(ne2)
-    nx, ny, nz = cos_t * lx + k * ex, cos_t * ly + k * ey, cos_t * lz + k * ez
-    back = nz < 0.0  # a relief faces the viewer: a normal the cone tips backwards is laid flat
+    if keep is not None:  # the flat pixels it drops: finite, not 0 * inf (the others are >= eps^2 already)
+        np.maximum(ne2, _EPS * _EPS, out=ne2)
+    k = np.sqrt(ne2, out=ne2)
+    np.divide(sin_t, k, out=k)
+    for p, lc in ((vx, lx), (vy, ly), (vz, lz)):  # n = cos_t l + k e
+        p *= k
+        np.multiply(cos_t, lc, out=t)
+        p += t
+    back = vz < 0.0  # a relief faces the viewer: a normal the cone tips backwards is laid flat
     if back.any():
-        nz[back] = 0.0
-        r = 1.0 / np.sqrt(np.maximum(nx[back] ** 2 + ny[back] ** 2, _EPS * _EPS))
-        nx[back] *= r
-        ny[back] *= r
-    return cv2.merge([nx, ny, nz])
+        vz[back] = 0.0
+        r = 1.0 / np.sqrt(np.maximum(vx[back] ** 2 + vy[back] ** 2, _EPS * _EPS))
+        vx[back] *= r
+        vy[back] *= r
+    if keep is not None:
+        for p in (vx, vy, vz):
+            p *= keep
 
 
 def _initial_normals(image, mask, l, cos_t, sin_t, fallback, sigma: float, convexity: float) -> np.ndarray:
@@ -123,19 +154,44 @@ def _initial_normals(image, mask, l, cos_t, sin_t, fallback, sigma: float, conve
     return n
 
 
-def _iterate(n, image_mask, l, cos_t, sin_t, fallback, iterations: int, sigma_space: float, sigma_from: float, sigma_to: float):
-    """Smooth-then-project, with the range width annealed geometrically from ``sigma_from`` to ``sigma_to``."""
-    d = 2 * int(np.ceil(1.5 * sigma_space)) + 1
-    keep = image_mask.astype(np.float32)[..., None]
+def _iterate(n, keep, l, cos_t, sin_t, fallback, iterations: int, sigma_space: float, sigma_from: float,
+             sigma_to: float) -> np.ndarray:
+    """Smooth-then-project, with the range width annealed geometrically from ``sigma_from`` to ``sigma_to``.
+
+    ``n`` (h, w, 3) contiguous float32 normals, 0 where the 0/1 float32 plane ``keep`` is 0, is overwritten with
+    the result and returned; the bilateral filter's output and the projection's planes are allocated once."""
+    d = 2 * _radius(sigma_space) + 1
+    v = np.empty_like(n)
+    planes = tuple(np.empty(n.shape[:2], np.float32) for _ in range(3))
     for k in range(iterations):
         t = k / max(iterations - 1, 1)
         sigma_range = float(sigma_from * (sigma_to / sigma_from) ** t)
         # Background normals are zero vectors: they add nothing to the weighted sum, so the
         # direction of the filtered vector is the masked average (the cone projection drops length).
-        v = cv2.bilateralFilter(n, d, sigma_range, sigma_space)
-        n = _project(v, l, cos_t, sin_t, fallback)
-        n *= keep
+        cv2.bilateralFilter(n, d, sigma_range, sigma_space, dst=v)
+        cv2.split(v, planes)
+        _project_planes(*planes, l, cos_t, sin_t, fallback, keep)
+        cv2.merge(planes, n)
     return n
+
+
+def _radius(sigma_space: float) -> int:
+    """The reach (pixels) of :func:`_iterate`'s bilateral filter."""
+    return int(np.ceil(1.5 * sigma_space))
+
+
+def _box(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
+    """The bounding box of ``mask`` grown by ``pad`` pixels, within the frame.
+
+    The smoothing runs in it alone, with the same result: the background's normals are 0 and stay 0, a
+    foreground pixel's filter reads no farther than ``pad``, and the box keeps a row or column of background
+    (its zeros), so that OpenCV's bilateral filter, which sets its range table from the image's least and
+    greatest values, sets the same one as on the whole frame. An empty mask (a speck gone at a coarse level):
+    the whole frame."""
+    if not mask.any():
+        return (slice(None), slice(None))
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    return (slice(max(rows[0] - pad, 0), rows[-1] + pad + 1), slice(max(cols[0] - pad, 0), cols[-1] + pad + 1))
 
 
 def _pyramid(image: np.ndarray, mask: np.ndarray, levels: int):
@@ -291,21 +347,30 @@ def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, *, ini
     lf = l.astype(np.float32)
     fallback = _perp_frame(l)
     imgs, masks = _pyramid(img, m, s["levels"])
+    pad = _radius(s["smoothing"])
     n = None
     for level in range(len(imgs) - 1, -1, -1):
         im, mk = imgs[level], masks[level]
-        cos_t, sin_t = _cone(im, s["albedo"])
+        box = _box(mk, pad)  # the level's work in the mask's box alone, with the same result (_box)
+        keep = np.ascontiguousarray(mk[box], dtype=np.float32)
         iters = s["iterations"] * 2**level
-        if n is None:
-            n = _initial_normals(im, mk, lf, cos_t, sin_t, fallback, s["init_sigma"] / 2**level, s["convexity"])
+        if n is None:  # the coarsest level: small, initialised on the whole frame (its blur reads past the box)
+            cos_t, sin_t = _cone(im, s["albedo"])
+            nb = np.ascontiguousarray(_initial_normals(im, mk, lf, cos_t, sin_t, fallback, s["init_sigma"] / 2**level,
+                                                       s["convexity"])[box])
+            cos_t, sin_t = np.ascontiguousarray(cos_t[box]), np.ascontiguousarray(sin_t[box])
             sigma_from = 4.0  # wider than any difference of unit normals: plain smoothing first
         else:
-            n = cv2.resize(n, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
-            n = _project(n, lf, cos_t, sin_t, fallback)
-            n[~mk] = 0.0
+            cos_t, sin_t = _cone(np.ascontiguousarray(im[box]), s["albedo"])
+            up = cv2.resize(n, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
+            planes = cv2.split(np.ascontiguousarray(up[box]))
+            _project_planes(*planes, lf, cos_t, sin_t, fallback, keep)
+            nb = cv2.merge(planes)
             sigma_from = 2.0 * s["kernel_sigma"]
-        n = _iterate(n, mk, lf, cos_t, sin_t, fallback, iters, s["smoothing"], sigma_from, s["kernel_sigma"])
-    return n.astype(np.float32)
+        nb = _iterate(nb, keep, lf, cos_t, sin_t, fallback, iters, s["smoothing"], sigma_from, s["kernel_sigma"])
+        n = np.zeros(im.shape + (3,), np.float32)
+        n[box] = nb
+    return n
 
 
 def sfs_relief(image: np.ndarray, light, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
