@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
+import cv2
 import numpy as np
 
 from .errors import ConfigError
@@ -123,10 +124,17 @@ def height_to_normals(h: np.ndarray) -> np.ndarray:
 
 def normals_to_gradients(n: np.ndarray, min_nz: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame gradients ``(p, q)`` of unit normals; ``nz`` is clamped to ``min_nz`` so that
-    grazing normals give steep but finite slopes."""
-    n = np.asarray(n, dtype=np.float64)
-    nz = np.maximum(n[..., 2], min_nz)
-    return -n[..., 0] / nz, -n[..., 1] / nz
+    grazing normals give steep but finite slopes. (H, W) float64 each (float32 normals convert exactly)."""
+    n = np.asarray(n)
+    if n.dtype == np.float32 and n.ndim == 3 and n.shape[-1] == 3:
+        # Split into contiguous planes first: arithmetic on the interleaved axis' strided views is ~3x slower.
+        nx, ny, nz = (c.astype(np.float64) for c in cv2.split(np.ascontiguousarray(n)))
+    else:
+        n = np.asarray(n, dtype=np.float64)
+        nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
+    nz = np.maximum(nz, min_nz)
+    p, q = nx / nz, ny / nz
+    return np.negative(p, out=p), np.negative(q, out=q)  # -(x / z) is -x / z exactly
 
 
 def angular_error_deg(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:

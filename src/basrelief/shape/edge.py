@@ -18,9 +18,54 @@ from ..core.numerics import masked_gaussian
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
     """Euclidean distance (pixels) from each mask pixel's centre to the silhouette edge, half a pixel
     short of the nearest outside pixel's centre; 0 outside. The image border counts as outside."""
-    m = np.pad(np.asarray(mask, np.uint8), 1)
-    d = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
-    return np.where(mask, np.maximum(d - 0.5, 0.0), 0.0).astype(np.float32)
+    m = cv2.copyMakeBorder(np.asarray(mask, np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    d = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1] - np.float32(0.5)
+    return np.maximum(d, 0.0, out=d)  # outside, the transform's 0 goes to 0 (a mask pixel's is >= 1)
+
+
+def _distances(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_distance_inside` of ``mask`` and of its complement, read-only, kept for the last mask asked.
+
+    A portrait's relief takes its edge twice on one silhouette (the dome of :func:`basrelief.prior.inflate.inflate`,
+    then the finished relief), and the two distance transforms are most of an edge's work."""
+    m = np.asarray(mask, bool)
+    key = (m.shape, np.packbits(m).tobytes())
+    last = _LAST_DISTANCES[0]
+    if last is not None and last[0] == key:
+        return last[1], last[2]
+    d, outside = _distance_inside(m), _distance_inside(~m)
+    d.setflags(write=False)
+    outside.setflags(write=False)
+    _LAST_DISTANCES[0] = (key, d, outside)  # one assignment: another thread sees the old entry or this one
+    return d, outside
+
+
+_LAST_DISTANCES: list = [None]  # (key, inside, outside) of _distances' last mask
+
+
+def _smooth_distance(d: np.ndarray, outside: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """:func:`smooth_distance_inside` from the distances inside and outside ``mask`` (any crop of the frame's: its
+    values within the blur's reach of the crop's edge are then the crop's own)."""
+    signed = np.where(mask, d, -outside)  # edge-to-centre distances: steps of 1 across it
+    smooth = cv2.GaussianBlur(signed, (0, 0), sigma)
+    smooth -= np.float32(1.0)
+    np.maximum(smooth, 0.0, out=smooth)
+    np.minimum(smooth, d + np.float32(0.5), out=smooth)
+    # a pixel sticking out of the silhouette blurs to <= 0; it keeps half a pixel (still 1-Lipschitz: a max)
+    return np.maximum(smooth, np.minimum(d, 0.5), out=smooth)
+
+
+def _reach(sigma: float) -> int:
+    """How far (pixels) OpenCV's float Gaussian blur of ``sigma`` reads: its kernel is ``round(8 sigma + 1) | 1`` wide."""
+    return (int(np.floor(8 * sigma + 1.5)) | 1) // 2
+
+
+def _grown_box(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
+    """The bounding box of ``mask`` grown by ``pad`` pixels, within the frame (the frame for an empty mask)."""
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    if len(rows) == 0:
+        return (slice(None), slice(None))
+    return (slice(max(rows[0] - pad, 0), rows[-1] + pad + 1), slice(max(cols[0] - pad, 0), cols[-1] + pad + 1))
 
 
 def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
@@ -32,14 +77,10 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     rounds the jaggies a ramp on ``d`` alone streaks. The blurred distance is lowered by a pixel so that it, not the
     staircase's ``d``, is the smaller almost everywhere: with ``min(d, G_sigma * sd)`` the staircase would win along
     every notch of a segmentation mask and stand as ribs across a shoulder ramp (the astronaut's)."""
-    d = _distance_inside(mask)
     if sigma <= 0:
-        return d
-    outside = _distance_inside(~np.asarray(mask, bool))
-    signed = np.where(mask, d, -outside).astype(np.float32)  # edge-to-centre distances: steps of 1 across it
-    smooth = np.minimum(d + 0.5, np.maximum(cv2.GaussianBlur(signed, (0, 0), sigma) - 1.0, 0.0))
-    # a pixel sticking out of the silhouette blurs to <= 0; it keeps half a pixel (still 1-Lipschitz: a max)
-    return np.maximum(smooth, np.minimum(d, 0.5))
+        return _distance_inside(mask)
+    m = np.asarray(mask, bool)
+    return _smooth_distance(*_distances(m), m, sigma)
 
 
 def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5,
@@ -83,12 +124,23 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
         raise ConfigError(f"max_slope must be positive, got {max_slope}")
     if smooth < 0 or roll < 0:
         raise ConfigError(f"smooth and roll must be >= 0, got {smooth} and {roll}")
-    cap = np.float32(max_slope) * smooth_distance_inside(m, 4 * smooth)  # wide: rounds the staircase of a pixel mask
-    h = np.where(m, np.maximum(h, 0.0), 0.0).astype(np.float32)
+    # All of it in the mask's box grown by the blurs' reach, with the same result (to a blur's last bit, which may
+    # change with the box's width): outside the mask the relief is 0 and so is what the cap cuts off (the roll's
+    # blur pads with zeros), and the other blurs read no farther than the box.
+    box = _grown_box(m, max(_reach(4 * smooth), _reach(smooth)) + 1)
+    result = np.zeros(m.shape, np.float32)
+    h, mb = h[box], m[box]
+    if smooth > 0:  # wide: rounds the staircase of a pixel mask
+        cap = _smooth_distance(*(d[box] for d in _distances(m)), mb, 4 * smooth)
+    else:
+        cap = _distance_inside(mb)  # the box keeps a pixel of background around the mask: the same distances
+    cap *= np.float32(max_slope)
+    h = np.where(mb, np.maximum(h, 0.0), 0.0)
     out = np.minimum(h, cap)
     if roll > 0:
         cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
-        out = np.minimum(h - cut, cap)
+        out = np.minimum(np.subtract(h, cut, out=cut), cap, out=cut)
     if smooth > 0:
-        out = np.minimum(masked_gaussian(out, m, smooth), cap)
-    return np.where(m, np.maximum(out, 0.0), 0.0).astype(np.float32)
+        out = np.minimum(masked_gaussian(out, mb, smooth), cap)
+    result[box] = np.where(mb, np.maximum(out, 0.0), 0.0)
+    return result

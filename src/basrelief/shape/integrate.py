@@ -61,6 +61,14 @@ def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, in
                                maxiter=max_iter)
 
 
+def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
+    """The rows and columns of the frame that hold ``mask`` (a whole frame for an empty one)."""
+    rows, cols = np.nonzero(np.any(mask, axis=1))[0], np.nonzero(np.any(mask, axis=0))[0]
+    if len(rows) == 0:
+        return (slice(None), slice(None))
+    return (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+
+
 def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Each 4-connected part of ``mask`` shifted to mean 0; background 0."""
     labels, count = ndimage.label(mask)
@@ -126,8 +134,7 @@ def integrate_gradients(
     out = np.zeros(p.shape, np.float32)
     if not mask.any():
         return out
-    rows, cols = np.nonzero(np.any(mask, axis=1))[0], np.nonzero(np.any(mask, axis=0))[0]
-    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    box = _bounding_box(mask)
     m = mask[box]
     inside = p[box][m], q[box][m]
     if not (np.all(np.isfinite(inside[0])) and np.all(np.isfinite(inside[1]))):
@@ -165,5 +172,15 @@ def integrate_normals(
     n = np.asarray(normals)
     if n.ndim != 3 or n.shape[-1] != 3:
         raise ConfigError(f"normals must be an (H, W, 3) array, got shape {n.shape}")
-    p, q = normals_to_gradients(n, min_nz=min_nz)
-    return integrate_gradients(p, q, mask, sampling="centre", tol=tol, max_iter=max_iter)
+    if mask is None:
+        p, q = normals_to_gradients(n, min_nz=min_nz)
+        return integrate_gradients(p, q, None, sampling="centre", tol=tol, max_iter=max_iter)
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != n.shape[:2]:
+        raise ConfigError(f"the mask is {mask.shape} but the normals are {n.shape[:2]}")
+    # The solve reads the mask's bounding box alone: the slopes are needed there only (the same result).
+    box = _bounding_box(mask)
+    out = np.zeros(mask.shape, np.float32)
+    p, q = normals_to_gradients(n[box], min_nz=min_nz)
+    out[box] = integrate_gradients(p, q, mask[box], sampling="centre", tol=tol, max_iter=max_iter)
+    return out
