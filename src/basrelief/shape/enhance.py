@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import gradients_to_normals, normals_to_gradients
-from ..core.numerics import masked_gaussian
+from ..core.numerics import TINY_WEIGHT, gaussian
 
 
 def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = None, *,
@@ -37,10 +37,17 @@ def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = No
     q = np.where(m > 0, q, 0.0).astype(np.float32)
     if strength == 0:
         return p, q
+    # masked_gaussian(g, m, sigma) of both, sharing the blurred weight (g is 0 where the 0/1 weight m is: g m = g)
+    weight = np.maximum(gaussian(m, sigma), np.float32(TINY_WEIGHT))
     out = []
     for g in (p, q):
-        base = masked_gaussian(g, m, sigma)
-        out.append(((base + (1.0 + strength) * (g - base)) * m).astype(np.float32))
+        base = gaussian(g, sigma)
+        base /= weight
+        detail = g - base
+        detail *= np.float32(1.0 + strength)
+        detail += base
+        detail *= m
+        out.append(detail)
     return out[0], out[1]
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 from ..config import WIDTH_TO_DEPTH
@@ -47,15 +48,20 @@ def _stack(images, lights) -> tuple[np.ndarray, np.ndarray]:
 
 def _finish(b: np.ndarray, mask) -> PSResult:
     """``rho * n`` (H, W, 3) to unit normals facing the viewer and albedo."""
-    b = b.astype(np.float32)
-    b[..., 2] = np.maximum(b[..., 2], 0.0)  # a visible surface cannot face away from the viewer
-    rho = np.linalg.norm(b, axis=-1)
-    n = b / np.maximum(rho, 1e-12)[..., None]
+    # On contiguous planes: numpy's norms and broadcasts over an interleaved last axis are several times slower.
+    bx, by, bz = cv2.split(np.ascontiguousarray(b, dtype=np.float32))
+    np.maximum(bz, 0.0, out=bz)  # a visible surface cannot face away from the viewer
+    rho = bx * bx
+    rho += by * by
+    rho += bz * bz
+    np.sqrt(rho, out=rho)
+    length = np.maximum(rho, 1e-12)
+    planes = [np.divide(c, length, out=c) for c in (bx, by, bz)]
     if mask is not None:
-        m = np.asarray(mask, bool)
-        n[~m] = 0.0
-        rho[~m] = 0.0
-    return PSResult(n.astype(np.float32), rho.astype(np.float32))
+        outside = ~np.asarray(mask, bool)
+        for c in (*planes, rho):
+            c[outside] = 0.0
+    return PSResult(cv2.merge(planes), rho)
 
 
 def is_orthonormal(lights, tol: float = 1e-6) -> bool:

@@ -361,9 +361,9 @@ def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, *, ini
             cos_t, sin_t = np.ascontiguousarray(cos_t[box]), np.ascontiguousarray(sin_t[box])
             sigma_from = 4.0  # wider than any difference of unit normals: plain smoothing first
         else:
-            cos_t, sin_t = _cone(np.ascontiguousarray(im[box]), s["albedo"])
+            cos_t, sin_t = _cone(im[box], s["albedo"])
             up = cv2.resize(n, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
-            planes = cv2.split(np.ascontiguousarray(up[box]))
+            planes = cv2.split(up[box])  # OpenCV reads a view of whole pixels in place
             _project_planes(*planes, lf, cos_t, sin_t, fallback, keep)
             nb = cv2.merge(planes)
             sigma_from = 2.0 * s["kernel_sigma"]
