@@ -56,7 +56,8 @@ def _smooth_distance(d: np.ndarray, outside: np.ndarray, mask: np.ndarray, sigma
 
 
 def _reach(sigma: float) -> int:
-    """How far (pixels) OpenCV's float Gaussian blur of ``sigma`` reads: its kernel is ``round(8 sigma + 1) | 1`` wide."""
+    """How far (pixels) OpenCV's float Gaussian blur of ``sigma`` reads: its kernel is ``round(8 sigma + 1) | 1``
+    wide (rounding up at a half, one pixel too far at worst)."""
     return (int(np.floor(8 * sigma + 1.5)) | 1) // 2
 
 
