@@ -73,3 +73,23 @@ def test_scale_to_ratio_is_exact():
     assert np.all(out[~mask] == 0)
     with pytest.raises(ConfigError):
         scale_to_ratio(h, mask, 0.0)
+
+
+def test_normals_to_gradients_of_float32_normals_is_that_of_float64_and_of_a_view():
+    rng = np.random.default_rng(5)
+    n = rng.standard_normal((40, 30, 3)).astype(np.float32)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    ref = g.normals_to_gradients(n.astype(np.float64), min_nz=0.05)
+    for v in (n, n[5:, ::2]):
+        p, q = g.normals_to_gradients(v, min_nz=0.05)
+        assert p.dtype == q.dtype == np.float64
+        r = ref if v is n else (ref[0][5:, ::2], ref[1][5:, ::2])
+        assert np.array_equal(p, r[0]) and np.array_equal(q, r[1])
+
+
+def test_mask_box_is_the_grown_bounding_box_within_the_frame():
+    m = np.zeros((20, 30), bool)
+    assert g.mask_box(m, 3) == (slice(0, 20), slice(0, 30))
+    m[2, 5] = m[10, 26] = True
+    assert g.mask_box(m) == (slice(2, 11), slice(5, 27))
+    assert g.mask_box(m, 4) == (slice(0, 15), slice(1, 30))

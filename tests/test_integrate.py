@@ -95,3 +95,15 @@ def test_refuses_bad_shapes_and_nan():
     with pytest.raises(ConfigError):
         integrate_gradients(np.zeros((4, 4)), np.zeros((4, 4)), np.ones((3, 3), bool))
     assert not integrate_gradients(np.ones((5, 5)), np.ones((5, 5)), np.zeros((5, 5), bool)).any()
+
+
+def test_normals_integrate_in_the_masks_box_as_over_the_frame():
+    from basrelief.core.geometry import normals_to_gradients
+
+    z = _surface()
+    m = _disc(96, 80, 30)
+    n = height_to_normals(z)
+    p, q = normals_to_gradients(n, min_nz=0.05)
+    assert np.array_equal(integrate_normals(n, m), integrate_gradients(p, q, m))
+    with pytest.raises(ConfigError):
+        integrate_normals(n, m[:-1])

@@ -9,7 +9,7 @@ from basrelief.core import imageio
 from basrelief.cli import main
 from basrelief.config import WIDTH_TO_DEPTH
 from basrelief.core.errors import ConfigError
-from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, sfs_lights, unit
+from basrelief.core.geometry import angular_error_deg, height_to_normals, lambert, mask_box, sfs_lights, unit
 from basrelief.shape import recover, sfs_average, sfs_normals, sfs_relief
 from support.synthetic import face_like, sphere_cap
 
@@ -232,3 +232,51 @@ def test_cli_sfs_recovers_a_held_out_relief_from_one_exact_image(tmp_path):
         assert json.loads((out / "report.json").read_text())["start"] == start
     assert errors["dome"] <= 5.0  # measured 4.0 degrees
     assert errors["dome"] < 0.6 * errors["none"]  # Worthington-Hancock alone: measured 9.2
+
+
+def test_the_in_place_projection_is_the_projection_kept_to_the_mask(face):
+    from basrelief.shape import sfs
+
+    h, m, n, imgs = face
+    l = sfs_lights()[0].astype(np.float32)
+    rng = np.random.default_rng(3)
+    v = (n + 0.3 * rng.standard_normal(n.shape)).astype(np.float32)
+    v[::7, ::5] = l  # on the cone's axis: no azimuth, the fallback's
+    cos_t, sin_t = sfs._cone(imgs[0], 1.0)
+    fallback = sfs._perp_frame(sfs_lights()[0])
+    planes = [np.ascontiguousarray(v[..., k]) for k in range(3)]
+    sfs._project_planes(*planes, l, cos_t, sin_t, fallback, m.astype(np.float32))
+    assert np.array_equal(np.stack(planes, axis=-1), sfs._project(v, l, cos_t, sin_t, fallback) * m[..., None])
+
+
+def test_the_smoothing_in_the_masks_box_is_the_smoothing_of_the_whole_frame():
+    from basrelief.shape import sfs
+
+    hf, mf = face_like(120, 100)
+    top = 200 - (np.flatnonzero(mf.any(axis=1))[-1] + 1)
+    h, m = np.zeros((200, 230)), np.zeros((200, 230), bool)
+    h[top:top + 120, 20:120], m[top:top + 120, 20:120] = hf[:200 - top], mf[:200 - top]  # background on three
+    # sides, the frame's edge below the chin
+    l = sfs_lights()[1]
+    lf = l.astype(np.float32)
+    img = lambert(height_to_normals(h), l)
+    cos_t, sin_t = sfs._cone(img, 1.0)
+    fallback = sfs._perp_frame(l)
+    n0 = sfs._initial_normals(img, m, lf, cos_t, sin_t, fallback, 2.0, 0.01)
+    args = (lf, cos_t, sin_t, fallback, 4, 1.0, 0.6, 0.3)
+    whole = sfs._iterate(n0.copy(), m.astype(np.float32), *args)
+    box = mask_box(m, sfs._radius(1.0))
+    crop = lambda a: np.ascontiguousarray(a[box])
+    part = sfs._iterate(crop(n0), crop(m.astype(np.float32)), lf, crop(cos_t), crop(sin_t), *args[3:])
+    outside = np.ones(m.shape, bool)
+    outside[box] = False
+    assert box[0].stop == 200 and np.array_equal(part, whole[box]) and not whole[outside].any()
+
+
+def test_the_mean_integrated_once_is_the_mean_of_the_lights_reliefs(face):
+    h, m, n, imgs = face
+    paper = np.mean([sfs_relief(img, l, m) for img, l in zip(imgs, sfs_lights())], axis=0)
+    paper = paper * np.float32((W / WIDTH_TO_DEPTH) / np.ptp(paper[m]))
+    paper -= paper[m].min()
+    d = (sfs_average(imgs, sfs_lights(), m) - paper)[m]
+    assert np.sqrt(np.mean(d * d)) < 0.005 * (W / WIDTH_TO_DEPTH)  # the weights estimated coarsely: measured 0.01 %

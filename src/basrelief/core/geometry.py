@@ -169,3 +169,14 @@ def as_height_field(heights, mask=None, *, dtype=np.float64, need_foreground: bo
         if need_foreground and not mask.any():
             raise ConfigError("the mask has no foreground")
     return h, mask
+
+
+def mask_box(mask: np.ndarray, pad: int = 0) -> tuple[slice, slice]:
+    """The rows and columns of the bounding box of ``mask`` (H, W) grown by ``pad`` pixels, within the frame; the
+    whole frame for an empty mask. Work that leaves the background 0 can run in it alone."""
+    m = np.asarray(mask, bool)
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if len(rows) == 0:
+        return (slice(0, m.shape[0]), slice(0, m.shape[1]))
+    return (slice(max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, m.shape[0])),
+            slice(max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, m.shape[1])))

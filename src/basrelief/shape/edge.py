@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.geometry import as_height_field
+from ..core.geometry import as_height_field, mask_box
 from ..core.numerics import masked_gaussian
 
 
@@ -59,14 +59,6 @@ def _reach(sigma: float) -> int:
     """How far (pixels) OpenCV's float Gaussian blur of ``sigma`` reads: its kernel is ``round(8 sigma + 1) | 1``
     wide (rounding up at a half, one pixel too far at worst)."""
     return (int(np.floor(8 * sigma + 1.5)) | 1) // 2
-
-
-def _grown_box(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
-    """The bounding box of ``mask`` grown by ``pad`` pixels, within the frame (the frame for an empty mask)."""
-    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
-    if len(rows) == 0:
-        return (slice(None), slice(None))
-    return (slice(max(rows[0] - pad, 0), rows[-1] + pad + 1), slice(max(cols[0] - pad, 0), cols[-1] + pad + 1))
 
 
 def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
@@ -128,7 +120,7 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
     # All of it in the mask's box grown by the blurs' reach, with the same result (to a blur's last bit, which may
     # change with the box's width): outside the mask the relief is 0 and so is what the cap cuts off (the roll's
     # blur pads with zeros), and the other blurs read no farther than the box.
-    box = _grown_box(m, max(_reach(4 * smooth), _reach(smooth)) + 1)
+    box = mask_box(m, max(_reach(4 * smooth), _reach(smooth)) + 1)
     result = np.zeros(m.shape, np.float32)
     h, mb = h[box], m[box]
     if smooth > 0:  # wide: rounds the staircase of a pixel mask

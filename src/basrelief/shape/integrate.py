@@ -26,7 +26,7 @@ import scipy.fft as sfft
 from scipy import ndimage
 
 from ..core.errors import ConfigError
-from ..core.geometry import normals_to_gradients
+from ..core.geometry import mask_box, normals_to_gradients
 from ..core.numerics import (conjugate_gradients, dct_inverse, gradient_adjoint, laplacian_eigenvalues,
                              neg_laplacian, poisson_neumann)
 
@@ -59,14 +59,6 @@ def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, in
     # The start: the full-frame solution with the silhouette edges cut, a good one.
     return conjugate_gradients(lambda x: neg_laplacian(x, eh, ev), b, precond=precond, x0=precond(b), rtol=tol,
                                maxiter=max_iter)
-
-
-def _bounding_box(mask: np.ndarray) -> tuple[slice, slice]:
-    """The rows and columns of the frame that hold ``mask`` (a whole frame for an empty one)."""
-    rows, cols = np.nonzero(np.any(mask, axis=1))[0], np.nonzero(np.any(mask, axis=0))[0]
-    if len(rows) == 0:
-        return (slice(None), slice(None))
-    return (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
 
 
 def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -134,7 +126,7 @@ def integrate_gradients(
     out = np.zeros(p.shape, np.float32)
     if not mask.any():
         return out
-    box = _bounding_box(mask)
+    box = mask_box(mask)
     m = mask[box]
     inside = p[box][m], q[box][m]
     if not (np.all(np.isfinite(inside[0])) and np.all(np.isfinite(inside[1]))):
@@ -179,7 +171,7 @@ def integrate_normals(
     if mask.shape != n.shape[:2]:
         raise ConfigError(f"the mask is {mask.shape} but the normals are {n.shape[:2]}")
     # The solve reads the mask's bounding box alone: the slopes are needed there only (the same result).
-    box = _bounding_box(mask)
+    box = mask_box(mask)
     out = np.zeros(mask.shape, np.float32)
     p, q = normals_to_gradients(n[box], min_nz=min_nz)
     out[box] = integrate_gradients(p, q, mask[box], sampling="centre", tol=tol, max_iter=max_iter)

@@ -32,7 +32,7 @@ import numpy as np
 from ..core.concurrency import together
 from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
-from ..core.geometry import height_to_normals, normals_to_gradients, sfs_lights, unit
+from ..core.geometry import height_to_normals, mask_box, normals_to_gradients, sfs_lights, unit
 from .integrate import integrate_gradients, integrate_normals
 from .variational import refine_heights
 from .scale import scale_to_ratio
@@ -159,7 +159,13 @@ def _iterate(n, keep, l, cos_t, sin_t, fallback, iterations: int, sigma_space: f
     """Smooth-then-project, with the range width annealed geometrically from ``sigma_from`` to ``sigma_to``.
 
     ``n`` (h, w, 3) contiguous float32 normals, 0 where the 0/1 float32 plane ``keep`` is 0, is overwritten with
-    the result and returned; the bilateral filter's output and the projection's planes are allocated once."""
+    the result and returned; the bilateral filter's output and the projection's planes are allocated once.
+
+    Run in the mask's box grown by the filter's reach (:func:`~basrelief.core.geometry.mask_box` with
+    :func:`_radius`), it gives the normals it gives on the whole frame, to the bit: the background's normals are
+    0 and stay 0, a foreground pixel's filter reads no farther than the reach, and a box smaller than the frame
+    keeps a row or column of background (its zeros), so that OpenCV's bilateral filter, which sets its range
+    table from the image's least and greatest values, sets the one it sets on the whole frame."""
     d = 2 * _radius(sigma_space) + 1
     v = np.empty_like(n)
     planes = tuple(np.empty(n.shape[:2], np.float32) for _ in range(3))
@@ -178,20 +184,6 @@ def _iterate(n, keep, l, cos_t, sin_t, fallback, iterations: int, sigma_space: f
 def _radius(sigma_space: float) -> int:
     """The reach (pixels) of :func:`_iterate`'s bilateral filter."""
     return int(np.ceil(1.5 * sigma_space))
-
-
-def _box(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
-    """The bounding box of ``mask`` grown by ``pad`` pixels, within the frame.
-
-    The smoothing runs in it alone, with the same result: the background's normals are 0 and stay 0, a
-    foreground pixel's filter reads no farther than ``pad``, and the box keeps a row or column of background
-    (its zeros), so that OpenCV's bilateral filter, which sets its range table from the image's least and
-    greatest values, sets the same one as on the whole frame. An empty mask (a speck gone at a coarse level):
-    the whole frame."""
-    if not mask.any():
-        return (slice(None), slice(None))
-    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
-    return (slice(max(rows[0] - pad, 0), rows[-1] + pad + 1), slice(max(cols[0] - pad, 0), cols[-1] + pad + 1))
 
 
 def _pyramid(image: np.ndarray, mask: np.ndarray, levels: int):
@@ -351,7 +343,7 @@ def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, *, ini
     n = None
     for level in range(len(imgs) - 1, -1, -1):
         im, mk = imgs[level], masks[level]
-        box = _box(mk, pad)  # the level's work in the mask's box alone, with the same result (_box)
+        box = mask_box(mk, pad)  # the level's work in the mask's box alone, with the same result (_iterate)
         keep = np.ascontiguousarray(mk[box], dtype=np.float32)
         iters = s["iterations"] * 2**level
         if n is None:  # the coarsest level: small, initialised on the whole frame (its blur reads past the box)
@@ -436,7 +428,7 @@ def sfs_average(images, lights=None, mask: np.ndarray | None = None, *, width_to
                                width_to_depth)
     checked = [_check_inputs(i, l, mask) for i, l in zip(imgs, ls)]
     m = checked[0][2]
-    box = _box(m, 0)  # the slopes are needed in the mask's box alone
+    box = mask_box(m)  # the slopes are needed in the mask's box alone
     slopes = together(*[(lambda c=c: _weighted_slopes(sfs_normals(c[0], c[1], m, **s)[box], m[box], s))
                         for c in checked])  # each light's normals on a core of its own
     h = np.zeros(m.shape, np.float32)
