@@ -245,7 +245,7 @@ def test_the_in_place_projection_is_the_projection_kept_to_the_mask(face):
     cos_t, sin_t = sfs._cone(imgs[0], 1.0)
     fallback = sfs._perp_frame(sfs_lights()[0])
     planes = [np.ascontiguousarray(v[..., k]) for k in range(3)]
-    sfs._project_planes(*planes, l, cos_t, sin_t, fallback, m.astype(np.float32))
+    sfs._project_planes(*planes, l, sfs._cos_l(cos_t, l), sin_t, fallback, m.astype(np.float32))
     assert np.array_equal(np.stack(planes, axis=-1), sfs._project(v, l, cos_t, sin_t, fallback) * m[..., None])
 
 

@@ -82,13 +82,19 @@ def _project(v: np.ndarray, l: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray,
     interleaved last axis are several times slower.
     """
     planes = cv2.split(np.ascontiguousarray(v, dtype=np.float32))
-    _project_planes(*planes, l, cos_t, sin_t, fallback)
+    _project_planes(*planes, l, _cos_l(cos_t, l), sin_t, fallback)
     return cv2.merge(planes)
 
 
-def _project_planes(vx, vy, vz, l, cos_t, sin_t, fallback, keep=None) -> None:
-    """:func:`_project` in place on the three contiguous float32 planes of ``v``; with ``keep`` (a 0/1 float32
-    plane) the normals are multiplied by it, and a pixel it drops needs no fallback.
+def _cos_l(cos_t: np.ndarray, l: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``cos_t * l``, plane by plane: the cone's centre, the same at every iteration."""
+    return tuple(cos_t * float(c) for c in l)
+
+
+def _project_planes(vx, vy, vz, l, cos_l, sin_t, fallback, keep=None) -> None:
+    """:func:`_project` in place on the three contiguous float32 planes of ``v``, ``cos_l`` the planes of
+    :func:`_cos_l`; with ``keep`` (a 0/1 float32 plane) the normals are multiplied by it, and a pixel it drops
+    needs no fallback.
 
     The arithmetic is :func:`_project`'s, operation for operation (the same roundings), on preallocated planes:
     this runs every iteration, and fresh temporaries and the split and merge cost as much as the sums."""
@@ -117,10 +123,9 @@ def _project_planes(vx, vy, vz, l, cos_t, sin_t, fallback, keep=None) -> None:
         np.maximum(ne2, _EPS * _EPS, out=ne2)
     k = np.sqrt(ne2, out=ne2)
     np.divide(sin_t, k, out=k)
-    for p, lc in ((vx, lx), (vy, ly), (vz, lz)):  # n = cos_t l + k e
+    for p, c in zip((vx, vy, vz), cos_l):  # n = cos_t l + k e
         p *= k
-        np.multiply(cos_t, lc, out=t)
-        p += t
+        p += c
     back = vz < 0.0  # a relief faces the viewer: a normal the cone tips backwards is laid flat
     if back.any():
         vz[back] = 0.0
@@ -167,6 +172,7 @@ def _iterate(n, keep, l, cos_t, sin_t, fallback, iterations: int, sigma_space: f
     keeps a row or column of background (its zeros), so that OpenCV's bilateral filter, which sets its range
     table from the image's least and greatest values, sets the one it sets on the whole frame."""
     d = 2 * _radius(sigma_space) + 1
+    cos_l = _cos_l(cos_t, l)
     v = np.empty_like(n)
     planes = tuple(np.empty(n.shape[:2], np.float32) for _ in range(3))
     for k in range(iterations):
@@ -176,7 +182,7 @@ def _iterate(n, keep, l, cos_t, sin_t, fallback, iterations: int, sigma_space: f
         # direction of the filtered vector is the masked average (the cone projection drops length).
         cv2.bilateralFilter(n, d, sigma_range, sigma_space, dst=v)
         cv2.split(v, planes)
-        _project_planes(*planes, l, cos_t, sin_t, fallback, keep)
+        _project_planes(*planes, l, cos_l, sin_t, fallback, keep)
         cv2.merge(planes, n)
     return n
 
@@ -356,7 +362,7 @@ def sfs_normals(image: np.ndarray, light, mask: np.ndarray | None = None, *, ini
             cos_t, sin_t = _cone(im[box], s["albedo"])
             up = cv2.resize(n, (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR)
             planes = cv2.split(up[box])  # OpenCV reads a view of whole pixels in place
-            _project_planes(*planes, lf, cos_t, sin_t, fallback, keep)
+            _project_planes(*planes, lf, _cos_l(cos_t, lf), sin_t, fallback, keep)
             nb = cv2.merge(planes)
             sigma_from = 2.0 * s["kernel_sigma"]
         nb = _iterate(nb, keep, lf, cos_t, sin_t, fallback, iters, s["smoothing"], sigma_from, s["kernel_sigma"])
