@@ -27,7 +27,7 @@ def _distances(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_distance_inside` of ``mask`` and of its complement, read-only, kept for the last mask asked.
 
     A portrait's relief takes its edge twice on one silhouette (the dome of :func:`basrelief.prior.inflate.inflate`,
-    then the finished relief), and the two distance transforms are most of an edge's work."""
+    then the finished relief), and the two distance transforms are a third of an edge's work."""
     m = np.asarray(mask, bool)
     key = (m.shape, np.packbits(m).tobytes())
     last = _LAST_DISTANCES[0]
