@@ -151,3 +151,16 @@ def test_poisson_dirichlet_of_a_disc_is_the_paraboloid():
     exact = ((40**2) - (r - 50.5) ** 2 - (c - 50.5) ** 2) / 4.0
     assert h[~m].max() == 0.0
     assert np.abs(h[m] - exact[m]).max() < 0.03 * exact.max()
+
+
+def test_poisson_dirichlet_is_the_general_sparse_solve_on_a_ragged_mask():
+    import scipy.sparse.linalg as spla
+
+    from basrelief.core.numerics import dirichlet_laplacian
+
+    rng = np.random.default_rng(7)
+    m = rng.random((70, 60)) > 0.25  # holes and islands: many small parts, pixels with no neighbour
+    rhs = rng.standard_normal(m.shape)
+    h = poisson_dirichlet(rhs, m)
+    ref = spla.spsolve(dirichlet_laplacian(m), rhs[m])
+    assert np.abs(h[m] - ref).max() < 1e-12 * np.abs(ref).max() and not h[~m].any()
