@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
+import cv2
 import numpy as np
 
 from .errors import ConfigError
@@ -123,10 +124,17 @@ def height_to_normals(h: np.ndarray) -> np.ndarray:
 
 def normals_to_gradients(n: np.ndarray, min_nz: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame gradients ``(p, q)`` of unit normals; ``nz`` is clamped to ``min_nz`` so that
-    grazing normals give steep but finite slopes."""
-    n = np.asarray(n, dtype=np.float64)
-    nz = np.maximum(n[..., 2], min_nz)
-    return -n[..., 0] / nz, -n[..., 1] / nz
+    grazing normals give steep but finite slopes. (H, W) float64 each (float32 normals convert exactly)."""
+    n = np.asarray(n)
+    if n.dtype == np.float32 and n.ndim == 3 and n.shape[-1] == 3:
+        # Split into contiguous planes first: arithmetic on the interleaved axis' strided views is ~3x slower.
+        nx, ny, nz = (c.astype(np.float64) for c in cv2.split(np.ascontiguousarray(n)))
+    else:
+        n = np.asarray(n, dtype=np.float64)
+        nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
+    nz = np.maximum(nz, min_nz)
+    p, q = nx / nz, ny / nz
+    return np.negative(p, out=p), np.negative(q, out=q)  # -(x / z) is -x / z exactly
 
 
 def angular_error_deg(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -161,3 +169,14 @@ def as_height_field(heights, mask=None, *, dtype=np.float64, need_foreground: bo
         if need_foreground and not mask.any():
             raise ConfigError("the mask has no foreground")
     return h, mask
+
+
+def mask_box(mask: np.ndarray, pad: int = 0) -> tuple[slice, slice]:
+    """The rows and columns of the bounding box of ``mask`` (H, W) grown by ``pad`` pixels, within the frame; the
+    whole frame for an empty mask. Work that leaves the background 0 can run in it alone."""
+    m = np.asarray(mask, bool)
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if len(rows) == 0:
+        return (slice(0, m.shape[0]), slice(0, m.shape[1]))
+    return (slice(max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, m.shape[0])),
+            slice(max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, m.shape[1])))

@@ -26,7 +26,7 @@ import scipy.fft as sfft
 from scipy import ndimage
 
 from ..core.errors import ConfigError
-from ..core.geometry import normals_to_gradients
+from ..core.geometry import mask_box, normals_to_gradients
 from ..core.numerics import (conjugate_gradients, dct_inverse, gradient_adjoint, laplacian_eigenvalues,
                              neg_laplacian, poisson_neumann)
 
@@ -126,8 +126,7 @@ def integrate_gradients(
     out = np.zeros(p.shape, np.float32)
     if not mask.any():
         return out
-    rows, cols = np.nonzero(np.any(mask, axis=1))[0], np.nonzero(np.any(mask, axis=0))[0]
-    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    box = mask_box(mask)
     m = mask[box]
     inside = p[box][m], q[box][m]
     if not (np.all(np.isfinite(inside[0])) and np.all(np.isfinite(inside[1]))):
@@ -165,5 +164,15 @@ def integrate_normals(
     n = np.asarray(normals)
     if n.ndim != 3 or n.shape[-1] != 3:
         raise ConfigError(f"normals must be an (H, W, 3) array, got shape {n.shape}")
-    p, q = normals_to_gradients(n, min_nz=min_nz)
-    return integrate_gradients(p, q, mask, sampling="centre", tol=tol, max_iter=max_iter)
+    if mask is None:
+        p, q = normals_to_gradients(n, min_nz=min_nz)
+        return integrate_gradients(p, q, None, sampling="centre", tol=tol, max_iter=max_iter)
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != n.shape[:2]:
+        raise ConfigError(f"the mask is {mask.shape} but the normals are {n.shape[:2]}")
+    # The solve reads the mask's bounding box alone: the slopes are needed there only (the same result).
+    box = mask_box(mask)
+    out = np.zeros(mask.shape, np.float32)
+    p, q = normals_to_gradients(n[box], min_nz=min_nz)
+    out[box] = integrate_gradients(p, q, mask[box], sampling="centre", tol=tol, max_iter=max_iter)
+    return out
