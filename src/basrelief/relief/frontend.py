@@ -53,8 +53,18 @@ class Frame:
     depth_mask: np.ndarray | None = None
 
 
+def fitted_head(frame_points: np.ndarray, size: tuple[int, int]):
+    """The ICT head fitted to ``frame_points`` (:func:`~basrelief.prior.fit.fit_face`) and rendered in the frame of
+    ``size`` (:func:`~basrelief.relight.template.fitted_template_maps`): its maps, the frame's relighting template
+    and depth. It needs the landmarks alone, so the pipeline makes it beside the portrait's parts and outline."""
+    from ..prior.fit import fit_face
+    from ..relight.template import fitted_template_maps
+
+    return fitted_template_maps(fit_face(frame_points), size)[0]
+
+
 def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None, *,
-               source: str = "fitted", parts=None) -> Frame:
+               source: str = "fitted", parts=None, head=None) -> Frame:
     """The relighting template and the masks for a face whose landmarks are ``frame_points`` in the
     working frame. With dense alignment the template is warped onto the landmarks; the face region is
     what the template covers of the face oval. With a ``subject`` silhouette (the portrait regions) the
@@ -63,7 +73,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     ``source`` is the head: "fitted", the ICT face fitted to this person's landmarks, posed, for the relighting
     and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks.
     ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
-    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`)."""
+    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: the
+    "fitted" source's :func:`fitted_head` of these landmarks and size when the caller has made it already."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
@@ -73,11 +84,9 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     size = cfg.size
     warp = None
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
-        from ..prior.fit import fit_face
         from ..relight.bootstrap import bootstrap_from_maps
-        from ..relight.template import fitted_template_maps
 
-        maps, _ = fitted_template_maps(fit_face(frame_points), size)
+        maps = fitted_head(frame_points, size) if head is None else head
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place

@@ -123,17 +123,18 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     from .accessories import glasses_frames
     from ..face.align import align_face
     from ..face.mask import eye_regions
-    from .frontend import face_frame, npr_abstraction, relief_outline
+    from .frontend import face_frame, fitted_head, npr_abstraction, relief_outline
 
     size, region = cfg.size, REGIONS[cfg.region]
     aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
     aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
-    parts = portrait_parts(rgb, lm, subject, affine, size)
-    glasses = glasses_frames(parts, frame_points)
-    abstraction = None
-    if method.relit:  # the abstraction needs the eyes, not the template: made beside the template's fit
+    abstraction = head = None
+    if method.relit:  # the abstraction needs the eyes, the head the landmarks: both made beside the parts
         eyes = eye_regions(frame_points, size)
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
+        head = beside(lambda: fitted_head(frame_points, size))
+    parts = portrait_parts(rgb, lm, subject, affine, size)
+    glasses = glasses_frames(parts, frame_points)
     outline = None
     if subject is not None:
         outline = _warp_mask(subject.mask, affine, size) & truncation(frame_points, region, size)
@@ -141,7 +142,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     # photo as it is (not relit) needs the mask only, not the template behind it.
     frame, held, face_held = None, None, None  # held: the relief's mask; None = the whole frame
     if method.relit:
-        frame = face_frame(frame_points, cfg, outline, parts=parts)
+        frame = face_frame(frame_points, cfg, outline, parts=parts, head=head.result())
         held, face_held = frame.mask, frame.face
     elif not method.whole_frame:
         held = face_held = relief_outline(frame_points, cfg, outline)
