@@ -29,7 +29,6 @@ import functools
 
 import os
 import re
-from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
 from typing import Sequence
@@ -44,9 +43,14 @@ YALE_NAME = re.compile(r"^(?P<person>.+?)_P(?P<pose>\d+)A(?P<az>[+-]\d{3})E(?P<e
 N_OBJECTS = 8  # objects (albedo variants) of a bootstrap rendered from one head
 
 
-@dataclass(frozen=True, eq=False)
 class Bootstrap:
     """N aligned objects, each as 3 basis images under the same 3 lights.
+
+    Made either from the basis images themselves (``basis``: a photographed set, each object its own shape) or, for
+    objects of one shape that differ only in albedo (a rendered head's variants), factored: ``albedos`` and the
+    shape's ``shading`` under the lights, ``basis[i, k] = albedos[i] * shading[k]``. The factored form holds
+    N + 3 planes instead of 3 N, and what the relighting reads of it (:meth:`combine`, :meth:`samples`) costs
+    as much less; ``basis`` is then made when first asked for.
 
     Attributes
     ----------
@@ -60,47 +64,90 @@ class Bootstrap:
         Where the basis is trustworthy for the fit (e.g. not shadowed in a photographed basis).
     names : tuple of str
         One name per object, for reports.
+    albedos : (N, H, W) float32, shading : (3, H, W) float32
+        The factored form's planes (None for a basis given whole).
     """
 
-    basis: np.ndarray
-    lights: np.ndarray
-    mask: np.ndarray
-    reliable: np.ndarray | None = None
-    names: tuple[str, ...] = ()
-    _flat: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __post_init__(self):
-        basis = np.ascontiguousarray(self.basis, dtype=np.float32)
-        if basis.ndim != 4 or basis.shape[1] != 3 or basis.shape[0] < 1:
-            raise ConfigError(f"bootstrap basis must be (N, 3, H, W) with N >= 1, got {basis.shape}")
-        # One sum instead of a mask of 14 M flags: a NaN or an infinity anywhere makes it non-finite, and images'
-        # values are far too small to overflow it.
-        if not np.isfinite(basis.sum()):
+    def __init__(self, basis: np.ndarray | None = None, lights=None, mask=None, reliable=None,
+                 names: Sequence[str] = (), *, albedos: np.ndarray | None = None, shading: np.ndarray | None = None):
+        if (basis is None) == (albedos is None or shading is None):
+            raise ConfigError("a bootstrap is its basis images, or its objects' albedos and their shape's shading")
+        if basis is not None:
+            basis = np.ascontiguousarray(basis, dtype=np.float32)
+            if basis.ndim != 4 or basis.shape[1] != 3 or basis.shape[0] < 1:
+                raise ConfigError(f"bootstrap basis must be (N, 3, H, W) with N >= 1, got {basis.shape}")
+            planes = (basis,)
+            n, hw = basis.shape[0], basis.shape[2:]
+        else:
+            albedos = np.ascontiguousarray(albedos, dtype=np.float32)
+            shading = np.ascontiguousarray(shading, dtype=np.float32)
+            if albedos.ndim != 3 or albedos.shape[0] < 1 or shading.shape != (3, *albedos.shape[1:]):
+                raise ConfigError(f"a factored bootstrap needs albedos (N, H, W) and shading (3, H, W), "
+                                  f"got {albedos.shape} and {shading.shape}")
+            planes = (albedos, shading)
+            n, hw = albedos.shape[0], albedos.shape[1:]
+        # One sum per array instead of a mask of its flags: a NaN or an infinity anywhere makes it non-finite, and
+        # images' values are far too small to overflow it.
+        if not all(np.isfinite(a.sum()) for a in planes):
             raise ConfigError("bootstrap basis holds NaN or infinite values")
-        lights = np.stack([geometry.unit(l) for l in np.asarray(self.lights, dtype=np.float64)])
+        lights = np.stack([geometry.unit(l) for l in np.asarray(lights, dtype=np.float64)])
         if lights.shape != (3, 3) or np.linalg.cond(lights) > 1e3:
             raise ConfigError(f"the 3 bootstrap lights must be linearly independent, got {lights.tolist()}")
-        hw = basis.shape[2:]
-        mask = np.asarray(self.mask, dtype=bool)
+        mask = np.asarray(mask, dtype=bool)
         if mask.shape != hw:
             raise ConfigError(f"bootstrap mask is {mask.shape}, the basis frame is {hw}")
-        reliable = mask if self.reliable is None else np.asarray(self.reliable, dtype=bool) & mask
+        reliable = mask if reliable is None else np.asarray(reliable, dtype=bool) & mask
         if reliable.shape != hw:
             raise ConfigError(f"bootstrap reliable mask is {reliable.shape}, the basis frame is {hw}")
-        names = tuple(self.names) if self.names else tuple(f"object{i}" for i in range(basis.shape[0]))
-        if len(names) != basis.shape[0]:
-            raise ConfigError(f"bootstrap has {basis.shape[0]} objects but {len(names)} names")
-        for k, v in (("basis", basis), ("lights", lights), ("mask", mask), ("reliable", reliable), ("names", names)):
-            object.__setattr__(self, k, v)
+        names = tuple(names) if names else tuple(f"object{i}" for i in range(n))
+        if len(names) != n:
+            raise ConfigError(f"bootstrap has {n} objects but {len(names)} names")
+        self._basis, self.albedos, self.shading = basis, albedos, shading
+        self.lights, self.mask, self.reliable, self.names = lights, mask, reliable, names
+        self._flat: dict = {}  # what the relighting caches of this bootstrap (quotient._fit_samples)
+
+    def __repr__(self) -> str:
+        kind = "factored" if self.factored else "basis"
+        return f"Bootstrap({self.n_objects} objects, {self.shape[1]}x{self.shape[0]}, {kind})"
+
+    @property
+    def factored(self) -> bool:
+        """Whether the objects share one shape and are kept as albedos and shading."""
+        return self._basis is None
+
+    @property
+    def basis(self) -> np.ndarray:
+        """(N, 3, H, W) float32: object ``i`` under ``lights[k]``. A factored bootstrap's is made on first asking
+        and kept: from then on the bootstrap is its basis (what writes to it, :func:`extend_bootstrap`, writes there)."""
+        if self._basis is None:
+            self._basis = self.albedos[:, None] * self.shading[None]
+        return self._basis
 
     @property
     def n_objects(self) -> int:
-        return self.basis.shape[0]
+        return (self.albedos if self.factored else self._basis).shape[0]
 
     @property
     def shape(self) -> tuple[int, int]:
         """(H, W) of the frame."""
-        return self.basis.shape[2], self.basis.shape[3]
+        return self.mask.shape
+
+    def combine(self, weights) -> np.ndarray:
+        """``sum_i weights[i] basis[i]``: the (3, H, W) basis of a virtual object (the factored form: its albedo
+        ``sum_i weights[i] albedos[i]`` on the shading), one matrix-vector product."""
+        w = np.asarray(weights, np.float32)
+        n, (h, wd) = self.n_objects, self.shape
+        if self.factored:
+            albedo = (w @ self.albedos.reshape(n, h * wd)).reshape(h, wd)
+            return albedo[None] * self.shading
+        return (w @ self._basis.reshape(n, 3 * h * wd)).reshape(3, h, wd)
+
+    def samples(self, index: np.ndarray) -> np.ndarray:
+        """The basis at flat pixel indices ``index``: (N, 3, P) float32."""
+        n = self.n_objects
+        if self.factored:
+            return self.albedos.reshape(n, 1, -1)[:, :, index] * self.shading.reshape(1, 3, -1)[:, :, index]
+        return np.ascontiguousarray(self._basis.reshape(n, 3, -1)[:, :, index])
 
     def light_coefficients(self, light) -> np.ndarray:
         """Coordinates ``s'`` of a camera-frame light ``s`` in the basis of the 3 bootstrap lights.
@@ -116,7 +163,10 @@ class Bootstrap:
     def render(self, i: int, light) -> np.ndarray:
         """Object ``i`` under unit ``light``, attached shadows clamped: a picture (H, W) float32."""
         c = self.light_coefficients(geometry.unit(light)).astype(np.float32)
-        img = np.tensordot(c, self.basis[i], axes=(0, 0))
+        if self.factored:
+            img = self.albedos[i] * np.tensordot(c, self.shading, axes=(0, 0))
+        else:
+            img = np.tensordot(c, self._basis[i], axes=(0, 0))
         return np.where(self.mask, np.clip(img, 0.0, 1.0), 0.0).astype(np.float32)
 
 
@@ -156,6 +206,8 @@ def basis_from_normals(normals: np.ndarray, albedos: np.ndarray, mask: np.ndarra
         flat = normals.reshape(o, h * w, 3) @ lights.T.astype(np.float32)
         shade = np.ascontiguousarray(flat.transpose(0, 2, 1)).reshape(o, len(lights), h, w)
     shade *= mask  # on the few shading planes, not on every object's
+    if len(shade) == 1:  # one shape for all: the albedos and the shading, not their products
+        return Bootstrap(albedos=albedos, shading=shade[0], lights=lights, mask=mask, names=tuple(names))
     return Bootstrap(albedos[:, None] * shade, lights, mask, names=tuple(names))
 
 
@@ -383,10 +435,19 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
     inv = np.linalg.inv(bootstrap.lights).astype(np.float32)
     where = np.flatnonzero(new)
     shade = np.tensordot(bootstrap.lights.astype(np.float32), n.reshape(-1, 3)[where], axes=(1, 1))  # (3, P): n . l_k
-    basis = bootstrap.basis if in_place else bootstrap.basis.copy()
-    flat = basis.reshape(bootstrap.n_objects, 3, -1)  # a view: every object's three planes, pixels flattened
     # A typical albedo needs no more than every 7th pixel of the object: a median of tens of thousands.
     sample = np.flatnonzero(bootstrap.mask)[::7]
-    albedo = np.median(np.linalg.norm(inv @ flat[:, :, sample], axis=1), axis=1)  # (N,): each object's own
-    flat[:, :, where] = albedo.astype(np.float32)[:, None, None] * shade  # all objects in one scatter
-    return Bootstrap(basis, bootstrap.lights, bootstrap.mask | m, bootstrap.reliable | new, names=bootstrap.names)
+    albedo = np.median(np.linalg.norm(inv @ bootstrap.samples(sample), axis=1), axis=1)  # (N,): each object's own
+    albedo = albedo.astype(np.float32)
+    n_obj, mask, reliable = bootstrap.n_objects, bootstrap.mask | m, bootstrap.reliable | new
+    if bootstrap.factored:  # each object's albedo and the shared shading written there: N + 3 planes, not 3 N
+        albedos = bootstrap.albedos if in_place else bootstrap.albedos.copy()
+        shading = bootstrap.shading if in_place else bootstrap.shading.copy()
+        albedos.reshape(n_obj, -1)[:, where] = albedo[:, None]
+        shading.reshape(3, -1)[:, where] = shade
+        return Bootstrap(albedos=albedos, shading=shading, lights=bootstrap.lights, mask=mask, reliable=reliable,
+                         names=bootstrap.names)
+    basis = bootstrap.basis if in_place else bootstrap.basis.copy()
+    flat = basis.reshape(n_obj, 3, -1)  # a view: every object's three planes, pixels flattened
+    flat[:, :, where] = albedo[:, None, None] * shade  # all objects in one scatter
+    return Bootstrap(basis, bootstrap.lights, mask, reliable, names=bootstrap.names)

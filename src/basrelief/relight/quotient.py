@@ -75,12 +75,6 @@ class QuotientFit:
         return geometry.unit(self.input_light)
 
 
-def _combine(basis: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """``sum_i weights[i] basis[i]``: the (3, H, W) basis of a virtual object, one matrix-vector product."""
-    n, _, h, w = basis.shape
-    return (weights.astype(np.float32) @ basis.reshape(n, 3 * h * w)).reshape(3, h, w)
-
-
 def _fit_samples(bootstrap: Bootstrap, stride: int) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices of every ``stride``-th reliable pixel and the basis there (N, 3, P), cached per bootstrap."""
     key = ("fit", stride)
@@ -88,9 +82,7 @@ def _fit_samples(bootstrap: Bootstrap, stride: int) -> tuple[np.ndarray, np.ndar
         grid = np.zeros(bootstrap.shape, bool)
         grid[::stride, ::stride] = True
         idx = np.flatnonzero(grid & bootstrap.reliable)
-        n = bootstrap.n_objects
-        A = np.ascontiguousarray(bootstrap.basis.reshape(n, 3, -1)[:, :, idx])
-        bootstrap._flat[key] = (idx, A)
+        bootstrap._flat[key] = (idx, bootstrap.samples(idx))
     return bootstrap._flat[key]
 
 
@@ -278,7 +270,7 @@ def fit_quotient(image: np.ndarray, bootstrap: Bootstrap, mask: np.ndarray | Non
         raise InputError("relighting: the light of the image could not be estimated")
     # The virtual object is the alpha-weighted *mean* of the bootstrap (sum alpha = N), so a quotient of 1
     # means "the bootstrap's average albedo"; the factor cancels in every relit image.
-    virtual = _combine(bootstrap.basis, alpha / bootstrap.n_objects)
+    virtual = bootstrap.combine(alpha / bootstrap.n_objects)
     d = np.tensordot(x.astype(np.float32), virtual, axes=(0, 0))
     if np.median(d[fm & (y > dark)]) <= 0:
         raise InputError("relighting: the estimated light does not light the face; is the image aligned?")

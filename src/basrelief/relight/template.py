@@ -202,10 +202,8 @@ def bootstrap_midtone(bootstrap: Bootstrap, mask: np.ndarray) -> float:
     like with like.
     """
     c = bootstrap.light_coefficients(np.array([0.0, 0.0, 1.0])).astype(np.float32)
-    n, _, h, w = bootstrap.basis.shape
-    # The mean object under the light, as one pass over the basis: sum_i sum_k (c_k / n) basis[i, k].
-    weights = np.tile(c / np.float32(n), n)
-    frontal = np.clip((weights @ bootstrap.basis.reshape(3 * n, h * w)).reshape(h, w), 0.0, 1.0)
+    mean_object = bootstrap.combine(np.full(bootstrap.n_objects, 1.0 / bootstrap.n_objects))
+    frontal = np.clip(np.tensordot(c, mean_object, axes=(0, 0)), 0.0, 1.0)
     m = mask & bootstrap.mask & (frontal > 0)
     return float(np.clip(np.median(frontal[m]), 0.05, 0.95)) if m.any() else 0.5
 
