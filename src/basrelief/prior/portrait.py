@@ -27,6 +27,7 @@ from .masked import MaskedLowpass, blur_reach, mask_box, solve_dirichlet, zero_o
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
+EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
 
 
@@ -63,9 +64,16 @@ def _inside(mask: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
 
 
+def subject_dome(subject: np.ndarray, dome_height: float, edge_slope: float = EDGE_SLOPE) -> np.ndarray:
+    """The dome of a subject's silhouette that :func:`portrait_depth` stands the template's head on: its
+    :func:`~basrelief.prior.inflate.inflate`, ``dome_height`` at the widest part, meeting the field no steeper than
+    ``edge_slope``. (H, W) float32."""
+    return inflate(np.asarray(subject, bool), height=dome_height, edge_slope=edge_slope)
+
+
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
-                   edge_slope: float = 1.5, mass: np.ndarray | None = None) -> np.ndarray:
+                   edge_slope: float = EDGE_SLOPE, mass: np.ndarray | None = None, dome: np.ndarray | None = None) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -82,11 +90,12 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
         dome's rim is no gentler than the head it meets.
     mass : (H, W) depth (pixel units) of what stands on the head that the template lacks (hair, headwear, a
         beard: :func:`~basrelief.prior.masses.part_masses`), added to the template's or the dome's; None for none.
+    dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
         raise ConfigError("the portrait depth needs a subject silhouette with some pixels in it")
-    dome = inflate(s, height=dome_height, edge_slope=edge_slope)
+    dome = subject_dome(s, dome_height, edge_slope) if dome is None else dome
     known = None if template_mask is None else np.asarray(template_mask, bool) & s
     if template_depth is None or known is None or not known.any():
         return _with_mass(dome, s, mass)

@@ -73,8 +73,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     ``source`` is the head: "fitted", the ICT face fitted to this person's landmarks, posed, for the relighting
     and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks.
     ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
-    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: the
-    "fitted" source's :func:`fitted_head` of these landmarks and size when the caller has made it already."""
+    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: a future
+    of the "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has set it going."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
@@ -82,11 +82,18 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     if source not in ("fitted", "template"):
         raise ConfigError(f"the frame's head must be 'fitted' or 'template', got {source!r}")
     size = cfg.size
+    oval = face_mask(frame_points, size)
+    # What needs no head is made while the head is on its way: the parts' masses, and the dome of the silhouette
+    # with the whole face oval (the depth's silhouette unless the template leaves a part of the oval outside it).
+    mass = dome = None
+    if subject is not None:
+        mass = _masses(parts, frame_points)
+        dome = _dome(np.asarray(subject, bool) | oval, cfg)
     warp = None
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..relight.bootstrap import bootstrap_from_maps
 
-        maps = fitted_head(frame_points, size) if head is None else head
+        maps = fitted_head(frame_points, size) if head is None else head.result()
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place
@@ -99,7 +106,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         known = bootstrap.mask
         make_bootstrap = lambda: bootstrap  # noqa: E731
         made_here = False  # the warped template's objects, or the cached template's own
-    face = face_mask(frame_points, size) & known
+    face = oval & known
     eyes = eye_regions(frame_points, size)
     if subject is None:
         bootstrap = make_bootstrap()
@@ -107,11 +114,12 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
             return Frame(bootstrap, face, face, eyes, warp, maps.depth, maps.mask)
         return Frame(bootstrap, face, face, eyes, warp)
     subject = np.asarray(subject, bool) | face
+    dome = dome[1] if np.array_equal(dome[0], subject) else None  # else made again for the silhouette it is
     moved = warp if warp is not None else (lambda a: np.asarray(a, np.float32))
     # The template's objects and the subject's depth do not depend on each other: made side by side.
     bootstrap, depth = together(make_bootstrap,
                                 lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg,
-                                                       _masses(parts, frame_points)))
+                                                       mass, dome))
     from ..relight.bootstrap import extend_bootstrap
 
     # The extension reads the normals only where the template has no object (``known`` is its mask): the depth's.
@@ -152,10 +160,18 @@ class _DomeMaps:
     mask: np.ndarray
 
 
-def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None) -> np.ndarray:
+def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None, dome=None) -> np.ndarray:
     from ..prior.portrait import portrait_depth
 
-    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0], mass=mass)
+    return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0], mass=mass,
+                          dome=dome)
+
+
+def _dome(silhouette: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(silhouette, its dome)``: :func:`~basrelief.prior.portrait.subject_dome` at the frame's dome height."""
+    from ..prior.portrait import subject_dome
+
+    return silhouette, subject_dome(silhouette, DOME_HEIGHT * cfg.size[0])
 
 
 def _masses(parts, frame_points: np.ndarray) -> np.ndarray | None:
