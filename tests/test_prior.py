@@ -9,9 +9,9 @@ import pytest
 from basrelief.config import PipelineConfig
 from basrelief.core.errors import ConfigError
 from basrelief.core.numerics import masked_gaussian
-from basrelief.prior.masked import MaskedLowpass, mask_box, pyramid_blur, scaled_to_ratio, zero_outside
+from basrelief.core.geometry import mask_box
+from basrelief.prior.masked import MaskedLowpass, pyramid_blur, zero_outside
 from basrelief.prior.relief import frequency_split, fuse, masked_lowpass, prior_relief
-from basrelief.shape.scale import scale_to_ratio
 from basrelief.variants import SHAPE_METHODS
 
 
@@ -92,10 +92,7 @@ def test_the_mask_helpers_are_what_they_stand_for():
     smooth = np.exp(-((rr - 80) ** 2 + (cc - 70) ** 2) / 800.0).astype(np.float32)
     full = cv2.GaussianBlur(smooth, (0, 0), 7.0, borderType=cv2.BORDER_REFLECT)
     assert np.abs(pyramid_blur(smooth, 7.0) - full).max() < 1e-3
-    np.testing.assert_allclose(scaled_to_ratio(field, mask, 50.0), scale_to_ratio(field, mask, 50.0), atol=1e-5)
-    assert mask_box(np.zeros((4, 4), bool), 2) is None
-    with pytest.raises(ConfigError):
-        scaled_to_ratio(field, mask, 0.0)
+    assert mask_box(np.zeros((4, 4), bool), 2) == (slice(0, 4), slice(0, 4))  # empty: the whole frame
 
 
 def test_frequency_split_with_and_without_a_prior_mask_agree_where_it_covers_all():

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..shape.edge import bounded_edge
-from .masked import solve_dirichlet
+from ..core.numerics import poisson_dirichlet
 
 SOLVE_SIDE = 128  # longer side, pixels, of the grid the Poisson equation is solved on
 
@@ -25,7 +25,7 @@ def poisson_inflation(mask: np.ndarray) -> np.ndarray:
     """``h`` with ``-Laplacian(h) = 1`` on the mask's pixels and ``h = 0`` on all others (5-point
     Laplacian, unit grid spacing), float64; 0 outside. A sparse direct solve over the mask's pixels."""
     m = np.asarray(mask, bool)
-    return solve_dirichlet(np.ones(m.shape), m)
+    return poisson_dirichlet(np.ones(m.shape), m)
 
 
 def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, smooth: float = 2.0) -> np.ndarray:

@@ -21,9 +21,10 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.numerics import forward_gradient, gradient_adjoint
+from ..core.geometry import mask_box
+from ..core.numerics import forward_gradient, gradient_adjoint, poisson_dirichlet
 from .inflate import inflate
-from .masked import MaskedLowpass, blur_reach, mask_box, solve_dirichlet, zero_outside
+from .masked import MaskedLowpass, blur_reach, zero_outside
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
@@ -36,7 +37,7 @@ def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
     Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64."""
     # G^T g: the negative divergence, backward differences of the forward-difference field
-    return solve_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
+    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
 
 
 def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,9 +28,10 @@ import numpy as np
 
 from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
+from ..core.geometry import mask_box
 from ..shape.scale import scale_to_ratio
 from ..variants import DEFAULT_REGION
-from .masked import MaskedLowpass, blur_reach, mask_box, same_mask, scaled_to_ratio, zero_outside
+from .masked import MaskedLowpass, blur_reach, same_mask, zero_outside
 
 _TINY = 1e-6
 
@@ -48,9 +49,9 @@ def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     if h.shape != m.shape:
         raise ConfigError(f"heights {h.shape} and mask {m.shape} differ in shape")
     out = np.zeros(m.shape, np.float32)
-    box = mask_box(m, blur_reach(sigma) if sigma > 0 else 0)
-    if box is None:
+    if not m.any():
         return out
+    box = mask_box(m, blur_reach(sigma) if sigma > 0 else 0)
     mb = m[box]
     out[box] = zero_outside(MaskedLowpass(mb)(h[box], sigma) if sigma > 0 else h[box], mb)
     return out
@@ -188,7 +189,7 @@ def subject_prior(depth: np.ndarray, mask: np.ndarray, *, width_to_depth: float 
     for _ in range(2):
         grown = np.where(m_small | (grown > 0), grown, cv2.dilate(grown, np.ones((3, 3), np.uint8)))
     up = cv2.resize(grown, (w, h), interpolation=cv2.INTER_LINEAR)
-    return scaled_to_ratio(np.maximum(up, np.float32(0.0)), m, width_to_depth)
+    return scale_to_ratio(np.maximum(up, np.float32(0.0)), m, width_to_depth)
 
 
 
@@ -251,7 +252,7 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
     m = np.asarray(mask, bool)
     fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
                                     fine_sigma=fine_sigma * m.shape[1])
-    return scaled_to_ratio(fused, m, width_to_depth), detail
+    return scale_to_ratio(fused, m, width_to_depth), detail
 
 
 def relief_prior(frame, frame_points: np.ndarray | None, aligned: np.ndarray, *, size: tuple[int, int],
