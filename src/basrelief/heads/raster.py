@@ -106,10 +106,10 @@ class _Planes:
     depth ``z = zc_0 + l_1 zc_1 + l_2 zc_2``."""
 
     idx: np.ndarray  # (T,) indices of the drawn triangles among those given
-    a: np.ndarray  # (T, 3)
-    b: np.ndarray  # (T, 3)
-    k: np.ndarray  # (T, 3)
-    zc: np.ndarray  # (T, 3)
+    a: tuple[np.ndarray, ...]  # the three corners' (T,) arrays: columns, as the scan reads them
+    b: tuple[np.ndarray, ...]
+    k: tuple[np.ndarray, ...]
+    zc: tuple[np.ndarray, ...]
     base: np.ndarray  # (T,) flat pixel index of the box's top-left pixel
     bw: np.ndarray  # (T,) box width, pixels
     bh: np.ndarray  # (T,) box height, pixels
@@ -132,73 +132,100 @@ class _Spans:
 
 
 def _planes(cols, rows, z, tris, shape: tuple[int, int], cull: bool) -> _Planes:
-    """The triangles that face the viewer (all with ``cull`` False), are finite and cover a pixel's box."""
+    """The triangles that face the viewer (all with ``cull`` False), are finite and cover a pixel's box.
+
+    Column-wise: each corner's coordinates are an (M,) array of their own, so that every step is an elementwise
+    ufunc over long arrays (reductions over a short last axis are several times slower in numpy); the boxes are
+    worked out only for the triangles that pass the area and finiteness tests."""
     h, w = shape
-    c, r, zz = cols[tris], rows[tris], z[tris]  # (M, 3) each
+    t0, t1, t2 = (np.ascontiguousarray(tris[:, i]) for i in range(3))
+    c0, c1, c2 = cols[t0], cols[t1], cols[t2]
+    r0, r1, r2 = rows[t0], rows[t1], rows[t2]
     # Twice the signed area in the (col, row) plane; rows point down, so a counter-clockwise
     # triangle in (x, y) is clockwise here and has a negative area.
-    d = (c[:, 1] - c[:, 0]) * (r[:, 2] - r[:, 0]) - (c[:, 2] - c[:, 0]) * (r[:, 1] - r[:, 0])
+    e1c, e2c, e1r, e2r = c1 - c0, c2 - c0, r1 - r0, r2 - r0
+    d = e1c * e2r - e2c * e1r
     ok = (d < -1e-12) if cull else (np.abs(d) > 1e-12)
-    ok &= np.all(np.isfinite(c) & np.isfinite(r) & np.isfinite(zz), axis=1)
-    c0 = np.maximum(np.ceil(c.min(axis=1)), 0).astype(np.int64)
-    c1 = np.minimum(np.floor(c.max(axis=1)), w - 1).astype(np.int64)
-    r0 = np.maximum(np.ceil(r.min(axis=1)), 0).astype(np.int64)
-    r1 = np.minimum(np.floor(r.max(axis=1)), h - 1).astype(np.int64)
-    ok &= (c1 >= c0) & (r1 >= r0)
+    bad = ~(np.isfinite(cols) & np.isfinite(rows) & np.isfinite(z))
+    if bad.any():  # a triangle with a corner at infinity or NaN is not drawn
+        ok &= ~(bad[t0] | bad[t1] | bad[t2])
     idx = np.flatnonzero(ok)
-    c, r, zz, d = c[idx], r[idx], zz[idx], d[idx]
-    c0, c1, r0, r1 = c0[idx], c1[idx], r0[idx], r1[idx]
+    c0, c1, c2, r0, r1, r2 = (v[idx] for v in (c0, c1, c2, r0, r1, r2))
+    e1c, e2c, e1r, e2r, d = (v[idx] for v in (e1c, e2c, e1r, e2r, d))
+    bc0 = np.maximum(np.ceil(np.minimum(np.minimum(c0, c1), c2)), 0)
+    bc1 = np.minimum(np.floor(np.maximum(np.maximum(c0, c1), c2)), w - 1)
+    br0 = np.maximum(np.ceil(np.minimum(np.minimum(r0, r1), r2)), 0)
+    br1 = np.minimum(np.floor(np.maximum(np.maximum(r0, r1), r2)), h - 1)
+    inside = (bc1 >= bc0) & (br1 >= br0)
+    if not inside.all():
+        sub = np.flatnonzero(inside)
+        idx = idx[sub]
+        c0, r0, e1c, e2c, e1r, e2r, d, bc0, bc1, br0, br1 = (
+            v[sub] for v in (c0, r0, e1c, e2c, e1r, e2r, d, bc0, bc1, br0, br1))
     inv = 1.0 / d
-    a = np.empty((len(idx), 3))
-    b = np.empty((len(idx), 3))
-    a[:, 1], b[:, 1] = (r[:, 2] - r[:, 0]) * inv, -(c[:, 2] - c[:, 0]) * inv
-    a[:, 2], b[:, 2] = -(r[:, 1] - r[:, 0]) * inv, (c[:, 1] - c[:, 0]) * inv
-    a[:, 0], b[:, 0] = -(a[:, 1] + a[:, 2]), -(b[:, 1] + b[:, 2])
-    ec, er = c0 - c[:, 0], r0 - r[:, 0]
-    k = np.empty((len(idx), 3))
-    k[:, 1] = a[:, 1] * ec + b[:, 1] * er
-    k[:, 2] = a[:, 2] * ec + b[:, 2] * er
-    k[:, 0] = 1.0 - k[:, 1] - k[:, 2]
-    zc = np.stack([zz[:, 0], zz[:, 1] - zz[:, 0], zz[:, 2] - zz[:, 0]], axis=1)
-    return _Planes(idx, a, b, k, zc, r0 * w + c0, c1 - c0 + 1, r1 - r0 + 1)
+    a1, b1 = e2r * inv, -e2c * inv
+    a2, b2 = -e1r * inv, e1c * inv
+    a0, b0 = -(a1 + a2), -(b1 + b2)
+    ec, er = bc0 - c0, br0 - r0
+    k1 = a1 * ec + b1 * er
+    k2 = a2 * ec + b2 * er
+    k0 = 1.0 - k1 - k2
+    zz0, zz1, zz2 = z[tris[idx, 0]], z[tris[idx, 1]], z[tris[idx, 2]]
+    bc0, bc1, br0, br1 = (v.astype(np.int64) for v in (bc0, bc1, br0, br1))
+    return _Planes(idx, (a0, a1, a2), (b0, b1, b2), (k0, k1, k2), (zz0, zz1 - zz0, zz2 - zz0),
+                   br0 * w + bc0, bc1 - bc0 + 1, br1 - br0 + 1)
 
 
 def _spans(pl: _Planes, w: int) -> _Spans:
     """Each (triangle, row) pair's exact run of columns where all three barycentrics are >= -eps, so candidates
-    are (nearly) only covered pixels even for the long thin triangles whose bounding boxes are mostly empty."""
-    a, b, k = pl.a, pl.b, pl.k
+    are (nearly) only covered pixels even for the long thin triangles whose bounding boxes are mostly empty.
+
+    Corner by corner: barycentric i bounds the run from below where ``a_i > 0``, from above where ``a_i < 0``, and
+    empties it where ``a_i`` is 0 and the row is outside; each bound is one column array, folded into the run's
+    ends in place."""
     t_row = np.repeat(np.arange(len(pl.idx)), pl.bh)
-    dr = np.arange(len(t_row)) - np.repeat(np.cumsum(pl.bh) - pl.bh, pl.bh)
-    ar = a[t_row]
-    rest = -_EPS - (k[t_row] + b[t_row] * dr[:, None])  # need a_i dc >= rest_i
-    flat = np.abs(ar) < 1e-12
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bound = rest / np.where(flat, 1.0, ar)
-    lo = np.max(np.where(ar > 0, np.ceil(bound), -1.0), axis=1)
-    hi = np.min(np.where(ar < 0, np.floor(bound), np.inf), axis=1)
-    lo = np.maximum(lo, 0.0)
-    hi = np.minimum(hi, (pl.bw - 1)[t_row])
-    dead = np.any(flat & (rest > 0), axis=1)
-    cnt = np.where(dead, 0, np.maximum(hi - lo + 1, 0)).astype(np.int64)
-    keep = cnt > 0
-    t_row, dr, lo, cnt = t_row[keep], dr[keep], lo[keep], cnt[keep]
+    dr = (np.arange(len(t_row)) - np.repeat(np.cumsum(pl.bh) - pl.bh, pl.bh)).astype(np.float64)
+    lo = np.zeros(len(t_row))
+    hi = pl.bw[t_row].astype(np.float64) - 1.0
+    dead = np.zeros(len(t_row), bool)
+    for i in range(3):
+        ar = pl.a[i][t_row]
+        rest = pl.b[i][t_row]
+        rest *= dr
+        rest += pl.k[i][t_row]
+        np.subtract(-_EPS, rest, out=rest)  # need a_i dc >= rest_i
+        pos, neg = ar > 0, ar < 0
+        flat = np.abs(ar) < 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = rest / np.where(flat, 1.0, ar)
+        np.maximum(lo, np.ceil(bound), out=lo, where=pos)
+        np.minimum(hi, np.floor(bound), out=hi, where=neg)
+        dead |= flat & (rest > 0)
+    cnt = hi - lo
+    cnt += 1
+    np.maximum(cnt, 0, out=cnt)
+    cnt[dead] = 0
+    keep = np.flatnonzero(cnt > 0)
+    t_row, dr, lo, cnt = t_row[keep], dr[keep], lo[keep], cnt[keep].astype(np.int64)
     # Along a span everything is affine in the column step j: value = value_at_lo + j * per_column.
-    l1_s = k[t_row, 1] + a[t_row, 1] * lo + b[t_row, 1] * dr
-    l2_s = k[t_row, 2] + a[t_row, 2] * lo + b[t_row, 2] * dr
-    zt = pl.zc[t_row]
-    z_s = zt[:, 0] + l1_s * zt[:, 1] + l2_s * zt[:, 2]
-    z_j = a[t_row, 1] * zt[:, 1] + a[t_row, 2] * zt[:, 2]
-    lin_s = pl.base[t_row] + dr * w + lo.astype(np.int64)
+    a1, a2 = pl.a[1][t_row], pl.a[2][t_row]
+    l1_s = pl.k[1][t_row] + a1 * lo + pl.b[1][t_row] * dr
+    l2_s = pl.k[2][t_row] + a2 * lo + pl.b[2][t_row] * dr
+    zc1, zc2 = pl.zc[1][t_row], pl.zc[2][t_row]
+    z_s = pl.zc[0][t_row] + l1_s * zc1 + l2_s * zc2
+    z_j = a1 * zc1 + a2 * zc2
+    lin_s = pl.base[t_row] + dr.astype(np.int64) * w + lo.astype(np.int64)
     return _Spans(t_row, dr, lo, cnt, l1_s, l2_s, z_s, z_j, lin_s)
 
 
 def _depth_test(sp: _Spans, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The z-buffer over ``n`` pixels: per pixel the nearest depth (-inf where empty), the span that wins
-    (-1 where empty) and the column step along it. Spans are taken in chunks of at most ``_CHUNK`` candidates."""
+    (-1 where empty) and the column step along it. Spans are taken in chunks of at most ``_CHUNK`` candidates;
+    between chunks the earlier wins a tie, within one the later candidate (the last write of a repeated index)."""
     zbuf = np.full(n, -np.inf)
     win_span = np.full(n, -1, dtype=np.int64)
     win_j = np.zeros(n, dtype=np.int64)
-    scratch = np.full(n, -np.inf)
+    scratch = None
     cnt = sp.cnt
     ends = np.cumsum(cnt)
     start = 0
@@ -210,13 +237,22 @@ def _depth_test(sp: _Spans, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         cn = cnt[sl]
         span = np.repeat(np.arange(start, stop), cn)
         j = np.arange(int(cn.sum())) - np.repeat(ends[sl] - cn - done, cn)
-        zv = sp.z_s[span] + sp.z_j[span] * j
+        zv = sp.z_s[span]
+        zv += sp.z_j[span] * j
         lin = sp.lin_s[span] + j
-        np.maximum.at(scratch, lin, zv)
-        win = (zv == scratch[lin]) & (zv > zbuf[lin])
-        scratch[lin] = -np.inf
+        if not start:
+            # The first chunk (the only one, for a head at 701x841) meets an empty buffer: its maxima go straight
+            # into it, and every candidate that equals its pixel's maximum wins (depths are finite).
+            np.maximum.at(zbuf, lin, zv)
+            win = zv == zbuf[lin]
+        else:
+            if scratch is None:
+                scratch = np.full(n, -np.inf)
+            np.maximum.at(scratch, lin, zv)
+            win = (zv == scratch[lin]) & (zv > zbuf[lin])
+            scratch[lin] = -np.inf
+            zbuf[lin[win]] = zv[win]
         lw = lin[win]
-        zbuf[lw] = zv[win]
         win_span[lw] = span[win]
         win_j[lw] = j[win]
         start = stop
@@ -234,18 +270,18 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     pl = _planes(cols, rows, z, tris, shape, cull)
     sp = _spans(pl, w)
     zbuf, win_span, win_j = _depth_test(sp, h * w)
-    face = np.full(h * w, -1, dtype=np.int64)
+    face = np.full(h * w, -1, dtype=np.int32)
     cov = np.flatnonzero(win_span >= 0)
     s, jj = win_span[cov], win_j[cov]
     t = sp.t_row[s]
     face[cov] = pl.idx[t]
-    l1buf = sp.l1_s[s] + pl.a[t, 1] * jj
-    l2buf = sp.l2_s[s] + pl.a[t, 2] * jj
+    l1buf = sp.l1_s[s] + pl.a[1][t] * jj
+    l2buf = sp.l2_s[s] + pl.a[2][t] * jj
     # Pixels on an edge may sit a hair outside their triangle; pull them onto it.
     l1c = np.minimum(np.maximum(l1buf, 0.0), 1.0).astype(np.float32)
     l2c = np.minimum(np.maximum(l2buf, 0.0), 1.0 - l1c).astype(np.float32)
     bary = np.stack([1.0 - l1c - l2c, l1c, l2c], axis=1)
-    return _Fragments(face.reshape(h, w).astype(np.int32), zbuf.reshape(h, w), bary)
+    return _Fragments(face.reshape(h, w), zbuf.reshape(h, w), bary)
 
 
 def triangle_index(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -411,8 +447,7 @@ def rasterize(mesh: Mesh, rotation: np.ndarray = np.eye(3), shape: tuple[int, in
     mask = frag.face >= 0
     cov = np.flatnonzero(mask)
     n, alb = _surface(mesh, rot, frag.face.ravel()[cov], frag.bary, normal_map)
-    depth = np.zeros(h * w, np.float32)
-    depth[cov] = np.maximum(frag.zbuf.ravel()[cov], 0.0)
+    depth = np.maximum(frag.zbuf.ravel(), 0.0).astype(np.float32)  # the buffer is -inf where empty: 0 there
     normals = np.zeros((h * w, 3), np.float32)
     normals[cov] = n
     albedo = np.zeros((h * w, 3), np.float32)
