@@ -318,3 +318,34 @@ def test_map_images_takes_unlike_networks_one_by_one(tmp_path):
     got = map_images(images, mask, ("sfs_1", "sfs_2"), weights_dir=tmp_path)
     for net, image, out in zip(nets, images, got):
         np.testing.assert_allclose(out, net.predict_image(image, mask), atol=1e-6)
+
+
+def test_mask_interior_and_its_runs():
+    """The interior is only pixels whose every coarse mask sample is 1, and its runs re-cut the boxes without
+    losing or repeating a pixel."""
+    import cv2
+
+    from basrelief.mapping.features import interior_runs, mask_boxes, mask_interior, prepare
+
+    spec = FeatureSpec(radius=1, coarse_radius=2, coarse_step=3, mask_context=True)
+    mask = np.zeros((130, 110), np.uint8)
+    cv2.ellipse(mask, (55, 65), (50, 60), 0, 0, 360, 1, -1)
+    cv2.circle(mask, (55, 65), 6, 0, -1)  # a hole: some boxes' interior columns come in two runs
+    mask = mask.astype(bool)
+    plane = prepare(np.zeros(mask.shape, np.float32), mask, spec)[-1]
+    inner = mask_interior(plane, spec.coarse_radius, spec.coarse_step)
+    assert inner.shape == mask.shape and 0 < inner.sum() < mask.sum()
+    reach = 2 * spec.coarse_radius * spec.coarse_step
+    for r, c in zip(*np.nonzero(inner)):
+        assert np.all(plane[r:r + reach + 1:spec.coarse_step, c:c + reach + 1:spec.coarse_step] == 1.0)
+    boxes = mask_boxes(mask, 1600)
+    runs = interior_runs(boxes, inner)
+    seen = np.zeros(mask.shape, int)
+    for r0, r1, c0, c1, flag in runs:
+        seen[r0:r1, c0:c1] += 1
+        assert not flag or inner[r0:r1, c0:c1].all()
+    covered = np.zeros(mask.shape, int)
+    for r0, r1, c0, c1 in boxes:
+        covered[r0:r1, c0:c1] += 1
+    np.testing.assert_array_equal(seen, covered)
+    assert any(flag for *_, flag in runs)

@@ -22,6 +22,7 @@ import threading
 
 import cv2
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from ..core.errors import ConfigError
 
@@ -223,17 +224,58 @@ def box_features(groups: list[tuple[np.ndarray, int, int]], box: tuple[int, int,
     """The features of every pixel of the box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``), foreground
     or not, into ``out`` (n_features of ``groups``, box area), pixels row-major, in :func:`features_at`'s order.
 
-    A feature of a whole box is one rectangle of its padded plane, shifted by the feature's offset: a strided copy
-    of whole rows, several times cheaper than gathering pixel by pixel at indices (and no index arrays to build).
-    The rectangle of offset 0 starts at the box's own corner: the planes are padded by ``radius * step``."""
+    A feature of a whole box is one rectangle of its padded plane, shifted by the feature's offset. All of a plane's
+    rectangles are one strided view of it (``sliding_window_view``: box row, box column, window row, window column),
+    copied in one call into the features' rows, rather than one call per feature: the same strided copy of whole
+    rows without a hundred calls' overhead per box. The rectangle of offset 0 starts at the box's own corner: the
+    planes are padded by ``radius * step``."""
     r0, r1, c0, c1 = box
     h, w = r1 - r0, c1 - c0
     k = 0
     for plane, radius, step in groups:
-        for i in range(0, (2 * radius + 1) * step, step):  # row offsets outer, as in features_at
-            for j in range(0, (2 * radius + 1) * step, step):
-                np.copyto(out[k].reshape(h, w), plane[r0 + i:r1 + i, c0 + j:c1 + j])
-                k += 1
+        side = 2 * radius + 1
+        reach = (side - 1) * step  # the window's extent beyond its first sample
+        windows = sliding_window_view(plane[r0:r1 + reach, c0:c1 + reach], (reach + 1, reach + 1))
+        target = out[k:k + side * side].view()
+        target.shape = (side, side, h, w)  # raises rather than copy, so the features land in ``out``
+        np.copyto(target, windows[:, :, ::step, ::step].transpose(2, 3, 0, 1))
+        k += side * side
+    return out
+
+
+def mask_interior(plane: np.ndarray, radius: int, step: int) -> np.ndarray:
+    """(H, W) bool: the pixels whose every coarse mask sample (``plane`` the padded blurred mask of
+    :func:`prepare`, read on the grid of ``radius`` and ``step``) is exactly 1, deep inside the foreground.
+
+    Conservative: the whole square the grid spans must be 1 (an erosion by a square, which OpenCV does in a few
+    passes), a little less than every sample being 1. There the mask's features are the same for every pixel and
+    every network, so their share of a first layer is a constant (:func:`~.network.predict_images`)."""
+    reach = 2 * radius * step
+    full = (plane >= 1.0).view(np.uint8)
+    eroded = cv2.erode(full, np.ones((reach + 1, reach + 1), np.uint8), anchor=(0, 0),
+                       borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    h, w = plane.shape[0] - reach, plane.shape[1] - reach
+    return eroded[:h, :w].view(bool)
+
+
+def interior_runs(boxes: list[tuple[int, int, int, int]], interior: np.ndarray) -> list[tuple[int, int, int, int, bool]]:
+    """``boxes`` cut at the columns where their every row is in ``interior`` (:func:`mask_interior`):
+    ``(r0, r1, c0, c1, inner)``, the longest such run of each box with ``inner`` True, the rest of the box beside it
+    with ``inner`` False. Together they hold the same pixels as ``boxes``."""
+    out = []
+    for r0, r1, c0, c1 in boxes:
+        whole = np.flatnonzero(np.diff(np.concatenate(([0], interior[r0:r1, c0:c1].all(axis=0).view(np.int8), [0]))))
+        if whole.size == 0:
+            out.append((r0, r1, c0, c1, False))
+            continue
+        starts, stops = whole[0::2], whole[1::2]
+        i = int(np.argmax(stops - starts))
+        a, b = c0 + int(starts[i]), c0 + int(stops[i])
+        if a > c0:
+            out.append((r0, r1, c0, a, False))
+        out.append((r0, r1, a, b, True))
+        if b < c1:
+            out.append((r0, r1, b, c1, False))
     return out
 
 

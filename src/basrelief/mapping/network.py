@@ -19,7 +19,8 @@ from ..core.concurrency import cores, together
 from ..core.errors import ConfigError, InputError
 from ..core.geometry import unit
 from ..variants import network_lights
-from .features import FeatureSpec, _check_inputs, box_features, group_sizes, mask_boxes, plane_groups, prepare
+from .features import (FeatureSpec, _check_inputs, box_features, group_sizes, interior_runs, mask_boxes, mask_interior,
+                       plane_groups, prepare)
 
 ACTIVATIONS = ("relu", "tanh", "logistic", "identity")
 # The shipped networks, one per light of the methods' table: the paper's two SFS lights and three PS lights.
@@ -181,9 +182,12 @@ class _Stacked:
     ones), so that the bias costs no pass of its own over the hidden values. ``weights`` (k, h_next, h) and
     ``biases`` (k, h_next, 1) of each later layer, the last one's scaled by the output's ``y_scale`` and its bias
     shifted by ``y_mean``. ``n_shared``: how many of the features, the last before the ones, do not depend on the
-    image (the blurred mask's, with ``mask_context``)."""
+    image (the blurred mask's, with ``mask_context``). ``inner`` (k, h1, n_features + 1 - n_shared): ``first`` for
+    the pixels whose shared features are all 1 (:func:`~.features.mask_interior`), their columns summed into the
+    bias's (None without shared features)."""
 
     first: np.ndarray
+    inner: np.ndarray | None
     weights: tuple[np.ndarray, ...]
     biases: tuple[np.ndarray, ...]
     n_shared: int
@@ -205,35 +209,43 @@ def _stacked(networks: list[MappingNetwork]) -> _Stacked:
         weights[-1] = weights[-1] * scale
         biases[-1] = biases[-1] * scale + np.array([n.y_mean for n in networks], f32)[:, None, None]
     n_shared = group_sizes(spec)[-1] if spec.mask_context and spec.coarse_radius > 0 else 0
-    return _Stacked(first=np.ascontiguousarray(first, f32), weights=tuple(np.ascontiguousarray(w, f32) for w in weights),
+    inner = None
+    if n_shared:
+        own = first.shape[2] - 1 - n_shared
+        inner = np.concatenate([first[:, :, :own], first[:, :, own:].sum(axis=2, keepdims=True)], axis=2)
+        inner = np.ascontiguousarray(inner, f32)
+    return _Stacked(first=np.ascontiguousarray(first, f32), inner=inner, weights=tuple(np.ascontiguousarray(w, f32) for w in weights),
                     biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
                     activation=networks[0].activation)
 
 
 def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: list, mask: np.ndarray,
                    out: np.ndarray) -> None:
-    """Evaluate the stacked networks over ``boxes``, writing their foreground pixels into ``out`` (k, H, W).
+    """Evaluate the stacked networks over ``boxes`` ``(r0, r1, c0, c1, inner)`` (:func:`~.features.interior_runs`),
+    writing their foreground pixels into ``out`` (k, H, W).
 
     ``groups[i]`` are network i's image planes (:func:`~.features.plane_groups`), ``shared`` the mask planes every
     network reads: their features are copied from a box once, into the first network's rows, and from there to the
-    others' (a plain copy instead of a strided one). One feature buffer serves every box: the boxes are at most
-    ``chunk`` pixels."""
+    others' (a plain copy instead of a strided one). In an ``inner`` box they are all 1 and not copied at all: the
+    first layer is ``layers.inner``, whose bias holds their share. One feature buffer serves every box: the boxes
+    are at most ``chunk`` pixels."""
     k, _, n_in = layers.first.shape
     n_shared = layers.n_shared
     own = n_in - 1 - n_shared  # the rows of each network's features its own image gives
-    most = max((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in boxes)
+    most = max((r1 - r0) * (c1 - c0) for r0, r1, c0, c1, _ in boxes)
     buf = np.empty(k * n_in * most, np.float32)
-    for box in boxes:
-        r0, r1, c0, c1 = box
+    for r0, r1, c0, c1, inner in boxes:
+        box = (r0, r1, c0, c1)
         n = (r1 - r0) * (c1 - c0)
-        x = buf[:k * n_in * n].reshape(k, n_in, n)
+        rows = own + 1 if inner else n_in
+        x = buf[:k * rows * n].reshape(k, rows, n)
         for i in range(k):
             box_features(groups[i], box, x[i, :own])
-        if n_shared:
+        if n_shared and not inner:
             box_features(shared, box, x[0, own:own + n_shared])
             x[1:, own:own + n_shared] = x[0, own:own + n_shared]
         x[:, -1] = 1.0  # the bias's row
-        z = np.matmul(layers.first, x)  # (k, h1, n): every network's first layer in one call
+        z = np.matmul(layers.inner if inner else layers.first, x)  # (k, h1, n): every network's first layer at once
         for w, b in zip(layers.weights, layers.biases):
             z = np.matmul(w, _act(layers.activation, z))
             z += b
@@ -244,7 +256,7 @@ def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: li
 
 def _split(boxes: list, parts: int) -> list[list]:
     """``boxes`` in at most ``parts`` runs of about equal area, for as many threads."""
-    areas = np.cumsum([(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in boxes])
+    areas = np.cumsum([(box[1] - box[0]) * (box[3] - box[2]) for box in boxes])
     cuts = np.searchsorted(areas, areas[-1] * np.arange(1, parts) / parts)
     edges = [0, *sorted(set(int(c) for c in cuts)), len(boxes)]
     return [boxes[a:b] for a, b in zip(edges[:-1], edges[1:]) if b > a]
@@ -274,12 +286,14 @@ def predict_images(networks: list[MappingNetwork], images: list[np.ndarray], mas
     planes = together(*[(lambda image=image: prepare(image, mask, spec)) for image, _ in checked])
     groups = [plane_groups(p, spec) for p in planes]
     layers = _stacked(networks)
+    boxes = mask_boxes(mask, chunk)
     if layers.n_shared:  # the mask's planes read once, by all: out of each network's own groups
         shared = groups[0][-1:]
         groups = [g[:-1] for g in groups]
+        boxes = interior_runs(boxes, mask_interior(*shared[0]))
     else:
         shared = []
-    boxes = mask_boxes(mask, chunk)
+        boxes = [(*box, False) for box in boxes]
     together(*[(lambda part=part: _predict_boxes(layers, groups, shared, part, mask, out))
                for part in _split(boxes, cores())])
     return out
