@@ -22,7 +22,6 @@ import threading
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from ..core.errors import ConfigError
 
@@ -225,20 +224,23 @@ def box_features(groups: list[tuple[np.ndarray, int, int]], box: tuple[int, int,
     or not, into ``out`` (n_features of ``groups``, box area), pixels row-major, in :func:`features_at`'s order.
 
     A feature of a whole box is one rectangle of its padded plane, shifted by the feature's offset. All of a plane's
-    rectangles are one strided view of it (``sliding_window_view``: box row, box column, window row, window column),
-    copied in one call into the features' rows, rather than one call per feature: the same strided copy of whole
-    rows without a hundred calls' overhead per box. The rectangle of offset 0 starts at the box's own corner: the
-    planes are padded by ``radius * step``."""
+    rectangles are one strided view of it (window row, window column, box row, box column: numpy's
+    ``sliding_window_view``, made directly, which costs a hundredth of the call), copied in one call into the
+    features' rows, rather than one call per feature: the same strided copy of whole rows without a hundred calls'
+    overhead per box. The rectangle of offset 0 starts at the box's own corner: the planes are padded by
+    ``radius * step``."""
     r0, r1, c0, c1 = box
     h, w = r1 - r0, c1 - c0
     k = 0
     for plane, radius, step in groups:
         side = 2 * radius + 1
-        reach = (side - 1) * step  # the window's extent beyond its first sample
-        windows = sliding_window_view(plane[r0:r1 + reach, c0:c1 + reach], (reach + 1, reach + 1))
+        plane = np.ascontiguousarray(plane)  # prepare's planes are: no copy
+        s0, s1 = plane.strides
+        windows = np.ndarray((side, side, h, w), plane.dtype, buffer=plane, offset=r0 * s0 + c0 * s1,
+                             strides=(step * s0, step * s1, s0, s1))
         target = out[k:k + side * side].view()
         target.shape = (side, side, h, w)  # raises rather than copy, so the features land in ``out``
-        np.copyto(target, windows[:, :, ::step, ::step].transpose(2, 3, 0, 1))
+        np.copyto(target, windows)
         k += side * side
     return out
 
