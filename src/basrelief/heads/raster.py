@@ -223,8 +223,9 @@ def _depth_test(sp: _Spans, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     (-1 where empty) and the column step along it. Spans are taken in chunks of at most ``_CHUNK`` candidates;
     between chunks the earlier wins a tie, within one the later candidate (the last write of a repeated index)."""
     zbuf = np.full(n, -np.inf)
-    win_span = np.full(n, -1, dtype=np.int64)
-    win_j = np.zeros(n, dtype=np.int64)
+    # int32 suffices (n <= 64 M pixels, fewer spans than candidates) and halves these frames' memory traffic.
+    win_span = np.full(n, -1, dtype=np.int32)
+    win_j = np.zeros(n, dtype=np.int32)
     scratch = None
     cnt = sp.cnt
     ends = np.cumsum(cnt)
@@ -235,8 +236,8 @@ def _depth_test(sp: _Spans, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         stop = max(int(np.searchsorted(ends, done + _CHUNK, side="right")), start + 1)
         sl = slice(start, stop)
         cn = cnt[sl]
-        span = np.repeat(np.arange(start, stop), cn)
-        j = np.arange(int(cn.sum())) - np.repeat(ends[sl] - cn - done, cn)
+        span = np.repeat(np.arange(start, stop, dtype=np.int32), cn)
+        j = np.arange(int(cn.sum()), dtype=np.int32) - np.repeat((ends[sl] - cn - done).astype(np.int32), cn)
         zv = sp.z_s[span]
         zv += sp.z_j[span] * j
         lin = sp.lin_s[span] + j
