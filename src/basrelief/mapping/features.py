@@ -105,7 +105,8 @@ def fill_background(image: np.ndarray, mask: np.ndarray, sigma: float = 4.0) -> 
         ok = todo & (den > 1e-3)
         np.divide(num, den, out=out, where=ok)
         todo &= ~ok
-    np.copyto(out, np.float32(image[mask].mean()), where=todo)
+    if todo.any():  # the foreground's mean (a gather of every foreground pixel) only where it is wanted
+        np.copyto(out, np.float32(image[mask].mean()), where=todo)
     return out
 
 
