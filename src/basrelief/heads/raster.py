@@ -96,7 +96,7 @@ class _Fragments:
 
     face: np.ndarray  # (H, W) int32, -1 where empty
     zbuf: np.ndarray  # (H, W) float64, -inf where empty
-    bary: np.ndarray  # (K, 3) float32 for the K covered pixels, in ``np.flatnonzero(face >= 0)`` order
+    bary: np.ndarray  # (3, K) float32 for the K covered pixels, in ``np.flatnonzero(face >= 0)`` order (a row a corner)
 
 
 @dataclass(frozen=True)
@@ -281,7 +281,7 @@ def _scan(cols: np.ndarray, rows: np.ndarray, z: np.ndarray, tris: np.ndarray, s
     # Pixels on an edge may sit a hair outside their triangle; pull them onto it.
     l1c = np.minimum(np.maximum(l1buf, 0.0), 1.0).astype(np.float32)
     l2c = np.minimum(np.maximum(l2buf, 0.0), 1.0 - l1c).astype(np.float32)
-    bary = np.stack([1.0 - l1c - l2c, l1c, l2c], axis=1)
+    bary = np.stack([1.0 - l1c - l2c, l1c, l2c])  # corner by corner, as _interp reads them
     return _Fragments(face.reshape(h, w), zbuf.reshape(h, w), bary)
 
 
@@ -300,12 +300,13 @@ def triangle_index(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, 
                  cull=False).face
 
 
-def _interp(values: np.ndarray, corner_index: np.ndarray, bary: np.ndarray) -> np.ndarray:
-    """Barycentric interpolation of per-vertex ``values`` at fragments with corners ``corner_index`` (K, 3)."""
+def _interp(values: np.ndarray, corner_index, bary: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation of per-vertex ``values`` at fragments with corners ``corner_index`` (three (K,)
+    arrays, or (3, K)) and barycentrics ``bary`` (3, K)."""
     if values.ndim == 1:
         return _interp(values[:, None], corner_index, bary)[:, 0]
-    ci = np.ascontiguousarray(corner_index.T)
-    b = np.ascontiguousarray(bary.T, dtype=values.dtype)[..., None]
+    ci = corner_index
+    b = np.asarray(bary, dtype=values.dtype)[..., None]
     out = np.take(values, ci[0], axis=0)
     out *= b[0]
     tmp = np.empty_like(out)
@@ -379,19 +380,28 @@ def _camera(mesh: Mesh, rotation, shape, scale, center) -> tuple[np.ndarray, flo
     return rot, s, np.array([(w - 1) / 2 - s * cc[0], (h - 1) / 2 + s * cc[1], -s * zmin])
 
 
+def _corners(triangles: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The three corners' indices (each (K,)) of triangles ``f``."""
+    return tuple(np.take(triangles[:, i], f) for i in range(3))
+
+
 def _surface(mesh: Mesh, rot: np.ndarray, f: np.ndarray, bary: np.ndarray, normal_map: bool):
-    """Unit camera-frame normals (K, 3), z >= 0, and albedo (K, 3) of the K covered pixels (triangles ``f``)."""
+    """Unit camera-frame normals (K, 3), z >= 0, and albedo (K, 3) of the K covered pixels (triangles ``f``,
+    barycentrics ``bary`` (3, K))."""
     mapped = normal_map and mesh.normal_map is not None
     # One table of per-vertex attributes, interpolated in one pass: normal, then tangent and handedness.
     table = [mesh.vertex_normals @ rot.T]
     if mapped:
         tan, hand = mesh.tangent_frames
         table += [tan @ rot.T, hand[:, None]]
-    attrs = _interp(np.concatenate(table, axis=1).astype(np.float32), mesh.triangles[f], bary)
+    # Each corner's vertex indices as a (K,) array of its own: three 1-D gathers, no (K, 3) copy to transpose.
+    corners = _corners(mesh.triangles, f)
+    attrs = _interp(np.concatenate(table, axis=1).astype(np.float32), corners, bary)
     n = _unit_rows(attrs[:, :3])
     uv = None
     if mesh.uv is not None and (mesh.albedo is not None or mapped):
-        uv = _interp(mesh.uv.astype(np.float32), mesh.tri_uv[f], bary)
+        uv_corners = corners if mesh.tri_uv is mesh.triangles else _corners(mesh.tri_uv, f)
+        uv = _interp(mesh.uv.astype(np.float32), uv_corners, bary)
     if mapped:
         t = attrs[:, 3:6]
         t = _unit_rows(t - n * np.einsum("ij,ij->i", t, n)[:, None])
