@@ -261,7 +261,8 @@ def mask_interior(plane: np.ndarray, radius: int, step: int) -> np.ndarray:
     return eroded[:h, :w].view(bool)
 
 
-def interior_runs(boxes: list[tuple[int, int, int, int]], interior: np.ndarray) -> list[tuple[int, int, int, int, bool]]:
+def interior_runs(boxes: list[tuple[int, int, int, int]],
+                  interior: np.ndarray) -> list[tuple[int, int, int, int, bool]]:
     """``boxes`` cut at the columns where their every row is in ``interior`` (:func:`mask_interior`):
     ``(r0, r1, c0, c1, inner)``, the longest such run of each box with ``inner`` True, the rest of the box beside it
     with ``inner`` False. Together they hold the same pixels as ``boxes``."""

@@ -214,8 +214,8 @@ def _stacked(networks: list[MappingNetwork]) -> _Stacked:
         own = first.shape[2] - 1 - n_shared
         inner = np.concatenate([first[:, :, :own], first[:, :, own:].sum(axis=2, keepdims=True)], axis=2)
         inner = np.ascontiguousarray(inner, f32)
-    return _Stacked(first=np.ascontiguousarray(first, f32), inner=inner, weights=tuple(np.ascontiguousarray(w, f32) for w in weights),
-                    biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
+    return _Stacked(first=np.ascontiguousarray(first, f32), inner=inner,
+                    weights=tuple(np.ascontiguousarray(w, f32) for w in weights), biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
                     activation=networks[0].activation)
 
 
@@ -269,7 +269,8 @@ def predict_images(networks: list[MappingNetwork], images: list[np.ndarray], mas
 
     The networks must be :func:`batchable`. The foreground is cut into boxes (:func:`~.features.mask_boxes`) whose
     features are copied as whole rectangles, every network's layer is one batched matmul per box, and the features
-    of the blurred mask, which every network reads alike, are gathered once; the boxes are shared among the cores.
+    of the blurred mask, which every network reads alike, are gathered once, and not at all deep inside the mask
+    where they are all 1 (their share of the first layer is then a constant); the boxes are shared among the cores.
     Each output equals the network's own to float32 rounding (the sums run in another order)."""
     if len(networks) != len(images) or not networks:
         raise ConfigError(f"{len(networks)} networks for {len(images)} images")
