@@ -215,7 +215,8 @@ def _stacked(networks: list[MappingNetwork]) -> _Stacked:
         inner = np.concatenate([first[:, :, :own], first[:, :, own:].sum(axis=2, keepdims=True)], axis=2)
         inner = np.ascontiguousarray(inner, f32)
     return _Stacked(first=np.ascontiguousarray(first, f32), inner=inner,
-                    weights=tuple(np.ascontiguousarray(w, f32) for w in weights), biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
+                    weights=tuple(np.ascontiguousarray(w, f32) for w in weights),
+                    biases=tuple(np.ascontiguousarray(b, f32) for b in biases), n_shared=n_shared,
                     activation=networks[0].activation)
 
 
