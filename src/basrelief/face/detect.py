@@ -48,21 +48,30 @@ def model_path(name: str) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def _interpreter(name: str):
+def _interpreter(name: str, batch: int = 1):
+    """The model's interpreter for inputs of ``batch`` images, with its input and output tensor indices (looked
+    up once: the runtime builds their detail dictionaries afresh on each call)."""
     from ai_edge_litert.interpreter import Interpreter
 
     with native_stderr_silenced():  # the runtime prints an INFO line about its CPU delegate
         it = Interpreter(model_path=model_path(name), num_threads=1)
+        inp = it.get_input_details()[0]
+        if batch != inp["shape"][0]:
+            it.resize_tensor_input(inp["index"], [batch, *inp["shape"][1:]])
         it.allocate_tensors()
-    return it
+    return it, inp["index"], [d["index"] for d in it.get_output_details()]
 
 
 def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
-    """Run a bundled model on one input tensor; its outputs, in output-detail order (copies)."""
-    it = _interpreter(name)
-    it.set_tensor(it.get_input_details()[0]["index"], np.ascontiguousarray(tensor, dtype=np.float32))
+    """Run a bundled model on a batch of inputs (the first axis; the interpreter is kept per batch size); its
+    outputs, in output-detail order (copies).
+
+    A batch costs the runtime as much as its images one by one (XNNPACK, one thread) and gives the same bits for
+    each; it spares the calls in between."""
+    it, inp, outs = _interpreter(name, int(tensor.shape[0]))
+    it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
     it.invoke()
-    return [it.get_tensor(d["index"]).copy() for d in it.get_output_details()]
+    return [it.get_tensor(i).copy() for i in outs]
 
 
 @dataclass(frozen=True)
@@ -161,7 +170,7 @@ def _as_rgb_float(img: np.ndarray) -> np.ndarray:
     a = a[..., :3]
     if a.dtype == np.uint8:
         return a.astype(np.float32) / 255.0
-    return np.clip(a.astype(np.float32), 0.0, 1.0)
+    return np.clip(a.astype(np.float32, copy=False), 0.0, 1.0)  # clip makes the copy
 
 
 def _letterbox(rgb: np.ndarray, size: int = INPUT_SIZE) -> tuple[np.ndarray, float, float, float]:
@@ -321,7 +330,11 @@ def detect_faces(rgb: np.ndarray, *, min_detection_score: float = MIN_DETECTION_
     a CLAHE-equalised copy (faces lit from the side, dark photos); (4) the full-range model on
     overlapping tiles of 1/2, 1/4 and 1/8 of the longer side (faces down to about 1/100 of it).
     """
-    img = _as_rgb_float(rgb)
+    return _detect_rgb(_as_rgb_float(rgb), min_detection_score, nms_overlap)
+
+
+def _detect_rgb(img: np.ndarray, min_detection_score: float, nms_overlap: float) -> list[Detection]:
+    """:func:`detect_faces` on a photo already made float32 RGB in [0, 1] (by :func:`_as_rgb_float`)."""
     boxes, kps, scores = _on_whole_photo(img, min_detection_score)
     if len(scores) == 0:
         boxes, kps, scores = _on_whole_photo(equalised(img), min_detection_score)

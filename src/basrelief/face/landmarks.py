@@ -20,8 +20,8 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError, FaceNotFoundError
-from .detect import (MIN_DETECTION_SCORE, NMS_OVERLAP, Detection, _as_rgb_float, detect_faces, eye_roll_deg, model_path,
-                     run_model, sigmoid)
+from .detect import (MIN_DETECTION_SCORE, NMS_OVERLAP, Detection, _as_rgb_float, _detect_rgb, eye_roll_deg,
+                     model_path, run_model, sigmoid)
 
 INPUT_SIZE = 192
 N_LANDMARKS = 468
@@ -149,35 +149,52 @@ def mirror_pairs() -> np.ndarray:
     return d.argmin(axis=1)
 
 
-def equalised(crop: np.ndarray) -> np.ndarray:
-    """The RGB crop with its lightness's contrast equalised locally (CLAHE), its colours kept."""
+def _equalised_u8(crop: np.ndarray) -> np.ndarray:
+    """:func:`equalised`'s crop as uint8 (0..255), before its scaling to [0, 1]."""
     u8 = (np.clip(crop, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
     lab = cv2.cvtColor(u8, cv2.COLOR_RGB2LAB)
     lab[..., 0] = cv2.createCLAHE(CLAHE_CLIP, (CLAHE_TILES, CLAHE_TILES)).apply(lab[..., 0])
-    return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB).astype(np.float32) / np.float32(255.0)
+    return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB)
 
 
-def _model_points(crop: np.ndarray) -> tuple[np.ndarray, float]:
-    """The model's points (crop pixels) on ``crop`` and on its mirror image (mapped back), averaged; the
-    larger of the two face scores."""
-    raw, flag = run_model("face_landmark.tflite", crop[None])
-    raw_m, flag_m = run_model("face_landmark.tflite", np.ascontiguousarray(crop[:, ::-1])[None])
+def equalised(crop: np.ndarray) -> np.ndarray:
+    """The RGB crop with its lightness's contrast equalised locally (CLAHE), its colours kept."""
+    return _equalised_u8(crop).astype(np.float32) / np.float32(255.0)
+
+
+def _model_batch(img: np.ndarray, affines: list[np.ndarray]) -> np.ndarray:
+    """The landmark model's input for the crops ``affines``: each equalised crop followed by its mirror image,
+    (2 * len(affines), 192, 192, 3) float32 in [0, 1].
+
+    Mirrored as uint8 and scaled once for the whole batch: the same values as :func:`equalised` of each and its
+    flipped copy, with less copying."""
+    u8 = np.empty((2 * len(affines), INPUT_SIZE, INPUT_SIZE, 3), np.uint8)
+    for k, m in enumerate(affines):
+        u8[2 * k] = _equalised_u8(_crop(img, m))
+        cv2.flip(u8[2 * k], 1, dst=u8[2 * k + 1])
+    return np.divide(u8, np.float32(255.0), dtype=np.float32)
+
+
+def _mirror_mean(raw: np.ndarray, raw_m: np.ndarray) -> np.ndarray:
+    """The model's points (crop pixels) on a crop and on its mirror image (mapped back), averaged."""
     pts = raw.reshape(N_LANDMARKS, 3).astype(np.float64)
     mirrored = raw_m.reshape(N_LANDMARKS, 3).astype(np.float64)
     mirrored[:, 0] = INPUT_SIZE - mirrored[:, 0]
-    score = float(sigmoid(max(flag.ravel()[0], flag_m.ravel()[0])))
-    return (pts + mirrored[mirror_pairs()]) / 2, score
+    return (pts + mirrored[mirror_pairs()]) / 2
 
 
 def _run_landmarks(img: np.ndarray, centre: np.ndarray, side: float, roll_deg: float) -> tuple[np.ndarray, float]:
     """The landmarks (image pixels) of the crop ``side`` wide round ``centre``: the mean over
-    :data:`CROP_SCALES` of :func:`_model_points` on the equalised crop; the face score of the crop as asked."""
-    points, score = [], 0.0
-    for k, scale in enumerate(CROP_SCALES):
-        m = _rect_affine(centre, side * scale, roll_deg)
-        pts, s = _model_points(equalised(_crop(img, m)))
-        if k == 0:
-            score = s
+    :data:`CROP_SCALES` of the model's points on the equalised crop and on its mirror image (the model's
+    left-right leanings cancel); the face score of the crop as asked (the larger of its and its mirror's).
+
+    All the crops go to the model as one batch (one invocation)."""
+    affines = [_rect_affine(centre, side * scale, roll_deg) for scale in CROP_SCALES]
+    raw, flags = run_model("face_landmark.tflite", _model_batch(img, affines))
+    score = float(sigmoid(max(flags[0].ravel()[0], flags[1].ravel()[0])))
+    points = []
+    for k, (scale, m) in enumerate(zip(CROP_SCALES, affines)):
+        pts = _mirror_mean(raw[2 * k], raw[2 * k + 1])
         xy = pts[:, :2] @ m[:, :2].T + m[:, 2]
         points.append(np.column_stack([xy, -pts[:, 2] * (side * scale / INPUT_SIZE)]))
     return np.mean(points, axis=0).astype(np.float32), score
@@ -206,7 +223,12 @@ def landmarks_for_detection(rgb: np.ndarray, det: Detection, *, min_face_score: 
     """The 468 landmarks of one detected face: a first pass on a crop ``crop_scale`` times the detection's
     box, and with ``refine`` a second on the crop recomputed from the first pass's landmarks, kept where its
     face-presence score is ``min_face_score`` or more."""
-    img = _as_rgb_float(rgb)
+    return _landmarks_rgb(_as_rgb_float(rgb), det, min_face_score, crop_scale, refine)
+
+
+def _landmarks_rgb(img: np.ndarray, det: Detection, min_face_score: float, crop_scale: float,
+                   refine: bool) -> Landmarks:
+    """:func:`landmarks_for_detection` on a photo already made float32 RGB in [0, 1] (by :func:`_as_rgb_float`)."""
     w, h = det.box[2] - det.box[0], det.box[3] - det.box[1]
     side = crop_scale * float(max(w, h))
     pts, score = _run_landmarks(img, det.centre, side, det.roll_deg)
@@ -241,7 +263,7 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str 
         ``face`` is an index out of range of the faces found (the message says how many there are).
     """
     img = _as_rgb_float(rgb)
-    dets = detect_faces(img, min_detection_score=min_detection_score, nms_overlap=nms_overlap)
+    dets = _detect_rgb(img, min_detection_score, nms_overlap)  # the photo converted once for both models
     if not dets:
         if float(np.ptp(img)) < 1.5 / 255:  # say why, rather than suggest cropping a blank picture
             raise FaceNotFoundError(f"no face found in {source}: it is blank (every pixel is the same colour)")
@@ -258,8 +280,7 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str 
                               f"{len(dets) - 1} from the largest; pick one of those")
     else:
         raise ConfigError(f"face must be 'largest' or an index, got {face!r}")
-    found = landmarks_for_detection(img, dets[index], min_face_score=min_face_score, crop_scale=crop_scale,
-                                    refine=refine)
+    found = _landmarks_rgb(img, dets[index], min_face_score, crop_scale, refine)
     lm = replace(found, others=tuple(dets[:index] + dets[index + 1:]))
     if lm.score < min_face_score:
         raise FaceNotFoundError(
