@@ -138,7 +138,7 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
     step = np.float32(step)
     x, y = np.empty_like(x0), np.empty_like(y0)
     dx, dy, tx, ty = (np.empty_like(x0) for _ in range(4))
-    sample, dot, tmp = np.empty_like(out), np.empty_like(out), np.empty_like(out)
+    sample, dot, tmp, flip = (np.empty_like(out) for _ in range(4))
     back = np.empty(out.shape, dtype=bool)
     for sign in (1.0, -1.0):
         x[...], y[...] = x0, y0
@@ -159,9 +159,13 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
                 _sample(fy, x, y, cv2.INTER_NEAREST, out=ty)
                 np.multiply(tx, dx, out=dot)
                 dot += np.multiply(ty, dy, out=tmp)
+                # Turned back where the tangent points against the way travelled: times -1 there and 1
+                # elsewhere, which is exact negation or nothing, and far cheaper than a masked negative.
                 np.less(dot, 0, out=back)
-                np.negative(tx, out=tx, where=back)
-                np.negative(ty, out=ty, where=back)
+                np.multiply(back, np.float32(-2), out=flip)
+                flip += np.float32(1)
+                tx *= flip
+                ty *= flip
                 dx, tx, dy, ty = tx, dx, ty, dy  # the re-read tangent is the new direction
     return out
 
