@@ -40,14 +40,20 @@ def _blur_radius(sigma: float) -> int:
     return (int(round(sigma * 8 + 1)) | 1) // 2 if sigma > 0 else 0
 
 
-def _tensor_tangents(gx: np.ndarray, gy: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+def _tensor_tangents(gx: np.ndarray, gy: np.ndarray, sigma: float, rows: slice = slice(None),
+                     out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The tangents (x and y planes) of the gradients' smoothed structure tensor, on its ``rows`` only (a band's
+    own rows, the rows about them only feeding the blur), written into ``out`` if given."""
     def blur(a):
         return cv2.GaussianBlur(a, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
 
-    exx, exy, eyy = blur(gx * gx), blur(gx * gy), blur(gy * gy)
+    exx, exy, eyy = blur(gx * gx)[rows], blur(gx * gy)[rows], blur(gy * gy)[rows]
     # Angle of the major eigenvector (the smoothed gradient); the tangent is perpendicular to it.
     theta = 0.5 * np.arctan2(2.0 * exy, exx - eyy)
-    return -np.sin(theta), np.cos(theta)
+    tx, ty = (np.empty_like(theta), np.empty_like(theta)) if out is None else out
+    np.negative(np.sin(theta, out=tx), out=tx)
+    np.cos(theta, out=ty)
+    return tx, ty
 
 
 # Rows per band of the tensor flow, about 128k pixels at the paper's width: a band's dozen buffers
@@ -66,14 +72,14 @@ def _tensor_flow_banded(image: np.ndarray, sigma: float, pre_sigma: float) -> tu
     h, w = image.shape
     reach = _blur_radius(pre_sigma) + 1 + _blur_radius(sigma) + 1  # + 1: Sobel's, then one spare
     rows = max(16, _BAND_PIXELS // max(w, 1))
-    t = np.empty((h, w, 2), dtype=np.float32)
     tx, ty = np.empty((h, w), dtype=np.float32), np.empty((h, w), dtype=np.float32)
     for r0 in range(0, h, rows):
         r1 = min(r0 + rows, h)
         top, bottom = max(r0 - reach, 0), min(r1 + reach, h)
-        bx, by = _tensor_tangents(*_gradients(image[top:bottom], pre_sigma), sigma)
-        tx[r0:r1], ty[r0:r1] = bx[r0 - top:r1 - top], by[r0 - top:r1 - top]
-        t[r0:r1, :, 0], t[r0:r1, :, 1] = tx[r0:r1], ty[r0:r1]
+        # The angles and their sines only on the band's own rows, straight into the planes.
+        _tensor_tangents(*_gradients(image[top:bottom], pre_sigma), sigma, slice(r0 - top, r1 - top),
+                         out=(tx[r0:r1], ty[r0:r1]))
+    t = cv2.merge([tx, ty]) if tx.size else np.empty((h, w, 2), dtype=np.float32)  # one interleaving pass
     return t, tx, ty
 
 
