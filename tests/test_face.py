@@ -336,3 +336,27 @@ def test_three_quarter_view_camera_man_is_found():
     d = detect_faces(camera())  # found before and after the new passes: short-range, score 0.79
     assert len(d) == 1 and _near(d[0], (179, 121, 263, 205), 12)
     assert find_landmarks(camera()).score > 0.5
+
+
+def test_grey_mean_is_numpys_channel_mean_bit_for_bit():
+    from basrelief.face.detect import grey_mean
+
+    rng = np.random.default_rng(3)
+    img = (rng.random((61, 47, 3)) * 10.0 ** rng.integers(-8, 3, (61, 47, 3))).astype(np.float32)
+    for a in (img, img[::2, ::3]):  # the contrast check reads a subsample
+        np.testing.assert_array_equal(grey_mean(a), a.mean(axis=2))
+
+
+def test_batched_landmark_crops_equal_single_runs(astronaut):
+    # A pass's six crops go to the model as one batch: each gives what it gives alone, bit for bit.
+    from basrelief.face.detect import run_model
+    from basrelief.face.landmarks import CROP_SCALES, _as_rgb_float, _model_batch, _rect_affine
+
+    det = detect_faces(astronaut)[0]
+    side = 1.5 * float(det.box[2] - det.box[0])
+    batch = _model_batch(_as_rgb_float(astronaut), [_rect_affine(det.centre, side * s, det.roll_deg) for s in CROP_SCALES])
+    raw, flags = run_model("face_landmark.tflite", batch)
+    for k in range(len(batch)):
+        one_raw, one_flag = run_model("face_landmark.tflite", batch[k:k + 1])
+        np.testing.assert_array_equal(raw[k:k + 1], one_raw)
+        np.testing.assert_array_equal(flags[k:k + 1], one_flag)

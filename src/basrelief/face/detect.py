@@ -173,6 +173,16 @@ def _as_rgb_float(img: np.ndarray) -> np.ndarray:
     return np.clip(a.astype(np.float32, copy=False), 0.0, 1.0)  # clip makes the copy
 
 
+def grey_mean(img: np.ndarray) -> np.ndarray:
+    """The mean of a float32 (H, W, 3) picture's channels, equal bit for bit to ``img.mean(axis=2)`` (numpy adds a
+    three-long axis in order and divides in float64, whose rounding to float32 is the float32 quotient's) at a
+    tenth of its cost: numpy reduces so short an axis one pixel at a time."""
+    out = np.add(img[..., 0], img[..., 1], dtype=np.float32)
+    out += img[..., 2]
+    out /= np.float32(3)
+    return out
+
+
 def _letterbox(rgb: np.ndarray, size: int = INPUT_SIZE) -> tuple[np.ndarray, float, float, float]:
     """Pad to a square (keeping the aspect ratio) and resize to the model input of side ``size``.
 
@@ -300,7 +310,7 @@ def _on_tiles(img: np.ndarray, min_score: float):
     """Candidates of the full-range model on the tile pyramid, from the first (coarsest) level that has any.
 
     Tiles without contrast are skipped: on a large blank canvas they are most of the pyramid."""
-    grey = img.mean(axis=2)
+    grey = grey_mean(img)
     for level in tile_pyramid(*img.shape[:2]):
         found = [_candidates(img[y : y + t, x : x + t], min_score, x, y, model=FULL_RANGE) for x, y, t in level
                  if grey[y : y + t, x : x + t].std() >= _FLAT_TILE_STD]

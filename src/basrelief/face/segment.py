@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import FaceNotFoundError
-from .detect import _as_rgb_float, run_model
+from .detect import _as_rgb_float, grey_mean, run_model
 from .mask import fill_holes, own_share
 
 SEGMENTATION_MODEL = "selfie_segmentation.tflite"
@@ -68,7 +68,11 @@ def person_probability(rgb: np.ndarray) -> np.ndarray:
     The photo is resized to the model's 256x256 without letterboxing, as MediaPipe's selfie graph feeds
     it: stretching gives the subject all 256 rows or columns, and letterboxing would hardly change the
     covered fraction (bench/README.md, "Tuning record")."""
-    img = _as_rgb_float(rgb)
+    return _person_probability(_as_rgb_float(rgb))
+
+
+def _person_probability(img: np.ndarray) -> np.ndarray:
+    """:func:`person_probability` of a photo already made float32 RGB in [0, 1] (by :func:`_as_rgb_float`)."""
     interp = cv2.INTER_AREA if max(img.shape[:2]) > SEGMENTATION_SIZE else cv2.INTER_LINEAR
     tensor = cv2.resize(img, (SEGMENTATION_SIZE, SEGMENTATION_SIZE), interpolation=interp)[None]
     prob = run_model(SEGMENTATION_MODEL, tensor)[0][0, :, :, 0]  # the model ends in a sigmoid
@@ -77,9 +81,13 @@ def person_probability(rgb: np.ndarray) -> np.ndarray:
 
 def check_something_to_sculpt(rgb: np.ndarray, source: str = "the photo") -> None:
     """Raise :class:`FaceNotFoundError` when the photo is blank or uniform (no contrast anywhere)."""
-    img = _as_rgb_float(rgb)
+    _check_contrast(_as_rgb_float(rgb), source)
+
+
+def _check_contrast(img: np.ndarray, source: str) -> None:
+    """:func:`check_something_to_sculpt` of a photo already made float32 RGB in [0, 1]."""
     step = max(1, max(img.shape[:2]) // 512)  # a subsample is enough for percentiles
-    grey = img[::step, ::step].mean(axis=2)
+    grey = grey_mean(img[::step, ::step])
     lo, hi = np.percentile(grey, (1, 99))
     if hi - lo < MIN_CONTRAST:
         raise FaceNotFoundError(f"nothing to sculpt in {source}: the image is blank/uniform "
@@ -215,9 +223,9 @@ def subject_mask(rgb: np.ndarray, person: np.ndarray | None = None, *, nose=SEAR
     ------
     FaceNotFoundError : the image is blank or uniform.
     """
-    img = _as_rgb_float(rgb)
-    check_something_to_sculpt(img, source)
-    prob = person_probability(img) if person is None else np.asarray(person, np.float32)
+    img = _as_rgb_float(rgb)  # once, for the checks and models below
+    _check_contrast(img, source)
+    prob = _person_probability(img) if person is None else np.asarray(person, np.float32)
     silhouette = prob > 0.5
     if silhouette.mean() >= MIN_PERSON_COVER and _human_face_inside(img, silhouette, nose):
         if face is None or not others:
