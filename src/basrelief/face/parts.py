@@ -190,8 +190,9 @@ def _touching(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
 
 def _without_small_pieces(mask: np.ndarray, min_area: float) -> np.ndarray:
     """``mask`` less its 8-connected pieces of fewer than ``min_area`` pixels."""
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    keep = stats[:, cv2.CC_STAT_AREA] >= min_area
+    # The labels alone, their areas counted after: OpenCV's statistics (boxes, centroids) cost twice the labelling.
+    n, lab = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    keep = np.bincount(lab.ravel(), minlength=n) >= min_area
     keep[0] = False
     return keep[lab]
 
