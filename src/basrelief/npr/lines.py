@@ -173,16 +173,14 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
 def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
                  step: float) -> np.ndarray:
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
-    w = resp.shape[1]
+    xs, ys = _grid(resp.shape)  # the pixels' coordinates read off the frame's grid: no division per pixel
     out = np.empty(idx.size, dtype=np.float32)
     for start in range(0, idx.size, _BLOCK):
         part = idx[start:start + _BLOCK]
         layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
         pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
         pix[:part.size] = part
-        rows, cols = np.divmod(pix, w)
-        x0, y0 = cols.astype(np.float32).reshape(layout), rows.astype(np.float32).reshape(layout)
-        t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (fx, fy, resp))
+        x0, y0, t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (xs, ys, fx, fy, resp))
         out[start:start + part.size] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
                                                       step).ravel()[:part.size]
     return out
