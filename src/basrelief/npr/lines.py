@@ -138,7 +138,7 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
     step = np.float32(step)
     x, y = np.empty_like(x0), np.empty_like(y0)
     dx, dy, tx, ty = (np.empty_like(x0) for _ in range(4))
-    sample, dot, tmp = np.empty_like(out), np.empty_like(out), np.empty_like(out)
+    sample, dot, tmp, flip = (np.empty_like(out) for _ in range(4))
     back = np.empty(out.shape, dtype=bool)
     for sign in (1.0, -1.0):
         x[...], y[...] = x0, y0
@@ -159,9 +159,13 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
                 _sample(fy, x, y, cv2.INTER_NEAREST, out=ty)
                 np.multiply(tx, dx, out=dot)
                 dot += np.multiply(ty, dy, out=tmp)
+                # Turned back where the tangent points against the way travelled: times -1 there and 1
+                # elsewhere, which is exact negation or nothing, and far cheaper than a masked negative.
                 np.less(dot, 0, out=back)
-                np.negative(tx, out=tx, where=back)
-                np.negative(ty, out=ty, where=back)
+                np.multiply(back, np.float32(-2), out=flip)
+                flip += np.float32(1)
+                tx *= flip
+                ty *= flip
                 dx, tx, dy, ty = tx, dx, ty, dy  # the re-read tangent is the new direction
     return out
 
@@ -169,16 +173,14 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
 def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
                  step: float) -> np.ndarray:
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
-    w = resp.shape[1]
+    xs, ys = _grid(resp.shape)  # the pixels' coordinates read off the frame's grid: no division per pixel
     out = np.empty(idx.size, dtype=np.float32)
     for start in range(0, idx.size, _BLOCK):
         part = idx[start:start + _BLOCK]
         layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
         pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
         pix[:part.size] = part
-        rows, cols = np.divmod(pix, w)
-        x0, y0 = cols.astype(np.float32).reshape(layout), rows.astype(np.float32).reshape(layout)
-        t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (fx, fy, resp))
+        x0, y0, t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (xs, ys, fx, fy, resp))
         out[start:start + part.size] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
                                                       step).ravel()[:part.size]
     return out
