@@ -31,6 +31,7 @@ References
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import cv2
@@ -142,12 +143,70 @@ def laplacian_eigenvalues(shape: tuple[int, int]) -> np.ndarray:
     """Eigenvalues (H, W) float64 of ``G^T G`` (:func:`neg_laplacian`) on a frame of ``shape`` in the DCT-II basis.
 
     ``(2 - 2 cos(pi k / H)) + (2 - 2 cos(pi l / W))`` for the cosine ``(k, l)`` [1]_ [2]_: >= 0, and 0 only at
-    ``[0, 0]``, the constant, which the Neumann problem leaves free.
+    ``[0, 0]``, the constant, which the Neumann problem leaves free. A fresh array (the caller may change it);
+    the table is made once per shape.
     """
+    return _eigenvalue_table(tuple(int(n) for n in shape)).copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _eigenvalue_table(shape: tuple[int, int]) -> np.ndarray:
+    """:func:`laplacian_eigenvalues`, kept per shape: a solve asks for its frame's table every time."""
     h, w = shape
     wr = np.pi * np.arange(h)[:, None] / h
     wc = np.pi * np.arange(w)[None, :] / w
-    return (2 - 2 * np.cos(wr)) + (2 - 2 * np.cos(wc))
+    table = (2 - 2 * np.cos(wr)) + (2 - 2 * np.cos(wc))
+    table.flags.writeable = False
+    return table
+
+
+# Below this many samples a transform runs on one thread: a second one costs more CPU than it saves (measured at
+# 150x136 to 300x288 in float32); above it the two halve the wait.
+_THREADED_SIZE = 1 << 18
+# Along an axis this short, or of a length pocketfft is slow at (a large prime factor: Bluestein's algorithm, 5x
+# the time of a 5-smooth neighbour at 149), the DCT is a product with its matrix (cached per length): the same
+# transform to rounding, 3-6x quicker there (75 and 149 samples, float32, one thread).
+_MATRIX_SIDE = 96
+_MATRIX_SIDE_SLOW = 400
+
+
+@functools.lru_cache(maxsize=32)
+def _dct_matrix(n: int, dtype: str) -> np.ndarray:
+    """The orthonormal DCT-II matrix (n, n): row k is ``sqrt(2/n) c_k cos(pi k (2j + 1) / 2n)``, ``c_0 = 1/sqrt 2``;
+    its transpose is its inverse (the orthonormal DCT-III)."""
+    k = np.arange(n)[:, None]
+    j = np.arange(n)[None, :]
+    c = np.sqrt(2.0 / n) * np.cos(np.pi * k * (2 * j + 1) / (2 * n))
+    c[0] /= np.sqrt(2.0)
+    c = c.astype(dtype)
+    c.flags.writeable = False
+    return c
+
+
+def _by_matrix(n: int) -> bool:
+    return n <= _MATRIX_SIDE or (n <= _MATRIX_SIDE_SLOW and sfft.next_fast_len(n, real=True) != n)
+
+
+def _dct2(x: np.ndarray, inverse: bool) -> np.ndarray:
+    """The orthonormal 2-D DCT-II of ``x`` (its inverse, the DCT-III, with ``inverse``), axis by axis: by the
+    matrix where :func:`_by_matrix` says it is quicker, by pocketfft elsewhere."""
+    workers = FFT_WORKERS if x.size >= _THREADED_SIZE else 1
+    h, w = x.shape
+    rows, cols = _by_matrix(h), _by_matrix(w)
+    if not (rows or cols):
+        f = sfft.idctn if inverse else sfft.dctn
+        return f(x, type=2, norm="ortho", workers=workers)
+    f1 = sfft.idct if inverse else sfft.dct
+    dt = x.dtype.str
+    if rows:
+        c = _dct_matrix(h, dt)
+        x = (c.T if inverse else c) @ x
+    else:
+        x = f1(x, type=2, norm="ortho", axis=0, workers=workers)
+    if cols:
+        c = _dct_matrix(w, dt)
+        return x @ (c if inverse else c.T)
+    return f1(x, type=2, norm="ortho", axis=1, workers=workers)
 
 
 def dct_inverse(eigenvalues: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -179,10 +238,10 @@ def dct_inverse(eigenvalues: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
             padded = np.zeros(frame, rhs.dtype)
             padded[: shape[0], : shape[1]] = rhs
             rhs = padded
-        c = sfft.dctn(rhs, type=2, norm="ortho", workers=FFT_WORKERS)
+        c = _dct2(rhs, inverse=False)
         c /= eig
         c.reshape(-1)[null] = 0.0
-        x = sfft.idctn(c, type=2, norm="ortho", workers=FFT_WORKERS)
+        x = _dct2(c, inverse=True)
         return x if shape == frame else x[: shape[0], : shape[1]]
 
     return solve

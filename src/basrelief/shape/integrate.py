@@ -21,9 +21,11 @@ without a mask); background pixels are 0. Callers that want a relief standing on
 
 from __future__ import annotations
 
+import functools
+
+import cv2
 import numpy as np
 import scipy.fft as sfft
-from scipy import ndimage
 
 from ..core.errors import ConfigError
 from ..core.geometry import mask_box, normals_to_gradients
@@ -44,13 +46,20 @@ def _edge_values(p: np.ndarray, q: np.ndarray, sampling: str) -> tuple[np.ndarra
     return gx, gy
 
 
+@functools.lru_cache(maxsize=8)
+def _full_frame_inverse(shape: tuple[int, int], dtype: str):
+    """The full frame's Neumann Poisson solve (:func:`dct_inverse`), made once per frame and dtype: the lights'
+    integrations and the relief's each ask for one of a few frames."""
+    return dct_inverse(laplacian_eigenvalues(shape).astype(dtype))
+
+
 def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, int]:
     """Least-squares heights on ``mask`` (a cropped box) from masked edge values, by DCT-PCG."""
     dtype = gx.dtype
     eh = (mask[:, :-1] & mask[:, 1:]).astype(dtype)
     ev = (mask[:-1, :] & mask[1:, :]).astype(dtype)
     m = mask.astype(dtype)
-    full_frame = dct_inverse(laplacian_eigenvalues(mask.shape).astype(dtype))
+    full_frame = _full_frame_inverse(mask.shape, np.dtype(dtype).str)
 
     def precond(r):  # (-L_full)^-1 of r, kept to the mask
         return full_frame(r) * m
@@ -62,16 +71,18 @@ def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, in
 
 
 def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Each 4-connected part of ``mask`` shifted to mean 0; background 0."""
-    labels, count = ndimage.label(mask)
-    out = np.zeros_like(x)
-    if count == 0:
-        return out
-    idx = np.arange(1, count + 1)
-    means = np.asarray(ndimage.mean(x, labels, idx))
-    shift = np.concatenate([[0.0], means])[labels]
-    out[mask] = (x - shift)[mask]
-    return out
+    """Each 4-connected part of ``mask`` shifted to mean 0 (the means in float64); background 0; ``x``'s dtype.
+
+    OpenCV's labelling and one ``bincount`` of the sums: a quarter of the time of ``ndimage.label`` and
+    ``ndimage.mean`` at 705x576, the same means to rounding."""
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    if count < 2:  # label 0 is the background: no part
+        return np.zeros_like(x)
+    flat = labels.ravel()
+    sums = np.bincount(flat, weights=x.ravel(), minlength=count)
+    means = sums / np.maximum(np.bincount(flat, minlength=count), 1)
+    shift = means[1] if count == 2 else means[labels]  # one part (the usual case): a single mean
+    return np.where(mask, x - shift, 0.0).astype(x.dtype)
 
 
 def integrate_gradients(
@@ -107,8 +118,8 @@ def integrate_gradients(
     (H, W) float32 heights in pixel units: mean 0 over each connected part of the mask (over the
     frame without a mask), 0 on the background.
     """
-    p = np.asarray(p, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
+    p = np.asarray(p)
+    q = np.asarray(q)
     if p.ndim != 2 or p.shape != q.shape:
         raise ConfigError(f"gradients p and q must be two arrays of one (H, W) shape, got {p.shape} and {q.shape}")
     if mask is None:
@@ -116,7 +127,7 @@ def integrate_gradients(
             raise ConfigError("gradients hold NaN or infinite values; pass a mask that leaves them out")
         if min(p.shape) < 2:  # a single row or column: the DCT needs two; the masked solve pads
             return integrate_gradients(p, q, np.ones(p.shape, bool), sampling=sampling, tol=tol, max_iter=max_iter)
-        gx, gy = _edge_values(p, q, sampling)
+        gx, gy = _edge_values(p.astype(np.float64), q.astype(np.float64), sampling)
         h = poisson_neumann(gradient_adjoint(gx, gy))
         return (h - h.mean()).astype(np.float32)
 
@@ -128,9 +139,6 @@ def integrate_gradients(
         return out
     box = mask_box(mask)
     m = mask[box]
-    inside = p[box][m], q[box][m]
-    if not (np.all(np.isfinite(inside[0])) and np.all(np.isfinite(inside[1]))):
-        raise ConfigError("gradients hold NaN or infinite values inside the mask")
     # The solve runs on the mask's bounding box padded (with background) to sizes the FFT is quick
     # at: a prime side such as 701 makes a DCT three times slower than 720.
     # A part one pixel thin (a row or column) still has its edges along it: pad to two at least.
@@ -139,10 +147,15 @@ def integrate_gradients(
     dtype = np.float32 if tol >= 1e-6 else np.float64
     mp = np.zeros((fh, fw), bool)
     mp[: m.shape[0], : m.shape[1]] = m
-    pp = np.zeros((fh, fw), dtype)
-    qp = np.zeros((fh, fw), dtype)
-    pp[mp], qp[mp] = inside
-    gx, gy = _edge_values(pp, qp, sampling)
+    padded = []
+    for g in (p, q):  # the slopes on the mask, 0 on the background and the padding (what is there is not read)
+        gp = np.zeros((fh, fw), dtype)
+        inside = np.where(m, g[box], 0.0)
+        if not np.all(np.isfinite(inside)):
+            raise ConfigError("gradients hold NaN or infinite values inside the mask")
+        gp[: m.shape[0], : m.shape[1]] = inside
+        padded.append(gp)
+    gx, gy = _edge_values(*padded, sampling)
     x, _ = _masked_pcg(gx, gy, mp, tol, max_iter)
     out[box] = _zero_mean_parts(x[: m.shape[0], : m.shape[1]].astype(np.float64), m)
     return out
