@@ -207,8 +207,11 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     shading = lambert(normals, light)
     f &= ~cast_shadow(ib, shading, gain, offset, shadow, shadow_margin)
     weights = (f & (shading > lit)).astype(np.float32)
-    target = shading_target(ib, shading, weights, gain_window * i.shape[1], gain, offset, gain_ridge)
-    target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
+    target = shading.copy()  # off the face the head's own shading: its heights stay
+    if f.any():  # the target is read on the face alone, where every weight lies: the blurs need its box only
+        fb = _face_box(f, 0)
+        target[fb] = np.where(f[fb], shading_target(ib[fb], shading[fb], weights[fb], gain_window * i.shape[1], gain,
+                                                    offset, gain_ridge), shading[fb])
     start, _ = filled_prior(np.where(kb, zb, np.nan), kb)  # no cliff at the mask's edge for the slopes to see
     side = max(8, int(round(refine_scale * max(kb.shape))))
     z = refine_heights(target, light, kb, start, smooth=refine_smooth, prior=refine_prior,
