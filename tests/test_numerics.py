@@ -164,3 +164,26 @@ def test_poisson_dirichlet_is_the_general_sparse_solve_on_a_ragged_mask():
     h = poisson_dirichlet(rhs, m)
     ref = spla.spsolve(dirichlet_laplacian(m), rhs[m])
     assert np.abs(h[m] - ref).max() < 1e-12 * np.abs(ref).max() and not h[~m].any()
+
+
+@pytest.mark.parametrize("shape", [(149, 136), (75, 68), (300, 288), (401, 23)])
+def test_dct_inverse_is_scipys_transform_whichever_way_each_axis_goes(shape):
+    # Short or prime-length axes go by the DCT's matrix, the others by pocketfft: the same solve to rounding.
+    import scipy.fft as sfft
+
+    rhs = _bump(*shape)
+    eig = laplacian_eigenvalues(shape)
+    eig[0, 0] = 1.0
+    c = sfft.dctn(rhs, type=2, norm="ortho") / eig
+    c[0, 0] = 0.0
+    expected = sfft.idctn(c, type=2, norm="ortho")
+    got = dct_inverse(laplacian_eigenvalues(shape))(rhs)
+    assert np.abs(got - expected).max() < 1e-10 * np.abs(expected).max()
+    got32 = dct_inverse(laplacian_eigenvalues(shape).astype(np.float32))(rhs.astype(np.float32))
+    assert got32.dtype == np.float32 and np.abs(got32 - expected).max() < 1e-4 * np.abs(expected).max()
+
+
+def test_laplacian_eigenvalues_are_a_fresh_array_each_time():
+    a = laplacian_eigenvalues((5, 7))
+    a[:] = -1.0
+    assert laplacian_eigenvalues((5, 7))[0, 1] > 0
