@@ -86,15 +86,18 @@ def _refine_level(image, mask, known, l, z, z_prior, smooth, prior, iterations, 
         g = (central_gradient_adjoint(np.sum(dp * r, axis=0), np.sum(dq * r, axis=0))
              + smooth * neg_laplacian(neg_laplacian(z)) + prior_w * (z - z_prior))
 
-        def apply_a(x, mu_=None):
+        def apply_a(x, diagonal):
             px, qx = central_gradient(x)
-            return (central_gradient_adjoint(jpp * px + jpq * qx, jpq * px + jqq * qx)
-                    + smooth * _laplacian(_laplacian(x)) + (prior_w + mu_) * x)
+            out = central_gradient_adjoint(jpp * px + jpq * qx, jpq * px + jqq * qx)
+            out += smooth * _laplacian(_laplacian(x))
+            out += diagonal * x
+            return out
 
         for _try in range(4):
             eig = (c * den + smooth * den * den + prior + mu).astype(np.float32)
-            step, _ = conjugate_gradients(lambda x: apply_a(x, mu), g, precond=dct_inverse(eig), rtol=_CG_RTOL,
-                                          maxiter=cg_iterations)
+            diagonal = prior_w + mu  # the prior's tie and the damping, once per try
+            step, _ = conjugate_gradients(lambda x: apply_a(x, diagonal), g, precond=dct_inverse(eig),
+                                          rtol=_CG_RTOL, maxiter=cg_iterations)
             trial = z - step
             e = _energy(trial, l, image, data_w, prior_w, z_prior, smooth)
             if e < energy:
