@@ -175,10 +175,9 @@ def integrate_gradients(
     padded = []
     for g in (p, q):  # the slopes on the mask, 0 on the background and the padding (what is there is not read)
         gp = np.zeros((fh, fw), dtype)
-        inside = np.where(m, g[box], 0.0)
-        if not np.all(np.isfinite(inside)):
+        np.copyto(gp[: m.shape[0], : m.shape[1]], g[box], where=m, casting="unsafe")
+        if not np.all(np.isfinite(gp)):
             raise ConfigError("gradients hold NaN or infinite values inside the mask")
-        gp[: m.shape[0], : m.shape[1]] = inside
         padded.append(gp)
     gx, gy = _edge_values(*padded, sampling)
     x, _ = _masked_pcg(gx, gy, mp, tol, max_iter)
