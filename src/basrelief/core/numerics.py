@@ -214,6 +214,8 @@ def dct_inverse(eigenvalues: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
 
     Such an operator is any polynomial of :func:`neg_laplacian` with reflecting borders (and the approximations
     of one that a preconditioner is made of); its inverse is one forward DCT, a division and one inverse DCT.
+    The transforms go axis by axis (:func:`_dct2`): by pocketfft, or along a short or prime-length axis by the
+    DCT's matrix, the same transform to rounding.
 
     Parameters
     ----------

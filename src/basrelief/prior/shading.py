@@ -28,7 +28,7 @@ lips and brows, whose pictures are lipstick, teeth and hair (the caller leaves t
 the true depth (the head's own scale, not the relief's), so the shading is the photo's, not a relief's.
 
 The refinement gives the default fused relief more of the face's detail and convexity, neutral or smiling, and
-costs about 0.1 s at 701x841 (it works on the face's box only). Its weights below are chosen with
+costs about 0.06 s of CPU at 701x841 (it works on the face's box only). Its weights below are chosen with
 ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light), never on the held-out
 faces bench/README.md reports; each part earns its place there (bench/README.md, "Tuning record": the shading
 refinement):
