@@ -28,7 +28,7 @@ lips and brows, whose pictures are lipstick, teeth and hair (the caller leaves t
 the true depth (the head's own scale, not the relief's), so the shading is the photo's, not a relief's.
 
 The refinement gives the default fused relief more of the face's detail and convexity, neutral or smiling, and
-costs about 0.1 s at 701x841 (it works on the face's box only). Its weights below are chosen with
+costs about 0.06 s of CPU at 701x841 (it works on the face's box only). Its weights below are chosen with
 ``bench/bench_fidelity.py``'s protocol on the tuning faces 6104-6109 (bust, frontal light), never on the held-out
 faces bench/README.md reports; each part earns its place there (bench/README.md, "Tuning record": the shading
 refinement):
@@ -207,8 +207,11 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     shading = lambert(normals, light)
     f &= ~cast_shadow(ib, shading, gain, offset, shadow, shadow_margin)
     weights = (f & (shading > lit)).astype(np.float32)
-    target = shading_target(ib, shading, weights, gain_window * i.shape[1], gain, offset, gain_ridge)
-    target = np.where(f, target, shading)  # elsewhere the head's own shading: its heights stay
+    target = shading.copy()  # off the face the head's own shading: its heights stay
+    if f.any():  # the target is read on the face alone, where every weight lies: the blurs need its box only
+        fb = _face_box(f, 0)
+        target[fb] = np.where(f[fb], shading_target(ib[fb], shading[fb], weights[fb], gain_window * i.shape[1], gain,
+                                                    offset, gain_ridge), shading[fb])
     start, _ = filled_prior(np.where(kb, zb, np.nan), kb)  # no cliff at the mask's edge for the slopes to see
     side = max(8, int(round(refine_scale * max(kb.shape))))
     z = refine_heights(target, light, kb, start, smooth=refine_smooth, prior=refine_prior,
