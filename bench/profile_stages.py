@@ -6,8 +6,9 @@ its frontal light), at the 701x841 frame.
 
 Prints a markdown table: each part's CPU seconds per relief (its cumulative time under cProfile, which costs a few
 percent of its own), its share of the relief's, and the wall time of the same photo made the way the doors make it
-(its parts side by side on the machine's cores) for comparison. The parts nest (the frame holds the fit and the
-raster); the shares of the top-level rows sum to about 100 %.
+(its parts side by side on the machine's cores) for comparison. The indented rows are parts of the row above them;
+the shares of the top-level rows sum to about 100 %. A part that a tree does not have (an older commit's) shows
+as "-".
 """
 
 from __future__ import annotations
@@ -29,12 +30,14 @@ PARTS = (
     ("align: the photo into the frame", "basrelief/face/align.py", "align_face", 0),
     ("parts: hair, skin, clothes...", "basrelief/relief/locate.py", "portrait_parts", 0),
     ("NPR abstraction", "basrelief/npr/abstract.py", "abstract_face_stages", 0),
-    ("frame: template, masks, subject depth", "basrelief/relief/frontend.py", "face_frame", 0),
+    ("the fitted head", "basrelief/relief/frontend.py", "fitted_head", 0),
     ("fit: the ICT head to the landmarks", "basrelief/prior/fit.py", "fit_face", 1),
     ("raster: the fitted head rendered", "basrelief/relight/template.py", "fitted_template_maps", 1),
+    ("frame: template, masks, subject depth", "basrelief/relief/frontend.py", "face_frame", 0),
     ("bootstrap: the relighting objects", "basrelief/relight/bootstrap.py", "bootstrap_from_maps", 1),
     ("masses: hair, headwear, beard", "basrelief/prior/masses.py", "part_masses", 1),
-    ("subject depth: dome and head", "basrelief/prior/portrait.py", "portrait_depth", 1),
+    ("dome: the silhouette inflated", "basrelief/prior/portrait.py", "subject_dome", 1),
+    ("subject depth: the head on the dome", "basrelief/prior/portrait.py", "portrait_depth", 1),
     ("bootstrap carried over the subject", "basrelief/relight/bootstrap.py", "extend_bootstrap", 1),
     ("prior: the compressed, refined head", "basrelief/prior/relief.py", "relief_prior", 0),
     ("shading refinement", "basrelief/prior/shading.py", "shading_refined_depth", 1),
