@@ -279,9 +279,12 @@ def test_a_photo_whose_worker_keeps_dying_is_resubmitted(tmp_path):
     assert killed
     assert summary.counts == {"ok": 5, "failed": 0, "skipped": 0}
     assert sorted(r.name for r in summary.results) == sorted(good)
-    # The killed worker held the photo it was making and maybe one queued for it: exactly those come back.
-    lost = {summary.results[int(key.split("-")[2])].name for key in killed["keys"]}
-    assert {r.name for r in summary.results if r.attempts == 2} == lost
+    # The killed worker held the photo it was making and maybe one queued for it: those come back, and only those.
+    # One of them may have finished between the look at the worker and the kill (a relief takes under a second
+    # here): it is not lost, so the photos made twice are some of the worker's, at least one.
+    held = {summary.results[int(key.split("-")[2])].name for key in killed["keys"]}
+    again = {r.name for r in summary.results if r.attempts == 2}
+    assert again and again <= held
     assert all(r.attempts in (1, 2) for r in summary.results)
 
 
