@@ -343,6 +343,12 @@ def poisson_dirichlet(rhs: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------------- smoothing
 
+def blur_reach(sigma: float) -> int:
+    """How far (pixels) OpenCV's float Gaussian of ``sigma`` (:func:`gaussian`'s) reads: half its kernel of
+    ``round(8 sigma + 1) | 1`` taps. Work on a mask's box grown by this much gives the whole frame's blur there."""
+    return (int(round(8.0 * sigma + 1.0)) | 1) // 2
+
+
 def gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian blur of ``a`` (H, W), ``sigma`` pixels, with the core's reflecting border (OpenCV's kernel,
     truncated at 4 sigma); float32 stays float32, float64 float64."""

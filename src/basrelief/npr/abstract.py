@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
+from ..core.geometry import mask_box
 from .flow import edge_tangent_flow_planes
 from .lines import fdog_line_pair
 from .setmorph import large_components
@@ -99,19 +100,10 @@ def _clean_level(dark: np.ndarray, light: np.ndarray, scale: float, midtone: flo
                       clean_lines(light, close_area, open_area, connectivity), midtone)
 
 
-def _eye_box(eye_mask: np.ndarray) -> tuple[slice, slice]:
-    """The eye mask's bounding box with :data:`_EYE_MARGIN` about it, inside the frame."""
-    rows = np.flatnonzero(eye_mask.any(axis=1))
-    cols = np.flatnonzero(eye_mask.any(axis=0))
-    h, w = eye_mask.shape
-    return (slice(max(rows[0] - _EYE_MARGIN, 0), min(rows[-1] + _EYE_MARGIN + 1, h)),
-            slice(max(cols[0] - _EYE_MARGIN, 0), min(cols[-1] + _EYE_MARGIN + 1, w)))
-
-
 def _eye_overlay(dark: np.ndarray, light: np.ndarray, eye_mask: np.ndarray, scale: float, **clean) -> np.ndarray:
     """Full-resolution three-tone eye lines at the lower thresholds: NaN where nothing is drawn."""
     out = np.full(dark.shape, np.nan, dtype=np.float32)
-    box = _eye_box(eye_mask)
+    box = mask_box(eye_mask, _EYE_MARGIN)
     crop = _clean_level(dark[box], light[box], scale, np.nan, **clean)
     out[box] = np.where(eye_mask[box], crop, np.float32(np.nan))
     return out
@@ -128,7 +120,7 @@ def _draw_eyes(npr: np.ndarray, eyes: np.ndarray, eye_mask: np.ndarray) -> None:
     Only the eye box changes: outside the mask the weight is 0, and the box's margin (far wider
     than the feathering blur's 6-pixel reach) keeps the blur inside the mask as in the whole frame.
     """
-    box = _eye_box(eye_mask)
+    box = mask_box(eye_mask, _EYE_MARGIN)
     sub, base = eyes[box], npr[box]
     drawn = ~np.isnan(sub)
     weight = _blend_weight(eye_mask[box]) * drawn

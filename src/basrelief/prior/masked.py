@@ -1,6 +1,5 @@
-"""Array helpers the priors share for their full-frame work on a subject's mask: zeroing outside a mask, the
-reach of a blur (for :func:`~basrelief.core.geometry.mask_box`), and normalised-convolution low-passes that blur
-each mask once for all the fields on it.
+"""Array helpers the priors share for their full-frame work on a subject's mask: zeroing outside a mask and
+normalised-convolution low-passes that blur each mask once for all the fields on it.
 
 They compute what :func:`~basrelief.core.numerics.masked_gaussian` and ``np.where(mask, a, 0)`` compute, only
 on the part of the frame that matters and with fewer passes: at 701x841 ``np.where`` with a boolean mask costs
@@ -21,12 +20,6 @@ def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a, np.float32)
     m = np.ascontiguousarray(mask, bool)
     return cv2.copyTo(a, m.view(np.uint8), np.zeros_like(a))
-
-
-def blur_reach(sigma: float) -> int:
-    """How far (pixels) OpenCV's float Gaussian of ``sigma`` reads: half its kernel, ``round(8 sigma + 1) | 1``
-    taps (:func:`~basrelief.core.numerics.gaussian`'s)."""
-    return (int(round(8.0 * sigma + 1.0)) | 1) // 2
 
 
 COARSE_SIGMA = 3.0  # px: a coarse MaskedLowpass blurs this wide and wider at half resolution
@@ -78,4 +71,4 @@ def same_mask(a: np.ndarray, b: np.ndarray) -> bool:
     return a is b or bool(np.array_equal(a, b))
 
 
-__all__ = ["COARSE_SIGMA", "MaskedLowpass", "pyramid_blur", "blur_reach", "same_mask", "zero_outside"]
+__all__ = ["COARSE_SIGMA", "MaskedLowpass", "pyramid_blur", "same_mask", "zero_outside"]

@@ -31,9 +31,10 @@ import cv2
 import numpy as np
 
 from ..core.geometry import mask_box
+from ..core.numerics import blur_reach
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
 from .inflate import inflate
-from .masked import blur_reach, zero_outside
+from .masked import zero_outside
 
 SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside their outline
 LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)

@@ -22,9 +22,9 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import mask_box
-from ..core.numerics import forward_gradient, gradient_adjoint, poisson_dirichlet
+from ..core.numerics import blur_reach, forward_gradient, gradient_adjoint, poisson_dirichlet
 from .inflate import inflate
-from .masked import MaskedLowpass, blur_reach, zero_outside
+from .masked import MaskedLowpass, zero_outside
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's

@@ -29,9 +29,10 @@ import numpy as np
 from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..core.geometry import mask_box
+from ..core.numerics import blur_reach
 from ..shape.scale import scale_to_ratio
 from ..variants import DEFAULT_REGION
-from .masked import MaskedLowpass, blur_reach, same_mask, zero_outside
+from .masked import MaskedLowpass, same_mask, zero_outside
 
 _TINY = 1e-6
 

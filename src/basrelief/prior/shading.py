@@ -47,7 +47,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.geometry import height_to_normals, lambert, unit
+from ..core.geometry import height_to_normals, lambert, mask_box, unit
 from ..core.numerics import masked_gaussian
 from .masked import zero_outside
 
@@ -127,14 +127,6 @@ def shading_target(photo: np.ndarray, shading: np.ndarray, weights: np.ndarray, 
     return np.clip((i - b) / np.maximum(a, np.float32(1e-3)), 0.0, 1.0).astype(np.float32)
 
 
-def _face_box(face: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """The face's bounding box grown by ``margin`` pixels, within the frame."""
-    rows, cols = np.nonzero(np.any(face, axis=1))[0], np.nonzero(np.any(face, axis=0))[0]
-    h, w = face.shape
-    return (slice(max(0, rows[0] - margin), min(h, rows[-1] + margin + 1)),
-            slice(max(0, cols[0] - margin), min(w, cols[-1] + margin + 1)))
-
-
 def _faded(change: np.ndarray, known: np.ndarray, margin: int) -> np.ndarray:
     """A correction made on a box brought to 0 at the box's edge: its level along the edge taken off (the integral's
     free constant), then faded out over ``margin`` pixels, so the refined box meets the depth around it."""
@@ -191,7 +183,7 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     if f_all.sum() < 64:
         return out
     margin = max(2, int(round(box_margin * i.shape[1])))
-    box = _face_box(f_all, margin)
+    box = mask_box(f_all, margin)
     zb, kb, ib, f = z0[box], k[box], i[box], f_all[box]
     normals = height_to_normals(np.where(kb, zb, 0.0))
     found = estimate_light(ib, normals, f, lit)
@@ -209,7 +201,7 @@ def shading_refined_depth(depth: np.ndarray, known: np.ndarray, photo: np.ndarra
     weights = (f & (shading > lit)).astype(np.float32)
     target = shading.copy()  # off the face the head's own shading: its heights stay
     if f.any():  # the target is read on the face alone, where every weight lies: the blurs need its box only
-        fb = _face_box(f, 0)
+        fb = mask_box(f, 0)
         target[fb] = np.where(f[fb], shading_target(ib[fb], shading[fb], weights[fb], gain_window * i.shape[1], gain,
                                                     offset, gain_ridge), shading[fb])
     start, _ = filled_prior(np.where(kb, zb, np.nan), kb)  # no cliff at the mask's edge for the slopes to see

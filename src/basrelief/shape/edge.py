@@ -12,7 +12,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import as_height_field, mask_box
-from ..core.numerics import masked_gaussian
+from ..core.numerics import blur_reach, masked_gaussian
 
 
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
@@ -53,12 +53,6 @@ def _smooth_distance(d: np.ndarray, outside: np.ndarray, mask: np.ndarray, sigma
     np.minimum(smooth, d + np.float32(0.5), out=smooth)
     # a pixel sticking out of the silhouette blurs to <= 0; it keeps half a pixel (still 1-Lipschitz: a max)
     return np.maximum(smooth, np.minimum(d, 0.5), out=smooth)
-
-
-def _reach(sigma: float) -> int:
-    """How far (pixels) OpenCV's float Gaussian blur of ``sigma`` reads: its kernel is ``round(8 sigma + 1) | 1``
-    wide (rounding up at a half, one pixel too far at worst)."""
-    return (int(np.floor(8 * sigma + 1.5)) | 1) // 2
 
 
 def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
@@ -120,7 +114,7 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
     # All of it in the mask's box grown by the blurs' reach, with the same result (to a blur's last bit, which may
     # change with the box's width): outside the mask the relief is 0 and so is what the cap cuts off (the roll's
     # blur pads with zeros), and the other blurs read no farther than the box.
-    box = mask_box(m, max(_reach(4 * smooth), _reach(smooth)) + 1)
+    box = mask_box(m, max(blur_reach(4 * smooth), blur_reach(smooth)) + 1)
     result = np.zeros(m.shape, np.float32)
     h, mb = h[box], m[box]
     if smooth > 0:  # wide: rounds the staircase of a pixel mask
