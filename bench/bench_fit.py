@@ -38,7 +38,8 @@ OLD_FIT = dict(learned_response=False, identity_prior=1.0, oval_weight=0.5, expr
 
 
 def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
-    """Landmarks in the working frame and the true head rendered there, for one face, expression and pose."""
+    """Landmarks in the working frame, the true head rendered there, and the photo's light as the pipeline finds it
+    (:func:`~basrelief.prior.shading.landmark_light`), for one face, expression and pose."""
     from basrelief.core import geometry
     from basrelief.face.align import similarity_from_landmarks, transform_points
     from basrelief.face.landmarks import find_landmarks
@@ -46,6 +47,7 @@ def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
     from support.fit_truth import truth_in_frame
     from basrelief.heads.models import ict_face
     from basrelief.heads.raster import default_framing, rasterize
+    from basrelief.prior.shading import landmark_light
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), expression)
     photo = render_photo(mesh, yaw=yaw, shape=size)
@@ -54,14 +56,16 @@ def make_case(seed: int, expression: dict, yaw: float, size=(512, 512)):
     photo_maps = rasterize(mesh, rot, size, scale=scale, center=centre)
     points = find_landmarks(photo.photo).points
     affine = similarity_from_landmarks(points, FRAME)
-    return transform_points(points, affine).astype(np.float32), truth_in_frame(mesh, photo_maps, affine, FRAME)
+    light = landmark_light(photo.photo @ geometry.LUMA, points)
+    return (transform_points(points, affine).astype(np.float32), truth_in_frame(mesh, photo_maps, affine, FRAME),
+            light)
 
 
-def score(points, truth, params: dict) -> tuple[float, object]:
+def score(points, truth, params: dict, light=None) -> tuple[float, object]:
     from support.fit_truth import depth_error, face_region
     from basrelief.prior.fit import fit_face, fitted_maps
 
-    fit = fit_face(points, **params)
+    fit = fit_face(points, light=light, **params)
     return depth_error(fitted_maps(fit, FRAME), truth, face_region(points, FRAME)), fit
 
 
@@ -73,11 +77,11 @@ def quality(seeds, params: dict) -> list[dict]:
     for seed in seeds:
         for label, expression in EXPRESSIONS.items():
             for yaw in (0.0, 15.0):
-                points, truth = make_case(seed, expression, yaw)
+                points, truth, light = make_case(seed, expression, yaw)
                 base, _ = score(points, truth, MEAN_FACE)
-                base_r, _ = score(points, truth, MEAN_FACE_RESPONSE)
+                base_r, _ = score(points, truth, MEAN_FACE_RESPONSE, light)
                 old, _ = score(points, truth, OLD_FIT)
-                err, fit = score(points, truth, params)
+                err, fit = score(points, truth, params, light)
                 own = [names.index(k) for k in expression]
                 got = float(np.mean(fit.expression[own])) if own else float("nan")
                 want = float(np.mean(list(expression.values()))) if own else float("nan")
@@ -115,7 +119,7 @@ def summary(rows) -> None:
 def speed(runs: int) -> dict:
     from basrelief.prior.fit import fit_face
 
-    points, _ = make_case(5000, EXPRESSIONS["happy"], 0.0)
+    points, _, _ = make_case(5000, EXPRESSIONS["happy"], 0.0)
     fit_face(points)  # the landmark sub-bases are built once, on the first call
     times = []
     for _ in range(runs):
@@ -136,12 +140,12 @@ def tune() -> None:
     from basrelief.training.fit_observations import collect
 
     obs = collect(range(0, 24), n_random=10, yaws=(0.0, 15.0))  # as the shipped table: no Fig. 10 expressions
-    lr.save_response(lr.learn_response(obs.offsets(), obs.yaw, obs.expression), Path("bench/out/tune_response.npz"))
+    lr.save_response(lr.learn_response(obs.offsets(), obs.yaw, obs.expression, obs.light), Path("bench/out/tune_response.npz"))
     lr.RESPONSE_FILE = Path("bench/out/tune_response.npz")  # this process only: the shipped table saw 1000-1007
     lr.landmark_response.cache_clear()
     fit_module._landmark_model.cache_clear()
     cases = [make_case(seed, ex, yaw) for seed in (1000, 1001, 1002, 1003) for ex in EXPRESSIONS.values() for yaw in (0.0, 15.0)]
-    base = np.array([score(p, t, MEAN_FACE)[0] for p, t in cases])
+    base = np.array([score(p, t, MEAN_FACE)[0] for p, t, _ in cases])
     truths = [e for _ in (1000, 1001, 1002, 1003) for e in EXPRESSIONS.values() for _ in (0.0, 15.0)]
     print(f"mean face: {base.mean():.2f} px")
     for name, cfg in [("old fit", OLD_FIT), ("default", {})] + [
@@ -149,7 +153,7 @@ def tune() -> None:
             (f"z_weight {z}", dict(z_weight=z)) for z in (0.2, 0.5)] + [
             (f"expression_l1 {a} l2 {b}", dict(expression_l1=a, expression_l2=b))
             for a, b in ((0.1, 0.1), (0.03, 0.1), (0.0, 0.1), (0.1, 0.03), (0.03, 0.03))]:
-        scored = [score(p, t, cfg) for p, t in cases]
+        scored = [score(p, t, cfg, light) for p, t, light in cases]
         err = np.array([e for e, _ in scored])
         expr_r = [expression_recovery(fit.expression, want) for (_, fit), want in zip(scored, truths) if want]
         print(f"{name:26s}: {err.mean():.2f} px, ratio {np.mean(err / base):.3f}, expression r {np.mean(expr_r):.3f}")

@@ -1,12 +1,14 @@
 """One face, one relief (issue 31's protocol): held-out ICT identities photographed under the paper's six Fig. 11
-lights, at Fig. 9's poses, and under a hard side light with little fill, made into reliefs and compared.
+lights, at Fig. 9's poses, under a hard side light with little fill, and with oily skin, made into reliefs and
+compared.
 
-    .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear] [--kinds light,pose,hard]
-        [--json OUT.json]
+    .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear]
+        [--kinds light,pose,hard,oily] [--json OUT.json]
 
 The photos are as a camera writes them: sRGB-encoded (``--linear`` leaves them linear, as earlier benchmarks
-did), with a smooth random skin tone, cast shadows and ambient light (0.35 of the key; the hard light 0.08). The
-identities (7001-7003) are in no training, fitting or tuning set (tuning: 6104-6109).
+did), with a smooth random skin tone, cast shadows and ambient light (0.35 of the key; the hard light 0.08). Oily
+skin adds a white Blinn-Phong highlight (:data:`OILY`) to the face lit by the raised side lights of Fig. 11: the
+nose's tip, the forehead and the cheekbones shine. The identities (7001-7003) are in no training, fitting or tuning set (tuning: 6104-6109).
 
 Measures, over the inner face (bench_fidelity.py's region and measures):
   convexity  the sign of the smoothed Laplacian against the raw true depth's;
@@ -33,6 +35,8 @@ from experiments import FIG11_LIGHTS, SKIN  # noqa: E402
 SEEDS = (7001, 7002, 7003)
 POSES = ((24, 0), (-24, 0), (12, 0), (-12, 0), (0, -12), (0, 12))  # (yaw, pitch) degrees, frontal light
 HARD = (40, 10)  # a window to the side, little fill
+OILY = dict(strength=0.35, shininess=24.0)  # the highlight of oily skin: its peak share of the key light, its spread
+OILY_LIGHTS = ((-15, 20), (15, 20))
 HARD_AMBIENT = 0.08
 AMBIENT = 0.35
 SIZE = (701, 841)
@@ -40,12 +44,14 @@ SIZE = (701, 841)
 
 def srgb(linear: np.ndarray) -> np.ndarray:
     """IEC 61966-2-1's encoding, as a camera writes a photo."""
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).astype(np.float32)
+    from basrelief.core.imageio import srgb_encode
+
+    return srgb_encode(linear)
 
 
-def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False):
-    """The identity's neutral face as a TruthPhoto: linear render, skin tone, then sRGB unless ``linear``."""
+def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False, oily=False):
+    """The identity's neutral face as a TruthPhoto: linear render, skin tone, a highlight if ``oily``, then sRGB
+    unless ``linear``."""
     from basrelief.core import geometry
     from basrelief.relight.bootstrap import smooth_random_albedo
     from basrelief.heads.models import ict_face
@@ -55,13 +61,32 @@ def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, l
     t = render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*light), ambient=ambient,
                      shape=(SIZE[1], SIZE[0]), framing=framing)
     tone = smooth_random_albedo(t.mask.shape, np.random.default_rng(seed + 7919), mean=1.0, spread=0.12)
-    rgb = np.clip(t.photo * np.where(t.mask[..., None], tone[..., None] * SKIN, 1.0), 0.0, 1.0)
+    rgb = t.photo * np.where(t.mask[..., None], tone[..., None] * SKIN, 1.0)
+    if oily:
+        rgb = rgb + highlight(t.depth, t.mask, geometry.yale_light(*light))[..., None]
+    rgb = np.clip(rgb, 0.0, 1.0)
     return TruthPhoto(rgb if linear else srgb(rgb), t.relief, t.mask, t.depth)
 
 
-def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard")):
-    """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light; only
-    the ``kinds`` asked for."""
+def highlight(depth: np.ndarray, mask: np.ndarray, light: np.ndarray) -> np.ndarray:
+    """Blinn-Phong's white highlight (H, W) of a surface of ``depth`` (pixel units) under ``light``, seen from the
+    front: ``OILY["strength"] * max(0, n . h) ** OILY["shininess"]``, ``h`` halfway between the light and the view;
+    where the light reaches (n . l > 0) inside ``mask``."""
+    from basrelief.core import geometry
+
+    import cv2
+
+    # the raster's depth is flat on each triangle: smoothed over 3 px, as the render's own normals are interpolated
+    n = geometry.height_to_normals(cv2.GaussianBlur(np.where(mask, depth, 0.0).astype(np.float32), (0, 0), 3.0))
+    half = geometry.unit(np.asarray(light, float) + np.array([0.0, 0.0, 1.0]))
+    lit = (n @ np.asarray(light, float)) > 0
+    return np.where(mask & lit, OILY["strength"] * np.clip(n @ half, 0.0, None) ** OILY["shininess"], 0.0
+                    ).astype(np.float32)
+
+
+def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard", "oily")):
+    """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light, oily skin;
+    only the ``kinds`` asked for."""
     from basrelief.core import geometry
     from basrelief.heads.models import ict_face
     from basrelief.heads.raster import default_framing
@@ -77,6 +102,8 @@ def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard")):
     if "hard" in kinds:
         yield "hard", f"az{HARD[0]:+d} el{HARD[1]:+d} ambient {HARD_AMBIENT}", \
             photo(seed, HARD, ambient=HARD_AMBIENT, framing=framing, linear=linear)
+    for a, e in OILY_LIGHTS if "oily" in kinds else ():
+        yield "oily", f"az{a:+d} el{e:+d}, oily skin", photo(seed, (a, e), framing=framing, linear=linear, oily=True)
 
 
 def relief(picture: np.ndarray, method: str):
@@ -98,7 +125,7 @@ def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:
     return float(np.sqrt(np.mean(h.var(axis=0))) / span) if span > 0 else float("nan")
 
 
-def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard")) -> list[dict]:
+def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard", "oily")) -> list[dict]:
     from support.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
 
     rows = []
@@ -122,7 +149,7 @@ def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard")) -> li
                     back[m].append(heights_in_frame(h, run.affine, photo_size, inverse=True))
             if kind == "light":
                 masks.append(mask_in_frame(region, run.affine, photo_size, inverse=True))
-        for m, stack in back.items():
+        for m, stack in back.items() if "light" in kinds else ():
             rows.append({"seed": seed, "kind": "stability", "condition": "six lights", "row": m,
                          "stability": stability(stack, masks)})
     return rows
@@ -159,7 +186,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--methods", default="fused")
     ap.add_argument("--linear", action="store_true", help="photos in linear light (no sRGB encoding)")
-    ap.add_argument("--kinds", default="light,pose,hard", help="which conditions: light, pose, hard")
+    ap.add_argument("--kinds", default="light,pose,hard,oily", help="which conditions: light, pose, hard, oily")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",") if s]

@@ -196,6 +196,18 @@ def _over_white(a: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
     return a * al + (1.0 - al)
 
 
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1's encoding (float32), as a camera writes linear light into a photo's file."""
+    x = np.clip(np.asarray(linear, np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).astype(np.float32)
+
+
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1's decoding (float64): the linear light a photo's sRGB-encoded values stand for."""
+    x = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
 def read_image(path: str | os.PathLike, *, colour: bool = False, max_pixels: int = MAX_PIXELS) -> np.ndarray:
     """Read a picture as float32 in [0, 1]: grey (H, W) by default, or RGB (H, W, 3) with ``colour``.
 

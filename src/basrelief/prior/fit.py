@@ -35,6 +35,8 @@ from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
 from ..config import FRAME_SIZE
 from ..core.errors import ConfigError
+from ..core.geometry import unit
+from .landmark_response import N_LIGHT_FEATURES, light_features
 
 N_LANDMARKS = 468
 
@@ -81,6 +83,7 @@ class _LandmarkModel:
     vertex_mean: np.ndarray  # (468, 3) the mean face's landmark vertices themselves (ict_face's centring)
     vertex_basis: np.ndarray  # (468, 3, K) and the model's modes there
     yaw_delta: np.ndarray  # (468, 3) how the reports move per radian of the head's yaw (0 without a response)
+    light_delta: np.ndarray  # (5, 468, 3) and per unit of each of the light's features (0 without a response)
     weights: np.ndarray  # (468,) per-landmark weights
     gram: np.ndarray  # (3, 3, K, K): gram[i, j] = sum_k weights_k B_k[i]^T B_k[j]
     n_identity: int
@@ -111,6 +114,7 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
     mean, basis = vertex_mean, vertex_basis
     weights = np.ones(N_LANDMARKS)
     yaw_delta = np.zeros_like(vertex_mean)
+    light_delta = np.zeros((N_LIGHT_FEATURES, *vertex_mean.shape))
     response = landmark_response() if learned_response else None
     if response is not None:
         # The landmark model's reports are the vertices plus its learned offsets (identity: none learned).
@@ -120,12 +124,13 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
         basis = vertex_basis + delta
         weights = response.reliability.copy()
         yaw_delta = response.yaw_delta
+        light_delta = response.light_delta
     weights[list(FACE_OVAL)] *= oval_weight
     wb = basis * weights[:, None, None]
     gram = np.einsum("nic,njd->ijcd", wb, basis, optimize=True)
-    for a in (mean, basis, vertex_mean, vertex_basis, yaw_delta, weights, gram, expression_index):
+    for a in (mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, weights, gram, expression_index):
         a.flags.writeable = False
-    return _LandmarkModel(mean, basis, vertex_mean, vertex_basis, yaw_delta, weights, gram, n_identity,
+    return _LandmarkModel(mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, weights, gram, n_identity,
                           expression_index)
 
 
@@ -283,7 +288,7 @@ def _as_points(points) -> np.ndarray:
 def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: int = 100, n_expression: int = 57,
              gaze: bool = False, landmark_sigma: float = 2.0, z_weight: float = 0.0, oval_weight: float = 1.0,
              identity_prior: float = 0.25, expression_l2: float = 0.1, expression_l1: float = 0.1,
-             learned_response: bool = True) -> FittedFace:
+             learned_response: bool = True, light=None) -> FittedFace:
     """Fit the ICT face model's pose, identity and expression to 468 landmarks.
 
     Noise and priors are in the model's units (centimetres of face), so the fit does not depend on how
@@ -313,7 +318,8 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
         Effective landmark noise in x and y, cm. The points move with the photo's light (a few pixels between the
         paper's six Fig. 11 lights), and a fit that trusts them less follows the light less: 2 cm against 1 cm
         took the relief's spread across those lights from 1.34 % to 1.19 % of its range, for the same depth
-        error and an expression recovery r of 0.69 against 0.72 (bench/README.md, "Tuning record").
+        error and an expression recovery r of 0.69 against 0.72 (bench/README.md, "Tuning record"). With the fit
+        told the light (``light``) 2 cm still gives the most convex reliefs for a spread within 0.02 % of 3 cm's.
     z_weight : float
         Weight of the landmark model's z against x and y, in [0, 1] (its raw noise ratio, 0.15, fits worse). Its z
         follows the light most of all; without it the fit's depth error is the same and the relief moves less
@@ -330,6 +336,10 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
     learned_response : bool
         Fit the landmark model's learned response to a face (its systematic offsets and per-landmark
         reliability, :mod:`.landmark_response`), not the points at face value.
+    light : (3,) array or None
+        The photo's light, a camera-frame direction (:func:`~basrelief.prior.shading.landmark_light` of the photo the
+        points came from): the landmark model's points move toward the light, and the learned response takes that
+        move off. None: a light from straight ahead.
 
     Returns
     -------
@@ -346,13 +356,14 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
                identity_prior=identity_prior, z_weight=z_weight, oval_weight=oval_weight,
                expression_l2=expression_l2, expression_l1=expression_l1)
     p = _as_points(points)
+    light = None if light is None else unit(light)
     priors = dict(landmark_sigma=landmark_sigma, identity_prior=identity_prior, expression_l2=expression_l2,
                   expression_l1=expression_l1)
     # The products here are 157 x 157 at most: BLAS threads only add wake-up latency, and on a busy
     # machine that latency can be ten times the work (bench/README.md, "Tuning record": BLAS threads).
     with threadpool_limits(1, user_api="blas"):
         model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response)
-        return _fit(p, model, iterations, pose_steps, z_weight, priors)
+        return _fit(p, model, iterations, pose_steps, z_weight, priors, light)
 
 
 def _check_fit(**v) -> None:
@@ -380,7 +391,7 @@ def _check_fit(**v) -> None:
 
 
 def _fit(p: np.ndarray, model: _LandmarkModel, iterations: int, pose_steps: int, z_weight: float,
-         priors: dict) -> FittedFace:
+         priors: dict, light: np.ndarray | None = None) -> FittedFace:
     has_z = p.shape[1] == 3
     target = np.column_stack([p[:, 0], -p[:, 1], p[:, 2] if has_z else np.zeros(len(p))])  # camera frame
     axis_w = np.array([1.0, 1.0, z_weight if has_z else 0.0])
@@ -396,7 +407,9 @@ def _fit(p: np.ndarray, model: _LandmarkModel, iterations: int, pose_steps: int,
         rot, t = np.eye(3), t * np.array([1, 1, 0])
     for _ in range(iterations):
         s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps)
-        mean = model.mean + yaw_of(rot) * model.yaw_delta  # the reports' offsets follow the turn found so far
+        # the reports' offsets follow the turn found so far, and the light as the head so turned sees it
+        light_seen = light_features(None if light is None else rot.T @ light)
+        mean = model.mean + yaw_of(rot) * model.yaw_delta + np.tensordot(light_seen, model.light_delta, 1)
         residual = (target - t) / s - mean @ rot.T  # camera-frame axes, where the axis weights apply
         w, e = solve_coefficients(model, residual, rot, axis_w, e, **priors)
         shape = mean + model.basis @ np.concatenate([w, e])

@@ -10,24 +10,32 @@ truth than the mean face (bench/README.md, "Tuning record": the landmark respons
 
 So the fit models an observed landmark, in the head frame, as
 
-    o_k = m_k + b_k + a_k yaw + B_k w + (E_k + D_k) e,
+    o_k = m_k + b_k + a_k yaw + L_k f(l) + B_k w + (E_k + D_k) e,
 
-with ``b`` (468, 3) the mean offset, ``a`` (468, 3) its change with the head's turn (per radian) and
-``D`` (57, 468, 3) the expression-dependent offset, learned by ridge regression of the offsets
-``o - v`` (:meth:`~basrelief.training.fit_observations.Observations.offsets`) on the true yaw and expression weights over
-training renders. The yaw term matters most: the landmark model exaggerates a turn by a degree or more, a pose
-off by 2 degrees costs more depth error than the whole identity fit wins, and a yaw-free mean offset can only
-split the difference between the yaws it is learned at. Each landmark is then weighted by how reliable it is
-after that, ``weight_k ~ 1 / (r_k^2 + floor^2)`` with ``r_k`` its RMS (x, y) residual (the face oval, which
-slides along the silhouette, and the eyelids come out least reliable). This is the "learn what the
-sensor reports" step of discriminative-plus-generative face fitting (cf. Saragih et al. 2011,
-"Deformable model fitting by regularized landmark mean-shift": per-landmark reliability), kept linear
-so the fit stays a closed-form least-squares problem.
+with ``b`` (468, 3) the mean offset, ``a`` (468, 3) its change with the head's turn (per radian), ``L`` (5, 468, 3)
+its change with the photo's light and ``D`` (57, 468, 3) the expression-dependent offset, learned by ridge
+regression of the offsets ``o - v`` (:meth:`~basrelief.training.fit_observations.Observations.offsets`) on the true
+yaw, the light and the expression weights over training renders. The yaw term matters most: the landmark model
+exaggerates a turn by a degree or more, a pose off by 2 degrees costs more depth error than the whole identity fit
+wins, and a yaw-free mean offset can only split the difference between the yaws it is learned at. Each landmark is
+then weighted by how reliable it is after that, ``weight_k ~ 1 / (r_k^2 + floor^2)`` with ``r_k`` its RMS (x, y)
+residual (the face oval, which slides along the silhouette, and the eyelids come out least reliable). This is the
+"learn what the sensor reports" step of discriminative-plus-generative face fitting (cf. Saragih et al. 2011,
+"Deformable model fitting by regularized landmark mean-shift": per-landmark reliability), kept linear so the fit
+stays a closed-form least-squares problem.
+
+The light term is there because the points move toward the light: between the paper's Fig. 11 lights they sit a
+few pixels apart (up under a raised light, toward the side a side light comes from), the fitted head's pitch and
+proportions followed them, and the relief changed with the light. ``f(l)`` (:func:`light_features`) is the light's
+direction in the head frame to second order, ``(x, y, xy, x^2, y^2)``: 0 for a frontal light. The light is the one
+:func:`~basrelief.prior.shading.landmark_light` finds on the photo, in training as in use, so the term learns what
+the points do under the light the fit will be told, the estimate's own bias included.
 
 The table is ``assets/template/fit_response.npz``;
 :func:`basrelief.training.fit_observations.regenerate_response` makes it again from renders of the
 training identities (seeds 0-23 and 1000-1007, random expressions; the fit's held-out faces are 5000 on,
-and the paper's Fig. 10 expressions are none of its cases) -- about 5 minutes on one core.
+and the paper's Fig. 10 expressions are none of its cases), each case under a light of its own -- about 2.5
+minutes on one core.
 """
 
 from __future__ import annotations
@@ -45,17 +53,30 @@ TRAINING_SEEDS = tuple(range(0, 24)) + tuple(range(1000, 1008))
 @dataclass(frozen=True, eq=False)
 class LandmarkResponse:
     """``bias`` (468, 3) cm, ``yaw_delta`` (468, 3) cm per radian of yaw, ``expression_delta``
-    (57, 468, 3) cm per unit weight, ``reliability`` (468,) landmark weights with mean 1 (see the
-    module docstring). All in the head frame."""
+    (57, 468, 3) cm per unit weight, ``reliability`` (468,) landmark weights with mean 1, ``light_delta``
+    (5, 468, 3) cm per unit of each of :func:`light_features` (see the module docstring). All in the head frame."""
 
     bias: np.ndarray
     yaw_delta: np.ndarray
     expression_delta: np.ndarray
     reliability: np.ndarray
+    light_delta: np.ndarray
 
 
-def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray, ridge: float = 10.0,
-                   floor: float = 0.15) -> LandmarkResponse:
+N_LIGHT_FEATURES = 5
+
+
+def light_features(light_in_head: np.ndarray | None) -> np.ndarray:
+    """``(x, y, xy, x^2, y^2)`` of a unit light direction in the head frame (5,): the light term's variables, 0 for
+    a light from straight ahead, and for an unknown light (None)."""
+    if light_in_head is None:
+        return np.zeros(N_LIGHT_FEATURES)
+    x, y = float(light_in_head[0]), float(light_in_head[1])
+    return np.array([x, y, x * y, x * x, y * y])
+
+
+def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray, light: np.ndarray | None = None,
+                   ridge: float = 10.0, floor: float = 0.15) -> LandmarkResponse:
     """Fit the observation model to training offsets.
 
     Parameters
@@ -63,6 +84,7 @@ def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray,
     offsets : (N, 468, 3) observed minus true landmark positions, head frame, cm
     yaw : (N,) the cases' true yaw, degrees (:func:`~basrelief.core.geometry.head_rotation`'s)
     expression : (N, 57) the cases' true expression weights
+    light : (N, 3) the cases' lights in the head frame, as the fit will be told them (None: all frontal, no term)
     ridge : Tikhonov weight on ``D`` (in units of cases): a blend shape seen in few cases keeps a
         small response rather than one fitted to their noise
     floor : cm added in quadrature to every landmark's residual, so no landmark's weight runs away
@@ -72,16 +94,21 @@ def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray,
     LandmarkResponse
     """
     n = len(offsets)
-    x = np.column_stack([np.ones(n), np.radians(yaw), expression])  # (N, 59)
+    f = np.zeros((n, N_LIGHT_FEATURES)) if light is None else np.stack([light_features(l) for l in light])
+    x = np.column_stack([np.ones(n), np.radians(yaw), f, expression])  # (N, 64)
     y = offsets.reshape(n, -1)  # (N, 1404)
     reg = ridge * np.eye(x.shape[1])
-    reg[0, 0] = reg[1, 1] = 0.0  # the mean offset and the yaw term are seen in every case: not shrunk
-    beta = np.linalg.solve(x.T @ x + reg, x.T @ y)  # (59, 1404)
+    shared = 2 + N_LIGHT_FEATURES  # the mean offset, the yaw and light terms are seen in every case: not shrunk
+    reg[:shared, :shared] = 0.0
+    if light is None:  # no light seen: its columns are 0, and held at 0
+        reg[2:shared, 2:shared] = np.eye(N_LIGHT_FEATURES)
+    beta = np.linalg.solve(x.T @ x + reg, x.T @ y)  # (64, 1404)
     resid = (y - x @ beta).reshape(offsets.shape)
     r2 = np.mean(resid[..., 0] ** 2 + resid[..., 1] ** 2, axis=0) / 2  # per-axis x, y variance
     rel = 1.0 / (r2 + floor**2)
     k = offsets.shape[1]
-    return LandmarkResponse(beta[0].reshape(k, 3), beta[1].reshape(k, 3), beta[2:].reshape(-1, k, 3), rel / rel.mean())
+    return LandmarkResponse(beta[0].reshape(k, 3), beta[1].reshape(k, 3), beta[shared:].reshape(-1, k, 3),
+                            rel / rel.mean(), beta[2:shared].reshape(-1, k, 3))
 
 
 @functools.lru_cache(maxsize=1)
@@ -91,9 +118,12 @@ def landmark_response() -> LandmarkResponse | None:
     if not RESPONSE_FILE.is_file():
         return None
     with np.load(RESPONSE_FILE, allow_pickle=False) as z:
+        light = (z["light_delta"] if "light_delta" in z.files
+                 else np.zeros((N_LIGHT_FEATURES, *z["bias"].shape)))  # a table from before the light term
         r = LandmarkResponse(z["bias"].astype(np.float64), z["yaw_delta"].astype(np.float64),
-                             z["expression_delta"].astype(np.float64), z["reliability"].astype(np.float64))
-    for a in (r.bias, r.yaw_delta, r.expression_delta, r.reliability):
+                             z["expression_delta"].astype(np.float64), z["reliability"].astype(np.float64),
+                             light.astype(np.float64))
+    for a in (r.bias, r.yaw_delta, r.expression_delta, r.reliability, r.light_delta):
         a.flags.writeable = False
     return r
 
@@ -106,6 +136,7 @@ def save_response(response: LandmarkResponse, path: str | Path = RESPONSE_FILE) 
         with open(tmp, "wb") as f:
             np.savez_compressed(f, bias=response.bias.astype(np.float32), yaw_delta=response.yaw_delta.astype(np.float32),
                                 expression_delta=response.expression_delta.astype(np.float16),
+                                light_delta=response.light_delta.astype(np.float32),
                                 reliability=response.reliability.astype(np.float32))
     landmark_response.cache_clear()
     return Path(path)

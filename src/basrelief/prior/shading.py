@@ -20,7 +20,8 @@ light's strength, ``B`` the ambient light times the albedo). The refinement:
 5. of the correction (3 and 4), only the band finer than ``detail_sigma``: one image fixes each normal only along
    its light, so the correction's coarse part is where the light fell as much as the face's form. Under the
    paper's six Fig. 11 lights the whole correction moved the relief 1.3 % of its range between lights, its
-   fine band 0.7 %, for 0.01-0.03 of the detail r (the tuning faces, the landmarks held fixed).
+   fine band 0.7 %, for 0.01-0.03 of the detail r (the tuning faces, the landmarks held fixed). A narrower band
+   spreads less again, for frontal convexity (bench/README.md, "Tuning record"), so it stays at 0.01.
 
 Pixels darker than the ambient light plus ``shadow`` of the direct light (:func:`cast_shadow`: a cap's or the
 nose's shadow, a pupil) carry the head's own shading, and the light is estimated again without them; so do the
@@ -75,6 +76,64 @@ def estimate_light(photo: np.ndarray, normals: np.ndarray, face: np.ndarray,
         return None
     gain, offset = _least_squares(np.column_stack([shading[where], np.ones(int(where.sum()))]), i[where])
     return (light, float(gain), float(offset)) if gain > _TINY else None
+
+
+# The landmarks whose pictures are not the skin's shading: the eyes, the brows (hair) and the lips (lipstick, teeth).
+def _not_skin() -> tuple[int, ...]:
+    from ..face.landmarks import LEFT_BROW, LEFT_EYE, LIPS, RIGHT_BROW, RIGHT_EYE
+
+    return tuple(sorted(set(LEFT_EYE + RIGHT_EYE + LEFT_BROW + RIGHT_BROW + LIPS)))
+
+
+def landmark_normals(points: np.ndarray) -> np.ndarray:
+    """Unit normals (468, 3), camera frame (x right, y up, z to the viewer), of MediaPipe's face mesh (its canonical
+    triangles) standing on the 468 ``points`` (col, row, z): each vertex's the area-weighted mean of its triangles',
+    turned to face the viewer."""
+    from ..face.landmarks import canonical_mesh
+
+    p = np.asarray(points, np.float64)
+    v = np.column_stack([p[:, 0], -p[:, 1], p[:, 2]])
+    tris = canonical_mesh()[1]
+    faces = np.cross(v[tris[:, 1]] - v[tris[:, 0]], v[tris[:, 2]] - v[tris[:, 0]])  # |.| = 2 x area
+    n = np.zeros_like(v)
+    for corner in range(3):
+        np.add.at(n, tris[:, corner], faces)
+    n *= np.where(n[:, 2:] < 0, -1.0, 1.0)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), _TINY)
+
+
+def landmark_light(photo: np.ndarray, points: np.ndarray, *, lit: float = 0.15, blur: float = 0.01,
+                   shadow: float = 0.85) -> np.ndarray | None:
+    """The direction of the photo's light (a camera-frame unit vector), or None where no light in front explains it,
+    from the grey sRGB-encoded ``photo`` at its 468 landmarks ``points`` (col, row, z; the landmark model's own z):
+    the face mesh on those points gives each its normal (:func:`landmark_normals`), the photo, decoded to linear
+    light and blurred over ``blur`` of the face's width, its brightness, and :func:`estimate_light` the light, on the
+    skin's points alone (no eyes, brows or lips); then again without the points darker than the ambient light plus
+    ``shadow`` of the direct light the first estimate gives them (a cast shadow: the nose's under a raised light made
+    the light look lower).
+
+    It needs no fitted head, so the fit can use it (:mod:`.landmark_response`: the landmark model's points move
+    toward the light, a few pixels between the paper's Fig. 11 lights). On renders of the tuning faces 6104-6106 under
+    those lights and a hard side light it is 6.7 degrees from the true light (median, 14 at worst; 8.8 without the
+    second pass). The fitted head's landmark vertices, whose depth is the model's and not this face's, did worse
+    (8.7 against 5.9 on two of those faces, the first pass alone)."""
+    from ..core.imageio import srgb_decode
+
+    p = np.asarray(points, np.float64)
+    i = np.asarray(photo, np.float32)
+    width = float(np.ptp(p[:, 0]))
+    smooth = cv2.GaussianBlur(i, (0, 0), max(1.0, blur * width))
+    values = cv2.remap(smooth, p[:, 0].astype(np.float32)[None], p[:, 1].astype(np.float32)[None], cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_REPLICATE)[0]
+    skin = np.ones(len(p), bool)
+    skin[list(_not_skin())] = False
+    skin &= (p[:, 0] >= 0) & (p[:, 0] <= i.shape[1] - 1) & (p[:, 1] >= 0) & (p[:, 1] <= i.shape[0] - 1)
+    linear, normals = srgb_decode(values), landmark_normals(p)
+    found = estimate_light(linear, normals, skin, lit)
+    if found is not None:  # a cast shadow (the nose's, under a raised light) is no shading: the light again without
+        light, gain, offset = found
+        found = estimate_light(linear, normals, skin & (linear > offset + shadow * gain * lambert(normals, light)), lit)
+    return None if found is None else found[0]
 
 
 def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -53,18 +53,22 @@ class Frame:
     depth_mask: np.ndarray | None = None
 
 
-def fitted_head(frame_points: np.ndarray, size: tuple[int, int]):
+def fitted_head(frame_points: np.ndarray, size: tuple[int, int], photo: np.ndarray | None = None):
     """The ICT head fitted to ``frame_points`` (:func:`~basrelief.prior.fit.fit_face`) and rendered in the frame of
     ``size`` (:func:`~basrelief.relight.template.fitted_template_maps`): its maps, the frame's relighting template
-    and depth. It needs the landmarks alone, so the pipeline makes it beside the portrait's parts and outline."""
+    and depth. With the grey ``photo`` in the frame, the fit is told the photo's light as its landmarks show it
+    (:func:`~basrelief.prior.shading.landmark_light`), so that it takes off how the points move with the light. It
+    needs the landmarks and the photo alone, so the pipeline makes it beside the portrait's parts and outline."""
     from ..prior.fit import fit_face
+    from ..prior.shading import landmark_light
     from ..relight.template import fitted_template_maps
 
-    return fitted_template_maps(fit_face(frame_points), size)[0]
+    light = None if photo is None or np.shape(frame_points)[1] < 3 else landmark_light(photo, frame_points)
+    return fitted_template_maps(fit_face(frame_points, light=light), size)[0]
 
 
 def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None, *,
-               source: str = "fitted", parts=None, head=None) -> Frame:
+               source: str = "fitted", parts=None, head=None, photo: np.ndarray | None = None) -> Frame:
     """The relighting template and the masks for a face whose landmarks are ``frame_points`` in the
     working frame. With dense alignment the template is warped onto the landmarks; the face region is
     what the template covers of the face oval. With a ``subject`` silhouette (the portrait regions) the
@@ -74,7 +78,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks.
     ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
     hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: a future
-    of the "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has set it going."""
+    of the "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has set it going;
+    else it is made here, of ``photo`` (the grey photo in the frame) when given, which tells the fit its light."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
@@ -93,7 +98,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..relight.bootstrap import bootstrap_from_maps
 
-        maps = fitted_head(frame_points, size) if head is None else head.result()
+        maps = fitted_head(frame_points, size, photo) if head is None else head.result()
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place

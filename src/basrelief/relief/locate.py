@@ -132,7 +132,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     if method.relit:  # the abstraction needs the eyes, the head the landmarks: both made beside the parts
         eyes = eye_regions(frame_points, size)
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
-        head = beside(lambda: fitted_head(frame_points, size))
+        head = beside(lambda: fitted_head(frame_points, size, aligned))
     parts = portrait_parts(rgb, lm, subject, affine, size)
     glasses = glasses_frames(parts, frame_points)
     outline = None

@@ -1,10 +1,11 @@
 """Renders of ICT faces with known geometry and what the landmark model reports on them: the training
 data of :mod:`basrelief.prior.landmark_response`, and :func:`regenerate_response`, which makes its table.
 
-For each case (an identity, an expression, a yaw) the head is rendered as a photo
-(:func:`~basrelief.heads.photo.render_head_photo`), MediaPipe's 468 landmarks are found on it, and
-they are brought back into the head frame with the render's *true* pose, so that what remains is the
-landmark model's own error, landmark by landmark, in the face's canonical frame (centimetres).
+For each case (an identity, an expression, a yaw, a light) the head is rendered as a photo
+(:func:`~basrelief.heads.photo.render_head_photo`, sRGB-encoded as a camera writes it), MediaPipe's 468 landmarks
+are found on it, and they are brought back into the head frame with the render's *true* pose, so that what remains
+is the landmark model's own error, landmark by landmark, in the face's canonical frame (centimetres). The light is
+the one :func:`~basrelief.prior.shading.landmark_light` finds on the photo, as the pipeline will find it.
 
 MediaPipe's z has an arbitrary origin, so its mean offset from the true depth is removed per case.
 """
@@ -37,7 +38,7 @@ FIG10_EXPRESSIONS = {
 class Observations:
     """N cases: ``observed`` (N, 468, 3) the landmarks brought back into the head frame (cm),
     ``true`` (N, 468, 3) the true landmark vertices there, ``identity`` (N, 100), ``expression`` (N, 57),
-    ``yaw`` (N,) degrees, ``seed`` (N,)."""
+    ``yaw`` (N,) degrees, ``seed`` (N,), ``light`` (N, 3) the light found on the photo, in the head frame."""
 
     observed: np.ndarray
     true: np.ndarray
@@ -45,6 +46,7 @@ class Observations:
     expression: np.ndarray
     yaw: np.ndarray
     seed: np.ndarray
+    light: np.ndarray
 
     def offsets(self) -> np.ndarray:
         """(N, 468, 3) observed minus true landmark positions, head frame, cm."""
@@ -65,33 +67,49 @@ def random_expression(rng: np.random.Generator, names: list[str]) -> np.ndarray:
     return e
 
 
-def observe(seed: int, expression: np.ndarray, yaw: float, size: tuple[int, int] = (512, 512)):
-    """One case: ``(observed, true)`` (468, 3) each, head frame, cm (see the module docstring)."""
+def random_light(rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """``(direction, ambient)`` of a portrait's light: from up to 45 degrees either side and 15 below to 35 above
+    (Yale's azimuth and elevation, :func:`~basrelief.core.geometry.yale_light`), with 0.08 to 0.5 of fill."""
+    from ..core.geometry import yale_light
+
+    return yale_light(rng.uniform(-45.0, 45.0), rng.uniform(-15.0, 35.0)), float(rng.uniform(0.08, 0.5))
+
+
+def observe(seed: int, expression: np.ndarray, yaw: float, size: tuple[int, int] = (512, 512),
+            light=(0.0, 0.3, 1.0), ambient: float = 0.35):
+    """One case: ``(observed, true, light)``, the first two (468, 3) head frame, cm (see the module docstring), the
+    light found on the photo (3,) in the head frame, or the frontal (0, 0, 1) where none is found."""
+    from ..core.imageio import srgb_encode
+    from ..prior.shading import landmark_light
+    from ..core.geometry import LUMA
     from ..face.landmarks import find_landmarks
     from ..relight.template import landmark_vertices
     from ..heads.models import ict_face
     from ..heads.photo import render_head_photo
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100), expression)
-    photo, maps = render_head_photo(mesh, yaw=yaw, shape=size)
+    photo, maps = render_head_photo(mesh, yaw=yaw, shape=size, light=light, ambient=ambient)
+    photo = srgb_encode(photo)
     true = mesh.vertices[landmark_vertices("ict")].astype(np.float64)
     p = np.asarray(find_landmarks(photo).points, np.float64)
+    found = landmark_light(photo @ LUMA, p)
+    seen = maps.rotation.T @ (np.array([0.0, 0.0, 1.0]) if found is None else found)
     cols, rows, depth = maps.project(true)
     # The camera-frame offsets in pixels (x = col, y = -row), z less its arbitrary per-face origin.
     d = np.column_stack([p[:, 0] - cols, -(p[:, 1] - rows), p[:, 2] - depth])
     d[:, 2] -= d[:, 2].mean()
-    return true + (d / maps.scale) @ maps.rotation, true  # camera -> head frame: R^T d
+    return true + (d / maps.scale) @ maps.rotation, true, seen  # camera -> head frame: R^T d
 
 
 def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0), rng_seed: int = 0) -> Observations:
     """Observe every identity in ``seeds`` wearing the ``fixed`` expressions (name -> {blend shape:
     weight}) and ``n_random`` random ones (:func:`random_expression`), each at every yaw in ``yaws``
-    (a negative yaw turns the head the other way)."""
+    (a negative yaw turns the head the other way), each case under a light of its own (:func:`random_light`)."""
     from ..heads.models import ict_expression_names
 
     names = ict_expression_names()
     rng = np.random.default_rng(rng_seed)
-    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed")}
+    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed", "light")}
     for seed in seeds:
         exprs = []
         for ex in (fixed or {}).values():
@@ -102,22 +120,25 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
         exprs += [random_expression(rng, names) for _ in range(n_random)]
         for e in exprs:
             for yaw in yaws:
-                obs, true = observe(int(seed), e, float(yaw))
+                light, ambient = random_light(rng)
+                obs, true, seen = observe(int(seed), e, float(yaw), light=light, ambient=ambient)
                 for k, v in (("observed", obs), ("true", true), ("identity", np.random.default_rng(int(seed)).standard_normal(100)),
-                             ("expression", e), ("yaw", yaw), ("seed", seed)):
+                             ("expression", e), ("yaw", yaw), ("seed", seed), ("light", seen)):
                     out[k].append(v)
     return Observations(**{k: np.asarray(v) for k, v in out.items()})
 
 
 def regenerate_response(path=None, seeds=None, n_random: int = 10):
     """Render the training faces (seeds 0-23 and 1000-1007; the fit's held-out faces are 5000 on),
-    each in ``n_random`` random expressions, at yaw 0 and 15; observe them (:func:`collect`), learn the
+    each in ``n_random`` random expressions, at yaw 0 and 15, each case under a random light; observe them
+    (:func:`collect`), learn the
     landmark response (:func:`~basrelief.prior.landmark_response.learn_response`) and write
-    ``assets/template/fit_response.npz`` (or ``path``). About 5 minutes on one core.
+    ``assets/template/fit_response.npz`` (or ``path``). About 2.5 minutes on one core.
 
     The paper's Fig. 10 expressions are left out, so that the benchmarks that score them score expressions
     the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record")."""
     from ..prior.landmark_response import RESPONSE_FILE, TRAINING_SEEDS, learn_response, save_response
 
     obs = collect(TRAINING_SEEDS if seeds is None else seeds, n_random=n_random, yaws=(0.0, 15.0))
-    return save_response(learn_response(obs.offsets(), obs.yaw, obs.expression), RESPONSE_FILE if path is None else path)
+    return save_response(learn_response(obs.offsets(), obs.yaw, obs.expression, obs.light),
+                         RESPONSE_FILE if path is None else path)

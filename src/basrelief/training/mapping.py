@@ -222,7 +222,7 @@ def input_images(view: View, lights: dict[str, np.ndarray]) -> tuple[dict[str, n
     from ..relief.frontend import abstract, face_frame, relight_to
 
     cfg = PipelineConfig(size=(int(view.mask.shape[1]), int(view.mask.shape[0])), region=REGION)
-    frame = face_frame(view.points, cfg)
+    frame = face_frame(view.points, cfg, photo=view.photo)
     frame = dataclasses.replace(frame, mask=frame.mask & view.mask)
     toned = abstract(view.photo, frame, cfg)
     names = list(lights)
