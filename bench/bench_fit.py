@@ -139,7 +139,7 @@ def tune() -> None:
     from basrelief.prior import landmark_response as lr
     from basrelief.training.fit_observations import collect
 
-    obs = collect(range(0, 24), n_random=10, yaws=(0.0, 15.0))  # as the shipped table: no Fig. 10 expressions
+    obs = collect(range(0, 24), n_random=10, yaws=lr.TRAINING_YAWS)  # as the shipped table: no Fig. 10 expressions
     lr.save_response(lr.learn_response(obs.offsets(), obs.yaw, obs.expression, obs.light), Path("bench/out/tune_response.npz"))
     lr.RESPONSE_FILE = Path("bench/out/tune_response.npz")  # this process only: the shipped table saw 1000-1007
     lr.landmark_response.cache_clear()

@@ -3,12 +3,13 @@ lights, at Fig. 9's poses, under a hard side light with little fill, and with oi
 compared.
 
     .venv/bin/python bench/bench_light.py [--seeds 7001,7002,7003] [--methods fused] [--linear]
-        [--kinds light,pose,hard,oily] [--json OUT.json]
+        [--kinds light,pose,hard,oily,soft] [--json OUT.json]
 
 The photos are as a camera writes them: sRGB-encoded (``--linear`` leaves them linear, as earlier benchmarks
 did), with a smooth random skin tone, cast shadows and ambient light (0.35 of the key; the hard light 0.08). Oily
 skin adds a white Blinn-Phong highlight (:data:`OILY`) to the face lit by the raised side lights of Fig. 11: the
-nose's tip, the forehead and the cheekbones shine. The identities (7001-7003) are in no training, fitting or tuning set (tuning: 6104-6109).
+nose's tip, the forehead and the cheekbones shine. A soft box is nine lamps round one direction, each with its
+shadows. The identities (7001-7003) are in no training, fitting or tuning set (tuning: 6104-6109).
 
 Measures, over the inner face (bench_fidelity.py's region and measures):
   convexity  the sign of the smoothed Laplacian against the raw true depth's;
@@ -37,6 +38,8 @@ POSES = ((24, 0), (-24, 0), (12, 0), (-12, 0), (0, -12), (0, 12))  # (yaw, pitch
 HARD = (40, 10)  # a window to the side, little fill
 OILY = dict(strength=0.35, shininess=24.0)  # the highlight of oily skin: its peak share of the key light, its spread
 OILY_LIGHTS = ((-15, 20), (15, 20))
+SOFT = (-20, 15)  # a soft box to the side and above: nine lamps 20 degrees apart round this direction, summed
+SOFT_SPREAD = 20
 HARD_AMBIENT = 0.08
 AMBIENT = 0.35
 SIZE = (701, 841)
@@ -49,17 +52,22 @@ def srgb(linear: np.ndarray) -> np.ndarray:
     return srgb_encode(linear)
 
 
-def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False, oily=False):
+def photo(seed: int, light, yaw=0.0, pitch=0.0, ambient=AMBIENT, framing=None, linear=False, oily=False,
+          soft=False):
     """The identity's neutral face as a TruthPhoto: linear render, skin tone, a highlight if ``oily``, then sRGB
-    unless ``linear``."""
+    unless ``linear``. ``soft``: the light is a soft box round ``light``, nine lamps :data:`SOFT_SPREAD` degrees
+    apart in azimuth and elevation, each casting its shadows, their mean the photo's light."""
     from basrelief.core import geometry
     from basrelief.relight.bootstrap import smooth_random_albedo
     from basrelief.heads.models import ict_face
     from support.groundtruth import TruthPhoto, render_photo
 
     mesh = ict_face(np.random.default_rng(seed).standard_normal(100))
-    t = render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*light), ambient=ambient,
-                     shape=(SIZE[1], SIZE[0]), framing=framing)
+    lamps = [(light[0] + da, light[1] + de) for da in (-SOFT_SPREAD, 0, SOFT_SPREAD)
+             for de in (-SOFT_SPREAD, 0, SOFT_SPREAD)] if soft else [light]
+    renders = [render_photo(mesh, yaw=yaw, pitch=pitch, light=geometry.yale_light(*lamp), ambient=ambient,
+                            shape=(SIZE[1], SIZE[0]), framing=framing) for lamp in lamps]
+    t = TruthPhoto(np.mean([r.photo for r in renders], axis=0), renders[0].relief, renders[0].mask, renders[0].depth)
     tone = smooth_random_albedo(t.mask.shape, np.random.default_rng(seed + 7919), mean=1.0, spread=0.12)
     rgb = t.photo * np.where(t.mask[..., None], tone[..., None] * SKIN, 1.0)
     if oily:
@@ -84,7 +92,7 @@ def highlight(depth: np.ndarray, mask: np.ndarray, light: np.ndarray) -> np.ndar
                     ).astype(np.float32)
 
 
-def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard", "oily")):
+def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard", "oily", "soft")):
     """(kind, name, TruthPhoto) of one identity: the six lights (one camera), the poses, the hard light, oily skin;
     only the ``kinds`` asked for."""
     from basrelief.core import geometry
@@ -104,6 +112,9 @@ def conditions(seed: int, linear: bool, kinds=("light", "pose", "hard", "oily"))
             photo(seed, HARD, ambient=HARD_AMBIENT, framing=framing, linear=linear)
     for a, e in OILY_LIGHTS if "oily" in kinds else ():
         yield "oily", f"az{a:+d} el{e:+d}, oily skin", photo(seed, (a, e), framing=framing, linear=linear, oily=True)
+    if "soft" in kinds:
+        yield "soft", f"a soft box round az{SOFT[0]:+d} el{SOFT[1]:+d}", photo(seed, SOFT, framing=framing,
+                                                                              linear=linear, soft=True)
 
 
 def relief(picture: np.ndarray, method: str):
@@ -125,7 +136,7 @@ def stability(stack: list[np.ndarray], masks: list[np.ndarray]) -> float:
     return float(np.sqrt(np.mean(h.var(axis=0))) / span) if span > 0 else float("nan")
 
 
-def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard", "oily")) -> list[dict]:
+def measure(seeds, methods, linear: bool, kinds=("light", "pose", "hard", "oily", "soft")) -> list[dict]:
     from support.groundtruth import heights_in_frame, mask_in_frame, truth_in_frame
 
     rows = []
@@ -186,7 +197,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--methods", default="fused")
     ap.add_argument("--linear", action="store_true", help="photos in linear light (no sRGB encoding)")
-    ap.add_argument("--kinds", default="light,pose,hard,oily", help="which conditions: light, pose, hard, oily")
+    ap.add_argument("--kinds", default="light,pose,hard,oily,soft", help="which conditions: light, pose, hard, oily, soft")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",") if s]

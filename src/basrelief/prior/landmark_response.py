@@ -34,8 +34,8 @@ the points do under the light the fit will be told, the estimate's own bias incl
 The table is ``assets/template/fit_response.npz``;
 :func:`basrelief.training.fit_observations.regenerate_response` makes it again from renders of the
 training identities (seeds 0-23 and 1000-1007, random expressions; the fit's held-out faces are 5000 on,
-and the paper's Fig. 10 expressions are none of its cases), each case under a light of its own -- about 2.5
-minutes on one core.
+and the paper's Fig. 10 expressions are none of its cases) at yaw 0 and 15 either way, each case under a light of
+its own -- about 4 minutes on one core.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ import numpy as np
 
 RESPONSE_FILE = Path(__file__).resolve().parent.parent / "assets" / "template" / "fit_response.npz"
 TRAINING_SEEDS = tuple(range(0, 24)) + tuple(range(1000, 1008))
+TRAINING_YAWS = (0.0, 15.0, -15.0)  # degrees: each case at each turn
 
 
 @dataclass(frozen=True, eq=False)

@@ -130,15 +130,17 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
 
 def regenerate_response(path=None, seeds=None, n_random: int = 10):
     """Render the training faces (seeds 0-23 and 1000-1007; the fit's held-out faces are 5000 on),
-    each in ``n_random`` random expressions, at yaw 0 and 15, each case under a random light; observe them
+    each in ``n_random`` random expressions, at yaw 0 and either way 15, each case under a random light; observe them
     (:func:`collect`), learn the
     landmark response (:func:`~basrelief.prior.landmark_response.learn_response`) and write
-    ``assets/template/fit_response.npz`` (or ``path``). About 2.5 minutes on one core.
+    ``assets/template/fit_response.npz`` (or ``path``). About 4 minutes on one core.
 
     The paper's Fig. 10 expressions are left out, so that the benchmarks that score them score expressions
     the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record")."""
-    from ..prior.landmark_response import RESPONSE_FILE, TRAINING_SEEDS, learn_response, save_response
+    from ..prior.landmark_response import RESPONSE_FILE, TRAINING_SEEDS, TRAINING_YAWS, learn_response, save_response
 
-    obs = collect(TRAINING_SEEDS if seeds is None else seeds, n_random=n_random, yaws=(0.0, 15.0))
+    # Both turns: trained at +15 alone, the fit of a face turned the other way was the worse by 0.5-0.9 points of
+    # the relief's convexity (the tuning faces 6104-6106 at yaw -12 and -24, bench/README.md, "Tuning record").
+    obs = collect(TRAINING_SEEDS if seeds is None else seeds, n_random=n_random, yaws=TRAINING_YAWS)
     return save_response(learn_response(obs.offsets(), obs.yaw, obs.expression, obs.light),
                          RESPONSE_FILE if path is None else path)
