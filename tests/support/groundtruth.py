@@ -205,8 +205,8 @@ def convex_share(h, h_valid, truth, truth_valid, region, sigma: float = 4.0) -> 
 # The dressed bust's parts (support.props.PARTS) as the portrait's (basrelief.face.parts.PART_NAMES): its bare
 # skin above the jaw (the ears, the scalp under the cap) is the face's, the cap with its peak headwear, the collar
 # and the shoulders clothes.
-TRUE_PART = {"face": "face", "scalp": "face", "neck": "neck", "cap": "headwear", "collar": "clothes",
-             "shoulders": "clothes"}
+TRUE_PART = {"face": "face", "scalp": "face", "neck": "neck", "cap": "headwear", "collar": "clothes", "hair": "hair",
+             "shoulders": "clothes", "glasses": "glasses", "beard": "beard"}
 
 
 def bust_parts_in_frame(parts: np.ndarray, affine: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -28,11 +28,12 @@ import numpy as np
 from basrelief.heads.mesh import DEFAULT_ALBEDO, Mesh
 
 # The parts of a dressed bust, in label order (a part map holds their index, -1 off the bust).
-PARTS = ("face", "scalp", "neck", "cap", "collar", "shoulders")
+PARTS = ("face", "scalp", "neck", "cap", "collar", "shoulders", "hair", "glasses", "beard")
 # Plain colours, as a photo of a capped, uniformed person has them: skin, a navy cap with a black peak, a dark
 # uniform whose collar is a shade lighter.
 COLOURS = {"skin": DEFAULT_ALBEDO, "cap": (0.10, 0.12, 0.26), "peak": (0.05, 0.05, 0.06),
-           "uniform": (0.17, 0.18, 0.16), "collar": (0.22, 0.23, 0.20)}
+           "uniform": (0.17, 0.18, 0.16), "collar": (0.22, 0.23, 0.20),
+           "hair": (0.24, 0.15, 0.08), "frame": (0.04, 0.04, 0.045), "beard": (0.15, 0.10, 0.06)}
 CLOTH = 0.6  # cm: how far the cap stands off the scalp
 
 
@@ -240,6 +241,245 @@ def peak_slab(m: HeadMeasures, az: np.ndarray, band_ring: np.ndarray) -> Part:
     return Part(verts, tris, ("peak",) * len(tris))
 
 
+# ------------------------------------------------------------------------------------------ the hair
+
+HAIR_ROWS = 34
+HAIR_FRONT, HAIR_SIDE, HAIR_BACK = 25.0, -2.0, -30.0  # deg of elevation about the skull centre: the hairline
+HAIR_THICKNESS = 1.8  # cm off the scalp at the hairline's front (the fringe) and over most of the head
+HAIR_CROWN = 0.4  # cm more over the crown, where hair is fullest
+HAIR_TAPER = 0.18  # of the rows: how far up from the hairline the sides and back thin down to it
+HAIR_LOCKS, HAIR_LOCK_DEPTH = 32, 0.3  # locks combed back round the head; cm between a lock's ridge and its furrow
+
+
+def hair_mesh(head: Mesh) -> Part:
+    """A hair mass fitted to ``head``: a shell :data:`HAIR_THICKNESS` off the scalp (fuller over the crown)
+    from its hairline to the crown, the hairline low over the occiput behind, at the ears' tops at the sides
+    and, in front, a fringe that stands off the upper forehead at full thickness (an overhang, shadowing the
+    brow); at the sides and behind it thins down towards its edge, as hair lies flatter there. Its edge tucks
+    under onto the scalp (a lip, as the cap's), so no gap shows between the mass and the skin."""
+    m = head_measures(head)
+    az = np.linspace(-np.pi, np.pi, CAP_AZIMUTHS, endpoint=False) + np.pi / CAP_AZIMUTHS
+    c = np.cos(az)
+    front, back = np.clip(c, 0, None), np.clip(-c, 0, None)
+    lock = 0.5 * (1 + np.cos(HAIR_LOCKS * az))  # 1 on a lock's ridge, 0 between two
+    # The fringe's edge is scalloped, each lock reaching a little lower than the parting between it and the next.
+    band = np.radians(HAIR_SIDE + (HAIR_FRONT - HAIR_SIDE) * front + (HAIR_BACK - HAIR_SIDE) * back
+                      - 1.5 * lock * front)[None, :]
+    # Row 0 is the lip (on the scalp) and row 1 the outer edge, both at the hairline: the edge's underside is
+    # a ring facing down and in (the fringe's overhang in front).
+    t = np.concatenate([[0.0], np.linspace(0.0, 1.0, HAIR_ROWS - 1)])[:, None]
+    elev = band + (np.radians(88.0) - band) * t
+    azg = np.broadcast_to(az[None, :], elev.shape)
+    r_scalp = scalp_radius(m, azg, elev)
+    fringe = front[None, :] ** 2  # 1 at the face's front, 0 from the temples round the back
+    ramp = np.clip(t / HAIR_TAPER, 0, 1)
+    thin = fringe + (1 - fringe) * (0.35 + 0.65 * ramp * ramp * (3 - 2 * ramp))
+    # The locks run from the hairline back over the head, fading out towards the crown where they meet.
+    r_hair = r_scalp + HAIR_THICKNESS * thin + HAIR_CROWN * t ** 2 + HAIR_LOCK_DEPTH * (lock[None, :] - 0.5) * (1 - t)
+    r_hair[0] = r_scalp[0] - 0.3
+    shell = m.skull_centre + r_hair[..., None] * _direction(azg, elev)
+    pole = m.skull_centre + np.array([0.0, r_hair[-1].mean(), 0.0])
+    verts = np.concatenate([shell.reshape(-1, 3), pole[None]])
+    n = len(verts) - 1
+    tris = grid_triangles(HAIR_ROWS, CAP_AZIMUTHS, wrap=True)
+    last = (HAIR_ROWS - 1) * CAP_AZIMUTHS + np.arange(CAP_AZIMUTHS)
+    tris = np.concatenate([tris, np.stack([last, np.roll(last, -1), np.full(CAP_AZIMUTHS, n)], 1)])
+    tris = _outward(verts, tris, verts[tris].mean(axis=1) - m.skull_centre)
+    return Part(verts, tris, ("hair",) * len(tris))
+
+
+# ------------------------------------------------------------------------------------------ the glasses
+
+RIM_RADIUS = 0.2  # cm: the frame's wire (a tube's radius)
+RIM_STANDOFF = 1.2  # cm the rims stand in front of the eye's surface
+RIM_CLEARANCE = 0.45  # cm the frame keeps off the skin wherever the face comes forward (brow, cheek, nose)
+LENS_HALF_WIDTH, LENS_HALF_HEIGHT = 0.9, 0.62  # eye widths (corner to corner)
+RIM_POINTS, TUBE_SIDES = 48, 10  # round a rim; round a tube's wire
+
+
+def tube(curve: np.ndarray, radius: float, closed: bool, up=(0.0, 0.0, 1.0), sides: int = TUBE_SIDES) -> Part:
+    """A tube of ``radius`` round a polyline ``curve`` (K, 3): round it ``sides`` vertices, each ring in the
+    plane across the curve's tangent; ``closed`` joins the last ring to the first, else each end is closed by
+    a fan to the end point. ``up`` is any direction off the tangent that orients the rings."""
+    k = len(curve)
+    tangent = np.roll(curve, -1, 0) - np.roll(curve, 1, 0)
+    if not closed:
+        tangent[0], tangent[-1] = curve[1] - curve[0], curve[-1] - curve[-2]
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    a = np.cross(tangent, np.asarray(up, np.float64))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = np.cross(tangent, a)
+    phi = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    ring = curve[:, None] + radius * (np.cos(phi)[None, :, None] * a[:, None] + np.sin(phi)[None, :, None] * b[:, None])
+    verts = ring.reshape(-1, 3)
+    tris = grid_triangles(k, sides, wrap=True)
+    out = verts[tris].mean(axis=1) - np.repeat(curve, 1, 0)[tris.min(axis=1) // sides]
+    if closed:  # the seam: the last ring's cells to the first's
+        last = (k - 1) * sides + np.arange(sides)
+        first = np.arange(sides)
+        seam = np.concatenate([np.stack([last, first, np.roll(first, -1)], 1),
+                               np.stack([last, np.roll(first, -1), np.roll(last, -1)], 1)])
+        seam_out = verts[seam].mean(axis=1) - 0.5 * (curve[-1] + curve[0])
+        tris = np.concatenate([_outward(verts, tris, out), _outward(verts, seam, seam_out)])
+        return Part(verts, tris, ("frame",) * len(tris))
+    ends = np.concatenate([verts, curve[[0, -1]]])
+    body = _outward(verts, tris, out)
+    caps = []
+    for j, (row, tip, sign) in enumerate(((0, len(verts), -1.0), (k - 1, len(verts) + 1, 1.0))):
+        r = row * sides + np.arange(sides)
+        fan = np.stack([r, np.roll(r, -1), np.full(sides, tip)], 1)
+        caps.append(_outward(ends, fan, np.broadcast_to(sign * tangent[row], (sides, 3))))
+    tris = np.concatenate([body, *caps])
+    return Part(ends, tris, ("frame",) * len(tris))
+
+
+def _clear_of_face(points: np.ndarray, front: np.ndarray, reach: float = 0.6) -> np.ndarray:
+    """``points`` (K, 3) pushed forward (+z) until each is :data:`RIM_CLEARANCE` in front of the face's
+    vertices ``front`` (N, 3) within ``reach`` cm of it across (x, y)."""
+    d = np.hypot(points[:, None, 0] - front[None, :, 0], points[:, None, 1] - front[None, :, 1])
+    near = np.where(d < reach, front[None, :, 2], -np.inf).max(axis=1)
+    out = points.copy()
+    out[:, 2] = np.maximum(points[:, 2], near + RIM_CLEARANCE + RIM_RADIUS)
+    return out
+
+
+def _nearest_xy(points: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The one of ``points`` (K, 3) nearest ``target`` across (x, y) (city-block): where a bridge or temple
+    leaves a rim."""
+    return points[np.argmin(np.abs(points[:, 0] - target[0]) + np.abs(points[:, 1] - target[1]))]
+
+
+def glasses_mesh(head: Mesh) -> Part:
+    """Glasses fitted to ``head`` at its landmark vertices: round each eye (:data:`~basrelief.face.landmarks.
+    RIGHT_EYE`, ``LEFT_EYE``) an elliptical rim (:data:`LENS_HALF_WIDTH` x :data:`LENS_HALF_HEIGHT` eye widths)
+    :data:`RIM_STANDOFF` in front of the eye's surface, pushed further out wherever brow or cheek come close; a
+    bridge arching over the nose between the rims; and a temple from each rim's outer side back along the
+    head's side towards the ear. Tubes of wire (:data:`RIM_RADIUS`), no lenses (clear glass shows the eye). The
+    vertices run: the right rim's, the left rim's (:data:`RIM_POINTS` x :data:`TUBE_SIDES` each), the bridge's,
+    the temples'."""
+    from basrelief.face.landmarks import LEFT_EYE, NOSE_BRIDGE, RIGHT_EYE
+    from basrelief.relight.template import landmark_vertices
+
+    m = head_measures(head)
+    lv = landmark_vertices("ict")
+    v = head.vertices
+    front = m.vertices[m.vertices[:, 2] > m.skull_centre[2] + 0.3 * m.half_width]
+    theta = np.linspace(0, 2 * np.pi, RIM_POINTS, endpoint=False)
+    parts, inner_ends, outer_ends = [], [], []
+    for eye, (outer, inner) in ((RIGHT_EYE, (33, 133)), (LEFT_EYE, (263, 362))):
+        ring = v[lv[list(eye)]]
+        centre = ring.mean(axis=0)
+        width = float(np.linalg.norm(v[lv[outer]] - v[lv[inner]]))
+        side = np.sign(v[lv[outer], 0] - v[lv[inner], 0])
+        z = ring[:, 2].max() + RIM_STANDOFF
+        rim = np.stack([centre[0] + LENS_HALF_WIDTH * width * np.cos(theta),
+                        centre[1] + 0.1 * width + LENS_HALF_HEIGHT * width * np.sin(theta),
+                        np.full_like(theta, z)], -1)
+        rim = _clear_of_face(rim, front)
+        parts.append(tube(rim, RIM_RADIUS, closed=True))
+        inner_ends.append(_nearest_xy(rim, centre + np.array([-side * LENS_HALF_WIDTH * width, 0.3 * width, 0])))
+        outer_ends.append(_nearest_xy(rim, centre + np.array([side * LENS_HALF_WIDTH * width, 0.35 * width, 0])))
+    # The bridge: a shallow arch from rim to rim over the nose's bridge, clear of it.
+    a, b = inner_ends
+    s = np.linspace(0, 1, 16)[:, None]
+    mid = np.array([v[lv[NOSE_BRIDGE], 0], max(a[1], b[1]) + 0.25, max(a[2], b[2])])
+    bridge = (1 - s) ** 2 * a + 2 * s * (1 - s) * (2 * mid - 0.5 * (a + b)) + s ** 2 * b
+    parts.append(tube(_clear_of_face(bridge, front), RIM_RADIUS, closed=False))
+    # The temples: back along the side of the head at the rims' top, just outside the skin, to the ear.
+    ear_z = 0.5 * (v[lv[234], 2] + v[lv[454], 2]) + 1.0
+    for end in outer_ends:
+        zs = np.linspace(end[2] - 0.3, ear_z, 14)
+        band = m.vertices[np.abs(m.vertices[:, 1] - end[1]) < 0.8]
+        same_side = band[np.sign(band[:, 0] - m.skull_centre[0]) == np.sign(end[0] - m.skull_centre[0])]
+        dz = np.abs(same_side[None, :, 2] - zs[:, None]) < 0.8
+        reach = np.where(dz, np.abs(same_side[None, :, 0] - m.skull_centre[0]), 0.0).max(axis=1)
+        x = m.skull_centre[0] + np.sign(end[0] - m.skull_centre[0]) * np.maximum(
+            reach + RIM_CLEARANCE + RIM_RADIUS, np.abs(end[0] - m.skull_centre[0]))
+        temple = np.concatenate([end[None], np.stack([x, np.full_like(zs, end[1]), zs], -1)])
+        parts.append(tube(temple, RIM_RADIUS, closed=False, up=(0.0, 1.0, 0.0)))
+    return _join(parts)
+
+
+# ------------------------------------------------------------------------------------------ the beard
+
+BEARD_THICKNESS = 1.0  # cm along the skin's normals over the jaw and chin, at its fullest
+MOUSTACHE_THICKNESS = 0.6  # cm over the upper lip
+BEARD_FEATHER = 1.2  # cm from its edge in which the beard thins to nothing
+BEARD_TUCK = 0.12  # cm its edge sinks under the skin (no coincident surfaces to z-fight)
+MOUTH_MARGIN = 0.35  # cm the mouth's opening is left bare beyond the lips' outline
+
+
+def beard_weight(head: Mesh, cell: float = 0.05) -> np.ndarray:
+    """Per vertex of ``head``, 0 off the beard and rising to 1 :data:`BEARD_FEATHER` inside its edge: in the
+    face's frontal projection (x, y), the lower face oval (its landmark vertices from ear to ear under the
+    chin) closed above by a line from the sideburns under the cheekbones to the nose's wings and under the
+    nose, less the lips' outline (:data:`MOUTH_MARGIN` more); only the skin facing forward or down counts
+    (the back of the neck and the mouth's inside do not). Drawn on a ``cell``-cm raster and read per vertex."""
+    import cv2
+
+    from basrelief.face.landmarks import FACE_OVAL, LIPS
+    from basrelief.relight.template import landmark_vertices
+
+    lv = landmark_vertices("ict")
+    v = head.vertices
+    oval = list(FACE_OVAL)
+    lower = oval[oval.index(454):oval.index(234) + 1]  # ear to ear, under the chin
+    side_r, side_l = v[lv[234]], v[lv[454]]
+    top = [side_r + np.array([0.3, -1.2, 0]), v[lv[98]] + np.array([-0.9, -0.5, 0]), v[lv[98]] + np.array([0, -0.2, 0]),
+           v[lv[2]] + np.array([0, -0.15, 0]), v[lv[327]] + np.array([0, -0.2, 0]),
+           v[lv[327]] + np.array([0.9, -0.5, 0]), side_l + np.array([-0.3, -1.2, 0])]
+    poly = np.concatenate([v[lv[lower], :2], np.array(top)[:, :2]])
+    lo = poly.min(axis=0) - 2.0
+    shape = tuple(np.ceil((poly.max(axis=0) + 2.0 - lo) / cell).astype(int)[::-1])  # rows (y), cols (x)
+    px = lambda q: np.round((np.asarray(q)[:, :2] - lo) / cell * 16).astype(np.int32)  # noqa: E731 (4 fraction bits)
+    region = np.zeros(shape, np.uint8)
+    cv2.fillPoly(region, [px(poly)], 1, cv2.LINE_8, 4)
+    mouth = np.zeros(shape, np.uint8)
+    cv2.fillPoly(mouth, [px(v[lv[list(LIPS)]])], 1, cv2.LINE_8, 4)
+    mouth = cv2.dilate(mouth, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(MOUTH_MARGIN / cell) + 1,) * 2))
+    region &= 1 - mouth
+    inside = cv2.distanceTransform(region, cv2.DIST_L2, 5) * cell
+    ij = np.clip(np.round((v[:, :2] - lo) / cell).astype(np.int64), 0, np.array(shape[::-1]) - 1)
+    w = np.clip(inside[ij[:, 1], ij[:, 0]] / BEARD_FEATHER, 0, 1)
+    n = head.vertex_normals
+    # Only the skin in front of the ears and facing forward or down: not the nape, not the mouth's inside.
+    skin = (v[:, 2] > 0.5 * (side_r[2] + side_l[2]) - 1.0) & ((n[:, 2] > -0.2) | (n[:, 1] < -0.3))
+    skin &= np.isin(np.arange(len(v)), np.unique(head.triangles))
+    return np.where(skin, w * w * (3 - 2 * w), 0.0)
+
+
+def beard_mesh(head: Mesh) -> Part:
+    """A beard and moustache on ``head``: its own skin in :func:`beard_weight`'s region, offset out along the
+    skin's normals by up to :data:`BEARD_THICKNESS` (:data:`MOUSTACHE_THICKNESS` over the upper lip, above the
+    mouth), thinning to nothing at the edge and sinking :data:`BEARD_TUCK` under the skin there, so that it
+    grows out of the face with no seam; the mouth is left open."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from basrelief.relight.template import landmark_vertices
+
+    w = beard_weight(head)
+    v = head.vertices
+    lv = landmark_vertices("ict")
+    mouth_y = 0.5 * (v[lv[13], 1] + v[lv[14], 1])
+    above = np.clip((v[:, 1] - mouth_y) / 0.6, 0, 1)  # 0 below the mouth's line, 1 well above it
+    full = BEARD_THICKNESS + (MOUSTACHE_THICKNESS - BEARD_THICKNESS) * above
+    offset = full * w - BEARD_TUCK
+    keep = (w[head.triangles] > 0).all(axis=1) & (offset[head.triangles] > -BEARD_TUCK).any(axis=1)
+    tris = head.triangles[keep]
+    # One piece: a patch the region catches apart from the beard (under an ear, by the jaw's angle) is dropped.
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(len(v), len(v)))
+    _, label = connected_components(graph, directed=False)
+    biggest = np.bincount(label[tris[:, 0]]).argmax()
+    tris = tris[label[tris[:, 0]] == biggest]
+    used = np.unique(tris)
+    verts = v[used] + (offset[used])[:, None] * head.vertex_normals[used]
+    remap = np.full(len(v), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return Part(verts, remap[tris], ("beard",) * len(tris))
+
+
 # ------------------------------------------------------------------------------------------ the torso
 
 TORSO_HALF_WIDTH, TORSO_HALF_DEPTH, TORSO_HALF_HEIGHT = 2.6, 1.5, 4.0  # skull half-widths
@@ -376,19 +616,38 @@ def _palette(names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return np.ascontiguousarray(tex), uv
 
 
+ACCESSORIES = ("cap", "hair", "glasses", "beard")
+PROP_PART = {"cap": "cap", "peak": "cap", "uniform": "shoulders", "collar": "collar", "hair": "hair",
+             "frame": "glasses", "beard": "beard"}  # palette colour -> PARTS name
+
+
 def dressed_bust(identity=None, expression=None) -> DressedBust:
     """An ICT head (:func:`~basrelief.heads.models.ict_face` of ``identity`` and ``expression``) in a peaked
     cap and a uniform's shoulders and collar: one mesh, its head's (chin, crown) frame kept, skin, navy cap,
     black peak, dark uniform in a palette texture, and the part of every triangle."""
+    return dress(identity, expression, ("cap",))
+
+
+def dress(identity=None, expression=None, wear=("cap",)) -> DressedBust:
+    """An ICT head wearing any of :data:`ACCESSORIES` named in ``wear`` (the cap or the hair, not both: a cap
+    is fitted to the scalp, not to hair) over a uniform's shoulders and collar (always): one mesh with the
+    head's (chin, crown) frame, each prop in its own plain colour through a palette texture, and the
+    :data:`PARTS` index of every triangle. ``wear=()`` is the clean head on its torso."""
+    from basrelief.core.errors import ConfigError
     from basrelief.heads.models import ict_face
 
+    wear = tuple(wear)
+    unknown = set(wear) - set(ACCESSORIES)
+    if unknown or ("cap" in wear and "hair" in wear):
+        raise ConfigError(f"cannot dress a head in {wear!r}: any of {ACCESSORIES}, the cap and hair not together")
     head = ict_face(identity, expression)
     m = head_measures(head)
     # The head's neck below the shoulders' top is inside the collar and the torso; its cut base flares out into
     # the trapezius and would poke through the sloping shoulders beside the collar, so it is left out.
     keep = head.vertices[head.triangles].mean(axis=1)[:, 1] >= shoulder_top(m)
     head = Mesh(head.vertices, head.triangles[keep], head.uv, head.tri_uv[keep], name=head.name, frame=head.frame)
-    props = _join([cap_mesh(head), torso_mesh(head)])
+    makers = {"cap": cap_mesh, "hair": hair_mesh, "glasses": glasses_mesh, "beard": beard_mesh}
+    props = _join([makers[k](head) for k in ACCESSORIES if k in wear] + [torso_mesh(head)])
     names = list(COLOURS)
     tex, block = _palette(names)
     # The head's own uvs (it has no texture, and they span several tiles) all become the skin block's centre.
@@ -398,8 +657,7 @@ def dressed_bust(identity=None, expression=None) -> DressedBust:
     nv = len(head.vertices)
     mesh = Mesh(np.concatenate([head.vertices, props.vertices]), np.concatenate([head.triangles, props.triangles + nv]),
                 uv, tri_uv, albedo=tex, name="dressed-bust", frame=head.frame)
-    prop_part = {"cap": "cap", "peak": "cap", "uniform": "shoulders", "collar": "collar"}
-    part = np.concatenate([_head_part(head, m), [PARTS.index(prop_part[c]) for c in props.colours]]).astype(np.int8)
+    part = np.concatenate([_head_part(head, m), [PARTS.index(PROP_PART[c]) for c in props.colours]]).astype(np.int8)
     return DressedBust(mesh, part)
 
 

@@ -1,0 +1,217 @@
+"""Accessories as geometry against ground truth (issue 26, "likeness"): held-out ICT heads wearing a hair mass, a
+peaked cap, glasses or a beard, each real geometry with its own albedo (support.props.dress), and the clean head (the
+torso only), rendered as photos with cast shadows, a smooth random skin tone and sRGB encoding, made into reliefs
+with the default pipeline (``--region bust``) and scored in each accessory's own region and in the face.
+
+    PYTHONPATH=src:tests:bench .venv/bin/python bench/bench_accessories.py [--seeds 7001,7002,7003]
+        [--json OUT.json] [--figure OUT.png] [--no-remove]
+
+Identities 7001-7003 are in no training, fitting or tuning set; frontal and yaw 15. Per photo, per region
+(the accessory's pixels by the render's part map, 3 px inside it, in the relief's frame; the glasses': their wire's
+pixels and 3 px round them; the face: bench_fidelity's landmark face region), against the raw true depth (measures
+a compression keeps, as bench_light's):
+  convexity  the sign of the smoothed Laplacian against the truth's (support.groundtruth.curvature_agreement);
+  detail r   Pearson's r of band-passed heights (2-6 px) with the truth's (detail_correlation);
+  convex     where the truth is clearly convex, the share where the relief is too (convex_share; JSON only).
+The ideal relief (the true depth through Sun et al.'s AHE, as the truth carries it) is scored the same way: its own
+row, the ceiling. With the glasses, the relief is made again with ``PipelineConfig(glasses="remove")`` and the
+lenses' inside (the eyes behind the rims, the rims' own pixels left out) is scored for both reliefs and for the
+clean head's relief over the same pixels (one camera: glasses change neither the bust's height nor its width).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_light import srgb  # noqa: E402
+from experiments import SKIN  # noqa: E402
+
+SEEDS = (7001, 7002, 7003)
+YAWS = (0.0, 15.0)
+SIZE = (701, 841)
+WEARS = {"clean": (), "hair": ("hair",), "cap": ("cap",), "glasses": ("glasses",), "beard": ("beard",)}
+SKIN_PARTS = ("face", "scalp", "neck")
+
+
+def photo(bust, seed: int, yaw: float):
+    """The bust's photo as a camera writes it (linear render with cast shadows, the skin's parts toned by a smooth
+    random field times bench_light's skin colour, the props in their own albedo, then sRGB), with its truth and the
+    part of every pixel."""
+    from basrelief.relight.bootstrap import smooth_random_albedo
+    from support.groundtruth import TruthPhoto, render_bust_photo
+    from support.props import PARTS
+
+    truth, parts = render_bust_photo(bust, yaw=yaw)
+    tone = smooth_random_albedo(parts.shape, np.random.default_rng(seed + 7919), mean=1.0, spread=0.12)
+    skin = np.isin(parts, [PARTS.index(k) for k in SKIN_PARTS])
+    rgb = np.clip(truth.photo * np.where(skin[..., None], tone[..., None] * SKIN, 1.0), 0.0, 1.0)
+    return TruthPhoto(srgb(rgb), truth.relief, truth.mask, truth.depth), parts
+
+
+def lens_inside(parts: np.ndarray) -> np.ndarray:
+    """The pixels inside the glasses' rims (photo pixels), the rims and 2 px round them left out."""
+    import cv2
+    from scipy.ndimage import binary_fill_holes
+
+    from support.props import PARTS
+
+    frame = (parts == PARTS.index("glasses")).astype(np.uint8)
+    filled = binary_fill_holes(cv2.morphologyEx(frame, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
+    return filled & ~cv2.dilate(frame, np.ones((5, 5), np.uint8)).astype(bool)
+
+
+def _grown(mask: np.ndarray, px: int) -> np.ndarray:
+    import cv2
+
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1))
+    return cv2.dilate(mask.astype(np.uint8), k).astype(bool)
+
+
+def region_scores(h, valid, t_depth, t_mask, region) -> dict:
+    from support.groundtruth import convex_share, curvature_agreement, detail_correlation
+
+    return {"convexity": curvature_agreement(h, valid, t_depth, t_mask, region),
+            "detail": detail_correlation(h, valid, t_depth, t_mask, region),
+            "convex": convex_share(h, valid, t_depth, t_mask, region)}
+
+
+def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False):
+    """Rows of scores (seed, yaw, wear, row: ideal / fused / removed, region: the accessory / face / lenses), and the
+    pictures of the first seed's frontal photos (photo, relief, ideal relief, in the frame) when asked."""
+    from basrelief.config import PipelineConfig
+    from basrelief.relief.pipeline import make_relief
+    from bench_fidelity import face_region
+    from support.groundtruth import _interior, heights_in_frame, mask_in_frame, truth_in_frame
+    from support.props import PARTS, dress
+
+    cfg = PipelineConfig(size=SIZE, region="bust")
+    rows, pictures = [], {}
+
+    def emit(**row):
+        rows.append(row)
+        print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}), file=sys.stderr,
+              flush=True)
+
+    for seed in seeds:
+        identity = np.random.default_rng(seed).standard_normal(100)
+        for yaw in yaws:
+            lenses = {}  # the glasses' lens pixels (photo), and each relief's in-frame heights for them
+            for wear, worn in WEARS.items():
+                truth, parts = photo(dress(identity, None, worn), seed, yaw)
+                runs = {"fused": make_relief(truth.photo, cfg)}
+                if wear == "glasses" and remove:
+                    runs["removed"] = make_relief(truth.photo, PipelineConfig(size=SIZE, region="bust", glasses="remove"))
+                run = runs["fused"]
+                t_relief, t_mask = truth_in_frame(truth, run.affine, SIZE)
+                t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
+                regions = {"face": face_region(run, t_mask, SIZE)}
+                if worn:
+                    own = mask_in_frame(parts == PARTS.index(worn[0]), run.affine, SIZE)
+                    # A mass's pixels 3 px inside it; the glasses' wire is a few pixels thick, so its pixels and
+                    # 3 px round them (where a relief of them rises from the face) instead.
+                    own = _grown(own, 3) if wear == "glasses" else _interior(own, 3)
+                    regions[wear] = own & _interior(t_mask, 3) & run.mask
+                if wear == "glasses":
+                    lenses["pixels"] = lens_inside(parts)
+                if "pixels" in lenses or wear == "clean":
+                    lenses[wear] = (run, truth, {k: (r.heights, r.mask) for k, r in runs.items()})
+                for name, (h, valid) in [("ideal", (t_relief, t_mask)), *[(k, (r.heights, r.mask)) for k, r in runs.items()]]:
+                    for where, region in regions.items():
+                        emit(seed=seed, yaw=yaw, wear=wear, row=name, region=where,
+                             **region_scores(h, valid, t_depth, t_mask, region))
+                if keep_pictures and seed == seeds[0] and yaw == yaws[0]:
+                    pictures[wear] = (truth.photo, run.heights, run.mask, t_relief, t_mask)
+            if "pixels" in lenses and "glasses" in lenses:
+                for wear in ("glasses", "clean"):
+                    run, truth, hs = lenses[wear]
+                    _, t_mask = truth_in_frame(truth, run.affine, SIZE)
+                    t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
+                    region = _interior(mask_in_frame(lenses["pixels"], run.affine, SIZE), 1) & run.mask
+                    for name, (h, valid) in hs.items():
+                        emit(seed=seed, yaw=yaw, wear=wear, row=name, region="lenses",
+                             **region_scores(h, valid, t_depth, t_mask, region))
+    return rows, pictures
+
+
+def summary(rows: list[dict]) -> dict:
+    """Medians over the photos, keyed "wear/row/region"."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(f"{r['wear']}/{r['row']}/{r['region']}", []).append(r)
+    return {k: {m: float(np.nanmedian([x[m] for x in rs])) for m in ("convexity", "detail", "convex")} | {"n": len(rs)}
+            for k, rs in groups.items()}
+
+
+def markdown(summ: dict) -> str:
+    cols = [("clean", "face")] + [(w, reg) for w in ("hair", "cap", "glasses", "beard") for reg in (w, "face")]
+    head = " | ".join(f"{w}: {'its region' if reg == w else 'face'}" if w != "clean" else "clean: face" for w, reg in cols)
+    lines = [f"| relief | {head} |", "|---" * (len(cols) + 1) + "|"]
+    for row in ("ideal", "fused"):
+        cells = []
+        for w, reg in cols:
+            v = summ.get(f"{w}/{row}/{reg}")
+            cells.append(f"{v['convexity']:.3f} / {v['detail']:.2f}" if v else "-")
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lens = {k: summ.get(k) for k in ("glasses/fused/lenses", "glasses/removed/lenses", "clean/fused/lenses")}
+    if all(lens.values()):
+        a, b, c = lens.values()
+        lines += ["", "Inside the lenses (the eyes behind the rims), convexity / detail r: glasses kept "
+                  f"{a['convexity']:.3f} / {a['detail']:.2f}, glasses removed {b['convexity']:.3f} / {b['detail']:.2f}, "
+                  f"the clean head {c['convexity']:.3f} / {c['detail']:.2f}."]
+    return "\n".join(lines)
+
+
+def shaded(h: np.ndarray, valid: np.ndarray, light=(-0.4, 0.5, 1.0)) -> np.ndarray:
+    """A height field (pixel units) as a grey picture under one light, the field's outside white."""
+    from basrelief.core import geometry
+
+    n = geometry.height_to_normals(np.asarray(h, np.float32))
+    lit = np.clip(n @ (np.asarray(light) / np.linalg.norm(light)), 0, 1)
+    return np.where(valid, 0.1 + 0.9 * lit, 1.0).astype(np.float32)
+
+
+def figure(pictures: dict, path: Path, height: int = 240) -> None:
+    """Per photo a row: the photo, its relief shaded, the ideal relief shaded (in the relief's frame)."""
+    import cv2
+
+    rows = []
+    for wear, (pic, h, m, t, tm) in pictures.items():
+        tiles = [pic, *[np.repeat(shaded(a, b)[..., None], 3, -1) for a, b in ((h, m), (t, tm))]]
+        tiles = [cv2.resize(np.ascontiguousarray(x, np.float32), (round(height * x.shape[1] / x.shape[0]), height),
+                            interpolation=cv2.INTER_AREA) for x in tiles]
+        row = np.ascontiguousarray((np.clip(np.concatenate(tiles, axis=1), 0, 1) * 255).astype(np.uint8))
+        cv2.putText(row, wear, (6, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
+        rows.append(row)
+    img = np.concatenate(rows, axis=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--figure", type=Path, help="a PNG: photo, relief and ideal relief of the first seed, frontal")
+    ap.add_argument("--no-remove", action="store_true", help="skip the glasses='remove' relief")
+    a = ap.parse_args(argv)
+    seeds = [int(s) for s in a.seeds.split(",") if s]
+    rows, pictures = measure(seeds, remove=not a.no_remove, keep_pictures=a.figure is not None)
+    summ = summary(rows)
+    print(f"\nMedians over identities {', '.join(map(str, seeds))}, yaw 0 and 15 (convexity / detail r):\n")
+    print(markdown(summ))
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps({"rows": rows, "summary": summ}, indent=1) + "\n")
+    if a.figure:
+        figure(pictures, a.figure)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
