@@ -185,10 +185,15 @@ def figure(pictures: dict, path: Path, height: int = 240) -> None:
         tiles = [pic, *[np.repeat(shaded(a, b)[..., None], 3, -1) for a, b in ((h, m), (t, tm))]]
         tiles = [cv2.resize(np.ascontiguousarray(x, np.float32), (round(height * x.shape[1] / x.shape[0]), height),
                             interpolation=cv2.INTER_AREA) for x in tiles]
+        widths = [x.shape[1] for x in tiles]
         row = np.ascontiguousarray((np.clip(np.concatenate(tiles, axis=1), 0, 1) * 255).astype(np.uint8))
         cv2.putText(row, wear, (6, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2, cv2.LINE_AA)
         rows.append(row)
-    img = np.concatenate(rows, axis=0)
+    header = np.full((30, rows[0].shape[1], 3), 255, np.uint8)
+    for k, title in enumerate(("photo (sRGB)", "relief (fused)", "ideal relief (truth, AHE)")):
+        x = sum(widths[:k]) + 6
+        cv2.putText(header, title, (x, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    img = np.concatenate([header, *rows], axis=0)
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), img[..., ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
