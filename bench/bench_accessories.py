@@ -39,10 +39,24 @@ WEARS = {"clean": (), "hair": ("hair",), "cap": ("cap",), "glasses": ("glasses",
 SKIN_PARTS = ("face", "scalp", "neck")
 
 
+STRANDS = 0.35  # the strands' contrast: the albedo of hair and beard varies by this share either way (1 sigma)
+
+
+def strands(shape: tuple[int, int], rng: np.random.Generator, length: float = 9.0) -> np.ndarray:
+    """An albedo factor (H, W) of fine strands running down the picture, mean 1: noise blurred a little across and
+    ``length`` pixels along, as hair and a beard show it (a plain-coloured mass reads as plastic, and the part finder
+    rightly takes a beard without texture for skin)."""
+    import cv2
+
+    n = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), 0.7)
+    n = cv2.GaussianBlur(n, (0, 0), sigmaX=0.01, sigmaY=length)
+    return np.clip(1.0 + STRANDS * n / max(float(n.std()), 1e-6), 0.3, 1.7).astype(np.float32)
+
+
 def photo(bust, seed: int, yaw: float):
     """The bust's photo as a camera writes it (linear render with cast shadows, the skin's parts toned by a smooth
-    random field times bench_light's skin colour, the props in their own albedo, then sRGB), with its truth and the
-    part of every pixel."""
+    random field times bench_light's skin colour, the props in their own albedo, hair and beard with strands in it
+    (:func:`strands`), then sRGB), with its truth and the part of every pixel."""
     from basrelief.relight.bootstrap import smooth_random_albedo
     from support.groundtruth import TruthPhoto, render_bust_photo
     from support.props import PARTS
@@ -50,8 +64,11 @@ def photo(bust, seed: int, yaw: float):
     truth, parts = render_bust_photo(bust, yaw=yaw)
     tone = smooth_random_albedo(parts.shape, np.random.default_rng(seed + 7919), mean=1.0, spread=0.12)
     skin = np.isin(parts, [PARTS.index(k) for k in SKIN_PARTS])
-    rgb = np.clip(truth.photo * np.where(skin[..., None], tone[..., None] * SKIN, 1.0), 0.0, 1.0)
-    return TruthPhoto(srgb(rgb), truth.relief, truth.mask, truth.depth), parts
+    rgb = truth.photo * np.where(skin[..., None], tone[..., None] * SKIN, 1.0)
+    haired = np.isin(parts, [PARTS.index(k) for k in ("hair", "beard")])
+    if haired.any():
+        rgb = rgb * np.where(haired, strands(parts.shape, np.random.default_rng(seed + 104729)), 1.0)[..., None]
+    return TruthPhoto(srgb(np.clip(rgb, 0.0, 1.0)), truth.relief, truth.mask, truth.depth), parts
 
 
 def lens_inside(parts: np.ndarray) -> np.ndarray:
