@@ -84,6 +84,22 @@ def test_small_face_found_through_tiles(astronaut):
     assert np.abs(dets[0].box - expected).max() < 8  # measured 5 px
 
 
+def test_a_face_cropped_tighter_than_the_detector_expects_is_found_with_a_margin(astronaut, lm):
+    """The astronaut cropped to 0.7 of her landmarks' extent, enlarged 3x: the face fills the picture, the detector
+    misses it on the picture itself, and the landmarks found with a margin round it land where hers are."""
+    p = lm.points[:, :2]
+    (cx, cy), (w, h) = p.mean(axis=0), 0.7 * np.ptp(p, axis=0)
+    r0, c0 = int(cy - h / 2), int(cx - w / 2)
+    crop = np.ascontiguousarray(astronaut[r0:int(cy + h / 2), c0:int(cx + w / 2)])
+    assert not detect_faces(crop)  # measured: no detection on the crop as it is
+    big = cv2.resize(crop, None, fx=3, fy=3, interpolation=cv2.INTER_CUBIC)
+    found = find_landmarks(big)
+    back = found.points[:, :2] / 3 + [c0, r0]  # the crop's landmarks in the photo's pixels
+    eyes = np.hypot(*(p[list(LEFT_EYE)].mean(axis=0) - p[list(RIGHT_EYE)].mean(axis=0)))
+    assert np.median(np.hypot(*(back - p).T)) < 0.1 * eyes  # measured ~0.04 eye distances
+    assert 0 <= found.points[NOSE_TIP, 0] < big.shape[1] and 0 <= found.points[NOSE_TIP, 1] < big.shape[0]
+
+
 def test_two_faces_largest_first_and_chosen_by_index(astronaut):
     face = astronaut[20:270, 100:350]
     small = cv2.resize(face, None, fx=0.7, fy=0.7)

@@ -240,6 +240,34 @@ def _landmarks_rgb(img: np.ndarray, det: Detection, min_face_score: float, crop_
     return Landmarks(points=pts, detection=det, score=score)
 
 
+# A face that fills the whole photo (a tight crop: a passport picture, a cropped face database) often goes unseen by
+# the detector, which was trained on faces with some of their surroundings; with this share of the photo's longer
+# side added round it, in the photo's median colour, it is found. On the cropped Extended Yale B person of ../shared
+# the face under the 25-degree side light was missed, and found so (score 0.88); the bundled astronaut cropped to
+# 0.7 of her landmarks' extent, likewise.
+MARGIN = 0.25
+
+
+def _with_margin(img: np.ndarray) -> tuple[np.ndarray, int]:
+    """``(img with a border of :data:`MARGIN` of its longer side in its median colour, the border's width)``."""
+    m = max(1, int(round(MARGIN * max(img.shape[:2]))))
+    fill = [float(v) for v in np.median(img.reshape(-1, img.shape[-1]), axis=0)]
+    return cv2.copyMakeBorder(np.ascontiguousarray(img), m, m, m, m, cv2.BORDER_CONSTANT, value=fill), m
+
+
+def _moved(lm: Landmarks, shift: float) -> Landmarks:
+    """``lm`` with its points and detections moved by ``shift`` pixels along both axes (0: ``lm`` itself)."""
+    if not shift:
+        return lm
+
+    def det(d: Detection) -> Detection:
+        return replace(d, box=np.asarray(d.box, np.float64) + shift, keypoints=np.asarray(d.keypoints, np.float64) + shift)
+
+    points = np.array(lm.points, np.float32, copy=True)
+    points[:, :2] += np.float32(shift)
+    return replace(lm, points=points, detection=det(lm.detection), others=tuple(det(o) for o in lm.others))
+
+
 def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str = "the photo",
                    min_detection_score: float = MIN_DETECTION_SCORE, nms_overlap: float = NMS_OVERLAP,
                    min_face_score: float = MIN_FACE_SCORE, crop_scale: float = BOX_TO_CROP,
@@ -264,6 +292,10 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str 
     """
     img = _as_rgb_float(rgb)
     dets = _detect_rgb(img, min_detection_score, nms_overlap)  # the photo converted once for both models
+    margin = 0
+    if not dets:  # perhaps a face cropped tighter than the detector expects: looked for again with a margin round it
+        img, margin = _with_margin(img)
+        dets = _detect_rgb(img, min_detection_score, nms_overlap)
     if not dets:
         if float(np.ptp(img)) < 1.5 / 255:  # say why, rather than suggest cropping a blank picture
             raise FaceNotFoundError(f"no face found in {source}: it is blank (every pixel is the same colour)")
@@ -281,7 +313,7 @@ def find_landmarks(rgb: np.ndarray, face: str | int = "largest", *, source: str 
     else:
         raise ConfigError(f"face must be 'largest' or an index, got {face!r}")
     found = _landmarks_rgb(img, dets[index], min_face_score, crop_scale, refine)
-    lm = replace(found, others=tuple(dets[:index] + dets[index + 1:]))
+    lm = _moved(replace(found, others=tuple(dets[:index] + dets[index + 1:])), -margin)
     if lm.score < min_face_score:
         raise FaceNotFoundError(
             f"no face found in {source}: a face-like region was detected but the landmark model rejects it "
