@@ -178,6 +178,21 @@ def scalp_radius(m: HeadMeasures, azimuth: np.ndarray, elevation: np.ndarray) ->
                            mode="nearest").reshape(np.shape(azimuth))
 
 
+def scalp_shell(m: HeadMeasures, radius: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray):
+    """``(shell, vertices, triangles)``: the closed shell over the scalp whose rows (edge to crown) and columns
+    (round the head) lie at ``radius`` from the skull's centre in the directions ``(azimuth, elevation)``, all
+    (rows, columns); ``shell`` (rows, columns, 3) its grid, the vertices the grid and a pole over the crown, the
+    triangles wound outwards. A cap's or a hair mass's."""
+    rows, cols = radius.shape
+    shell = m.skull_centre + radius[..., None] * _direction(azimuth, elevation)
+    pole = m.skull_centre + np.array([0.0, radius[-1].mean(), 0.0])
+    verts = np.concatenate([shell.reshape(-1, 3), pole[None]])
+    last = (rows - 1) * cols + np.arange(cols)
+    tris = np.concatenate([grid_triangles(rows, cols, wrap=True),
+                           np.stack([last, np.roll(last, -1), np.full(cols, len(verts) - 1)], 1)])
+    return shell, verts, _outward(verts, tris, verts[tris].mean(axis=1) - m.skull_centre)
+
+
 def cap_mesh(head: Mesh) -> Part:
     """A peaked cap fitted to ``head``: a shell :data:`CLOTH` off the scalp from the band to the crown, with a
     lip that tucks under its edge onto the scalp (no gap to see through), and a peak forward."""
@@ -192,15 +207,7 @@ def cap_mesh(head: Mesh) -> Part:
     # The cloth: a little fuller over the crown, as a cap's soft top is; the lip: its first row, on the scalp.
     r_cap = r_scalp + CLOTH * (1.0 + 0.8 * t)
     r_cap[0] = r_scalp[0] - 0.3
-    shell = m.skull_centre + r_cap[..., None] * _direction(azg, elev)
-    pole = m.skull_centre + np.array([0.0, r_cap[-1].mean(), 0.0])
-    verts = np.concatenate([shell.reshape(-1, 3), pole[None]])
-    n = len(verts) - 1
-    tris = grid_triangles(CAP_ROWS, CAP_AZIMUTHS, wrap=True)
-    last = (CAP_ROWS - 1) * CAP_AZIMUTHS + np.arange(CAP_AZIMUTHS)
-    tris = np.concatenate([tris, np.stack([last, np.roll(last, -1), np.full(CAP_AZIMUTHS, n)], 1)])
-    centroids = verts[tris].mean(axis=1) - m.skull_centre
-    tris = _outward(verts, tris, centroids)
+    shell, verts, tris = scalp_shell(m, r_cap, azg, elev)
     peak = peak_slab(m, az, shell[1])
     return _join([Part(verts, tris, ("cap",) * len(tris)), peak])
 
@@ -277,14 +284,7 @@ def hair_mesh(head: Mesh) -> Part:
     # The locks run from the hairline back over the head, fading out towards the crown where they meet.
     r_hair = r_scalp + HAIR_THICKNESS * thin + HAIR_CROWN * t ** 2 + HAIR_LOCK_DEPTH * (lock[None, :] - 0.5) * (1 - t)
     r_hair[0] = r_scalp[0] - 0.3
-    shell = m.skull_centre + r_hair[..., None] * _direction(azg, elev)
-    pole = m.skull_centre + np.array([0.0, r_hair[-1].mean(), 0.0])
-    verts = np.concatenate([shell.reshape(-1, 3), pole[None]])
-    n = len(verts) - 1
-    tris = grid_triangles(HAIR_ROWS, CAP_AZIMUTHS, wrap=True)
-    last = (HAIR_ROWS - 1) * CAP_AZIMUTHS + np.arange(CAP_AZIMUTHS)
-    tris = np.concatenate([tris, np.stack([last, np.roll(last, -1), np.full(CAP_AZIMUTHS, n)], 1)])
-    tris = _outward(verts, tris, verts[tris].mean(axis=1) - m.skull_centre)
+    _, verts, tris = scalp_shell(m, r_hair, azg, elev)
     return Part(verts, tris, ("hair",) * len(tris))
 
 

@@ -90,16 +90,11 @@ def landmark_normals(points: np.ndarray) -> np.ndarray:
     triangles) standing on the 468 ``points`` (col, row, z): each vertex's the area-weighted mean of its triangles',
     turned to face the viewer."""
     from ..face.landmarks import canonical_mesh
+    from ..heads.mesh import vertex_normals
 
     p = np.asarray(points, np.float64)
-    v = np.column_stack([p[:, 0], -p[:, 1], p[:, 2]])
-    tris = canonical_mesh()[1]
-    faces = np.cross(v[tris[:, 1]] - v[tris[:, 0]], v[tris[:, 2]] - v[tris[:, 0]])  # |.| = 2 x area
-    n = np.zeros_like(v)
-    for corner in range(3):
-        np.add.at(n, tris[:, corner], faces)
-    n *= np.where(n[:, 2:] < 0, -1.0, 1.0)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), _TINY)
+    n = vertex_normals(np.column_stack([p[:, 0], -p[:, 1], p[:, 2]]), canonical_mesh()[1])
+    return n * np.where(n[:, 2:] < 0, -1.0, 1.0)
 
 
 def landmark_light(photo: np.ndarray, points: np.ndarray, *, lit: float = 0.15, blur: float = 0.01,

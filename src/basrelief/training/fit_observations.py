@@ -130,10 +130,10 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
 
 def regenerate_response(path=None, seeds=None, n_random: int = 10):
     """Render the training faces (seeds 0-23 and 1000-1007; the fit's held-out faces are 5000 on),
-    each in ``n_random`` random expressions, at yaw 0 and either way 15, each case under a random light; observe them
-    (:func:`collect`), learn the
-    landmark response (:func:`~basrelief.prior.landmark_response.learn_response`) and write
-    ``assets/template/fit_response.npz`` (or ``path``). About 4 minutes on one core.
+    each in ``n_random`` random expressions, at yaw 0 and either way 15, each case under a random light; observe
+    them (:func:`collect`), learn the landmark response
+    (:func:`~basrelief.prior.landmark_response.learn_response`) and write ``assets/template/fit_response.npz``
+    (or ``path``). About 4 minutes on one core.
 
     The paper's Fig. 10 expressions are left out, so that the benchmarks that score them score expressions
     the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record")."""
