@@ -100,6 +100,19 @@ def test_a_face_cropped_tighter_than_the_detector_expects_is_found_with_a_margin
     assert 0 <= found.points[NOSE_TIP, 0] < big.shape[1] and 0 <= found.points[NOSE_TIP, 1] < big.shape[0]
 
 
+def test_a_face_filling_the_photo_keeps_its_proportions(astronaut, lm):
+    """The astronaut cropped to 0.8 of her landmarks' extent: the landmark model's crop runs off the photo, and
+    the photo's edge carried on there (not a black band) keeps her face's width: 0.969 of hers on the whole photo
+    (measured; 0.894 with the black band, which spread or shrank the points with the light on Extended Yale B)."""
+    p = lm.points[:, :2]
+    (cx, cy), (w, h) = p.mean(axis=0), 0.8 * np.ptp(p, axis=0)
+    r0, c0 = int(cy - h / 2), int(cx - w / 2)
+    crop = np.ascontiguousarray(astronaut[r0:int(cy + h / 2), c0:int(cx + w / 2)])
+    q = find_landmarks(crop).points[:, :2] + [c0, r0]
+    width = np.linalg.norm(q[234] - q[454]) / np.linalg.norm(p[234] - p[454])  # cheek to cheek at the ears
+    assert abs(width - 1.0) < 0.06
+
+
 def test_two_faces_largest_first_and_chosen_by_index(astronaut):
     face = astronaut[20:270, 100:350]
     small = cv2.resize(face, None, fx=0.7, fy=0.7)

@@ -115,7 +115,10 @@ def _rect_affine(centre: np.ndarray, side: float, roll_deg: float) -> np.ndarray
 
 def _crop(img: np.ndarray, crop_to_img: np.ndarray) -> np.ndarray:
     """The rotated square crop, 192x192, sampled bilinearly; the photo is shrunk first when the crop
-    would skip pixels, so a large face is averaged, not aliased."""
+    would skip pixels, so a large face is averaged, not aliased. Where the crop runs off the photo its edge
+    pixels are carried on (as MediaPipe's own image-to-tensor step does): a black band there, where a face fills
+    the photo, made the model spread its points, most of all round the eyes, and by how much changed with the
+    light (Extended Yale B, bench/README.md, "A real person under the six lights")."""
     m = crop_to_img.copy()
     m[:, 2] += m[:, :2] @ np.array([0.5, 0.5])  # sample crop pixel centres
     step = float(np.sqrt(abs(np.linalg.det(m[:, :2]))))
@@ -128,7 +131,7 @@ def _crop(img: np.ndarray, crop_to_img: np.ndarray) -> np.ndarray:
         m = np.hstack([s @ m[:, :2], (s @ (m[:, 2] + 0.5) - 0.5)[:, None]])
         img = small
     return cv2.warpAffine(img, m, (INPUT_SIZE, INPUT_SIZE), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+                          borderMode=cv2.BORDER_REPLICATE)
 
 
 # The model's points move with the photo's light and with its crop by a few pixels, and the fitted head
