@@ -98,16 +98,18 @@ def region_scores(h, valid, t_depth, t_mask, region) -> dict:
             "convex": convex_share(h, valid, t_depth, t_mask, region)}
 
 
-def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False):
+def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, hair: str = "carved",
+            wears=tuple(WEARS)):
     """Rows of scores (seed, yaw, wear, row: ideal / fused / removed, region: the accessory / face / lenses), and the
-    pictures of the first seed's frontal photos (photo, relief, ideal relief, in the frame) when asked."""
+    pictures of the first seed's frontal photos (photo, relief, ideal relief, in the frame) when asked; the reliefs'
+    hair and beard ``hair`` (``PipelineConfig.hair``), the photos those of ``wears`` (names of :data:`WEARS`)."""
     from basrelief.config import PipelineConfig
     from basrelief.relief.pipeline import make_relief
     from bench_fidelity import face_region
     from support.groundtruth import _interior, heights_in_frame, mask_in_frame, truth_in_frame
     from support.props import PARTS, dress
 
-    cfg = PipelineConfig(size=SIZE, region="bust")
+    cfg = PipelineConfig(size=SIZE, region="bust", hair=hair)
     rows, pictures = [], {}
 
     def emit(**row):
@@ -119,11 +121,12 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False):
         identity = np.random.default_rng(seed).standard_normal(100)
         for yaw in yaws:
             lenses = {}  # the glasses' lens pixels (photo), and each relief's in-frame heights for them
-            for wear, worn in WEARS.items():
+            for wear, worn in ((w, WEARS[w]) for w in wears):
                 truth, parts = photo(dress(identity, None, worn), seed, yaw)
                 runs = {"fused": make_relief(truth.photo, cfg)}
                 if wear == "glasses" and remove:
-                    runs["removed"] = make_relief(truth.photo, PipelineConfig(size=SIZE, region="bust", glasses="remove"))
+                    runs["removed"] = make_relief(truth.photo, PipelineConfig(size=SIZE, region="bust", glasses="remove",
+                                                                              hair=hair))
                 run = runs["fused"]
                 t_relief, t_mask = truth_in_frame(truth, run.affine, SIZE)
                 t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
@@ -221,9 +224,12 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--figure", type=Path, help="a PNG: photo, relief and ideal relief of the first seed, frontal")
     ap.add_argument("--no-remove", action="store_true", help="skip the glasses='remove' relief")
+    ap.add_argument("--hair", default="carved", choices=("carved", "smooth"), help="the reliefs' hair and beard")
+    ap.add_argument("--wears", default=",".join(WEARS), help=f"which photos, of {', '.join(WEARS)}")
     a = ap.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",") if s]
-    rows, pictures = measure(seeds, remove=not a.no_remove, keep_pictures=a.figure is not None)
+    rows, pictures = measure(seeds, remove=not a.no_remove, keep_pictures=a.figure is not None, hair=a.hair,
+                             wears=tuple(w for w in a.wears.split(",") if w))
     summ = summary(rows)
     print(f"\nMedians over identities {', '.join(map(str, seeds))}, yaw 0 and 15 (convexity / detail r):\n")
     print(markdown(summ))

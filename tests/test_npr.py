@@ -154,11 +154,11 @@ def _reference_dog(img, flow, sigma_c=1.0, rho=0.99):
 
 def _reference_smooth(resp, flow, sigma_m=3.0, step=1.0):
     """smooth_along_flow as first written: whole-frame Euler steps, the two-channel flow read by nearest remap."""
-    from basrelief.npr.lines import _flow_weights
+    from basrelief.npr.lines import flow_weights
 
     h, w = resp.shape
     xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    n, weights = _flow_weights(sigma_m, step)
+    n, weights = flow_weights(sigma_m, step)
     out = np.float32(weights[n]) * resp
     step = np.float32(step)
     for sign in (1.0, -1.0):
@@ -230,7 +230,7 @@ def test_line_pair_equals_thresholded_response(tall, disk, step, tau, small_bloc
 def test_bounds_along_flow_hold(step):
     # H must lie within the bounds (up to their float32 slack) whatever the flow; isolated spikes on an
     # axis-aligned flow are read by a curve's last steps at exactly its box's edge, where the bounds are tight.
-    from basrelief.npr.lines import _bounds_along_flow, _bounds_slack, _flow_weights, smooth_along_flow
+    from basrelief.npr.lines import _bounds_along_flow, _bounds_slack, flow_weights, smooth_along_flow
 
     rng = np.random.default_rng(5)
     shape = (50, 64)
@@ -241,7 +241,7 @@ def test_bounds_along_flow_hold(step):
     spikes = np.zeros(shape, np.float32)
     spikes[::11, ::13] = -1.0
     spikes[5::11, 6::13] = 1.0
-    n, weights = _flow_weights(3.0, step)
+    n, weights = flow_weights(3.0, step)
     for resp in (rng.normal(0, 0.1, shape).astype(np.float32), spikes):
         lo, hi = _bounds_along_flow(resp, weights, step)
         slack = _bounds_slack(shape, n, step, resp) + 1e-6

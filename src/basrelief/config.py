@@ -38,6 +38,7 @@ def positive(name: str, value: float) -> None:
 
 
 GLASSES = ("keep", "remove")
+HAIR_STYLES = ("carved", "smooth")  # hair and beard: strands cut along their flow, or the smooth masses alone
 LEGEND_STYLES = ("raised", "incuse")
 BORDERS = ("none", "beads", "denticles", "line")
 FIELDS = ("flat", "basin")
@@ -174,6 +175,7 @@ class PipelineConfig:
     crop: tuple[float, float, float, float] | None = None  # the part of the working frame the relief holds, x, y, w, h
     # as fractions of it (relief/framing.py); None: all of it
     glasses: str = "keep"  # glasses found on the face: "keep" (raised frames in front of the eyes) or "remove"
+    hair: str = "carved"  # hair and beard found: "carved" (strands along their flow, prior/strands.py) or "smooth"
 
     def __post_init__(self):
         check(self.method in SHAPE_METHODS, f"method must be one of {', '.join(SHAPE_METHODS)}, got {self.method!r}")
@@ -192,6 +194,7 @@ class PipelineConfig:
             check(all(math.isfinite(v) for v in l) and l[2] > 0,
                   f"a design light must be finite and shine from in front (z > 0), got {l}")
         check(self.glasses in GLASSES, f"glasses must be one of {', '.join(GLASSES)}, got {self.glasses!r}")
+        check(self.hair in HAIR_STYLES, f"hair must be one of {', '.join(HAIR_STYLES)}, got {self.hair!r}")
         check(self.crop is None or (len(self.crop) == 4 and all(math.isfinite(v) for v in self.crop)
                                     and self.crop[2] > 0 and self.crop[3] > 0),
               f"crop is None or x, y, w, h (fractions of the frame, w and h positive), got {self.crop!r}")

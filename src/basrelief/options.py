@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import math
 from typing import Any, Callable, Mapping
 
-from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, GLASSES, LEGEND_STYLES, SIZE_MM, WIDTH_TO_DEPTH,
-                     DesignConfig, ExportConfig, PipelineConfig, to_dict)
+from .config import (BORDERS, FIELDS, FRAME_SIDE_LIMITS, FRAME_SIZE, GLASSES, HAIR_STYLES, LEGEND_STYLES, SIZE_MM,
+                     WIDTH_TO_DEPTH, DesignConfig, ExportConfig, PipelineConfig, to_dict)
 from .core.errors import ConfigError
 from .core.imageio import MAX_PIXELS
 from .variants import DEFAULT_METHOD, DEFAULT_OUTLINE, DEFAULT_REGION, OUTLINES, REGIONS, SHAPE_METHODS
@@ -115,6 +115,8 @@ OPTIONS: tuple[Option, ...] = (
            "photo's main subject (an animal, an object) with a warning", RELIEF),
     Option("glasses", str, "keep", "glasses found on the face: keep (their frames raised in front of the eyes, as a "
            "medallist models them) or remove (the eyes as the face has them)", RELIEF, GLASSES),
+    Option("hair", str, "carved", "hair and beard found: carved (strands cut along the hair's flow, as a medallist "
+           "cuts them) or smooth (their masses alone)", RELIEF, HAIR_STYLES),
     Option("crop", str, "", "the part of the working frame the relief holds, X,Y,W,H as fractions of it: "
            "0.1,0,0.8,0.8 crops to 80% (the subject larger), -0.25,-0.25,1.5,1.5 adds field around it (the subject "
            "smaller), 0.1,0,1,1 moves it left (default: the whole frame)", RELIEF, metavar="X,Y,W,H",
@@ -332,7 +334,7 @@ def run_config(options: Mapping[str, Any] | None = None, *, max_pixels: int = MA
     pipeline = PipelineConfig(method=v["method"], use_npr=v["npr"], width_to_depth=v["ratio"],
                               alignment=v["alignment"], face_index=v["face"], require_face=v["require_face"],
                               size=v["frame_size"], region=v["region"], design_lights=v["design_light"],
-                              crop=v["crop"], glasses=v["glasses"])
+                              crop=v["crop"], glasses=v["glasses"], hair=v["hair"])
     export_fields = {f.name for f in dataclasses.fields(ExportConfig)} - {"design"}
     design = DesignConfig(**{k: v[k] for k in DESIGN_FIELDS})
     export = ExportConfig(design=design, **{k: val for k, val in v.items() if k in export_fields})

@@ -40,20 +40,36 @@ def _blur_radius(sigma: float) -> int:
     return (int(round(sigma * 8 + 1)) | 1) // 2 if sigma > 0 else 0
 
 
+def _tensor(gx: np.ndarray, gy: np.ndarray, sigma: float, rows: slice = slice(None)):
+    """The gradients' structure tensor ``(exx, exy, eyy)`` smoothed by a Gaussian of ``sigma``, on ``rows``."""
+    def blur(a):
+        return cv2.GaussianBlur(a, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[rows]
+
+    return blur(gx * gx), blur(gx * gy), blur(gy * gy)
+
+
 def _tensor_tangents(gx: np.ndarray, gy: np.ndarray, sigma: float, rows: slice = slice(None),
                      out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The tangents (x and y planes) of the gradients' smoothed structure tensor, on its ``rows`` only (a band's
     own rows, the rows about them only feeding the blur), written into ``out`` if given."""
-    def blur(a):
-        return cv2.GaussianBlur(a, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-
-    exx, exy, eyy = blur(gx * gx)[rows], blur(gx * gy)[rows], blur(gy * gy)[rows]
+    exx, exy, eyy = _tensor(gx, gy, sigma, rows)
     # Angle of the major eigenvector (the smoothed gradient); the tangent is perpendicular to it.
     theta = 0.5 * np.arctan2(2.0 * exy, exx - eyy)
     tx, ty = (np.empty_like(theta), np.empty_like(theta)) if out is None else out
     np.negative(np.sin(theta, out=tx), out=tx)
     np.cos(theta, out=ty)
     return tx, ty
+
+
+def flow_and_coherence(image: np.ndarray, sigma: float, pre_sigma: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The structure tensor's tangent planes (x, y) of a grey ``image``, as :func:`edge_tangent_flow` finds them
+    (``"tensor"``), and its coherence ``(l1 - l2) / (l1 + l2)`` in [0, 1] from its eigenvalues: near 1 where the
+    image runs one way (combed hair, a fold), near 0 where it runs every way or not at all (a smooth patch, noise).
+    Whole-frame passes: for the small boxes that want the coherence too (:mod:`basrelief.prior.strands`)."""
+    exx, exy, eyy = _tensor(*_gradients(image, pre_sigma), sigma)
+    theta = 0.5 * np.arctan2(2.0 * exy, exx - eyy)
+    coherence = np.sqrt((exx - eyy) ** 2 + 4.0 * exy * exy) / np.maximum(exx + eyy, np.float32(1e-12))
+    return -np.sin(theta), np.cos(theta), np.clip(coherence, 0.0, 1.0).astype(np.float32)
 
 
 # Rows per band of the tensor flow, about 128k pixels at the paper's width: a band's dozen buffers

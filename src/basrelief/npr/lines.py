@@ -119,7 +119,9 @@ def _dog(img: np.ndarray, fx: np.ndarray, fy: np.ndarray, sigma_c: float, rho: f
     return out
 
 
-def _flow_weights(sigma_m: float, step: float) -> tuple[int, np.ndarray]:
+def flow_weights(sigma_m: float, step: float) -> tuple[int, np.ndarray]:
+    """``(n, weights)``: the steps each way and the 2 n + 1 Gaussian weights of a line integral of ``sigma_m``
+    pixels taken in ``step``-pixel steps (to 3 sigma)."""
     n_steps = max(1, int(math.ceil(3.0 * sigma_m / step)))
     return n_steps, _gauss(np.arange(-n_steps, n_steps + 1) * step, sigma_m)
 
@@ -170,7 +172,7 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
     return out
 
 
-def _integral_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
+def along_flow_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
                  step: float) -> np.ndarray:
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
     xs, ys = _grid(resp.shape)  # the pixels' coordinates read off the frame's grid: no division per pixel
@@ -195,8 +197,8 @@ def smooth_along_flow(response: np.ndarray, flow: np.ndarray, sigma_m: float = 3
     """
     resp = np.ascontiguousarray(response, dtype=np.float32)
     fx, fy = _planes(flow)
-    _, weights = _flow_weights(sigma_m, step)
-    return _integral_at(resp, fx, fy, np.arange(resp.size), weights, step).reshape(resp.shape)
+    _, weights = flow_weights(sigma_m, step)
+    return along_flow_at(resp, fx, fy, np.arange(resp.size), weights, step).reshape(resp.shape)
 
 
 def _bounds_along_flow(resp: np.ndarray, weights: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -284,7 +286,7 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
         raise ValueError(f"FDoG needs an (H, W) image and an (H, W, 2) flow, got {image.shape} and {flow.shape}")
     fx, fy = _planes(flow) if planes is None else planes
     response = _dog(np.ascontiguousarray(image), fx, fy, sigma_c, rho)
-    n_steps, weights = _flow_weights(sigma_m, flow_step)
+    n_steps, weights = flow_weights(sigma_m, flow_step)
     lo, hi = _bounds_along_flow(response, weights, flow_step)
     # threshold_lines draws where H < min(0, atanh(tau - 1)); light lines where (1 - rho) - H is.
     dark_below = min(0.0, math.atanh(tau - 1.0))
@@ -296,7 +298,7 @@ def fdog_line_pair(image: np.ndarray, flow: np.ndarray, *, tau: float = 0.995, s
     light = np.ones(image.shape, dtype=np.float32)
     idx = np.flatnonzero(~quiet)
     if idx.size:
-        h = _integral_at(response, fx, fy, idx, weights, flow_step)
+        h = along_flow_at(response, fx, fy, idx, weights, flow_step)
         dark.ravel()[idx] = threshold_lines(h, tau)
         light.ravel()[idx] = threshold_lines(ground - h, tau)
     return dark, light

@@ -54,7 +54,7 @@ def _smoothstep(t: np.ndarray) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
-def _smoothed(mask: np.ndarray, sigma: float) -> np.ndarray:
+def smoothed(mask: np.ndarray, sigma: float) -> np.ndarray:
     """``mask`` with its outline smoothed: its Gaussian blur (``sigma`` pixels) over one half."""
     if not mask.any() or sigma < 0.5:
         return mask
@@ -124,9 +124,9 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
     lb = lab[box]
     hair, hat, whiskers = hair[box], hat[box], whiskers[box]
     # The parts' outlines smoothed: a ragged hairline would stand as a ragged cliff.
-    hat = _smoothed(hat, OUTLINE_SOFT * unit)
-    top = _smoothed(hair | hat, OUTLINE_SOFT * unit) & (lb != BACKGROUND)
-    whiskers = _smoothed(whiskers, OUTLINE_SOFT * unit)
+    hat = smoothed(hat, OUTLINE_SOFT * unit)
+    top = smoothed(hair | hat, OUTLINE_SOFT * unit) & (lb != BACKGROUND)
+    whiskers = smoothed(whiskers, OUTLINE_SOFT * unit)
     ob = out[box]
     if top.sum() >= 16:
         if shell > 0:

@@ -115,6 +115,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     from .frontend import match_tone, relight_to
 
     frame, lights = where.frame, method.lights()
+    strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
@@ -140,8 +141,23 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
+        if strands is not None:
+            heights = heights + strands.result()
         heights = _finished(heights, frame.mask, where, cfg)
     return heights, frame.mask, lights
+
+
+def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
+    """The hair's and the beard's strands (:func:`~basrelief.prior.strands.carved_strands`) for the relief of
+    ``where``, at the depth its ratio gives the frame: (H, W) float32 heights to add, 0 off them."""
+    from ..face.parts import BEARD, HAIR, face_axes
+    from ..prior.masses import OUTLINE_SOFT, smoothed
+    from ..prior.strands import carved_strands
+
+    axes = face_axes(where.frame_points)
+    labels = np.asarray(where.parts.labels)
+    region = smoothed((labels == HAIR) | (labels == BEARD), OUTLINE_SOFT * axes.unit) & where.frame.mask
+    return carved_strands(where.aligned, region, axes.origin, axes.up, axes.unit, cfg.size[0] / cfg.width_to_depth)
 
 
 def _sfs_start(prior_made, method: ShapeMethod, cfg: PipelineConfig) -> np.ndarray | None:

@@ -307,7 +307,7 @@ function formData() {
   for (const el of form.querySelectorAll("input[type=number][data-name]")) {
     if (!el.disabled && el.value !== "") fd.append(el.dataset.name, el.value);
   }
-  for (const el of form.querySelectorAll("[data-text]")) { // the glasses; the coin's legends, style, border and field
+  for (const el of form.querySelectorAll("[data-text]")) { // the glasses, the hair; the coin's legends, style, border and field
     if (!el.disabled && el.value.trim() !== "") fd.append(el.dataset.text, el.value.trim());
   }
   const box = cropBox();
