@@ -9,9 +9,8 @@ hair runs. Here the strands are grown, not copied:
   rather than a single hair. Where the photo shows no such flow (a smooth, dark bob: the tensor's coherence low),
   the hair falls from the crown, :data:`CROWN` face heights above the eyes;
 * the *strands* start from the photo's own fine texture at the strand's scale (and a faint grating where it has
-  none), and :data:`PASSES` times each is
-  drawn out along the flow (a Gaussian along its curves, :func:`~basrelief.npr.lines.smooth_along_flow`, the FDoG's
-  second pass), cut to the strand's band (a difference of Gaussians) and evened out (``tanh`` of the value over its
+  none), and :data:`PASSES` times each is drawn out along the flow (a Gaussian along its curves,
+  :func:`~basrelief.npr.lines.along_flow_at`, the FDoG's second pass), cut to the strand's band (a difference of Gaussians) and evened out (``tanh`` of the value over its
   local RMS). What comes out is a ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the
   same on every run: the photo decides where the strands lie, not how bright they are; no noise, no albedo;
 * the *depth*: :data:`STRAND_SHARE` of the relief's depth from groove to ridge, faded in over :data:`EDGE_FADE`
@@ -32,8 +31,8 @@ STRAND_SHARE = 0.09  # of the relief's depth, groove to ridge: 1.3 px at 50:1 (0
 FLOW_SCALE = 0.9  # strand spacings: the structure tensor's smoothing (a lock's sweep, not a single hair)
 STRAND_LENGTH = 1.2  # strand spacings: the Gaussian along the flow that draws the strands out at each pass
 GRATING = 0.05  # the grating that starts strands where the photo shows no texture, against the texture's unit swing
-STEP = 0.28  # strand spacings per step along the flow's curves (3 px): at 0.19 the same strands for twice the time
-PASSES = 4  # draw-out passes: at 2 the strands still break into a maze where the photo's texture is faint
+STEP = 0.28  # strand spacings per step along the flow's curves (2 px on the astronaut)
+PASSES = 4  # draw-out passes: 4 and 5 looked alike on the astronaut and the camera man, and 4 costs less
 COHERENT = (0.2, 0.7)  # the tensor's coherence from which the photo's flow starts to count, and fully counts
 CROWN = 0.9  # face heights above the eyes' mid-point: where hair falls from where the photo shows no flow
 EDGE_FADE = 0.04  # face heights over which the strands fade in from the part's edge
