@@ -16,7 +16,9 @@ a compression keeps, as bench_light's):
 The ideal relief (the true depth through Sun et al.'s AHE, as the truth carries it) is scored the same way: its own
 row, the ceiling. With the glasses, the relief is made again with ``PipelineConfig(glasses="remove")`` and the
 lenses' inside (the eyes behind the rims, the rims' own pixels left out) is scored for both reliefs and for the
-clean head's relief over the same pixels (one camera: glasses change neither the bust's height nor its width).
+clean head's relief over the same pixels (one camera: glasses change neither the bust's height nor its width): the
+kept glasses against the truth that wears them, the removed ones against the clean head's truth, the eyes as the face
+has them.
 """
 
 from __future__ import annotations
@@ -147,13 +149,17 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, 
                              **region_scores(h, valid, t_depth, t_mask, region))
                 if keep_pictures and seed == seeds[0] and yaw == yaws[0]:
                     pictures[wear] = (truth.photo, run.heights, run.mask, t_relief, t_mask)
-            if "pixels" in lenses and "glasses" in lenses:
+            if "pixels" in lenses and "glasses" in lenses and "clean" in lenses:
+                clean_truth = lenses["clean"][1]
                 for wear in ("glasses", "clean"):
                     run, truth, hs = lenses[wear]
-                    _, t_mask = truth_in_frame(truth, run.affine, SIZE)
-                    t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
                     region = _interior(mask_in_frame(lenses["pixels"], run.affine, SIZE), 1) & run.mask
                     for name, (h, valid) in hs.items():
+                        # Glasses removed should leave the eyes as the face has them: scored against the face without
+                        # them (one camera), not against a truth whose wire, 1.2 cm in front, fills the band round it.
+                        t = clean_truth if name == "removed" else truth
+                        _, t_mask = truth_in_frame(t, run.affine, SIZE)
+                        t_depth = heights_in_frame(t.depth, run.affine, SIZE)
                         emit(seed=seed, yaw=yaw, wear=wear, row=name, region="lenses",
                              **region_scores(h, valid, t_depth, t_mask, region))
     return rows, pictures
@@ -182,8 +188,9 @@ def markdown(summ: dict) -> str:
     if all(lens.values()):
         a, b, c = lens.values()
         lines += ["", "Inside the lenses (the eyes behind the rims), convexity / detail r: glasses kept "
-                  f"{a['convexity']:.3f} / {a['detail']:.2f}, glasses removed {b['convexity']:.3f} / {b['detail']:.2f}, "
-                  f"the clean head {c['convexity']:.3f} / {c['detail']:.2f}."]
+                  f"{a['convexity']:.3f} / {a['detail']:.2f} (against the truth with glasses), glasses removed "
+                  f"{b['convexity']:.3f} / {b['detail']:.2f} and the clean head {c['convexity']:.3f} / "
+                  f"{c['detail']:.2f} (against the clean head's truth)."]
     return "\n".join(lines)
 
 
