@@ -48,6 +48,12 @@ TINY_WEIGHT = 1e-6  # the smoothed weight below which masked_gaussian's mean fad
 
 # --------------------------------------------------------------------------------------------- differences
 
+def smoothstep(t: np.ndarray) -> np.ndarray:
+    """Hermite ramp 0 -> 1 on [0, 1], flat at both ends (so a faded relief meets its field without a kink)."""
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
 def forward_gradient(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Forward differences of ``x`` (H, W) across the edges between 4-neighbours.
 

@@ -27,6 +27,7 @@ import numpy as np
 from ..config import GRID_CELLS, MARGIN_MM, WIDTH_TO_DEPTH, ExportConfig
 from ..design import CoinLayout, design_heights, disc, layout_for, portrait_circle
 from ..core.errors import ConfigError
+from ..core.numerics import smoothstep
 from . import shapes
 
 # A cell is kept when its corners are this many lattice steps inside a curved outline, so the band
@@ -298,7 +299,7 @@ def frame_heights(x: np.ndarray, y: np.ndarray, a: float, b: float, shape: str, 
         grad = np.hypot(x / a ** 2, y / b ** 2) / np.maximum(rho, 1e-12)
         d = (1.0 - rho) / np.maximum(grad, 1e-12)
     flank = min(height, width / 2)
-    return height * shapes.smoothstep((width - d) / flank)
+    return height * smoothstep((width - d) / flank)
 
 
 def _surface(h: np.ndarray, mask: np.ndarray | None, cfg: ExportConfig, layout: CoinLayout | None,

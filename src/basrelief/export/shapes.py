@@ -12,14 +12,9 @@ import numpy as np
 from scipy import ndimage
 
 from ..core.geometry import as_height_field
+from ..core.numerics import smoothstep
 
 RIM_FLANK_STEPS = 6  # rings across the rim's inner flank: enough for the smoothstep to read as a curve
-
-
-def smoothstep(t: np.ndarray) -> np.ndarray:
-    """Hermite ramp 0 -> 1 on [0, 1], flat at both ends (so a faded relief meets its field without a kink)."""
-    t = np.clip(t, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
 
 
 def check_height_field(heights: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:

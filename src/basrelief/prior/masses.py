@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from ..core.geometry import mask_box
-from ..core.numerics import blur_reach
+from ..core.numerics import blur_reach, smoothstep
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
 from .inflate import inflate
 from .masked import zero_outside
@@ -47,11 +47,6 @@ SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it en
 LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step
 OUTLINE_SOFT = 0.04  # face heights: the Gaussian that smooths the parts' outlines first (a ragged hairline stood as a
 # crack across the camera man's brow at 0.015)
-
-
-def _smoothstep(t: np.ndarray) -> np.ndarray:
-    t = np.clip(t, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
 
 
 def smoothed(mask: np.ndarray, sigma: float) -> np.ndarray:
@@ -89,7 +84,7 @@ def shell_plateau(part: np.ndarray, background: np.ndarray, thickness: float, ra
     ends = np.pad(~part & ~background, 1, constant_values=False)
     d_skin = cv2.distanceTransform((~ends).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
     d_any = cv2.distanceTransform(inside, cv2.DIST_L2, 3)[1:-1, 1:-1]
-    level = _smoothstep(d_skin / max(ramp, 1e-6)) * np.minimum(1.0, d_any * edge_slope / max(thickness, 1e-6))
+    level = smoothstep(d_skin / max(ramp, 1e-6)) * np.minimum(1.0, d_any * edge_slope / max(thickness, 1e-6))
     out = np.where(part, thickness * level, 0.0).astype(np.float32)
     return cv2.GaussianBlur(out, (0, 0), max(0.25 * ramp, 0.5))
 
@@ -101,7 +96,7 @@ def lip_profile(part: np.ndarray, edge: np.ndarray, width: float) -> np.ndarray:
         return np.zeros(part.shape, np.float32)
     d = cv2.distanceTransform((~edge).astype(np.uint8), cv2.DIST_L2, 3)
     t = d / max(width, 1e-6)
-    return np.where(part, 1.0 - _smoothstep(t), 0.0).astype(np.float32)
+    return np.where(part, 1.0 - smoothstep(t), 0.0).astype(np.float32)
 
 
 def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = SHELL, lip: float = LIP,

@@ -10,8 +10,8 @@ hair runs. Here the strands are grown, not copied:
   the hair falls from the crown, :data:`CROWN` face heights above the eyes;
 * the *strands* start from the photo's own fine texture at the strand's scale (and a faint grating where it has
   none), and :data:`PASSES` times each is drawn out along the flow (a Gaussian along its curves,
-  :func:`~basrelief.npr.lines.along_flow_at`, the FDoG's second pass), cut to the strand's band (a difference of Gaussians) and evened out (``tanh`` of the value over its
-  local RMS). What comes out is a ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the
+  :func:`~basrelief.npr.lines.along_flow_at`, the FDoG's second pass), cut to the strand's band (a difference of
+  Gaussians) and evened out (``tanh`` of the value over its local RMS). What comes out is a ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the
   same on every run: the photo decides where the strands lie, not how bright they are; no noise, no albedo;
 * the *depth*: :data:`STRAND_SHARE` of the relief's depth from groove to ridge, faded in over :data:`EDGE_FADE`
   face heights from the part's edge, so the outline stays the mass's.
@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from ..core.geometry import mask_box
+from ..core.numerics import smoothstep
 
 STRAND_SPACING = 0.032  # face heights from one strand's ridge to the next: 7 px on the astronaut in the 701-px frame
 STRAND_SHARE = 0.09  # of the relief's depth, groove to ridge: 1.3 px at 50:1 (0.09 mm on a 50 mm medal 1 mm deep)
@@ -116,7 +117,6 @@ def carved_strands(grey: np.ndarray, region: np.ndarray, eyes: np.ndarray, up: n
     near = cv2.dilate(m.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=int(np.ceil(spacing))).astype(bool)
     pattern = strand_pattern(g, flow, spacing, near)
     inside = cv2.distanceTransform(np.pad(m, 1).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
-    t = np.clip(inside / (EDGE_FADE * unit), 0.0, 1.0)
-    fade = t * t * (3.0 - 2.0 * t)  # smoothstep: 0 at the part's edge
+    fade = smoothstep(inside / (EDGE_FADE * unit))  # 0 at the part's edge
     out[box] = np.float32(0.5 * STRAND_SHARE * relief_depth) * fade * pattern
     return out

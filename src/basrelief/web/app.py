@@ -198,7 +198,8 @@ def _options_echo(spec: JobSpec) -> dict:
     p, e = spec.run.pipeline, spec.run.export
     crop = p.crop
     return {"method": p.method, "npr": p.use_npr, "ratio": p.width_to_depth, "region": p.region,
-            "alignment": p.alignment, "glasses": p.glasses, "hair": p.hair, "face": p.face_index, "require_face": p.require_face,
+            "alignment": p.alignment, "glasses": p.glasses, "hair": p.hair, "face": p.face_index,
+            "require_face": p.require_face,
             "frame_size": f"{p.size[0]}x{p.size[1]}", "shape": e.shape, "size_mm": e.across_mm,
             "depth_mm": round(e.relief_depth_mm(p.width_to_depth), 4), "base_mm": e.base_mm, "rim_mm": e.rim_width_mm or None,
             "rim_height_mm": e.rim_height_mm, "blend_mm": e.blend_mm, "die": e.die, "max_error_mm": e.max_error_mm, "triangles": e.triangles,
