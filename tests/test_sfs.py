@@ -280,3 +280,33 @@ def test_the_mean_integrated_once_is_the_mean_of_the_lights_reliefs(face):
     paper -= paper[m].min()
     d = (sfs_average(imgs, sfs_lights(), m) - paper)[m]
     assert np.sqrt(np.mean(d * d)) < 0.005 * (W / WIDTH_TO_DEPTH)  # the weights estimated coarsely: measured 0.01 %
+
+
+def test_the_fused_methods_recovery_at_half_resolution_keeps_the_band_the_fused_relief_takes():
+    # The fused relief keeps of the recovery only the band between the Gaussians of 0.0071 and 0.01 of the width
+    # (prior.relief.fuse); its preset recovers at half the resolution. A held-out ICT relief's exact images.
+    from basrelief.prior.relief import masked_lowpass
+    from basrelief.variants import SHAPE_METHODS
+    from support.roundtrip import exact_images, held_out_relief
+
+    h, m = held_out_relief(shape=(421, 351))
+    imgs = exact_images(h, list(sfs_lights()))
+    preset = dict(SHAPE_METHODS["fused"].recovery_params)
+    assert preset["resolution"] == 0.5
+    half = recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH, **preset)
+    full = recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH,
+                   **{**preset, "resolution": 1.0, "iterations": 2, "levels": 3})
+    assert half.shape == m.shape and half.dtype == np.float32 and not half[~m].any()
+    assert half[m].min() >= -1e-4 and abs(np.ptp(half[m]) - m.shape[1] / WIDTH_TO_DEPTH) < 1e-3
+    width = m.shape[1]
+
+    def band(z):
+        return masked_lowpass(z, m, 0.0071 * width) - masked_lowpass(z, m, 0.01 * width)
+
+    b_half, b_full, b_true = band(half), band(full), band(h)
+    assert _corr(b_half, b_full, m) > 0.98  # measured 0.995 (0.999 at 701x841)
+    assert _corr(b_half, b_true, m) > _corr(b_full, b_true, m) - 0.02  # measured 0.986 and 0.995 (0.990, 0.993)
+    assert 0.9 < b_half[m].std() / b_full[m].std() < 1.1  # measured 0.94 (0.98)
+    for bad in (0.0, 1.5):
+        with pytest.raises(ConfigError, match="resolution"):
+            recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH, resolution=bad)

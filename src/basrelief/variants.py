@@ -66,11 +66,14 @@ SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
     ShapeMethod("fused", "Best measured", "face prior + NPR + shape from shading",
                 "a face prior fitted to the landmarks gives the overall shape, shape from shading the detail "
                 "(measured best on shape and detail)", geometry.sfs_lights, "sfs", prior=True,
-                # With a prior the recovery gives only the detail (the prior's low-pass replaces its own), and
-                # conjugate gradients settle the low frequencies last: the normals integrated to a looser residual,
-                # and one smooth-and-project iteration fewer at the finest level, leave the detail band as it was
-                # for much less work. The coarsest level stays: without it the face's curvature suffers.
-                recovery_params={"integration_tol": 1e-2, "iterations": 2},
+                # With a prior the recovery gives only the detail: the band between the Gaussians of 5 and 7 px
+                # (prior.relief.fuse; the prior's low-pass replaces its own, its finest band the prior's). So the
+                # normals are integrated to a looser residual (conjugate gradients settle the low frequencies last),
+                # and the recovery runs on a grid of half the resolution, which holds that band: the same coarser
+                # pyramid levels and iterations as at full resolution, without the finest level, on a quarter of
+                # the pixels. The coarsest level stays: without it the face's curvature suffers (bench/README.md,
+                # "Tuning record": the fused preset's SFS and its resolution).
+                recovery_params={"integration_tol": 1e-2, "iterations": 4, "levels": 2, "resolution": 0.5},
                 # The photo's own shading puts this person's eyelids, nostrils and lips on the fitted head.
                 prior_params={"shading": True}),
     ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",
