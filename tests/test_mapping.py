@@ -287,6 +287,29 @@ def test_networks_evaluated_together_match_each_on_its_own_features():
                 np.testing.assert_array_equal(out[~mask], image[~mask])
 
 
+def test_networks_on_a_lattice_give_the_lattice_of_their_images():
+    """With a stride the networks are evaluated on every stride-th pixel only, each still reading its
+    neighbourhood at the image's resolution: the full images' values there, the background the input's."""
+    from basrelief.mapping import map_images, predict_images
+
+    rng = np.random.default_rng(14)
+    spec = FeatureSpec(radius=2, coarse_radius=1, coarse_step=3, mask_context=True)
+    h, w = 47, 38
+    yy, xx = np.mgrid[:h, :w]
+    mask = ((yy - 23) / 19.0) ** 2 + ((xx - 17) / 14.0) ** 2 < 1
+    images = [rng.random((h, w)).astype(np.float32) for _ in range(2)]
+    nets = [_small_net(rng, spec, (8,)) for _ in range(2)]
+    whole = predict_images(nets, images, mask)
+    for stride in (2, 3):
+        for chunk in (65536, 7):
+            got = predict_images(nets, images, mask, chunk=chunk, stride=stride)
+            assert got.shape == (2, -(-h // stride), -(-w // stride))
+            np.testing.assert_allclose(got, whole[:, ::stride, ::stride], atol=2e-6)
+    with pytest.raises(ConfigError, match="stride"):
+        predict_images(nets, images, mask, stride=0)
+    assert map_images([], mask, (), stride=2).shape == (0, 24, 19)
+
+
 def test_mask_boxes_hold_every_foreground_pixel_once_within_the_size():
     from basrelief.mapping.features import mask_boxes
 

@@ -248,3 +248,21 @@ def test_bounds_along_flow_hold(step):
         for name, flow in flows.items():
             h = smooth_along_flow(resp, flow, 3.0, step)
             assert (h >= lo - slack).all() and (h <= hi + slack).all(), name
+
+
+@pytest.mark.parametrize("step", [1.0, 1.96])
+def test_curves_traced_once_integrate_as_the_flow_does(tall, step, small_blocks):
+    # The strands draw several images out along one flow: the curves traced once give what along_flow_at gives
+    # for each image, bit for bit, on a subset of pixels that crosses blocks.
+    from basrelief.npr.flow import edge_tangent_flow_planes
+    from basrelief.npr.lines import along_curves, along_flow_at, dog_across_flow, flow_curves, flow_weights
+
+    flow, fx, fy = edge_tangent_flow_planes(tall)
+    idx = np.flatnonzero(np.random.default_rng(1).random(tall.shape) < 0.4)
+    n, weights = flow_weights(4.0, step)
+    curves = flow_curves(fx, fy, idx, n, step)
+    for image in (tall, dog_across_flow(tall, flow), np.ascontiguousarray(tall[::-1])):
+        np.testing.assert_array_equal(along_curves(image, curves, weights),
+                                      along_flow_at(image, fx, fy, idx, weights, step))
+    with pytest.raises(ValueError, match="weights"):
+        along_curves(tall, curves, weights[1:-1])

@@ -2,6 +2,7 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -282,20 +283,27 @@ def test_the_mean_integrated_once_is_the_mean_of_the_lights_reliefs(face):
     assert np.sqrt(np.mean(d * d)) < 0.005 * (W / WIDTH_TO_DEPTH)  # the weights estimated coarsely: measured 0.01 %
 
 
-def test_the_fused_methods_recovery_at_half_resolution_keeps_the_band_the_fused_relief_takes():
+
+def test_the_fused_methods_recovery_on_a_lattice_keeps_the_band_the_fused_relief_takes():
     # The fused relief keeps of the recovery only the band between the Gaussians of 0.0071 and 0.01 of the width
-    # (prior.relief.fuse); its preset recovers at half the resolution. A held-out ICT relief's exact images.
+    # (prior.relief.fuse); its preset recovers on every other pixel each way (shape.lattice). A held-out ICT
+    # relief's exact images, sampled on the lattice as the strided networks give them.
     from basrelief.prior.relief import masked_lowpass
+    from basrelief.shape import heights_from_lattice
     from basrelief.variants import SHAPE_METHODS
     from support.roundtrip import exact_images, held_out_relief
 
     h, m = held_out_relief(shape=(421, 351))
     imgs = exact_images(h, list(sfs_lights()))
-    preset = dict(SHAPE_METHODS["fused"].recovery_params)
-    assert preset["resolution"] == 0.5
-    half = recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH, **preset)
+    fused = SHAPE_METHODS["fused"]
+    s = fused.stride
+    assert s == 2
+    lattice = m[::s, ::s]
+    coarse = recover([i[::s, ::s] for i in imgs], sfs_lights(), lattice, "sfs", width_to_depth=WIDTH_TO_DEPTH,
+                     **fused.recovery_params)
+    half = heights_from_lattice(coarse, lattice, m, s, WIDTH_TO_DEPTH)
     full = recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH,
-                   **{**preset, "resolution": 1.0, "iterations": 2, "levels": 3})
+                   **{**fused.recovery_params, "iterations": 2, "levels": 3})
     assert half.shape == m.shape and half.dtype == np.float32 and not half[~m].any()
     assert half[m].min() >= -1e-4 and abs(np.ptp(half[m]) - m.shape[1] / WIDTH_TO_DEPTH) < 1e-3
     width = m.shape[1]
@@ -304,9 +312,27 @@ def test_the_fused_methods_recovery_at_half_resolution_keeps_the_band_the_fused_
         return masked_lowpass(z, m, 0.0071 * width) - masked_lowpass(z, m, 0.01 * width)
 
     b_half, b_full, b_true = band(half), band(full), band(h)
-    assert _corr(b_half, b_full, m) > 0.98  # measured 0.995 (0.999 at 701x841)
-    assert _corr(b_half, b_true, m) > _corr(b_full, b_true, m) - 0.02  # measured 0.986 and 0.995 (0.990, 0.993)
-    assert 0.9 < b_half[m].std() / b_full[m].std() < 1.1  # measured 0.94 (0.98)
-    for bad in (0.0, 1.5):
-        with pytest.raises(ConfigError, match="resolution"):
-            recover(imgs, sfs_lights(), m, "sfs", width_to_depth=WIDTH_TO_DEPTH, resolution=bad)
+    assert _corr(b_half, b_full, m) > 0.98  # measured 0.994 (0.999 at 701x841)
+    assert _corr(b_half, b_true, m) > _corr(b_full, b_true, m) - 0.02  # measured 0.986 and 0.995 (0.991, 0.993)
+    assert 0.9 < b_half[m].std() / b_full[m].std() < 1.1  # measured 0.98 (0.99)
+
+
+def test_a_lattice_comes_back_to_the_grid_on_its_own_pixels():
+    from basrelief.shape import heights_from_lattice, lattice_to_grid
+
+    rows, cols = np.mgrid[0:41, 0:30].astype(np.float32)
+    ramp = 0.5 * rows - 0.25 * cols
+    back = lattice_to_grid(ramp[::2, ::2], 2, ramp.shape)
+    # Bilinear on a plane is the plane, each sample on its own pixel; past the last row and column, replicated.
+    np.testing.assert_allclose(back[:41, :29], ramp[:41, :29], atol=1e-5)
+    np.testing.assert_array_equal(lattice_to_grid(ramp, 1, ramp.shape), ramp)
+    with pytest.raises(ConfigError, match="lattice"):
+        lattice_to_grid(ramp[::2, ::2], 3, ramp.shape)
+    # A relief on a disc's lattice: every pixel of the full disc gets a height, none reads the background's 0.
+    disc = (rows - 20) ** 2 + (cols - 15) ** 2 < 12 ** 2
+    dome = np.where(disc, 150.0 - (rows - 20) ** 2 - (cols - 15) ** 2, 0).astype(np.float32)
+    h = heights_from_lattice(dome[::2, ::2], disc[::2, ::2], disc, 2, WIDTH_TO_DEPTH)
+    assert not h[~disc].any() and abs(np.ptp(h[disc]) - 30 / WIDTH_TO_DEPTH) < 1e-5
+    edge = disc & ~cv2.erode(disc.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    scaled = dome * np.float32(h[disc].max() / dome[disc].max())
+    assert np.abs(h - scaled)[edge].max() < 0.1 * h[disc].max()  # no dip to 0 at the rim

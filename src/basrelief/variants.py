@@ -32,6 +32,9 @@ class ShapeMethod:
     whole_frame : the relief is the whole working frame (no subject mask, so no relighting template is built).
     recovery_params : the method's preset of the recovery's keywords (:func:`basrelief.shape.recover`'s ``params``),
         where it differs from the recovery's own defaults.
+    stride : the mapping networks and the recovery run on the lattice of every ``stride``-th pixel of the frame
+        (:mod:`basrelief.shape.lattice`), the relief brought back to the frame's grid: for a method that keeps no
+        band of the recovery finer than the lattice.
     prior_params : how a method with a prior makes it: ``shading`` (the fitted head refined by the photo's own
         shading, :func:`basrelief.prior.shading.shading_refined_depth`, where a face was found) and, optionally,
         ``sfs_start`` (shape from shading starts from the prior's low-pass at this sigma / frame width, a variational
@@ -48,6 +51,7 @@ class ShapeMethod:
     relit: bool = True
     whole_frame: bool = False
     recovery_params: Mapping[str, Any] = field(default_factory=dict)
+    stride: int = 1
     prior_params: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -69,11 +73,11 @@ SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
                 # With a prior the recovery gives only the detail: the band between the Gaussians of 5 and 7 px
                 # (prior.relief.fuse; the prior's low-pass replaces its own, its finest band the prior's). So the
                 # normals are integrated to a looser residual (conjugate gradients settle the low frequencies last),
-                # and the recovery runs on a grid of half the resolution, which holds that band: the same coarser
-                # pyramid levels and iterations as at full resolution, without the finest level, on a quarter of
-                # the pixels. The coarsest level stays: without it the face's curvature suffers (bench/README.md,
-                # "Tuning record": the fused preset's SFS and its resolution).
-                recovery_params={"integration_tol": 1e-2, "iterations": 4, "levels": 2, "resolution": 0.5},
+                # and the networks and the recovery run on every other pixel each way, a lattice that holds that
+                # band: the same coarser pyramid levels and iterations as at full resolution, without the finest
+                # level, on a quarter of the pixels. The coarsest level stays: without it the face's curvature
+                # suffers (bench/README.md, "Tuning record": the fused preset's SFS and its lattice).
+                recovery_params={"integration_tol": 1e-2, "iterations": 4, "levels": 2}, stride=2,
                 # The photo's own shading puts this person's eyelids, nostrils and lips on the fitted head.
                 prior_params={"shading": True}),
     ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",

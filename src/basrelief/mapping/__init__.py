@@ -24,19 +24,20 @@ def map_image(image, mask, light_name: str, *, weights_dir=None, chunk: int = CH
     return load_default(light_name, weights_dir).predict_image(image, mask, chunk=chunk)
 
 
-def map_images(images, mask, light_names, *, weights_dir=None, chunk: int = CHUNK) -> np.ndarray:
+def map_images(images, mask, light_names, *, weights_dir=None, chunk: int = CHUNK, stride: int = 1) -> np.ndarray:
     """The images of the bas-relief (k, H, W) under lights ``light_names`` from ``images`` (k of (H, W)) over one
     ``mask``: :func:`map_image` of each, but evaluated together where the networks are alike
     (:func:`~basrelief.mapping.network.predict_images`: one batched matmul per box, the mask's features read once),
-    one by one where they are not (weights trained with different settings)."""
+    one by one where they are not (weights trained with different settings). ``stride``: on the lattice of every
+    ``stride``-th pixel only (:func:`~basrelief.mapping.network.predict_images`)."""
     networks = [load_default(name, weights_dir) for name in light_names]
     if len(networks) != len(images):
         raise ConfigError(f"{len(light_names)} lights for {len(images)} images")
     if not networks:
-        return np.zeros((0, *np.shape(mask)), np.float32)
+        return np.zeros((0, *np.shape(np.asarray(mask)[::stride, ::stride])), np.float32)
     if batchable(networks):
-        return predict_images(networks, list(images), mask, chunk)
-    return np.stack([net.predict_image(image, mask, chunk=chunk) for net, image in zip(networks, images)])
+        return predict_images(networks, list(images), mask, chunk, stride)
+    return np.stack([predict_images([net], [image], mask, chunk, stride)[0] for net, image in zip(networks, images)])
 
 
 __all__ = ["FeatureSpec", "MappingNetwork", "LIGHT_NAMES", "neighbourhood_features", "fill_background",

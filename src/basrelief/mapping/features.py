@@ -220,9 +220,11 @@ def group_sizes(spec: FeatureSpec) -> tuple[int, ...]:
 
 
 def box_features(groups: list[tuple[np.ndarray, int, int]], box: tuple[int, int, int, int],
-                 out: np.ndarray) -> np.ndarray:
+                 out: np.ndarray, stride: int = 1) -> np.ndarray:
     """The features of every pixel of the box ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns ``c0:c1``), foreground
     or not, into ``out`` (n_features of ``groups``, box area), pixels row-major, in :func:`features_at`'s order.
+    With ``stride``, the box is on the lattice of every ``stride``-th pixel each way: its pixel ``(r, c)`` is the
+    image's ``(stride * r, stride * c)``.
 
     A feature of a whole box is one rectangle of its padded plane, shifted by the feature's offset. All of a plane's
     rectangles are one strided view of it (window row, window column, box row, box column: numpy's
@@ -237,8 +239,8 @@ def box_features(groups: list[tuple[np.ndarray, int, int]], box: tuple[int, int,
         side = 2 * radius + 1
         plane = np.ascontiguousarray(plane)  # prepare's planes are: no copy
         s0, s1 = plane.strides
-        windows = np.ndarray((side, side, h, w), plane.dtype, buffer=plane, offset=r0 * s0 + c0 * s1,
-                             strides=(step * s0, step * s1, s0, s1))
+        windows = np.ndarray((side, side, h, w), plane.dtype, buffer=plane, offset=stride * (r0 * s0 + c0 * s1),
+                             strides=(step * s0, step * s1, stride * s0, stride * s1))
         target = out[k:k + side * side].view()
         target.shape = (side, side, h, w)  # raises rather than copy, so the features land in ``out``
         np.copyto(target, windows)

@@ -221,7 +221,7 @@ def _stacked(networks: list[MappingNetwork]) -> _Stacked:
 
 
 def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: list, mask: np.ndarray,
-                   out: np.ndarray) -> None:
+                   out: np.ndarray, stride: int = 1) -> None:
     """Evaluate the stacked networks over ``boxes`` ``(r0, r1, c0, c1, inner)`` (:func:`~.features.interior_runs`),
     writing their foreground pixels into ``out`` (k, H, W).
 
@@ -229,7 +229,8 @@ def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: li
     network reads: their features are copied from a box once, into the first network's rows, and from there to the
     others' (a plain copy instead of a strided one). In an ``inner`` box they are all 1 and not copied at all: the
     first layer is ``layers.inner``, whose bias holds their share. One feature buffer serves every box: the boxes
-    are at most ``chunk`` pixels."""
+    are at most ``chunk`` pixels. With ``stride``, the boxes, ``mask`` and ``out`` are on the lattice of every
+    ``stride``-th pixel of the planes' image (:func:`~.features.box_features`)."""
     k, _, n_in = layers.first.shape
     n_shared = layers.n_shared
     own = n_in - 1 - n_shared  # the rows of each network's features its own image gives
@@ -241,9 +242,9 @@ def _predict_boxes(layers: _Stacked, groups: list[list], shared: list, boxes: li
         rows = own + 1 if inner else n_in
         x = buf[:k * rows * n].reshape(k, rows, n)
         for i in range(k):
-            box_features(groups[i], box, x[i, :own])
+            box_features(groups[i], box, x[i, :own], stride)
         if n_shared and not inner:
-            box_features(shared, box, x[0, own:own + n_shared])
+            box_features(shared, box, x[0, own:own + n_shared], stride)
             x[1:, own:own + n_shared] = x[0, own:own + n_shared]
         x[:, -1] = 1.0  # the bias's row
         z = np.matmul(layers.inner if inner else layers.first, x)  # (k, h1, n): every network's first layer at once
@@ -264,9 +265,12 @@ def _split(boxes: list, parts: int) -> list[list]:
 
 
 def predict_images(networks: list[MappingNetwork], images: list[np.ndarray], mask: np.ndarray,
-                   chunk: int = CHUNK) -> np.ndarray:
+                   chunk: int = CHUNK, stride: int = 1) -> np.ndarray:
     """The relief images (k, H, W) float32 of networks ``networks[i]`` on ``images[i]``, over one ``mask``: each
-    :meth:`MappingNetwork.predict_image`, computed together.
+    :meth:`MappingNetwork.predict_image`, computed together. With ``stride`` s, only on the lattice of every s-th
+    pixel each way, from pixel (0, 0): (k, ceil(H / s), ceil(W / s)), the lattice's values of the full images
+    (each network still reads its neighbourhoods at the image's own resolution, as it was trained), for a
+    caller that needs no band finer than the lattice (the fused method's recovery).
 
     The networks must be :func:`batchable`. The foreground is cut into boxes (:func:`~.features.mask_boxes`) whose
     features are copied as whole rectangles, every network's layer is one batched matmul per box, and the features
@@ -279,24 +283,27 @@ def predict_images(networks: list[MappingNetwork], images: list[np.ndarray], mas
         raise ConfigError("networks of different features or layers cannot be evaluated together")
     if chunk < 1:
         raise ConfigError(f"chunk must be positive, got {chunk}")
+    if not (isinstance(stride, (int, np.integer)) and stride >= 1):
+        raise ConfigError(f"the mapping's stride must be a positive integer, got {stride!r}")
     checked = [_check_inputs(image, mask) for image in images]
     mask = checked[0][1]
-    out = np.stack([image for image, _ in checked])  # background pixels keep the input's value
-    if not mask.any():
+    lattice = mask[::stride, ::stride]
+    out = np.stack([image[::stride, ::stride] for image, _ in checked])  # background pixels keep the input's value
+    if not lattice.any():
         return out
     spec = networks[0].spec
     planes = together(*[(lambda image=image: prepare(image, mask, spec)) for image, _ in checked])
     groups = [plane_groups(p, spec) for p in planes]
     layers = _stacked(networks)
-    boxes = mask_boxes(mask, chunk)
+    boxes = mask_boxes(lattice, chunk)
     if layers.n_shared:  # the mask's planes read once, by all: out of each network's own groups
         shared = groups[0][-1:]
         groups = [g[:-1] for g in groups]
-        boxes = interior_runs(boxes, mask_interior(*shared[0]))
+        boxes = interior_runs(boxes, mask_interior(*shared[0])[::stride, ::stride])
     else:
         shared = []
         boxes = [(*box, False) for box in boxes]
-    together(*[(lambda part=part: _predict_boxes(layers, groups, shared, part, mask, out))
+    together(*[(lambda part=part: _predict_boxes(layers, groups, shared, part, lattice, out, stride))
                for part in _split(boxes, cores())])
     return out
 

@@ -12,6 +12,7 @@ picture's edges; its lines equal those thresholded from :func:`fdog_response` pi
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -126,22 +127,18 @@ def flow_weights(sigma_m: float, step: float) -> tuple[int, np.ndarray]:
     return n_steps, _gauss(np.arange(-n_steps, n_steps + 1) * step, sigma_m)
 
 
-def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndarray, y0: np.ndarray,
-                   t0x: np.ndarray, t0y: np.ndarray, centre: np.ndarray, weights: np.ndarray,
-                   step: float) -> np.ndarray:
-    """Kang's H at the points (x0, y0), any 2-D layout: the curves through them followed both ways.
-
-    ``t0x, t0y`` are the tangents and ``centre`` the response at the points themselves. Every
-    buffer is made once and rewritten in place, so a step costs its three remaps and a few
-    passes of arithmetic.
-    """
-    n_steps = len(weights) // 2
-    out = np.float32(weights[n_steps]) * centre
+def _curve_points(fx: np.ndarray, fy: np.ndarray, x0: np.ndarray, y0: np.ndarray, t0x: np.ndarray,
+                  t0y: np.ndarray, n_steps: int, step: float):
+    """The points of the flow's curves through (x0, y0) (any 2-D layout of points; ``t0x, t0y`` their tangents),
+    followed ``n_steps`` steps of ``step`` pixels forward, then as many backward: yields ``(s, x, y)`` at each,
+    ``s`` the step's number from 1, the buffers ``x, y`` rewritten in place by the next step (copy to keep them).
+    The tangent is re-read at each point (nearest pixel: a tangent and its opposite would average to nothing) and
+    its sign aligned with the way travelled."""
     step = np.float32(step)
     x, y = np.empty_like(x0), np.empty_like(y0)
     dx, dy, tx, ty = (np.empty_like(x0) for _ in range(4))
-    sample, dot, tmp, flip = (np.empty_like(out) for _ in range(4))
-    back = np.empty(out.shape, dtype=bool)
+    dot, tmp, flip = (np.empty_like(x0) for _ in range(3))
+    back = np.empty(x0.shape, dtype=bool)
     for sign in (1.0, -1.0):
         x[...], y[...] = x0, y0
         np.multiply(t0x, np.float32(sign), out=dx)
@@ -154,8 +151,7 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
             else:
                 x += np.multiply(dx, step, out=tmp)
                 y += np.multiply(dy, step, out=tmp)
-            _sample(resp, x, y, out=sample)
-            out += np.multiply(sample, np.float32(weights[n_steps + s]), out=sample)
+            yield s, x, y
             if s < n_steps:
                 _sample(fx, x, y, cv2.INTER_NEAREST, out=tx)
                 _sample(fy, x, y, cv2.INTER_NEAREST, out=ty)
@@ -169,7 +165,36 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
                 tx *= flip
                 ty *= flip
                 dx, tx, dy, ty = tx, dx, ty, dy  # the re-read tangent is the new direction
+
+
+def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndarray, y0: np.ndarray,
+                   t0x: np.ndarray, t0y: np.ndarray, centre: np.ndarray, weights: np.ndarray,
+                   step: float) -> np.ndarray:
+    """Kang's H at the points (x0, y0), any 2-D layout: the curves through them followed both ways
+    (:func:`_curve_points`).
+
+    ``t0x, t0y`` are the tangents and ``centre`` the response at the points themselves. Every
+    buffer is made once and rewritten in place, so a step costs its three remaps and a few
+    passes of arithmetic.
+    """
+    n_steps = len(weights) // 2
+    out = np.float32(weights[n_steps]) * centre
+    sample = np.empty_like(out)
+    for s, x, y in _curve_points(fx, fy, x0, y0, t0x, t0y, n_steps, step):
+        _sample(resp, x, y, out=sample)
+        out += np.multiply(sample, np.float32(weights[n_steps + s]), out=sample)
     return out
+
+
+def _blocks_of(arrays, idx: np.ndarray):
+    """``idx``'s pixels block after block: ``(start, count, taken)``, ``taken`` each of ``arrays`` (frame planes) at
+    the block's pixels, in the block's 2-D layout for remap (padded with pixel 0)."""
+    for start in range(0, idx.size, _BLOCK):
+        part = idx[start:start + _BLOCK]
+        layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
+        pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
+        pix[:part.size] = part
+        yield start, part.size, [np.take(a.ravel(), pix).reshape(layout) for a in arrays]
 
 
 def along_flow_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
@@ -177,14 +202,53 @@ def along_flow_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndar
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
     xs, ys = _grid(resp.shape)  # the pixels' coordinates read off the frame's grid: no division per pixel
     out = np.empty(idx.size, dtype=np.float32)
-    for start in range(0, idx.size, _BLOCK):
-        part = idx[start:start + _BLOCK]
-        layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
-        pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
-        pix[:part.size] = part
-        x0, y0, t0x, t0y, centre = (np.take(a.ravel(), pix).reshape(layout) for a in (xs, ys, fx, fy, resp))
-        out[start:start + part.size] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
-                                                      step).ravel()[:part.size]
+    for start, count, (x0, y0, t0x, t0y, centre) in _blocks_of((xs, ys, fx, fy, resp), idx):
+        out[start:start + count] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
+                                                  step).ravel()[:count]
+    return out
+
+
+@dataclass(frozen=True)
+class FlowCurves:
+    """The flow's curves through some pixels, traced once (:func:`flow_curves`), for a line integral of several
+    images along the same flow (:func:`along_curves`): per block of pixels its start, its count, the pixels' own
+    flat indices in the block's layout, and the points of each step, ``(2 n_steps, 2, *layout)`` float32 (x, y;
+    the steps forward, then backward)."""
+
+    blocks: tuple
+    size: int
+    n_steps: int
+
+
+def flow_curves(fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, n_steps: int, step: float) -> FlowCurves:
+    """The curves of the flow (``fx, fy`` planes) through the pixels of flat indices ``idx``, ``n_steps`` steps of
+    ``step`` pixels each way, as :func:`along_flow_at` follows them. Memory: 16 n_steps bytes a pixel."""
+    xs, ys = _grid(fx.shape)
+    blocks = []
+    for start, count, (x0, y0, t0x, t0y, pix) in _blocks_of((xs, ys, fx, fy, np.arange(fx.size)), idx):
+        points = np.empty((2 * n_steps, 2, *x0.shape), np.float32)
+        for k, (_, x, y) in enumerate(_curve_points(fx, fy, x0, y0, t0x, t0y, n_steps, step)):
+            points[k, 0], points[k, 1] = x, y
+        blocks.append((start, count, pix, points))
+    return FlowCurves(tuple(blocks), int(idx.size), int(n_steps))
+
+
+def along_curves(resp: np.ndarray, curves: FlowCurves, weights: np.ndarray) -> np.ndarray:
+    """Kang's H of ``resp`` along ``curves`` (:func:`flow_curves`, ``len(weights) == 2 n_steps + 1``): what
+    :func:`along_flow_at` gives for the same flow, pixels and steps, bit for bit, each curve's points traced once
+    for every image integrated along them: (curves.size,) float32."""
+    n_steps = curves.n_steps
+    if len(weights) != 2 * n_steps + 1:
+        raise ValueError(f"{len(weights)} weights for curves of {n_steps} steps each way")
+    resp = np.ascontiguousarray(resp, dtype=np.float32)
+    out = np.empty(curves.size, dtype=np.float32)
+    for start, count, pix, points in curves.blocks:
+        acc = np.float32(weights[n_steps]) * np.take(resp.ravel(), pix)
+        sample = np.empty_like(acc)
+        for k in range(2 * n_steps):
+            _sample(resp, points[k, 0], points[k, 1], out=sample)
+            acc += np.multiply(sample, np.float32(weights[n_steps + k % n_steps + 1]), out=sample)
+        out[start:start + count] = acc.ravel()[:count]
     return out
 
 

@@ -10,9 +10,10 @@ hair runs. Here the strands are grown, not copied:
   the hair falls from the crown, :data:`CROWN` face heights above the eyes;
 * the *strands* start from the photo's own fine texture at the strand's scale (and a faint grating where it has
   none), and :data:`PASSES` times each is drawn out along the flow (a Gaussian along its curves,
-  :func:`~basrelief.npr.lines.along_flow_at`, the FDoG's second pass), cut to the strand's band (a difference of
-  Gaussians) and evened out (``tanh`` of the value over its local RMS). What comes out is a ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the
-  same on every run: the photo decides where the strands lie, not how bright they are; no noise, no albedo;
+  :func:`~basrelief.npr.lines.along_curves`, the FDoG's second pass, the curves traced once), cut to the strand's
+  band (a difference of Gaussians) and evened out (``tanh`` of the value over its local RMS). What comes out is a
+  ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the same on every run: the photo decides
+  where the strands lie, not how bright they are; no noise, no albedo;
 * the *depth*: :data:`STRAND_SHARE` of the relief's depth from groove to ridge, faded in over :data:`EDGE_FADE`
   face heights from the part's edge, so the outline stays the mass's.
 
@@ -65,7 +66,7 @@ def strand_pattern(grey: np.ndarray, flow: tuple[np.ndarray, np.ndarray], spacin
     """Ridges (+1) and grooves (-1) ``spacing`` pixels apart along ``flow``, grown from ``grey``'s texture at that
     scale (see the module), over ``where`` (H, W bool; what is off it is drawn out no further): (H, W) float32 in
     (-1, 1)."""
-    from ..npr.lines import along_flow_at, flow_weights
+    from ..npr.lines import along_curves, flow_curves, flow_weights
 
     # The band: a difference of Gaussians sigma and 2 sigma, whose strongest wavelength is 2 pi sqrt(3 / ln 16) sigma,
     # 6.5 sigma: the ridges come out ``spacing`` apart.
@@ -73,11 +74,12 @@ def strand_pattern(grey: np.ndarray, flow: tuple[np.ndarray, np.ndarray], spacin
     window = 2 * int(round(1.2 * spacing)) + 1  # the RMS's box: a couple of strands either way
     idx = np.flatnonzero(where)
     step = STEP * spacing
-    _, weights = flow_weights(STRAND_LENGTH * spacing, step)
+    n_steps, weights = flow_weights(STRAND_LENGTH * spacing, step)
+    curves = flow_curves(*flow, idx, n_steps, step)  # every pass draws out along the same curves: traced once
 
     def drawn_out(a):
         out = a.copy()
-        out.ravel()[idx] = along_flow_at(a, *flow, idx, weights, step)
+        out.ravel()[idx] = along_curves(a, curves, weights)
         return out
 
     def band(a):

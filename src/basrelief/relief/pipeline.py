@@ -111,7 +111,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with a prior (``fused``), its low frequencies and finest band fused with the recovered detail."""
     from ..mapping import map_images
     from ..prior.relief import fuse, relief_prior
-    from ..shape import recover
+    from ..shape import heights_from_lattice, lattice_to_grid, recover
     from .frontend import match_tone, relight_to
 
     frame, lights = where.frame, method.lights()
@@ -129,13 +129,20 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with rec.stage("relight"):
         relit = relight_to(toned, frame, lights, cfg)
         rec.keep("relit", relit)
+    stride = method.stride  # the networks and the recovery on this lattice of the frame (shape.lattice)
+    lattice = frame.mask[::stride, ::stride]
     with rec.stage("mapping"):
-        mapped = map_images(relit, frame.mask, method.networks)  # the lights' networks together, on all cores
-        rec.keep("relief_images", mapped)
+        # the lights' networks together, on all cores
+        mapped = map_images(relit, frame.mask, method.networks, stride=stride)
+        rec.keep("relief_images", np.stack([lattice_to_grid(m, stride, frame.mask.shape) for m in mapped]))
     with rec.stage("shape"):
         start = _sfs_start(prior_made, method, cfg) if method.prior else None
-        heights = recover(list(mapped), lights, frame.mask, method.recovery, width_to_depth=cfg.width_to_depth,
+        if start is not None and stride > 1:  # heights in the lattice's pixels
+            start = start[::stride, ::stride] / np.float32(stride)
+        heights = recover(list(mapped), lights, lattice, method.recovery, width_to_depth=cfg.width_to_depth,
                           init=start, **method.recovery_params)
+        if stride > 1:
+            heights = heights_from_lattice(heights, lattice, frame.mask, stride, cfg.width_to_depth)
         if method.prior:
             prior, known = prior_made.result()
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth)

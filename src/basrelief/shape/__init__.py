@@ -16,6 +16,7 @@ from .enhance import enhance_gradients, enhance_normals
 from .image_match import image_match_relief
 from .rubbing import rubbing_layers, rubbing_relief
 from .integrate import integrate_gradients, integrate_normals
+from .lattice import heights_from_lattice, lattice_to_grid
 from .photometric import PSResult, photometric_stereo, ps_least_squares, ps_orthogonal, ps_relief
 from .scale import scale_to_ratio
 from .sfs import sfs_average, sfs_normals, sfs_relief
@@ -27,11 +28,12 @@ __all__ = [
     "RECOVERIES", "recover", "integrate_gradients", "integrate_normals", "sfs_normals", "sfs_relief", "sfs_average",
     "PSResult", "ps_orthogonal", "ps_least_squares", "photometric_stereo", "ps_relief", "enhance_gradients",
     "enhance_normals", "scale_to_ratio", "image_match_relief", "rubbing_layers", "rubbing_relief",
+    "heights_from_lattice", "lattice_to_grid",
 ]
 
 
 def recover(images, lights, mask: np.ndarray | None, recovery: str, *, width_to_depth: float,
-            init: np.ndarray | None = None, resolution: float = 1.0, **params) -> np.ndarray:
+            init: np.ndarray | None = None, **params) -> np.ndarray:
     """Relief heights (H, W) float32 from ``images`` under ``lights`` (one per image, camera frame), by the
     ``recovery`` of :data:`RECOVERIES`, ``params`` its keywords (its own defaults for the rest).
 
@@ -42,15 +44,7 @@ def recover(images, lights, mask: np.ndarray | None, recovery: str, *, width_to_
     ``init``: optional prior heights (H, W) in the images' pixel units, at the depth of the relief the
     images show (a face prior); SFS then refines from it (:func:`sfs_normals`). PS ignores it (three lights
     fix the normals without one), and so do the single-image methods.
-    ``resolution`` (0, 1]: the recovery runs on the images and mask area-averaged to this fraction of their size
-    (:func:`_recovered_coarse`), its heights brought back to the full grid: for a caller that keeps only a band of
-    the relief coarser than that grid's pixels (the fused method's detail band).
     """
-    if not 0 < resolution <= 1:
-        raise ConfigError(f"the recovery's resolution must be in (0, 1], got {resolution}")
-    if resolution < 1:
-        return _recovered_coarse(images, lights, mask, recovery, resolution, width_to_depth=width_to_depth,
-                                 init=init, **params)
     images = list(images)
     lights = [tuple(map(float, l)) for l in lights]
     if recovery != "rubbing" and len(images) != len(lights):
@@ -66,39 +60,3 @@ def recover(images, lights, mask: np.ndarray | None, recovery: str, *, width_to_
         return solve(images[0], mask, width_to_depth=width_to_depth, **params)
     return solve(images, lights, mask, width_to_depth=width_to_depth, **params)
 
-
-def _recovered_coarse(images, lights, mask: np.ndarray | None, recovery: str, resolution: float, *,
-                      width_to_depth: float, init: np.ndarray | None = None, **params) -> np.ndarray:
-    """:func:`recover` on the images, mask and ``init`` area-averaged to ``resolution`` of their size, the heights
-    interpolated back (bilinear, from the coarse mask's heights carried outward to its nearest, so that the full
-    mask's edge reads no background) and scaled to the ratio on the full mask: (H, W) float32, 0 off the mask.
-
-    A quarter of the pixels at one half: every stage of the recovery costs about a quarter. What is lost is the
-    band finer than the coarse grid's pixels, which a caller asking for this does not keep."""
-    import cv2
-
-    from .sfs import filled_prior
-
-    images = [np.asarray(i, np.float32) for i in images]
-    if not images:
-        raise ConfigError("shape recovery needs at least one image")
-    h, w = images[0].shape[:2]
-    m = np.ones((h, w), bool) if mask is None else np.asarray(mask, bool)
-    if m.shape != (h, w):
-        raise ConfigError(f"the mask is {m.shape}, the images {(h, w)}")
-    small = (max(2, round(w * resolution)), max(2, round(h * resolution)))
-    shrink = [cv2.resize(i, small, interpolation=cv2.INTER_AREA) for i in images]
-    m_small = cv2.resize(m.astype(np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5
-    if not m_small.any() or not m.any():
-        return np.zeros((h, w), np.float32)
-    init_small = None
-    if init is not None:  # heights in pixel units, NaN where unknown: the known ones averaged, in coarse pixels
-        z = np.asarray(init, np.float32)
-        known = np.isfinite(z)
-        num = cv2.resize(np.where(known, z, 0).astype(np.float32), small, interpolation=cv2.INTER_AREA)
-        den = cv2.resize(known.astype(np.float32), small, interpolation=cv2.INTER_AREA)
-        init_small = np.where(den >= 0.5, num / np.maximum(den, 1e-6) * np.float32(resolution), np.nan)
-    coarse = recover(shrink, lights, m_small, recovery, width_to_depth=width_to_depth, init=init_small, **params)
-    carried, _ = filled_prior(np.where(m_small, coarse, np.nan), m_small)
-    back = cv2.resize(carried.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    return scale_to_ratio(np.where(m, back, 0.0), m, width_to_depth)
