@@ -511,7 +511,7 @@ def test_the_methods_are_named_by_what_was_measured(make_client):
     methods = {m["name"]: m for m in client.get("/api/options").json()["methods"]}
     assert methods["fused"]["label"] == "Best measured" and "measured best on shape and detail" in methods["fused"]["help"]
     assert methods["sfs"]["label"] == "The paper's method" and "84%" in methods["sfs"]["help"]
-    assert methods["ps"]["label"] == "A little faster"
+    assert methods["ps"]["label"] == "The paper's quick route"
     assert not any(word in m["label"] for m in methods.values() for word in ("Sharp", "Fast", "Portrait"))
 
 

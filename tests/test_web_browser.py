@@ -627,7 +627,7 @@ def test_method_labels_and_the_summary_name_what_was_made(server, browser, astro
     labels = {page.get_attribute(f"#methods label:nth-child({i + 1}) input", "value"):
               page.inner_text(f"#methods label:nth-child({i + 1})") for i in range(page.locator("#methods label").count())}
     assert labels["fused"] == "Best measured" and labels["sfs"] == "The paper's method"
-    assert labels["ps"] == "A little faster"
+    assert labels["ps"] == "The paper's quick route"
     page.click("#methods label:has(input[value=sfs])")
     assert "84%" in page.inner_text("#method-help")  # the user study's preference, where the label points
     assert "Portrait, method “Best measured”" in page.inner_text("#summary")

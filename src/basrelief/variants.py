@@ -83,8 +83,12 @@ SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
     ShapeMethod("sfs", "The paper's method", "NPR + shape from shading (Wu et al.)",
                 "shape from shading under two lights, averaged: the paper's method, preferred in 84% of its user study",
                 geometry.sfs_lights, "sfs"),
-    ShapeMethod("ps", "A little faster", "NPR + photometric stereo (Wu et al.)",
-                "photometric stereo under three orthogonal lights: a little faster than the others", geometry.ps_lights, "ps"),
+    # Once the quickest; the fused relief, on its lattice, is now quicker (bench/README.md, issue 30's figures). The
+    # slopes integrated to a residual of 1e-4: a quarter fewer iterations, the relief within 0.002 % of its depth
+    # (bench/README.md, "Tuning record": the ps preset's integration).
+    ShapeMethod("ps", "The paper's quick route", "NPR + photometric stereo (Wu et al.)",
+                "photometric stereo under three orthogonal lights: quicker than the paper's shape from shading",
+                geometry.ps_lights, "ps", recovery_params={"integration_tol": 1e-4}),
     ShapeMethod("image-match", "Picture under one light", "reliefs as images (Alexa & Matusik 2010)",
                 "the relief's shading under the design light (--design-light) reproduces the photo's gradients; "
                 "any photo, no face needed; looks right under that light only", _no_lights, "image_match",

@@ -122,7 +122,8 @@ def photometric_stereo(images, lights=None, mask: np.ndarray | None = None, *, s
 
 
 def ps_relief(images, lights=None, mask: np.ndarray | None = None, *, width_to_depth: float = WIDTH_TO_DEPTH,
-              enhance: float = 1.0, enhance_sigma: float = 4.0, shadow: float = 0.02) -> np.ndarray:
+              enhance: float = 1.0, enhance_sigma: float = 4.0, shadow: float = 0.02,
+              integration_tol: float = 1e-5) -> np.ndarray:
     """The paper's PS route: normals (eq. 2 or least squares), enhancement, integration, scaling.
 
     Parameters
@@ -131,15 +132,17 @@ def ps_relief(images, lights=None, mask: np.ndarray | None = None, *, width_to_d
         0 = off).
     enhance_sigma : scale (pixels) of the base that the enhancement boosts the detail against.
     shadow : with more than 3 lights, observations darker than this are left out as shadow.
+    integration_tol : relative residual where the integration of the slopes stops
+        (:func:`~basrelief.shape.integrate.integrate_gradients`).
 
     Returns heights (H, W) float32 spanning ``W / width_to_depth`` over the mask, 0 outside.
     """
-    if not (enhance >= 0 and enhance_sigma > 0 and 0 <= shadow < 1):
-        raise ConfigError(f"enhance must be >= 0, enhance_sigma positive and shadow in [0, 1), got {enhance}, "
-                          f"{enhance_sigma} and {shadow}")
+    if not (enhance >= 0 and enhance_sigma > 0 and 0 <= shadow < 1 and 0 < integration_tol < 1):
+        raise ConfigError(f"enhance must be >= 0, enhance_sigma positive, shadow in [0, 1) and integration_tol in "
+                          f"(0, 1), got {enhance}, {enhance_sigma}, {shadow} and {integration_tol}")
     res = photometric_stereo(images, lights, mask, shadow=shadow)
     m = np.ones(res.albedo.shape, bool) if mask is None else np.asarray(mask, bool)
     p, q = normals_to_gradients(res.normals, min_nz=0.05)
     p, q = enhance_gradients(p, q, m, strength=enhance, sigma=enhance_sigma)
-    h = integrate_gradients(p, q, mask)
+    h = integrate_gradients(p, q, mask, tol=integration_tol)
     return scale_to_ratio(h, m, width_to_depth)
