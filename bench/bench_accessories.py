@@ -12,7 +12,10 @@ pixels and 3 px round them; the face: bench_fidelity's landmark face region), ag
 a compression keeps, as bench_light's):
   convexity  the sign of the smoothed Laplacian against the truth's (support.groundtruth.curvature_agreement);
   detail r   Pearson's r of band-passed heights (2-6 px) with the truth's (detail_correlation);
-  convex     where the truth is clearly convex, the share where the relief is too (convex_share; JSON only).
+  convex     where the truth is clearly convex, the share where the relief is too (convex_share; JSON only);
+  visor step how far the cap's peak stands out over the brow under it (support.groundtruth.visor_step: the median
+             height of the cap's pixels 2-8 px above its edge over the face's middle half, less the face's 2-8 px
+             below it), as a share of the relief's depth.
 The ideal relief (the true depth through Sun et al.'s AHE, as the truth carries it) is scored the same way: its own
 row, the ceiling. With the glasses, the relief is made again with ``PipelineConfig(glasses="remove")`` and the
 lenses' inside (the eyes behind the rims, the rims' own pixels left out) is scored for both reliefs and for the
@@ -108,7 +111,7 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, 
     from basrelief.config import PipelineConfig
     from basrelief.relief.pipeline import make_relief
     from bench_fidelity import face_region
-    from support.groundtruth import _interior, heights_in_frame, mask_in_frame, truth_in_frame
+    from support.groundtruth import _interior, heights_in_frame, mask_in_frame, truth_in_frame, visor_bands, visor_step
     from support.props import PARTS, dress
 
     cfg = PipelineConfig(size=SIZE, region="bust", hair=hair)
@@ -139,6 +142,12 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, 
                     # 3 px round them (where a relief of them rises from the face) instead.
                     own = _grown(own, 3) if wear == "glasses" else _interior(own, 3)
                     regions[wear] = own & _interior(t_mask, 3) & run.mask
+                if wear == "cap":  # does the peak stand out over the eyes, as the truth's does?
+                    above, below = visor_bands(mask_in_frame(parts == PARTS.index("cap"), run.affine, SIZE),
+                                               mask_in_frame(parts == PARTS.index("face"), run.affine, SIZE))
+                    for name, (h, valid) in [("ideal", (t_relief, t_mask)), ("fused", (run.heights, run.mask))]:
+                        emit(seed=seed, yaw=yaw, wear=wear, row=name, region="visor",
+                             step=visor_step(h, valid, above, below) / (SIZE[0] / 50.0))
                 if wear == "glasses":
                     lenses["pixels"] = lens_inside(parts)
                 if "pixels" in lenses or wear == "clean":
@@ -170,8 +179,8 @@ def summary(rows: list[dict]) -> dict:
     groups: dict = {}
     for r in rows:
         groups.setdefault(f"{r['wear']}/{r['row']}/{r['region']}", []).append(r)
-    return {k: {m: float(np.nanmedian([x[m] for x in rs])) for m in ("convexity", "detail", "convex")} | {"n": len(rs)}
-            for k, rs in groups.items()}
+    return {k: {m: float(np.nanmedian([x[m] for x in rs])) for m in ("convexity", "detail", "convex", "step")
+                if m in rs[0]} | {"n": len(rs)} for k, rs in groups.items()}
 
 
 def markdown(summ: dict) -> str:
@@ -184,6 +193,11 @@ def markdown(summ: dict) -> str:
             v = summ.get(f"{w}/{row}/{reg}")
             cells.append(f"{v['convexity']:.3f} / {v['detail']:.2f}" if v else "-")
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    visor = [summ.get(f"cap/{row}/visor") for row in ("ideal", "fused")]
+    if all(visor):
+        lines += ["", "The cap's peak over the eyes: how far it stands out over the brow just under it, as a share of "
+                  "the relief's depth (medians): the ideal relief "
+                  f"{visor[0]['step']:.3f}, fused {visor[1]['step']:.3f}."]
     lens = {k: summ.get(k) for k in ("glasses/fused/lenses", "glasses/removed/lenses", "clean/fused/lenses")}
     if all(lens.values()):
         a, b, c = lens.values()

@@ -73,3 +73,21 @@ def test_the_cap_and_the_shoulders_rise_with_the_rest_convex_where_the_truth_is(
         assert (region & r.mask).sum() >= 0.7 * region.sum(), name
         assert np.mean(r.heights[region & kept] > 0.05 * r.depth) >= 0.9, name
         assert convex_share(r.heights, r.mask, t, tm, region & off_rim) >= convex, name
+
+
+@pytest.mark.slow
+def test_the_caps_peak_stands_out_over_the_eyes(photo):
+    """Issue 26: the peak is a ledge over the brow, not a groove along its shadow: the cap's pixels just above its
+    edge over the face's middle half stand higher than the brow just under it (support.groundtruth.visor_step).
+    Measured at 351x421: 0.176 of the relief's depth, the ideal relief 0.196 (701x841: 0.205 and 0.279)."""
+    from support.groundtruth import visor_bands, visor_step
+
+    truth, parts = photo
+    r = make_relief(truth.photo, PipelineConfig(size=SMALL))
+    t, tm = truth_in_frame(truth, r.affine, SMALL)
+    above, below = visor_bands(mask_in_frame(parts == PARTS.index("cap"), r.affine, SMALL),
+                               mask_in_frame(parts == PARTS.index("face"), r.affine, SMALL))
+    assert above.sum() > 100 and below.sum() > 100
+    step = visor_step(r.heights, r.mask, above, below) / r.depth
+    ideal = visor_step(t, tm, above, below) / (SMALL[0] / 50.0)
+    assert ideal > 0.1 and step > 0.5 * ideal, (step, ideal)

@@ -252,3 +252,36 @@ def located_parts(photo: np.ndarray, size: tuple[int, int] = (701, 841), region:
     where = locate(rgb, cfg, shape_method("rubbing"),
                    StageRecorder(["face", "subject", "align"]), [])
     return where.parts, where.affine
+
+
+VISOR_BAND = (2, 8)  # frame pixels from the cap's lower edge over the face: the bands either side of it
+
+
+def visor_bands(cap: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where a cap's peak lies over the eyes, in the frame: the cap's pixels with the face :data:`VISOR_BAND` rows
+    below them (the peak's front), and the face's with the cap that far above (the brow under the peak, in its
+    shadow), both in the middle half of the face's columns (over the eyes, not the temples)."""
+    lo, hi = VISOR_BAND
+    cols = np.nonzero(face)[1]
+    middle = np.zeros_like(face)
+    if cols.size:
+        a, b = np.percentile(cols, [25, 75]).astype(int)
+        middle[:, a:b + 1] = True
+
+    def within(mask, rows):  # pixels with ``mask`` somewhere ``rows`` rows away (positive: below)
+        out = np.zeros_like(mask)
+        for k in rows:
+            out |= np.roll(mask, -k, axis=0)
+        return out
+
+    return (middle & cap & within(face, range(lo, hi + 1)) & ~within(face, range(1, lo)),
+            middle & face & within(cap, range(-hi, -lo + 1)) & ~within(cap, range(-lo + 1, 0)))
+
+
+def visor_step(h: np.ndarray, valid: np.ndarray, above: np.ndarray, below: np.ndarray) -> float:
+    """How far the cap stands out over the face at its edge: the median height of the cap's band less the median of
+    the face's band under it (pixel units; NaN if either is empty)."""
+    a, b = above & valid, below & valid
+    if a.sum() < 10 or b.sum() < 10:
+        return float("nan")
+    return float(np.median(h[a]) - np.median(h[b]))
