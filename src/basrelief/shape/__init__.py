@@ -5,6 +5,7 @@ image and the average of the scaled surfaces (``"sfs"``), or photometric stereo 
 salient-feature enhancement (``"ps"``); both end in least-squares integration and the paper's
 linear scaling to a width:depth ratio. Beside them the two earlier single-image methods the paper
 compares with (Fig. 13): reliefs as images (``"image_match"``) and restoration from a rubbing (``"rubbing"``).
+:mod:`.lattice` brings a relief recovered on every s-th pixel back to the frame's grid (the fused method's).
 """
 
 from __future__ import annotations
