@@ -48,13 +48,13 @@ def model_path(name: str) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def _interpreter(name: str, batch: int = 1):
-    """The model's interpreter for inputs of ``batch`` images, with its input and output tensor indices (looked
-    up once: the runtime builds their detail dictionaries afresh on each call)."""
+def _interpreter(name: str, batch: int = 1, threads: int = 1):
+    """The model's interpreter for inputs of ``batch`` images on ``threads`` threads, with its input and output
+    tensor indices (looked up once: the runtime builds their detail dictionaries afresh on each call)."""
     from ai_edge_litert.interpreter import Interpreter
 
     with native_stderr_silenced():  # the runtime prints an INFO line about its CPU delegate
-        it = Interpreter(model_path=model_path(name), num_threads=1)
+        it = Interpreter(model_path=model_path(name), num_threads=threads)
         inp = it.get_input_details()[0]
         if batch != inp["shape"][0]:
             it.resize_tensor_input(inp["index"], [batch, *inp["shape"][1:]])
@@ -66,9 +66,13 @@ def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
     """Run a bundled model on a batch of inputs (the first axis; the interpreter is kept per batch size); its
     outputs, in output-detail order (copies).
 
-    A batch costs the runtime as much as its images one by one (XNNPACK, one thread) and gives the same bits for
-    each; it spares the calls in between."""
-    it, inp, outs = _interpreter(name, int(tensor.shape[0]))
+    A batch costs the runtime as much as its images one by one and gives the same bits for each; it spares the
+    calls in between. The models run first in a relief, with nothing beside them, so XNNPACK is given the cores a
+    relief may use (:func:`~basrelief.core.concurrency.cores`): the same bits, the landmarks' six crops in 24 ms
+    where one thread takes 32 ms (bench/README.md, "Tuning record": the face models' threads)."""
+    from ..core.concurrency import cores
+
+    it, inp, outs = _interpreter(name, int(tensor.shape[0]), cores())
     it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
     it.invoke()
     return [it.get_tensor(i).copy() for i in outs]
