@@ -45,6 +45,7 @@ PARTS = (
     ("relight: quotient image", "basrelief/relight/quotient.py", "relight_many", 0),
     ("mapping: the networks", "basrelief/mapping/__init__.py", "map_images", 0),
     ("shape: SFS or PS", "basrelief/shape/__init__.py", "recover", 0),
+    ("strands: hair and beard carved", "basrelief/prior/strands.py", "carved_strands", 0),
     ("fuse: prior and detail", "basrelief/prior/relief.py", "fuse", 0),
     ("finish: bounded edge, ratio", "basrelief/relief/pipeline.py", "_finished", 0),
 )
