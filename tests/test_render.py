@@ -239,3 +239,19 @@ def test_cli_render_rejects_a_zero_light(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and not out.exists()
     assert len(err.splitlines()) == 1 and "--light" in err and "zero" in err
+
+
+def test_a_grazing_light_over_extreme_heights_casts_shadows_without_overflow():
+    # test_properties found it: a light a hair above the horizon over heights near float32's limit made the march's
+    # stride count overflow (a RuntimeWarning, the count then capped); the cap is now compared before the division.
+    import warnings
+
+    from basrelief.render.metal import cast_shadow
+
+    h = np.zeros((20, 30), np.float32)
+    h[5, 5], h[6, 6] = 3e38, -3e38
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for light in ((1.0, 0.0, 1e-300), (1.0, 1.0, 1e-200), (0.3, 0.2, 1.0)):
+            out = cast_shadow(h, light)
+            assert out.shape == h.shape and np.isfinite(out).all() and out.min() >= 0 and out.max() <= 1

@@ -186,7 +186,9 @@ def cast_shadow(heights: np.ndarray, light: Iterable[float], *, softness: float 
     block = np.zeros(h.shape, np.float32)
     # March until the ray has risen above everything, or has left the picture (nothing outside it casts
     # a shadow): heights of 1e8 would otherwise mean 1e8 strides.
-    strides = min(np.ceil(rise / (slope * step)), np.ceil(np.hypot(*h.shape) / step) + 1)
+    across = np.ceil(np.hypot(*h.shape) / step) + 1
+    # (compared before dividing: a rise near the float64 limit over a low light's slope would overflow)
+    strides = across if rise >= slope * step * across else min(np.ceil(rise / (slope * step)), across)
     for k in range(1, int(strides) + 1):
         ahead = cv2.remap(h, cols + np.float32(k * dc), rows + np.float32(k * dr), cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REPLICATE)
