@@ -30,6 +30,7 @@ from importlib import resources
 import cv2
 import numpy as np
 
+from ..core.concurrency import cores
 from ..core.imageio import native_stderr_silenced
 from ..core.errors import ConfigError
 
@@ -70,8 +71,6 @@ def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
     calls in between. The models run first in a relief, with nothing beside them, so XNNPACK is given the cores a
     relief may use (:func:`~basrelief.core.concurrency.cores`): the same bits, the landmarks' six crops in 24 ms
     where one thread takes 32 ms (bench/README.md, "Tuning record": the face models' threads)."""
-    from ..core.concurrency import cores
-
     it, inp, outs = _interpreter(name, int(tensor.shape[0]), cores())
     it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
     it.invoke()

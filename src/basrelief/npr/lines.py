@@ -187,14 +187,15 @@ def _line_integral(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, x0: np.ndar
 
 
 def _blocks_of(arrays, idx: np.ndarray):
-    """``idx``'s pixels block after block: ``(start, count, taken)``, ``taken`` each of ``arrays`` (frame planes) at
-    the block's pixels, in the block's 2-D layout for remap (padded with pixel 0)."""
+    """``idx``'s pixels block after block: ``(start, count, pix, taken)``, ``pix`` the block's flat indices and
+    ``taken`` each of ``arrays`` (frame planes) at them, both in the block's 2-D layout for remap (padded with
+    pixel 0)."""
     for start in range(0, idx.size, _BLOCK):
         part = idx[start:start + _BLOCK]
         layout = (-(-part.size // _BLOCK_WIDTH), _BLOCK_WIDTH)
         pix = np.zeros(layout[0] * layout[1], dtype=np.intp)  # the padding repeats pixel 0
         pix[:part.size] = part
-        yield start, part.size, [np.take(a.ravel(), pix).reshape(layout) for a in arrays]
+        yield start, part.size, pix.reshape(layout), [np.take(a.ravel(), pix).reshape(layout) for a in arrays]
 
 
 def along_flow_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, weights: np.ndarray,
@@ -202,7 +203,7 @@ def along_flow_at(resp: np.ndarray, fx: np.ndarray, fy: np.ndarray, idx: np.ndar
     """Kang's H at the pixels of flat indices ``idx`` (ascending), block after block: (len(idx),) float32."""
     xs, ys = _grid(resp.shape)  # the pixels' coordinates read off the frame's grid: no division per pixel
     out = np.empty(idx.size, dtype=np.float32)
-    for start, count, (x0, y0, t0x, t0y, centre) in _blocks_of((xs, ys, fx, fy, resp), idx):
+    for start, count, _, (x0, y0, t0x, t0y, centre) in _blocks_of((xs, ys, fx, fy, resp), idx):
         out[start:start + count] = _line_integral(resp, fx, fy, x0, y0, t0x, t0y, centre, weights,
                                                   step).ravel()[:count]
     return out
@@ -225,7 +226,7 @@ def flow_curves(fx: np.ndarray, fy: np.ndarray, idx: np.ndarray, n_steps: int, s
     ``step`` pixels each way, as :func:`along_flow_at` follows them. Memory: 16 n_steps bytes a pixel."""
     xs, ys = _grid(fx.shape)
     blocks = []
-    for start, count, (x0, y0, t0x, t0y, pix) in _blocks_of((xs, ys, fx, fy, np.arange(fx.size)), idx):
+    for start, count, pix, (x0, y0, t0x, t0y) in _blocks_of((xs, ys, fx, fy), idx):
         points = np.empty((2 * n_steps, 2, *x0.shape), np.float32)
         for k, (_, x, y) in enumerate(_curve_points(fx, fy, x0, y0, t0x, t0y, n_steps, step)):
             points[k, 0], points[k, 1] = x, y

@@ -134,7 +134,8 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with rec.stage("mapping"):
         # the lights' networks together, on all cores
         mapped = map_images(relit, frame.mask, method.networks, stride=stride)
-        rec.keep("relief_images", np.stack([lattice_to_grid(m, stride, frame.mask.shape) for m in mapped]))
+        rec.keep("relief_images", mapped if stride == 1 else
+                 np.stack([lattice_to_grid(m, stride, frame.mask.shape) for m in mapped]))
     with rec.stage("shape"):
         start = _sfs_start(prior_made, method, cfg) if method.prior else None
         if start is not None and stride > 1:  # heights in the lattice's pixels
