@@ -289,34 +289,46 @@ def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smoo
 # The truncation's margin: the field below the bust's lowest point and beside its widest, a share of the frame's
 # height and width, so that the edge's roll (shape.edge.bounded_edge) stands inside the frame, not cut by it.
 TRUNCATION_MARGIN = 0.03
+# The oval's upper arc: a superellipse's exponent (2, an ellipse; larger, squarer shoulders to the arc, so that
+# big hair or a hat near the frame's top corners keeps more of itself).
+CROWN_EXPONENT = 3.0
 
 
 def truncation(frame_points: np.ndarray, region, size: tuple[int, int], margin: float = TRUNCATION_MARGIN) -> np.ndarray:
-    """The part of the working frame a region keeps of the subject's silhouette, bool (H, W).
+    """The part of the working frame a region keeps of the subject's silhouette, bool (H, W): the inside of an oval
+    round the face's midline, the frame's ``margin`` inside its edges.
 
-    Down to the chin, all of it but a ``margin`` along the frame's edges. Below, the inside of a half-ellipse round
-    the face's midline, from the chin's row to the bust's lowest row (``below_chin`` face heights under the chin, or
-    the frame's bottom less ``margin``), as wide as the frame less ``margin`` each side (a head's: a face height each
-    side at most). The bust ends in that curve under the shoulders, the truncation a medallist cuts, not in the
-    frame's straight edge, where a relief stood at full height (a cliff on a plaque, a bare strip on a coin)."""
+    Below the chin, a half-ellipse from the chin's row to the bust's lowest row (``below_chin`` face heights under
+    the chin, or the frame's bottom less ``margin``), as wide as the frame less ``margin`` each side (a head's: a face
+    height each side at most). Above it, as wide at the chin's row and rising to the frame's top less ``margin``, a
+    superellipse of exponent :data:`CROWN_EXPONENT`. The bust ends in that curve under the shoulders, the truncation
+    a medallist cuts, not in the frame's straight edge, where a relief stood at full height (a cliff on a plaque, a
+    bare strip on a coin); a back, a coat or big hair running off the frame's side or top is cut by the oval's
+    upper arc, not by a straight line along the frame."""
     from ..face.landmarks import CHIN, NOSE_TIP
     from ..face.parts import face_axes
 
     w, h = size
     p = np.asarray(frame_points, np.float64)
     chin_row, centre = float(p[CHIN, 1]), float(p[NOSE_TIP, 0])
-    lowest, half_width = h - 1 - margin * h, min(centre, w - 1 - centre) - margin * w
+    top, side = margin * h, min(centre, w - 1 - centre) - margin * w
+    lowest, half_width = h - 1 - margin * h, side
     if region.below_chin is not None:  # a head's neck: cut round under it, a face height either side at most
         face_px = face_axes(p).unit
         lowest, half_width = min(lowest, chin_row + region.below_chin * face_px), min(half_width, face_px)
-    depth = lowest - chin_row
     rows, cols = np.ogrid[:h, :w]
-    # above the chin, a subject running off the frame (a back, big hair) stops the margin short of its edges too
-    inset = (rows >= margin * h) & (cols >= margin * w) & (cols <= w - 1 - margin * w)
+    inset = (rows >= top) & (cols >= margin * w) & (cols <= w - 1 - margin * w)
+    height = chin_row - top
+    if side <= 0 or height <= 0:  # a face at the frame's side or top: the frame's straight inset above the chin
+        keep = inset & (rows <= chin_row)
+    else:
+        keep = inset & (rows <= chin_row) & (np.abs((cols - centre) / side) ** CROWN_EXPONENT
+                                             + np.abs((chin_row - rows) / height) ** CROWN_EXPONENT <= 1.0)
+    depth = lowest - chin_row
     if depth <= 0 or half_width <= 0:  # a face reaching the frame's bottom or side: only the rows above the chin
-        return inset & (rows <= max(chin_row, lowest))
-    inside = ((cols - centre) / half_width) ** 2 + ((rows - chin_row) / depth) ** 2 <= 1.0
-    return inset & ((rows <= chin_row) | inside)
+        return keep
+    below = ((cols - centre) / half_width) ** 2 + ((rows - chin_row) / depth) ** 2 <= 1.0
+    return keep | (inset & (rows > chin_row) & below)
 
 
 def _subject_affine(mask: np.ndarray, size: tuple[int, int], fill: float = 0.9) -> np.ndarray:
