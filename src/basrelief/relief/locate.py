@@ -56,13 +56,14 @@ def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: Stage
            warnings: list[str]) -> Located:
     """The face, subject and align stages of ``rgb`` (float32 RGB in [0, 1]); warnings are appended to ``warnings``."""
     photo_shape = rgb.shape[:2]
+    person = _person_beside(rgb, cfg, method)
     with rec.stage("face"):
         lm, turn, no_face = _find_face(rgb, cfg)
         if turn:
             rgb = np.ascontiguousarray(np.rot90(rgb, turn))
             warnings.append(turn_warning(turn))
     with rec.stage("subject"):
-        subject = _subject(rgb, lm, cfg, method)
+        subject = _subject(rgb, lm, cfg, method, None if turn or person is None else person.result())
         if lm is None:
             warnings.append(f"{no_face}; the relief is of the photo's main subject ({subject.kind} mask), "
                             "with no face template")
@@ -103,15 +104,27 @@ def _find_face(rgb: np.ndarray, cfg: PipelineConfig):
     return lm, 0, ""
 
 
-def _subject(rgb: np.ndarray, lm, cfg: PipelineConfig, method: ShapeMethod):
+def _person_beside(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod) -> Future | None:
+    """The photo's person probability (:func:`~basrelief.face.segment.person_probability`), begun beside the face's
+    search where the subject's silhouette will be wanted with a face found (:func:`_subject`): its model needs no
+    face, and the two models' runs are each too short to keep both cores busy. None where it will not be."""
+    from ..face.segment import person_probability
+
+    if REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame:
+        return None
+    return beside(lambda: person_probability(rgb))
+
+
+def _subject(rgb: np.ndarray, lm, cfg: PipelineConfig, method: ShapeMethod, person: np.ndarray | None = None):
     """The subject's silhouette in the photo (:func:`~basrelief.face.segment.subject_mask`), or None where the relief
-    needs none: the face region holds the face alone, and a method of the whole frame designs it all."""
+    needs none: the face region holds the face alone, and a method of the whole frame designs it all. ``person``: the
+    photo's person probability if already made."""
     from ..face.landmarks import NOSE_TIP
     from ..face.segment import subject_mask
 
     if lm is not None and (REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame):
         return None
-    return subject_mask(rgb, nose=None if lm is None else lm.points[NOSE_TIP, :2],
+    return subject_mask(rgb, person, nose=None if lm is None else lm.points[NOSE_TIP, :2],
                         face=None if lm is None else _face_of(lm.detection),
                         others=() if lm is None else [_face_of(d) for d in lm.others])
 
