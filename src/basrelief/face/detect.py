@@ -68,9 +68,10 @@ def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
     outputs, in output-detail order (copies).
 
     A batch costs the runtime as much as its images one by one and gives the same bits for each; it spares the
-    calls in between. The models run first in a relief, with nothing beside them, so XNNPACK is given the cores a
-    relief may use (:func:`~basrelief.core.concurrency.cores`): the same bits, the landmarks' six crops in 24 ms
-    where one thread takes 32 ms (bench/README.md, "Tuning record": the face models' threads)."""
+    calls in between. The models run first in a relief, the face's beside the person's and nothing else, so
+    XNNPACK is given the cores a relief may use (:func:`~basrelief.core.concurrency.cores`): the same bits, the
+    landmarks' six crops in 24 ms where one thread takes 32 ms (bench/README.md, "Tuning record": the face models'
+    threads)."""
     it, inp, outs = _interpreter(name, int(tensor.shape[0]), cores())
     it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
     it.invoke()
