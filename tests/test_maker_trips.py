@@ -250,6 +250,23 @@ def test_an_upside_down_photo_is_turned_and_its_affine_stays_the_photos(astronau
     assert np.corrcoef(heights[0].ravel(), heights[1].ravel())[0, 1] > 0.9  # the same relief, not a pillow
 
 
+def test_a_photo_with_no_face_gets_none_from_turning_it_and_a_turned_small_face_is_still_found():
+    import cv2
+    import skimage.data
+
+    from basrelief.config import PipelineConfig
+    from basrelief.relief.locate import _find_face
+
+    # scikit-image's rocket turned 90 degrees and its galaxy field turned 180 each showed a "face" the landmark
+    # model half believed (0.67 and 0.54): a human face was sculpted onto a rocket
+    for photo in (skimage.data.rocket(), skimage.data.hubble_deep_field()):
+        lm, turn, why = _find_face(np.ascontiguousarray(photo, np.float32) / 255.0, PipelineConfig())
+        assert lm is None and turn == 0 and "no face" in why
+    small = cv2.resize(np.asarray(Image.open(ASTRONAUT).convert("RGB")), (160, 160), interpolation=cv2.INTER_AREA)
+    lm, turn, _ = _find_face(np.ascontiguousarray(np.rot90(small, 1), np.float32) / 255.0, PipelineConfig())
+    assert lm is not None and turn != 0 and lm.score > 0.95  # found in a turn of it, and believed
+
+
 # ------------------------------------------------------------------------------ 17: batch
 
 @pytest.fixture(scope="module")

@@ -210,11 +210,18 @@ TURNS = (2, 1, 3)  # quarter turns tried when the photo shows no face upright: u
 # scoring above it costs nothing more.
 DOUBTFUL_SCORE = 0.75
 TURN_MARGIN = 0.15
+# A face found only in a turned photo had three more orientations' chances to be a false one, and photos are upright
+# far more often than not: it must convince the landmark model more than an upright face must (its face score, 0.5
+# upright). Real faces turned score 0.96-1.0 (the astronaut and the camera man at 512 and 160 px, each turn); the
+# false ones scikit-image's photos gave, a rocket's window turned 90 degrees and a galaxy field turned 180, 0.67 and
+# 0.54.
+TURNED_FACE_SCORE = 0.9
 
 
 def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], beat: float = 0.0):
     """``(landmarks, k)`` of the face found in the photo turned ``k`` quarter turns counter-clockwise (``np.rot90``),
-    the first of ``turns`` that shows one whose detection scores more than ``beat``; ``(None, 0)`` when none does."""
+    the first of ``turns`` that shows one whose detection scores more than ``beat`` and whose landmarks score at least
+    :data:`TURNED_FACE_SCORE`; ``(None, 0)`` when none does."""
     from ..face.landmarks import find_landmarks
 
     for k in turns:
@@ -222,7 +229,7 @@ def _turned_face(rgb: np.ndarray, cfg: PipelineConfig, turns: tuple[int, ...], b
             lm = find_landmarks(np.ascontiguousarray(np.rot90(rgb, k)), cfg.face_index)
         except FaceNotFoundError:
             continue
-        if lm.detection.score > beat:
+        if lm.detection.score > beat and lm.score >= TURNED_FACE_SCORE:
             return lm, k
     return None, 0
 
