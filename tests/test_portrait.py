@@ -116,6 +116,23 @@ def test_a_cat_is_sculpted_without_a_human_face():
     assert np.corrcoef(low[inner], dome[inner])[0, 1] > 0.9
 
 
+def test_a_subject_with_no_face_keeps_the_recoverys_finest_band_over_its_dome():
+    # Without a face the prior is the silhouette's dome, which holds nothing finer than its roundness: the finest
+    # band is the recovery's (prior.relief.DOME_FINE_SIGMA). A held-out sculpted object with exact truth
+    # (support.objects, bench/bench_objects.py), at the default frame: before, detail r 0.065 and convexity 65.7 %.
+    from support.groundtruth import _interior, curvature_agreement, detail_correlation, heights_in_frame, mask_in_frame
+    from support.objects import object_photo
+
+    truth = object_photo(105)
+    r = make_relief(truth.photo, PipelineConfig())
+    assert r.landmarks.shape == (0, 3)
+    size = r.mask.shape[::-1]
+    depth, mask = heights_in_frame(truth.depth, r.affine, size), mask_in_frame(truth.mask, r.affine, size)
+    region = _interior(mask, 3) & r.mask
+    assert detail_correlation(r.heights, r.mask, depth, mask, region) >= 0.11  # measured 0.137
+    assert curvature_agreement(r.heights, r.mask, depth, mask, region) >= 0.675  # measured 0.692
+
+
 def test_the_face_region_is_the_papers():
     r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=SMALL, region="face"))
     pts = transform_points(r.landmarks, r.affine)

@@ -231,6 +231,13 @@ def prior_relief(frame_points: np.ndarray, mask: np.ndarray, *, source: str = "t
     return scale_to_ratio(heights, known, width_to_depth), known
 
 
+# A subject with no face has for its prior the dome of its silhouette alone (frontend.face_frame's subject depth), which
+# knows nothing finer than the silhouette's roundness: the band the face's prior gives finer than ``fine_sigma`` is
+# the recovery's there. On held-out sculpted objects (bench/bench_objects.py, 101-106) convexity went from 74.2 to
+# 76.1 % and detail r from 0.25 to 0.30; a cat's eyes, nose and whiskers, blank before, are carved.
+DOME_FINE_SIGMA = 0.0
+
+
 def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: float = 0.01,
          fine_sigma: float = 0.0071, detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
          width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +251,8 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
         recovery (measured on ICT faces, bench_prior.py).
     fine_sigma : below this sigma / frame width (5 px at 701) the detail is the prior's again, not the recovery's:
         there the shaded relief images carry the mapping's blur, and the prior refined by the photo's shading lies
-        closer to the truth. 0: the recovery's whole band. Below ``sigma``.
+        closer to the truth. 0: the recovery's whole band, as for a subject with no face (:data:`DOME_FINE_SIGMA`).
+        Below ``sigma``.
     detail_gain : weight of the recovered detail on the prior's low-pass.
     """
     if not (0 < sigma <= 1 and 0 <= fine_sigma < sigma and 0 <= detail_gain <= 10):

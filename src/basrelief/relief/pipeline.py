@@ -110,7 +110,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     """The paper's route (Fig. 1b): NPR, relighting to the method's lights, the mapping networks, shape recovery;
     with a prior (``fused``), its low frequencies and finest band fused with the recovered detail."""
     from ..mapping import map_images
-    from ..prior.relief import fuse, relief_prior
+    from ..prior.relief import DOME_FINE_SIGMA, fuse, relief_prior
     from ..shape import heights_from_lattice, lattice_to_grid, recover
     from .frontend import match_tone, relight_to
 
@@ -146,7 +146,10 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights = heights_from_lattice(heights, lattice, frame.mask, stride, cfg.width_to_depth)
         if method.prior:
             prior, known = prior_made.result()
-            heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth)
+            # without a face the prior is the silhouette's dome: the recovery's finest band is kept as well
+            finest = {} if where.frame_points is not None else {"fine_sigma": DOME_FINE_SIGMA}
+            heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
+                                   **finest)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if strands is not None:
