@@ -103,6 +103,23 @@ def test_frequency_split_with_and_without_a_prior_mask_agree_where_it_covers_all
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
+def test_the_finest_band_is_the_recoverys_where_the_prior_is_only_a_dome():
+    mask, rr, cc = _disc()
+    prior, rec = (0.02 * rr + np.cos(cc / 5.0)).astype(np.float32), np.sin(rr / 1.5).astype(np.float32)
+    prior_fine, rec_fine = frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0), frequency_split(prior, rec, mask, 7.0)
+    none = frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0, recovered_fine=0.0)
+    everywhere = frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0, recovered_fine=1.0)
+    assert np.array_equal(none[0], prior_fine[0]) and np.array_equal(none[1], prior_fine[1])  # the default, exactly
+    assert np.allclose(everywhere[0], rec_fine[0], atol=1e-5) and np.allclose(everywhere[1], rec_fine[1], atol=1e-5)
+    left = (cc < 70).astype(np.float32)  # a weight map: the recovery's finest band on the left, the prior's on the right
+    mixed = frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0, recovered_fine=left)
+    far_left, far_right = mask & (cc < 40), mask & (cc > 100)
+    assert np.allclose(mixed[0][far_left], rec_fine[0][far_left], atol=1e-5)
+    assert np.array_equal(mixed[0][far_right], prior_fine[0][far_right])
+    with pytest.raises(ConfigError, match="recovered_fine"):
+        frequency_split(prior, rec, mask, 7.0, fine_sigma=5.0, recovered_fine=left[:10])
+
+
 def test_the_prior_s_settings_are_checked():
     mask, _, cc = _disc()
     h = 0.01 * cc * mask

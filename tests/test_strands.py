@@ -121,3 +121,20 @@ def test_the_astronauts_bob_is_carved_and_her_face_is_not(astronaut):
 def test_the_hair_option_is_checked():
     with pytest.raises(ConfigError, match="hair must be one of carved, smooth"):
         PipelineConfig(hair="curly")
+
+
+def test_in_the_hair_the_fused_relief_keeps_the_recoverys_finest_band(astronaut):
+    """The hair's prior is its mass, a dome with no detail of its own: there the fused relief's finest band is the
+    recovery's, as it is the photo-refined head's in the face (relief.pipeline._dome_only). Without strands, the
+    recovered detail's 1-2 px band in the hair is 4.4 times the face's (the same before the change: 1.0)."""
+    from basrelief.face.parts import FACE, HAIR
+
+    r = make_relief(astronaut, PipelineConfig(hair="smooth"))
+    d = r.images["detail"]
+    fine = d - cv2.GaussianBlur(d, (0, 0), 2.0)
+    labels = np.asarray(r.parts.labels)
+
+    def inside(k):
+        return cv2.erode((labels == k).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool) & r.mask
+
+    assert float(fine[inside(HAIR)].std()) > 2.5 * float(fine[inside(FACE)].std())

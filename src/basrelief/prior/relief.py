@@ -60,12 +60,14 @@ def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
 
 def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, sigma: float,
                     detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
-                    fine_sigma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                    fine_sigma: float = 0.0, recovered_fine: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """``(fused, detail)``: ``lowpass(prior) + gain * detail`` with ``detail = recovered - lowpass(recovered)``.
 
     With ``fine_sigma`` (px, below ``sigma``) the band finer than it comes from the prior instead, where the prior
     is known: ``detail = lowpass_fine(recovered) - lowpass(recovered)`` and ``fused = lowpass(prior) +
-    (prior - lowpass_fine(prior)) + gain * detail``.
+    (prior - lowpass_fine(prior)) + gain * detail``. ``recovered_fine`` (a weight in [0, 1], (H, W) or one for all)
+    gives that band back to the recovery where the prior holds none of its own (a dome's): there it is ``w`` times
+    the recovery's and ``1 - w`` times the prior's.
 
     ``prior_mask`` (default ``mask``) is where the prior is known; its low-pass is taken over
     ``mask & prior_mask`` and so fills any hole of the prior inside ``mask`` smoothly (there the detail is the
@@ -97,8 +99,16 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     detail = zero_outside(rec - on_m(rec, sigma), mb)
     fine = np.zeros_like(detail)
     if 0 < fine_sigma < sigma:
-        fine = zero_outside(pr - on_pm(pr, fine_sigma), pmb)
-        detail -= zero_outside(rec - on_m(rec, fine_sigma), pmb)
+        # the share of the finest band that is the prior's (1 - recovered_fine): 1 leaves the band as it was, exactly
+        if np.ndim(recovered_fine):
+            if np.shape(recovered_fine) != m.shape:
+                raise ConfigError(f"recovered_fine is {np.shape(recovered_fine)}, the mask {m.shape}")
+            keep = np.float32(1.0) - np.asarray(recovered_fine, np.float32)[box]
+        else:
+            keep = np.float32(1.0 - float(recovered_fine))
+        if np.any(keep > 0):
+            fine = keep * zero_outside(pr - on_pm(pr, fine_sigma), pmb)
+            detail -= keep * zero_outside(rec - on_m(rec, fine_sigma), pmb)
     fused = zero_outside(low + fine + np.float32(detail_gain) * detail, mb)
     out_fused, out_detail = np.zeros(m.shape, np.float32), np.zeros(m.shape, np.float32)
     out_fused[box], out_detail[box] = fused, detail
@@ -231,16 +241,9 @@ def prior_relief(frame_points: np.ndarray, mask: np.ndarray, *, source: str = "t
     return scale_to_ratio(heights, known, width_to_depth), known
 
 
-# A subject with no face has for its prior the dome of its silhouette alone (frontend.face_frame's subject depth), which
-# knows nothing finer than the silhouette's roundness: the band the face's prior gives finer than ``fine_sigma`` is
-# the recovery's there. On held-out sculpted objects (bench/bench_objects.py, 101-106) convexity went from 74.2 to
-# 76.1 % and detail r from 0.25 to 0.30; a cat's eyes, nose and whiskers, blank before, are carved.
-DOME_FINE_SIGMA = 0.0
-
-
 def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: float = 0.01,
          fine_sigma: float = 0.0071, detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
-         width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
+         recovered_fine: np.ndarray | float = 0.0, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
     """The fused relief and the recovered detail: :func:`frequency_split` at ``sigma`` and ``fine_sigma``
     and ``detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
     ``(fused heights, detail)``, (H, W) float32.
@@ -251,8 +254,9 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
         recovery (measured on ICT faces, bench_prior.py).
     fine_sigma : below this sigma / frame width (5 px at 701) the detail is the prior's again, not the recovery's:
         there the shaded relief images carry the mapping's blur, and the prior refined by the photo's shading lies
-        closer to the truth. 0: the recovery's whole band, as for a subject with no face (:data:`DOME_FINE_SIGMA`).
-        Below ``sigma``.
+        closer to the truth. 0: the recovery's whole band. Below ``sigma``.
+    recovered_fine : where (a weight in [0, 1], (H, W), or one for the whole mask) that finest band is the
+        recovery's after all: where the prior is a dome, with no detail of its own (:func:`frequency_split`).
     detail_gain : weight of the recovered detail on the prior's low-pass.
     """
     if not (0 < sigma <= 1 and 0 <= fine_sigma < sigma and 0 <= detail_gain <= 10):
@@ -260,7 +264,7 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
                           f"detail_gain in [0, 10], got {sigma}, {fine_sigma} and {detail_gain}")
     m = np.asarray(mask, bool)
     fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
-                                    fine_sigma=fine_sigma * m.shape[1])
+                                    fine_sigma=fine_sigma * m.shape[1], recovered_fine=recovered_fine)
     return scale_to_ratio(fused, m, width_to_depth), detail
 
 

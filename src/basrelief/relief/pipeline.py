@@ -110,7 +110,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     """The paper's route (Fig. 1b): NPR, relighting to the method's lights, the mapping networks, shape recovery;
     with a prior (``fused``), its low frequencies and finest band fused with the recovered detail."""
     from ..mapping import map_images
-    from ..prior.relief import DOME_FINE_SIGMA, fuse, relief_prior
+    from ..prior.relief import fuse, relief_prior
     from ..shape import heights_from_lattice, lattice_to_grid, recover
     from .frontend import match_tone, relight_to
 
@@ -146,16 +146,39 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights = heights_from_lattice(heights, lattice, frame.mask, stride, cfg.width_to_depth)
         if method.prior:
             prior, known = prior_made.result()
-            # without a face the prior is the silhouette's dome: the recovery's finest band is kept as well
-            finest = {} if where.frame_points is not None else {"fine_sigma": DOME_FINE_SIGMA}
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
-                                   **finest)
+                                   recovered_fine=_dome_only(where, cfg))
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if strands is not None:
             heights = heights + strands.result()
         heights = _finished(heights, frame.mask, where, cfg)
     return heights, frame.mask, lights
+
+
+# The soft edge, a share of the frame's width, of the hair's region where the fused relief's finest band is the
+# recovery's (_dome_only).
+HAIR_FINE_SOFT = 0.006
+
+
+def _dome_only(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
+    """Where the fused relief's prior holds no detail finer than a dome's, so that its finest band is the recovery's
+    (``fuse``'s ``recovered_fine``), a weight in [0, 1]: everywhere for a subject with no face, whose prior is its
+    silhouette's dome alone; the hair's mass (prior.masses) on a face's, which the photo-refined head does not reach.
+    Measured in bench/README.md, "Photos with no face" and "Tuning record": the finest band over a dome. The
+    headwear's and the beard's masses keep the prior's: there the recovery's finest band lowered their detail r."""
+    import cv2
+
+    from ..face.parts import HAIR
+
+    if where.frame_points is None:
+        return 1.0
+    if where.parts is None:
+        return 0.0
+    hair = np.asarray(where.parts.labels) == HAIR
+    if not hair.any():
+        return 0.0
+    return cv2.GaussianBlur(hair.astype(np.float32), (0, 0), HAIR_FINE_SOFT * cfg.size[0]) * where.frame.mask
 
 
 def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
