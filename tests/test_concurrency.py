@@ -114,3 +114,32 @@ def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):
     serial = make_relief(image, cfg)
     np.testing.assert_array_equal(parallel.heights, serial.heights)
     np.testing.assert_array_equal(parallel.mask, serial.mask)
+
+
+def test_the_face_models_are_made_in_the_reliefs_own_thread_never_beside(monkeypatch):
+    """Making a model's interpreter silences the process's stderr for a moment (the runtime prints an INFO line). Made
+    in the thread that runs the person model beside the face's search, it swallowed the one error line of a photo with
+    no face about half the time (tests/test_bad_inputs.py's noise case); the models are made where the relief runs."""
+    import contextlib
+
+    from basrelief.config import PipelineConfig
+    from basrelief.core.imageio import read_image
+    from basrelief.face import detect
+    from basrelief.relief.pipeline import make_relief
+
+    silenced_in = []
+    plain = detect.native_stderr_silenced
+
+    @contextlib.contextmanager
+    def noted():
+        silenced_in.append(threading.current_thread())
+        with plain():
+            yield
+
+    monkeypatch.setattr(detect, "native_stderr_silenced", noted)
+    detect._interpreter.cache_clear()  # made afresh by this relief
+    try:
+        make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=(281, 337)))
+    finally:
+        detect._interpreter.cache_clear()  # not kept with the noting wrapper's history
+    assert silenced_in and all(t is threading.main_thread() for t in silenced_in)

@@ -63,6 +63,14 @@ def _interpreter(name: str, batch: int = 1, threads: int = 1):
     return it, inp["index"], [d["index"] for d in it.get_output_details()]
 
 
+def model_ready(name: str, batch: int = 1) -> None:
+    """Make the model's interpreter for ``batch`` images now, in the calling thread (nothing once it is made): making
+    one silences the process's stderr for a moment (:func:`~basrelief.core.imageio.native_stderr_silenced`), so a
+    model about to run in a thread of its own is made first where nothing else writes meanwhile, or an error another
+    thread reports then would be lost."""
+    _interpreter(name, batch, cores())
+
+
 def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
     """Run a bundled model on a batch of inputs (the first axis; the interpreter is kept per batch size); its
     outputs, in output-detail order (copies).

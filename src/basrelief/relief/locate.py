@@ -108,10 +108,12 @@ def _person_beside(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod) ->
     """The photo's person probability (:func:`~basrelief.face.segment.person_probability`), begun beside the face's
     search where the subject's silhouette will be wanted with a face found (:func:`_subject`): its model needs no
     face, and the two models' runs are each too short to keep both cores busy. None where it will not be."""
-    from ..face.segment import person_probability
+    from ..face.detect import model_ready
+    from ..face.segment import SEGMENTATION_MODEL, person_probability
 
     if REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame:
         return None
+    model_ready(SEGMENTATION_MODEL)  # made here: making it silences stderr, which the face's search may write to
     return beside(lambda: person_probability(rgb))
 
 
