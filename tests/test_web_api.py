@@ -191,6 +191,63 @@ def test_events_stream_ends_with_done(finished):
     assert json.loads(events[0].split("data: ", 1)[1])["status"] == "done"
 
 
+def test_a_job_that_ends_while_its_stream_looks_is_heard_ending(make_client):
+    """The event stream reads a job's version and whether it has ended in one look, under the job's lock. Read apart,
+    a job the worker failed between the two reads ended the stream before its last status was sent, and the page
+    waited on a job it never heard finish (tests/test_web_browser.py's blank photo, timed out under load). Here the
+    worker's end comes exactly between them: on the stream's second look, as soon as the job's lock is free."""
+    from basrelief.web.jobs import Job
+
+    client, jobs = make_client(runner=lambda job, progress: {})
+    job = jobs.reserve()
+
+    class HookLock:
+        """A lock that runs what waits for it once it is released."""
+
+        def __init__(self):
+            self.inner, self.after_release = threading.Lock(), None
+
+        def __enter__(self):
+            self.inner.acquire()
+            return self
+
+        def __exit__(self, *exc):
+            self.inner.release()
+            then, self.after_release = self.after_release, None
+            if then is not None:
+                then()
+
+        def locked(self):
+            return self.inner.locked()
+
+    def worker_fails_it():
+        with job.lock:
+            job.status, job.error, job.error_kind = "failed", "nothing to sculpt", "input"
+            job.version += 1
+
+    class EndsBetweenLooks(Job):
+        looks = 0
+
+        @property
+        def terminal(self):
+            self.looks += 1
+            if self.looks == 2 and self.status == "running":
+                if self.lock.locked():  # the stream holds it: the worker's end waits for it to be let go
+                    self.lock.after_release = worker_fails_it
+                else:
+                    worker_fails_it()
+            return self.status in ("done", "failed")
+
+    job.lock = HookLock()
+    job.status, job.version = "running", 3
+    job.__class__ = EndsBetweenLooks
+    with client.stream("GET", f"/api/jobs/{job.id}/events") as r:
+        text = "".join(r.iter_text())
+    events = [block for block in text.split("\n\n") if block.startswith("event:")]
+    said = [json.loads(e.split("data: ", 1)[1])["status"] for e in events if e.startswith("event: status")]
+    assert events[-1].startswith("event: end") and said[-1] == "failed", events
+
+
 def test_unknown_ids_and_file_names_are_404(finished):
     client, s, _ = finished
     base = f"/api/jobs/{s['id']}"

@@ -441,11 +441,15 @@ def _add_job_status(app: FastAPI, manager: JobManager) -> None:
                 if job is None:
                     yield "event: end\ndata: {\"status\": \"gone\"}\n\n"
                     return
-                if job.version != last:
-                    last = job.version
+                # One look under the job's lock: read apart, a job that ended between the two reads ended the stream
+                # before its last status was sent, and the page waited on a job it never heard finish.
+                with job.lock:
+                    version, terminal = job.version, job.terminal
+                if version != last:
+                    last = version
                     yield f"event: status\ndata: {json.dumps(_status(manager, job))}\n\n"
                     quiet = 0.0
-                if job.terminal:
+                if terminal:
                     yield f"event: end\ndata: {json.dumps({'status': job.status})}\n\n"
                     return
                 if await request.is_disconnected():

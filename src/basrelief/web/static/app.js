@@ -360,7 +360,8 @@ function follow(id) {
       render(s);
       if (s.status === "done" || s.status === "failed") { stopFollowing(); finish(s); }
     });
-    source.addEventListener("end", () => stopFollowing());
+    // the stream's end, if no final status came with it: the job's own status says how it ended
+    source.addEventListener("end", () => { stopFollowing(); if (document.body.dataset.job === "running") poll(id); });
     source.onerror = () => { stopFollowing(); poll(id); };
   } else {
     poll(id);
