@@ -143,3 +143,32 @@ def test_the_face_models_are_made_in_the_reliefs_own_thread_never_beside(monkeyp
     finally:
         detect._interpreter.cache_clear()  # not kept with the noting wrapper's history
     assert silenced_in and all(t is threading.main_thread() for t in silenced_in)
+
+
+def test_two_reliefs_side_by_side_share_the_face_models_one_run_at_a_time():
+    """The page's jobs on several workers (``serve --workers 2``) run in threads of one process and share the models'
+    interpreters. Two runs in one interpreter at once: the runtime refused the second ("There is at least 1 reference
+    to internal data"), and that job failed. Each interpreter is now run under its own lock."""
+    import skimage.data
+
+    from basrelief.core.imageio import read_image
+    from basrelief.face.segment import person_probability
+
+    photos = [read_image(ASTRONAUT, colour=True), np.dstack([skimage.data.camera()] * 3).astype(np.float32) / 255]
+    alone = [person_probability(p) for p in photos]
+    wrong = []
+
+    def runs(i):
+        try:
+            for _ in range(20):
+                if not np.array_equal(person_probability(photos[i]), alone[i]):
+                    wrong.append(f"photo {i} gave another probability")
+        except Exception as exc:  # noqa: BLE001 - any failure is the test's finding
+            wrong.append(f"photo {i}: {type(exc).__name__}: {exc}")
+
+    threads = [threading.Thread(target=runs, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not wrong, wrong[:3]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass
 from importlib import resources
 
@@ -51,7 +52,8 @@ def model_path(name: str) -> str:
 @functools.lru_cache(maxsize=None)
 def _interpreter(name: str, batch: int = 1, threads: int = 1):
     """The model's interpreter for inputs of ``batch`` images on ``threads`` threads, with its input and output
-    tensor indices (looked up once: the runtime builds their detail dictionaries afresh on each call)."""
+    tensor indices (looked up once: the runtime builds their detail dictionaries afresh on each call) and the lock
+    a run holds it by (an interpreter is one run at a time: the page's jobs on several workers share it)."""
     from ai_edge_litert.interpreter import Interpreter
 
     with native_stderr_silenced():  # the runtime prints an INFO line about its CPU delegate
@@ -60,7 +62,7 @@ def _interpreter(name: str, batch: int = 1, threads: int = 1):
         if batch != inp["shape"][0]:
             it.resize_tensor_input(inp["index"], [batch, *inp["shape"][1:]])
         it.allocate_tensors()
-    return it, inp["index"], [d["index"] for d in it.get_output_details()]
+    return it, inp["index"], [d["index"] for d in it.get_output_details()], threading.Lock()
 
 
 def model_ready(name: str, batch: int = 1) -> None:
@@ -80,10 +82,11 @@ def run_model(name: str, tensor: np.ndarray) -> list[np.ndarray]:
     XNNPACK is given the cores a relief may use (:func:`~basrelief.core.concurrency.cores`): the same bits, the
     landmarks' six crops in 24 ms where one thread takes 32 ms (bench/README.md, "Tuning record": the face models'
     threads)."""
-    it, inp, outs = _interpreter(name, int(tensor.shape[0]), cores())
-    it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
-    it.invoke()
-    return [it.get_tensor(i).copy() for i in outs]
+    it, inp, outs, lock = _interpreter(name, int(tensor.shape[0]), cores())
+    with lock:  # two threads in one interpreter: the runtime refuses the second, or they overwrite each other's input
+        it.set_tensor(inp, np.ascontiguousarray(tensor, dtype=np.float32))
+        it.invoke()
+        return [it.get_tensor(i).copy() for i in outs]
 
 
 @dataclass(frozen=True)
