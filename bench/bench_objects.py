@@ -49,6 +49,8 @@ def scores(h, valid, t_depth, t_mask, region) -> dict:
 
 
 def measure(seeds, methods) -> tuple[list[dict], dict]:
+    import cv2
+
     from basrelief.compress import compress
     from support.groundtruth import _interior, heights_in_frame, mask_in_frame
     from support.objects import object_photo
@@ -70,7 +72,8 @@ def measure(seeds, methods) -> tuple[list[dict], dict]:
             rows.append(row)
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}),
                   file=sys.stderr, flush=True)
-        pictures[seed] = truth.photo, t_relief, {m: r.heights for m, r in runs.items()}
+        framed = cv2.warpAffine(truth.photo, run.affine, SIZE, flags=cv2.INTER_LINEAR)  # the photo in the frame
+        pictures[seed] = framed, t_relief, {m: r.heights for m, r in runs.items()}
     return rows, pictures
 
 
@@ -88,14 +91,15 @@ def markdown(med: dict) -> str:
 
 
 def figure(pictures: dict, path: Path) -> None:
-    """The first object: its photo, the ideal relief and each method's relief, rendered in gold."""
+    """The first object: its photo as the relief's frame holds it, the ideal relief and each method's relief, in
+    gold."""
     import cv2
 
     from basrelief.render.shade import render_relief
 
     seed = next(iter(pictures))
     photo, ideal, reliefs = pictures[seed]
-    tiles = [cv2.resize(np.clip(photo, 0, 1), SIZE, interpolation=cv2.INTER_AREA)]
+    tiles = [np.clip(photo, 0, 1)]
     tiles += [render_relief(h) for h in (ideal, *reliefs.values())]
     row = np.hstack([(np.clip(t, 0, 1) * 255).astype(np.uint8) for t in tiles])
     cv2.imwrite(str(path), cv2.cvtColor(cv2.resize(row, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA),

@@ -104,6 +104,12 @@ def _find_face(rgb: np.ndarray, cfg: PipelineConfig):
     return lm, 0, ""
 
 
+def _face_needs_subject(cfg: PipelineConfig, method: ShapeMethod) -> bool:
+    """Whether a face's relief wants the subject's silhouette: not when its region holds the face alone, nor for a
+    method that designs the whole frame."""
+    return REGIONS[cfg.region].below_chin != 0.0 and not method.whole_frame
+
+
 def _person_beside(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod) -> Future | None:
     """The photo's person probability (:func:`~basrelief.face.segment.person_probability`), begun beside the face's
     search where the subject's silhouette will be wanted with a face found (:func:`_subject`): its model needs no
@@ -111,7 +117,7 @@ def _person_beside(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod) ->
     from ..face.detect import model_ready
     from ..face.segment import SEGMENTATION_MODEL, person_probability
 
-    if REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame:
+    if not _face_needs_subject(cfg, method):
         return None
     model_ready(SEGMENTATION_MODEL)  # made here: making it silences stderr, which the face's search may write to
     return beside(lambda: person_probability(rgb))
@@ -124,7 +130,7 @@ def _subject(rgb: np.ndarray, lm, cfg: PipelineConfig, method: ShapeMethod, pers
     from ..face.landmarks import NOSE_TIP
     from ..face.segment import subject_mask
 
-    if lm is not None and (REGIONS[cfg.region].below_chin == 0.0 or method.whole_frame):
+    if lm is not None and not _face_needs_subject(cfg, method):
         return None
     return subject_mask(rgb, person, nose=None if lm is None else lm.points[NOSE_TIP, :2],
                         face=None if lm is None else _face_of(lm.detection),

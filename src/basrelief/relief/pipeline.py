@@ -165,10 +165,9 @@ def _dome_only(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
     """Where the fused relief's prior holds no detail finer than a dome's, so that its finest band is the recovery's
     (``fuse``'s ``recovered_fine``), a weight in [0, 1]: everywhere for a subject with no face, whose prior is its
     silhouette's dome alone; the hair's mass (prior.masses) on a face's, which the photo-refined head does not reach.
-    Measured in bench/README.md, "Photos with no face" and "Tuning record": the finest band over a dome. The
-    headwear's and the beard's masses keep the prior's: there the recovery's finest band lowered their detail r."""
-    import cv2
-
+    Measured in bench/README.md, "The finest band over a dome" and "Tuning record". The headwear's and the beard's
+    masses keep the prior's: there the recovery's finest band lowered their detail r."""
+    from ..core.numerics import gaussian
     from ..face.parts import HAIR
 
     if where.frame_points is None:
@@ -178,7 +177,7 @@ def _dome_only(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
     hair = np.asarray(where.parts.labels) == HAIR
     if not hair.any():
         return 0.0
-    return cv2.GaussianBlur(hair.astype(np.float32), (0, 0), HAIR_FINE_SOFT * cfg.size[0]) * where.frame.mask
+    return gaussian(hair.astype(np.float32), HAIR_FINE_SOFT * cfg.size[0]) * where.frame.mask
 
 
 def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
