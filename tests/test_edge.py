@@ -48,3 +48,18 @@ def test_the_distances_kept_are_the_last_masks_and_cannot_be_written():
         assert np.abs(d - fresh[k][0]).max() < 1e-5 and np.abs(outside - fresh[k][1]).max() < 1e-5
         assert not d.flags.writeable and not outside.flags.writeable
     assert np.abs(edge.smooth_distance_inside(a, 0) - fresh["a"][0]).max() < 1e-5
+
+
+def test_an_edge_given_its_ramp_made_before_is_the_edge_made_at_once_and_a_foreign_ramp_is_refused():
+    import pytest
+
+    from basrelief.core.errors import ConfigError
+
+    m, other = _blob(260, 240, 130, 110, 60), _blob(260, 240, 120, 100, 50, seed=3)
+    h = _relief(m)
+    for kw in ({}, {"smooth": 2.0}, {"smooth": 0.0}):
+        ramp = edge.edge_ramp(m, **kw)
+        assert np.array_equal(edge.bounded_edge(h, m, ramp=ramp, **kw), edge.bounded_edge(h, m, **kw))
+    for wrong in (edge.edge_ramp(other), edge.edge_ramp(m, 0.3), edge.edge_ramp(m, smooth=2.0)):
+        with pytest.raises(ConfigError, match="ramp of another"):
+            edge.bounded_edge(h, m, ramp=wrong)

@@ -75,6 +75,24 @@ def test_scale_to_ratio_is_exact():
         scale_to_ratio(h, mask, 0.0)
 
 
+def test_scale_to_ratio_leaves_its_input_as_it_was():
+    h = np.random.default_rng(1).normal(size=(30, 40))
+    kept = h.copy()
+    scale_to_ratio(h, h > 0, 50.0)
+    assert np.array_equal(h, kept)
+
+
+@pytest.mark.parametrize("shape", [(841, 701), (2, 2), (2, 9), (9, 2), (5, 3), (400, 700)])
+def test_normals_made_in_bands_of_rows_are_those_of_the_whole_frames_gradients_bit_for_bit(shape, monkeypatch):
+    rng = np.random.default_rng(3)
+    for h in (rng.random(shape).astype(np.float32) * 40, rng.random(shape) * 40):
+        whole = g.gradients_to_normals(*g.height_gradients(h))
+        assert np.array_equal(g.height_to_normals(h), whole)
+        monkeypatch.setattr(g, "_BAND_PIXELS", 1)  # a band for every core, however small the frame
+        assert np.array_equal(g.height_to_normals(h), whole)
+        monkeypatch.undo()
+
+
 def test_normals_to_gradients_of_float32_normals_is_that_of_float64_and_of_a_view():
     rng = np.random.default_rng(5)
     n = rng.standard_normal((40, 30, 3)).astype(np.float32)

@@ -87,7 +87,7 @@ def test_bad_parameters_are_refused():
 
 def _relief_before_its_edge(ratio: float):
     """The astronaut's bust relief (fused, 351x421, today's pipeline) before its strikeable edge: a bound of slope 10
-    caps nothing, and no roll."""
+    caps nothing, and no roll (the edge's ramp, which the pipeline makes beside, of that slope too)."""
     from basrelief.config import PipelineConfig
     from basrelief.core.imageio import read_image
     from basrelief.relief.pipeline import make_relief
@@ -96,6 +96,7 @@ def _relief_before_its_edge(ratio: float):
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(edge, "bounded_edge", functools.partial(edge.bounded_edge, max_slope=10.0, roll=0.0))
+        mp.setattr(edge, "edge_ramp", functools.partial(edge.edge_ramp, max_slope=10.0))
         r = make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=(351, 421), width_to_depth=ratio))
     return r.heights, r.mask
 

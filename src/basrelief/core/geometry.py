@@ -118,8 +118,57 @@ def gradients_to_normals(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def height_to_normals(h: np.ndarray) -> np.ndarray:
-    """Unit normals (H, W, 3) float32 of a height field."""
-    return gradients_to_normals(*height_gradients(h))
+    """Unit normals (H, W, 3) float32 of a height field: :func:`gradients_to_normals` of :func:`height_gradients`,
+    bit for bit, made in bands of rows side by side on the relief's cores (every relief ends in one, with nothing
+    beside it; a band reads one row past each of its ends)."""
+    h = np.asarray(h)
+    if h.ndim != 2 or min(h.shape) < 2:  # np.gradient's own refusals and its single-row special cases
+        return gradients_to_normals(*height_gradients(h))
+    from .concurrency import cores, together
+
+    out = np.empty((*h.shape, 3), np.float32)
+    bands = max(1, min(cores(), h.size // _BAND_PIXELS))
+    edges = np.linspace(0, h.shape[0], bands + 1).astype(int)
+    together(*[(lambda a=a, b=b: _normals_of_rows(h, a, b, out)) for a, b in zip(edges[:-1], edges[1:]) if b > a])
+    return out
+
+
+_BAND_PIXELS = 1 << 17  # fewer pixels than this a band: not worth a thread
+
+
+def _normals_of_rows(h: np.ndarray, a: int, b: int, out: np.ndarray) -> None:
+    """Rows ``a:b`` of ``height_to_normals(h)`` into ``out``: np.gradient's central differences (one-sided at the
+    frame's edges), then the normal's components, in float64 and rounded once, as :func:`gradients_to_normals` does
+    (``-(-d) * inv`` is ``d * inv`` exactly, and ``q * q`` is ``d_row * d_row``)."""
+    last = h.shape[0] - 1
+    lo, hi = max(a - 1, 0), min(b + 1, last + 1)
+    f = h[lo:hi].astype(np.float64)  # the band and the rows either side that its differences read
+    rows = f[a - lo:a - lo + (b - a)]
+    d_col = np.empty(rows.shape)
+    np.subtract(rows[:, 2:], rows[:, :-2], out=d_col[:, 1:-1])
+    d_col[:, 1:-1] /= 2.0
+    np.subtract(rows[:, 1], rows[:, 0], out=d_col[:, 0])
+    np.subtract(rows[:, -1], rows[:, -2], out=d_col[:, -1])
+    d_row = np.empty(rows.shape)
+    first = 1 if a == 0 else 0  # the frame's first and last rows take one-sided differences
+    end = (b - a) - (1 if b == last + 1 else 0)
+    centre = slice(a + first - lo, a + end - lo)
+    np.subtract(f[centre.start + 1:centre.stop + 1], f[centre.start - 1:centre.stop - 1], out=d_row[first:end])
+    d_row[first:end] /= 2.0
+    if first:
+        np.subtract(f[1], f[0], out=d_row[0])
+    if end < b - a:
+        np.subtract(f[-1], f[-2], out=d_row[-1])
+    inv = d_col * d_col
+    inv += d_row * d_row
+    inv += 1.0
+    np.sqrt(inv, out=inv)
+    np.divide(1.0, inv, out=inv)
+    band = out[a:b]
+    np.multiply(d_col, inv, out=d_col)
+    band[..., 0] = np.negative(d_col, out=d_col)
+    band[..., 1] = np.multiply(d_row, inv, out=d_row)
+    band[..., 2] = inv
 
 
 def normals_to_gradients(n: np.ndarray, min_nz: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:

@@ -116,6 +116,10 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
 
     frame, lights = where.frame, method.lights()
     strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
+    # What the relief's last steps need of the frame alone, made beside the rest: the tail after the recovery
+    # runs on one core.
+    ramp = beside(lambda: _edge_ramp(frame.mask, where))
+    recovered_fine = beside(lambda: _dome_only(where, cfg)) if method.prior else None
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
@@ -147,12 +151,12 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
         if method.prior:
             prior, known = prior_made.result()
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
-                                   recovered_fine=_dome_only(where, cfg))
+                                   recovered_fine=recovered_fine.result())
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if strands is not None:
             heights = heights + strands.result()
-        heights = _finished(heights, frame.mask, where, cfg)
+        heights = _finished(heights, frame.mask, where, cfg, ramp.result())
     return heights, frame.mask, lights
 
 
@@ -250,22 +254,32 @@ def _rubbing_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, re
 ROUTES = {"relit": _relit_relief, "image_match": _image_match_relief, "rubbing": _rubbing_relief}
 
 
-def _finished(heights: np.ndarray, mask: np.ndarray, where: Located, cfg: PipelineConfig) -> np.ndarray:
+def _finished(heights: np.ndarray, mask: np.ndarray, where: Located, cfg: PipelineConfig, ramp=None) -> np.ndarray:
     """The relief as the user asked it: the glasses' frames standing on it (``glasses`` keep), and meeting the field
-    with a bounded slope where a silhouette bounds it, at the exact width : depth ratio."""
+    with a bounded slope where a silhouette bounds it, at the exact width : depth ratio. ``ramp``: the edge's
+    (:func:`_edge_ramp`), when the caller has made it."""
     if where.glasses is None or cfg.glasses != "keep":
-        return _strikeable(heights, mask, cfg) if where.silhouette else heights
+        return _strikeable(heights, mask, cfg, ramp) if where.silhouette else heights
     from ..shape.scale import scale_to_ratio
     from .accessories import raised_frames
 
     heights = raised_frames(heights, where.glasses, mask, heights.shape[1] / cfg.width_to_depth)
-    return _strikeable(heights, mask, cfg) if where.silhouette else scale_to_ratio(heights, mask, cfg.width_to_depth)
+    return _strikeable(heights, mask, cfg, ramp) if where.silhouette else scale_to_ratio(heights, mask,
+                                                                                         cfg.width_to_depth)
 
 
-def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig) -> np.ndarray:
+def _edge_ramp(mask: np.ndarray, where: Located):
+    """The ramp of the bounded edge :func:`_strikeable` gives a relief on ``mask``, or None where no silhouette
+    bounds it: it depends on the mask alone (:func:`~basrelief.shape.edge.edge_ramp`)."""
+    from ..shape.edge import edge_ramp
+
+    return edge_ramp(mask) if where.silhouette else None
+
+
+def _strikeable(heights: np.ndarray, mask: np.ndarray, cfg: PipelineConfig, ramp=None) -> np.ndarray:
     """The relief meeting the flat field with a bounded slope (no cliff at the silhouette: a die can strike
-    it), at the exact width:depth ratio again."""
+    it), at the exact width:depth ratio again; ``ramp``, the edge's of ``mask`` (:func:`_edge_ramp`), or None."""
     from ..shape.edge import bounded_edge
     from ..shape.scale import scale_to_ratio
 
-    return scale_to_ratio(bounded_edge(heights, mask), mask, cfg.width_to_depth)
+    return scale_to_ratio(bounded_edge(heights, mask, ramp=ramp), mask, cfg.width_to_depth)

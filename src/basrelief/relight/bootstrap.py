@@ -377,16 +377,19 @@ def albedo_variants(luma: np.ndarray, n_objects: int, *, seed: int = 0) -> tuple
     ``luma`` times a smooth random field and smooth random skin-like albedos."""
     if n_objects < 1:
         raise ConfigError(f"a bootstrap needs at least one object, got {n_objects}")
-    albedos, names = [luma], ["lps"]
+    luma = np.asarray(luma, np.float32)
+    # Written in place into the (N, H, W) stack: its planes are the bootstrap's largest arrays (8 at 701x841).
+    albedos, names = np.empty((n_objects, *luma.shape), np.float32), ["lps"]
+    albedos[0] = luma
     for i, field_ in enumerate(_random_albedo_fields(luma.shape, n_objects, seed), start=1):
         if i % 2:
-            a = luma * field_
+            np.multiply(luma, field_, out=albedos[i])
             names.append(f"lps-variant{i}")
         else:
-            a = field_
+            albedos[i] = field_
             names.append(f"smooth{i}")
-        albedos.append(np.clip(a, 0.02, 1.0))
-    return np.stack(albedos).astype(np.float32), names
+        np.clip(albedos[i], 0.02, 1.0, out=albedos[i])
+    return albedos, names
 
 
 @functools.lru_cache(maxsize=4)

@@ -317,8 +317,8 @@ def filled_holes(maps):
     nx, ny, nz = (inpaint(maps.normals[..., k]) for k in range(3))
     np.maximum(nz, 0.05, out=nz)  # the background's zero normals become the viewer's direction
     length = np.sqrt(nx * nx + ny * ny + nz * nz)  # on planes: a norm over an interleaved axis is slower
-    normals = np.dstack([nx / length, ny / length, nz / length])
-    albedo = np.clip(np.dstack([inpaint(maps.albedo[..., k]) for k in range(3)]), 0.0, 1.0)
+    normals = cv2.merge([np.divide(c, length, out=c) for c in (nx, ny, nz)])  # interleaved in one pass
+    albedo = cv2.merge([np.clip(p, 0.0, 1.0, out=p) for p in (inpaint(maps.albedo[..., k]) for k in range(3))])
     return dataclasses.replace(maps, mask=full, depth=inpaint(maps.depth), normals=normals, albedo=albedo)
 
 

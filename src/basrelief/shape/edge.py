@@ -7,12 +7,14 @@ The subject's dome (:func:`basrelief.prior.inflate.inflate`) and every portrait 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import as_height_field, mask_box
-from ..core.numerics import blur_reach, masked_gaussian
+from ..core.numerics import TINY_WEIGHT, blur_reach, gaussian
 
 
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
@@ -70,8 +72,45 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
     return _smooth_distance(*_distances(m), m, sigma)
 
 
+class EdgeRamp(NamedTuple):
+    """What :func:`bounded_edge` reads of a silhouette alone (:func:`edge_ramp`), so that a caller who knows the
+    silhouette before its heights can make it beside other work: the mask's box grown by the blurs' reach, the cap
+    ``max_slope * d`` on it, and the ``smooth`` blur's spread of the mask (None without that blur)."""
+
+    mask: np.ndarray
+    max_slope: float
+    smooth: float
+    box: tuple[slice, slice]
+    cap: np.ndarray
+    spread: np.ndarray | None
+
+
+def edge_ramp(mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5) -> EdgeRamp:
+    """The ramp :func:`bounded_edge` caps a relief on ``mask`` with (its parameters of the same names)."""
+    m = np.asarray(mask, bool)
+    if m.ndim != 2:
+        raise ConfigError(f"a mask is (H, W), got shape {m.shape}")
+    if not max_slope > 0:
+        raise ConfigError(f"max_slope must be positive, got {max_slope}")
+    if smooth < 0:
+        raise ConfigError(f"smooth must be >= 0, got {smooth}")
+    # All of it in the mask's box grown by the blurs' reach, with the same result (to a blur's last bit, which may
+    # change with the box's width): outside the mask the relief is 0 and so is what the cap cuts off (the roll's
+    # blur pads with zeros), and the other blurs read no farther than the box.
+    box = mask_box(m, max(blur_reach(4 * smooth), blur_reach(smooth)) + 1)
+    mb = m[box]
+    if smooth > 0:  # wide: rounds the staircase of a pixel mask
+        cap = _smooth_distance(*(d[box] for d in _distances(m)), mb, 4 * smooth)
+    else:
+        cap = _distance_inside(mb)  # the box keeps a pixel of background around the mask: the same distances
+    cap *= np.float32(max_slope)
+    # masked_gaussian's weight, made once: G * mask, kept off 0
+    spread = np.maximum(gaussian(mb.astype(np.float32), smooth), TINY_WEIGHT) if smooth > 0 else None
+    return EdgeRamp(m, float(max_slope), float(smooth), box, cap, spread)
+
+
 def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5,
-                 roll: float = 12.0) -> np.ndarray:
+                 roll: float = 12.0, ramp: EdgeRamp | None = None) -> np.ndarray:
     """A height field that meets the flat field (0 outside ``mask``) with slope at most ``max_slope``.
 
     Parameters
@@ -103,6 +142,7 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
     a few pixels inside its edge, and the cap is taken once more. Near the edge the cap is
     active and its gradient is ``max_slope`` (the distance's gradient has unit length), so the bound holds
     exactly wherever it is active; heights farther than ~``2 * roll`` from the crease change by the blur only.
+    ``ramp``: :func:`edge_ramp` of this ``mask``, ``max_slope`` and ``smooth``, when the caller has made it.
     """
     h, m = as_height_field(heights, mask, dtype=np.float32)
     if m is None:
@@ -111,23 +151,19 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
         raise ConfigError(f"max_slope must be positive, got {max_slope}")
     if smooth < 0 or roll < 0:
         raise ConfigError(f"smooth and roll must be >= 0, got {smooth} and {roll}")
-    # All of it in the mask's box grown by the blurs' reach, with the same result (to a blur's last bit, which may
-    # change with the box's width): outside the mask the relief is 0 and so is what the cap cuts off (the roll's
-    # blur pads with zeros), and the other blurs read no farther than the box.
-    box = mask_box(m, max(blur_reach(4 * smooth), blur_reach(smooth)) + 1)
+    if ramp is None:
+        ramp = edge_ramp(m, max_slope=max_slope, smooth=smooth)
+    elif (ramp.max_slope, ramp.smooth) != (max_slope, smooth) or not np.array_equal(ramp.mask, m):
+        raise ConfigError("bounded_edge was given the ramp of another mask, slope or smoothing")
+    box, cap = ramp.box, ramp.cap
     result = np.zeros(m.shape, np.float32)
     h, mb = h[box], m[box]
-    if smooth > 0:  # wide: rounds the staircase of a pixel mask
-        cap = _smooth_distance(*(d[box] for d in _distances(m)), mb, 4 * smooth)
-    else:
-        cap = _distance_inside(mb)  # the box keeps a pixel of background around the mask: the same distances
-    cap *= np.float32(max_slope)
     h = np.where(mb, np.maximum(h, 0.0), 0.0)
     out = np.minimum(h, cap)
     if roll > 0:
         cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
         out = np.minimum(np.subtract(h, cut, out=cut), cap, out=cut)
-    if smooth > 0:
-        out = np.minimum(masked_gaussian(out, mb, smooth), cap)
+    if smooth > 0:  # masked_gaussian over the mask, its weight's blur the ramp's
+        out = np.minimum(gaussian(np.where(mb, out, np.float32(0.0)), smooth) / ramp.spread, cap)
     result[box] = np.where(mb, np.maximum(out, 0.0), 0.0)
     return result

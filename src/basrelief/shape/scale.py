@@ -19,7 +19,7 @@ def scale_to_ratio(h: np.ndarray, mask: np.ndarray | None = None, width_to_depth
     """
     if not (width_to_depth > 0 and np.isfinite(width_to_depth)):
         raise ConfigError(f"width:depth ratio must be positive and finite, got {width_to_depth}")
-    h = np.ascontiguousarray(h, dtype=np.float64)
+    h = np.array(h, dtype=np.float64)  # a copy of its own: it is shifted and scaled in place
     m = np.ones(h.shape, bool) if mask is None else np.ascontiguousarray(mask, bool)
     if m.shape != h.shape or h.ndim != 2:
         raise ConfigError(f"a relief and its mask are two (H, W) arrays of one shape, got {h.shape} and {m.shape}")
@@ -30,5 +30,11 @@ def scale_to_ratio(h: np.ndarray, mask: np.ndarray | None = None, width_to_depth
     if not target <= float(np.finfo(np.float32).max):  # a ratio of 1e-320 would make every height inf
         raise ConfigError(f"width:depth ratio {width_to_depth:g} asks for a relief {target:.3g} pixels deep, "
                           "more than a height map can hold")
-    out = (h - lo) * (target / (hi - lo)) if hi > lo else np.zeros_like(h)
-    return np.where(m, out, 0.0).astype(np.float32)  # what lies off the mask (a NaN even) is the flat field
+    if hi > lo:
+        h -= lo
+        h *= target / (hi - lo)
+    else:
+        h[...] = 0.0
+    out = np.zeros(h.shape, np.float32)  # what lies off the mask (a NaN even) is the flat field
+    np.copyto(out, h, casting="same_kind", where=m)
+    return out
