@@ -100,6 +100,28 @@ def test_basrelief_make_holds_blas_to_one_thread_while_it_works_and_gives_it_bac
     assert before.items() <= after.items() and max(after.values()) > 1, (before, after)
 
 
+def test_a_door_entered_before_any_relief_holds_every_blas_the_relief_loads_to_one_thread():
+    """As ``basrelief make`` does, in a fresh process: the limit is set before the stages are imported, and SciPy's
+    own OpenBLAS, which they load, is held too (threadpoolctl limits only the libraries loaded when it is called)."""
+    import subprocess
+    import sys
+
+    probe = (
+        "from basrelief.core.concurrency import parts_own_the_cores\n"
+        "from threadpoolctl import threadpool_info\n"
+        "with parts_own_the_cores():\n"
+        "    import basrelief.relief.pipeline, scipy.sparse.linalg, scipy.linalg, cv2\n"
+        "    print(sorted({i['filepath'].rsplit('/', 2)[-2]: i['num_threads'] for i in threadpool_info()\n"
+        "                  if i['user_api'] == 'blas'}.items()))\n"
+        "print(max(i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'))\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split("\n")
+    held, after = eval(out[0]), int(out[1])
+    if after == 1:
+        pytest.skip("BLAS runs one thread here anyway")
+    assert len(held) >= 3 and all(n == 1 for _, n in held), held  # NumPy's, SciPy's and OpenCV's
+    assert after > 1  # and given back
+
+
 @pytest.mark.slow
 def test_the_relief_made_side_by_side_is_the_relief_made_in_turn(monkeypatch):
     from basrelief.config import PipelineConfig

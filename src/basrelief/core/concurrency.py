@@ -84,12 +84,18 @@ def parts_own_the_cores() -> Iterator[None]:
     the caller's thread settings as they are. The limit is the process's: with
     several reliefs at once (the web page's workers) the first sets it and the last one out restores it. It is
     set from the calling thread; where threadpoolctl's setting does not reach the parts' threads (seen with three
-    OpenBLAS copies loaded), they keep theirs: a cost in speed only."""
+    OpenBLAS copies loaded), they keep theirs: a cost in speed only.
+
+    threadpoolctl limits the libraries loaded when it is called, so every BLAS a relief calls is loaded first
+    (:func:`_load_blas`): a door that enters here before its first relief (``basrelief make``) would otherwise leave
+    SciPy's own OpenBLAS, loaded inside the relief, at a thread per core, its idle thread spinning beside the parts
+    (8 % of a relief's CPU, bench/README.md, "Speed (issue 30), stop 40")."""
     global _HOLDERS, _LIMIT
     with _LIMIT_LOCK:
         if _HOLDERS == 0:
             from threadpoolctl import threadpool_limits
 
+            _load_blas()
             _LIMIT = threadpool_limits(limits=1, user_api="blas")
         _HOLDERS += 1
     try:
@@ -100,6 +106,14 @@ def parts_own_the_cores() -> Iterator[None]:
             if _HOLDERS == 0:
                 _LIMIT.restore_original_limits()
                 _LIMIT = None
+
+
+def _load_blas() -> None:
+    """Load each BLAS a relief calls: NumPy's, SciPy's (a copy of its own, loaded with ``scipy.linalg``) and
+    OpenCV's (bundled with its wheel)."""
+    import cv2  # noqa: F401
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
 
 
 _SHARE: int | None = None  # share_cores's limit; None: the machine's cores
