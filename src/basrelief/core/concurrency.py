@@ -111,9 +111,10 @@ def parts_own_the_cores() -> Iterator[None]:
 def _load_blas() -> None:
     """Load each BLAS a relief calls: NumPy's, SciPy's (a copy of its own, loaded with ``scipy.linalg``) and
     OpenCV's (bundled with its wheel)."""
-    import cv2  # noqa: F401
-    import numpy  # noqa: F401
-    import scipy.linalg  # noqa: F401
+    import importlib
+
+    for name in ("numpy", "scipy.linalg", "cv2"):
+        importlib.import_module(name)
 
 
 _SHARE: int | None = None  # share_cores's limit; None: the machine's cores
