@@ -202,6 +202,25 @@ def test_bad_inputs_are_refused(scene):
         relight_many(render(scene, A), bs, [1, 2])
 
 
+def test_a_factored_bootstrap_fits_the_light_its_basis_given_whole_fits(scene):
+    """The fit reads a factored bootstrap's albedos and shading without making its basis; the same objects given as
+    their basis images fit the same light and albedo mix, and the same quotient, to float32 rounding."""
+    from basrelief.relight.bootstrap import extend_bootstrap
+
+    factored = basis_from_normals(scene["n"], scene["bootstrap"].albedos, scene["m"])
+    assert factored.factored
+    whole = Bootstrap(factored.basis.copy(), factored.lights, factored.mask, factored.reliable)
+    y = render(scene, A)
+    for kw in ({}, {"iterations": 3}):  # the later passes read the fitted model at the samples
+        a, b = fit_quotient(y, factored, **kw), fit_quotient(y, whole, **kw)
+        assert np.allclose(a.x, b.x, rtol=1e-5, atol=1e-6) and np.allclose(a.alpha, b.alpha, rtol=1e-5, atol=1e-6)
+        assert np.abs(a.quotient - b.quotient).max() < 1e-4
+    # carried over a wider mask: each object's typical albedo there is its basis' too
+    wider = np.ones(scene["m"].shape, bool)
+    ef, ew = (extend_bootstrap(bs, scene["n"], wider) for bs in (factored, whole))
+    assert np.allclose(ef.basis, ew.basis, rtol=1e-5, atol=1e-6)
+
+
 def test_rendered_bootstrap_relights_the_template_head():
     """LPS head with its colour map under (1,1,1); bootstrap of other albedos; relight to (-1,1,1).
 

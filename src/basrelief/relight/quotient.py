@@ -75,31 +75,76 @@ class QuotientFit:
         return geometry.unit(self.input_light)
 
 
-def _fit_samples(bootstrap: Bootstrap, stride: int) -> tuple[np.ndarray, np.ndarray]:
-    """Flat indices of every ``stride``-th reliable pixel and the basis there (N, 3, P), cached per bootstrap."""
+@dataclass(frozen=True, eq=False)
+class _FitSamples:
+    """The bootstrap at the fit's pixels: its basis ``A`` (N, 3, P), or for a factored bootstrap (objects of one
+    shape) the objects' albedos (N, P) and the shape's shading (3, P), ``A_i = albedo_i * shading``, which the fit's
+    sums read without making ``A``: a ninth of the work (the Gram matrix's 3x3 blocks of one shading)."""
+
+    basis: np.ndarray | None
+    albedos: np.ndarray | None
+    shading: np.ndarray | None
+
+    @property
+    def n_objects(self) -> int:
+        return (self.basis if self.albedos is None else self.albedos).shape[0]
+
+    def sums(self, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(G, b)``: ``G = sum_i A_i^T W A_i`` (3, 3) and ``b_i = A_i^T W y`` (N, 3), float64."""
+        if self.albedos is None:
+            return _gram_and_b(self.basis, y, w)
+        wf = w.astype(np.float32)
+        s = self.shading
+        # sum_i A_i^T W A_i = S diag(w * sum_i albedo_i^2) S^T, and b_i = S (albedo_i * w * y)
+        g = (s * (wf * np.einsum("np,np->p", self.albedos, self.albedos))) @ s.T
+        b = (self.albedos * (wf * y.astype(np.float32))) @ s.T
+        return g.astype(np.float64), b.astype(np.float64)
+
+    def model(self, alpha: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The fitted model at the samples, ``sum_i alpha_i A_i x`` (P,) float32."""
+        if self.albedos is None:
+            return (alpha[:, None] * x[None, :]).astype(np.float32).ravel() @ self.basis.reshape(-1, self.basis.shape[-1])
+        return (alpha.astype(np.float32) @ self.albedos) * (x.astype(np.float32) @ self.shading)
+
+
+def _fit_samples(bootstrap: Bootstrap, stride: int) -> tuple[np.ndarray, _FitSamples]:
+    """Flat indices of every ``stride``-th reliable pixel and the bootstrap there (:class:`_FitSamples`), cached
+    per bootstrap."""
     key = ("fit", stride)
     if key not in bootstrap._flat:
         grid = np.zeros(bootstrap.shape, bool)
         grid[::stride, ::stride] = True
         idx = np.flatnonzero(grid & bootstrap.reliable)
-        bootstrap._flat[key] = (idx, bootstrap.samples(idx))
+        if bootstrap.factored:
+            n = bootstrap.n_objects
+            found = _FitSamples(None, np.take(bootstrap.albedos.reshape(n, -1), idx, axis=1),
+                                np.take(bootstrap.shading.reshape(3, -1), idx, axis=1))
+        else:
+            found = _FitSamples(bootstrap.samples(idx), None, None)
+        bootstrap._flat[key] = (idx, found)
     return bootstrap._flat[key]
 
 
-def solve_coefficients(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _gram_and_b(A: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`_FitSamples.sums` of a basis ``A`` (N, 3, P) given whole."""
+    n = A.shape[0]
+    flat = A.reshape(n * 3, -1)
+    Aw = flat * w.astype(np.float32)
+    gram = (Aw @ flat.T).astype(np.float64)  # (3N, 3N); its diagonal blocks are A_i^T W A_i
+    G = sum(gram[3 * i:3 * i + 3, 3 * i:3 * i + 3] for i in range(n))
+    return G, (Aw @ y.astype(np.float32)).astype(np.float64).reshape(n, 3)
+
+
+def solve_coefficients(A: np.ndarray | _FitSamples, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Light ``x`` (3,) and albedo coefficients ``alpha`` (N,) minimising ``sum_i |W^1/2 (A_i x - alpha_i y)|^2``
     subject to ``sum alpha = N``.
 
-    ``A`` is (N, 3, P), ``y`` and ``w`` (P,). Only 3x3 and NxN systems are solved: the pixel sums are
-    ``G = sum_i A_i^T W A_i``, ``b_i = A_i^T W y`` and ``y^T W y``.
+    ``A`` is (N, 3, P) (or the fit's samples, :class:`_FitSamples`), ``y`` and ``w`` (P,). Only 3x3 and NxN
+    systems are solved: the pixel sums are ``G = sum_i A_i^T W A_i``, ``b_i = A_i^T W y`` and ``y^T W y``.
     """
-    n = A.shape[0]
-    flat = A.reshape(n * 3, -1)
+    G, b = A.sums(y, w) if isinstance(A, _FitSamples) else _gram_and_b(A, y, w)
+    n = b.shape[0]
     wf = w.astype(np.float32)
-    Aw = flat * wf
-    gram = (Aw @ flat.T).astype(np.float64)  # (3N, 3N); its diagonal blocks are A_i^T W A_i
-    G = sum(gram[3 * i:3 * i + 3, 3 * i:3 * i + 3] for i in range(n))
-    b = (Aw @ y.astype(np.float32)).astype(np.float64).reshape(n, 3)
     yy = float(np.dot(wf * y, y))
     if yy <= 0 or not np.all(np.isfinite(G)) or np.linalg.cond(G) > 1e10:
         raise InputError("relighting: too few usable (lit, unsaturated) pixels in the face to estimate the light")
@@ -188,7 +233,7 @@ def _check_parameters(dark: float, bright: float, iterations: int, fit_stride: i
             raise ConfigError(message)
 
 
-def _fit_light(A: np.ndarray, ys: np.ndarray, w0: np.ndarray, n_objects: int, *, dark: float, iterations: int,
+def _fit_light(A: _FitSamples, ys: np.ndarray, w0: np.ndarray, n_objects: int, *, dark: float, iterations: int,
                outlier_ratio: float) -> tuple[np.ndarray, np.ndarray]:
     """The light ``x`` and albedo mix ``alpha`` on the samples ``ys`` weighted ``w0``; each pass after the first
     drops the samples the previous fit calls shadow (model below ``dark``) or outlier (quotient ``outlier_ratio``
@@ -198,7 +243,7 @@ def _fit_light(A: np.ndarray, ys: np.ndarray, w0: np.ndarray, n_objects: int, *,
         x, alpha = solve_coefficients(A, ys, w)
         if it + 1 == iterations:
             break
-        d = (alpha[:, None] * x[None, :]).astype(np.float32).ravel() @ A.reshape(-1, A.shape[-1])
+        d = A.model(alpha, x)
         ratio = ys / np.maximum(d, 1e-6)
         keep = w0 & (d > dark)
         if np.count_nonzero(keep) < 3 + n_objects:
