@@ -129,3 +129,17 @@ def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over
     for measure, floor in ((convex_share, 0.8), (curvature_agreement, 0.68)):
         got, without = (measure(r.heights, r.mask, t, tm, cap) for r in (worn, bald))
         assert got >= max(floor, without + 0.05), (measure.__name__, got, without)
+
+
+def test_a_parts_outline_smoothed_in_its_box_is_the_whole_frames_smoothing():
+    import cv2
+
+    from basrelief.prior.masses import smoothed
+
+    rng = np.random.default_rng(7)
+    rr, cc = np.mgrid[:300, :260]
+    for cy, cx, r in ((150, 130, 40), (20, 240, 50), (290, 10, 35)):  # inside; over a corner; over another
+        m = ((rr - cy) ** 2 + (cc - cx) ** 2 < r * r) & (rng.random(rr.shape) > 0.2)
+        for sigma in (0.8, 3.0, 8.6):
+            whole = cv2.GaussianBlur(m.astype(np.float32), (0, 0), sigma) > 0.5
+            assert np.array_equal(smoothed(m, sigma), whole), (cy, cx, sigma)

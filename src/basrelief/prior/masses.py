@@ -50,10 +50,14 @@ OUTLINE_SOFT = 0.04  # face heights: the Gaussian that smooths the parts' outlin
 
 
 def smoothed(mask: np.ndarray, sigma: float) -> np.ndarray:
-    """``mask`` with its outline smoothed: its Gaussian blur (``sigma`` pixels) over one half."""
+    """``mask`` with its outline smoothed: its Gaussian blur (``sigma`` pixels) over one half. The blur runs on the
+    mask's box grown by its reach (a part is a fraction of the frame): beyond that reach the blur is 0."""
     if not mask.any() or sigma < 0.5:
         return mask
-    return cv2.GaussianBlur(mask.astype(np.float32), (0, 0), sigma) > 0.5
+    box = mask_box(mask, blur_reach(sigma))
+    out = np.zeros(mask.shape, bool)
+    out[box] = cv2.GaussianBlur(mask[box].astype(np.float32), (0, 0), sigma) > 0.5
+    return out
 
 
 def _shifted(mask: np.ndarray, dx: float, dy: float) -> np.ndarray:
