@@ -90,3 +90,17 @@ def test_refusals(face):
         ps_least_squares([imgs[0], imgs[1], imgs[2][:10]], ps_lights())
     with pytest.raises(ConfigError, match="enhance"):
         ps_relief(imgs, ps_lights(), m, enhance=-1)
+
+
+def test_the_enhancement_worked_in_the_masks_box_is_the_whole_frames():
+    """Worked on the mask's box grown by the blur's reach: to a blur's last bit, the whole frame's."""
+    from basrelief.shape.enhance import _boosted
+
+    rng = np.random.default_rng(4)
+    rr, cc = np.mgrid[:240, :200]
+    for cy, cx in ((120, 100), (10, 190)):  # inside; over a corner
+        m = (rr - cy) ** 2 + (cc - cx) ** 2 < 70 ** 2
+        p, q = (rng.standard_normal(m.shape).astype(np.float32) for _ in range(2))
+        whole = _boosted(p, q, m.astype(np.float32), 1.0, 4.0)
+        for got, want in zip(enhance_gradients(p, q, m, strength=1.0, sigma=4.0), whole):
+            assert np.abs(got - want).max() < 1e-5 and not got[~m].any()

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.errors import ConfigError
-from ..core.geometry import gradients_to_normals, normals_to_gradients
-from ..core.numerics import TINY_WEIGHT, gaussian
+from ..core.geometry import gradients_to_normals, mask_box, normals_to_gradients
+from ..core.numerics import TINY_WEIGHT, blur_reach, gaussian
 
 
 def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = None, *,
@@ -33,6 +33,18 @@ def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = No
     if p.shape != q.shape or p.ndim != 2:
         raise ConfigError(f"gradients p and q must be two arrays of one (H, W) shape, got {p.shape} and {q.shape}")
     m = np.ones(p.shape, np.float32) if mask is None else np.asarray(mask, bool).astype(np.float32)
+    if strength == 0 or mask is None or not m.any():
+        return _boosted(p, q, m, strength, sigma)
+    # On the mask's box grown by the blur's reach: outside the mask the gradients are 0 and so is what the blurs
+    # carry in; the frame's edges, where the box meets them, reflect as before.
+    box = mask_box(m > 0, blur_reach(sigma))
+    out = (np.zeros(p.shape, np.float32), np.zeros(p.shape, np.float32))
+    out[0][box], out[1][box] = _boosted(p[box], q[box], m[box], strength, sigma)
+    return out
+
+
+def _boosted(p: np.ndarray, q: np.ndarray, m: np.ndarray, strength: float, sigma: float):
+    """:func:`enhance_gradients` of float32 ``p``, ``q`` over the 0/1 float32 weight ``m``, on the arrays given."""
     p = np.where(m > 0, p, 0.0).astype(np.float32)
     q = np.where(m > 0, q, 0.0).astype(np.float32)
     if strength == 0:
