@@ -87,6 +87,21 @@ def test_no_bleeding_across_the_silhouette():
     assert abs(left.mean()) < 1e-4 and abs(right.mean()) < 1e-4
 
 
+def test_three_parts_cut_apart_each_keep_their_own_shape_in_float32():
+    """Each part's level is free; in float32 the solve keeps them out of its iterates (else they diverged)."""
+    rr, cc = np.mgrid[:90, :120]
+    z = 0.05 * cc + 0.03 * rr + 8.0 * np.sin(rr / 9.0) * np.cos(cc / 13.0)
+    m = np.ones(z.shape, bool)
+    m[:, 39:41] = m[:, 79:81] = False  # three vertical strips
+    z = z + np.where(cc >= 80, 25.0, np.where(cc >= 40, -12.0, 0.0))  # the steps inside the cuts
+    p, q = height_gradients(z)
+    out = integrate_gradients(p, q, m, tol=1e-5)
+    assert out.dtype == np.float32
+    for part in (slice(0, 39), slice(41, 79), slice(81, 120)):
+        err = out[:, part] - z[:, part]
+        assert np.ptp(err) < 0.05 and abs(out[:, part].mean()) < 1e-3  # its own shape, its own mean 0
+
+
 def test_refuses_bad_shapes_and_nan():
     with pytest.raises(ConfigError):
         integrate_gradients(np.zeros((4, 4)), np.zeros((4, 5)))

@@ -80,14 +80,42 @@ def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, in
     ev = (mask[:-1, :] & mask[1:, :]).astype(dtype)
     m = mask.astype(dtype)
     full_frame = _full_frame_inverse(mask.shape, np.dtype(dtype).str)
+    free = _parts_levels(mask)  # None for one part: the full-frame solve already keeps its level out
 
-    def precond(r):  # (-L_full)^-1 of r, kept to the mask
-        return full_frame(r) * m
+    def precond(r):  # (-L_full)^-1 of r, kept to the mask (and, with several parts, to each part's mean 0)
+        z = full_frame(r) * m
+        return z if free is None else free(z)
 
     b = gradient_adjoint(eh * gx, ev * gy)  # SPD system on the masked edge graph: G^T W G x = G^T W g
+    if free is not None:
+        b = free(b)
     # The start: the full-frame solution with the silhouette edges cut, a good one.
     return conjugate_gradients(_masked_laplacian(mask, dtype), b, precond=precond, x0=precond(b), rtol=tol,
                                maxiter=max_iter)
+
+
+def _parts_levels(mask: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
+    """For a mask of several 4-connected parts, ``x -> x`` less each part's mean over it (0 off the mask); None for
+    one part or none. Each part's level is free in the masked system (a constant on it is in the Laplacian's null
+    space), and the full-frame preconditioner does not know the parts: in float32 its rounding fed their levels'
+    difference, which nothing damps, until the iterates diverged (two plateaus cut apart: 200 iterations and a
+    residual 1000 times the start's). Kept out of the residual and the preconditioned directions, the solve is
+    the one part's again."""
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    if count <= 2:
+        return None
+    flat = labels.ravel()
+    areas = np.maximum(np.bincount(flat, minlength=count), 1)
+    inside = mask.ravel()
+
+    def levelled(x: np.ndarray) -> np.ndarray:
+        means = np.bincount(flat, weights=x.ravel(), minlength=count) / areas
+        means[0] = 0.0  # the background's label: its pixels are 0 and stay 0
+        out = x - means.astype(x.dtype)[labels]
+        out.ravel()[~inside] = 0.0
+        return out
+
+    return levelled
 
 
 def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
