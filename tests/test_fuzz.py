@@ -84,7 +84,7 @@ def seed_files() -> dict[str, bytes]:
                           ("height-zlib.tiff", rng.random((24, 32)).astype(np.float32), {"compression": "zlib"}),
                           ("u16.tiff", rng.integers(0, 65536, (24, 32), dtype=np.uint16), {}),
                           ("f64.tiff", rng.random((24, 32)), {}),
-                          ("rgb-f32.tiff", rng.random((24, 32, 3)).astype(np.float32), {})]:
+                          ("rgb-f32.tiff", rng.random((24, 32, 3)).astype(np.float32), {"photometric": "rgb"})]:
         buf = io.BytesIO()
         tifffile.imwrite(buf, arr, **kw)
         seeds[name] = buf.getvalue()
