@@ -59,7 +59,8 @@ def test_an_edge_given_its_ramp_made_before_is_the_edge_made_at_once_and_a_forei
     h = _relief(m)
     for kw in ({}, {"smooth": 2.0}, {"smooth": 0.0}):
         ramp = edge.edge_ramp(m, **kw)
-        assert np.array_equal(edge.bounded_edge(h, m, ramp=ramp, **kw), edge.bounded_edge(h, m, **kw))
+        # to the last bits OpenCV's precise distance transform varies by between calls (smooth 0 makes it afresh)
+        assert np.abs(edge.bounded_edge(h, m, ramp=ramp, **kw) - edge.bounded_edge(h, m, **kw)).max() < 1e-5
     for wrong in (edge.edge_ramp(other), edge.edge_ramp(m, 0.3), edge.edge_ramp(m, smooth=2.0)):
         with pytest.raises(ConfigError, match="ramp of another"):
             edge.bounded_edge(h, m, ramp=wrong)

@@ -141,5 +141,7 @@ def test_a_parts_outline_smoothed_in_its_box_is_the_whole_frames_smoothing():
     for cy, cx, r in ((150, 130, 40), (20, 240, 50), (290, 10, 35)):  # inside; over a corner; over another
         m = ((rr - cy) ** 2 + (cc - cx) ** 2 < r * r) & (rng.random(rr.shape) > 0.2)
         for sigma in (0.8, 3.0, 8.6):
-            whole = cv2.GaussianBlur(m.astype(np.float32), (0, 0), sigma) > 0.5
-            assert np.array_equal(smoothed(m, sigma), whole), (cy, cx, sigma)
+            blur = cv2.GaussianBlur(m.astype(np.float32), (0, 0), sigma)
+            # the same mask, but where the whole frame's blur is within its last bits of the half
+            undecided = np.abs(blur - 0.5) < 1e-6
+            assert np.array_equal(smoothed(m, sigma)[~undecided], (blur > 0.5)[~undecided]), (cy, cx, sigma)
