@@ -37,6 +37,7 @@ def test_together_keeps_the_order_and_raises_what_a_part_raised():
 
 
 def test_the_blas_limit_is_the_last_relief_outs_to_restore():
+    concurrency._load_blas()  # as the limit does first: the libraries counted are those it holds
     before = _blas_threads()
     with parts_own_the_cores():
         with parts_own_the_cores():  # a second relief while the first runs
@@ -103,6 +104,7 @@ def test_basrelief_make_holds_blas_to_one_thread_while_it_works_and_gives_it_bac
 def test_a_door_entered_before_any_relief_holds_every_blas_the_relief_loads_to_one_thread():
     """As ``basrelief make`` does, in a fresh process: the limit is set before the stages are imported, and SciPy's
     own OpenBLAS, which they load, is held too (threadpoolctl limits only the libraries loaded when it is called)."""
+    import os
     import subprocess
     import sys
 
@@ -114,7 +116,10 @@ def test_a_door_entered_before_any_relief_holds_every_blas_the_relief_loads_to_o
         "    print(sorted({i['filepath'].rsplit('/', 2)[-2]: i['num_threads'] for i in threadpool_info()\n"
         "                  if i['user_api'] == 'blas'}.items()))\n"
         "print(max(i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'))\n")
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split("\n")
+    # A fresh process with BLAS's own thread counts: Dask's workers, started by earlier tests, leave theirs set to 1
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                         env=env).stdout.split("\n")
     held, after = eval(out[0]), int(out[1])
     if after == 1:
         pytest.skip("BLAS runs one thread here anyway")
