@@ -16,7 +16,8 @@ from basrelief import cli
 from basrelief.outputs import OUTPUT_NAMES
 from basrelief.batch import (DONE, Job, batch, config_hash, effective_config, file_sha256, output_names, read_inputs,
                              scan_folder)
-from basrelief.batch import keep_freed_memory, run_job, task_cores
+from basrelief.batch import run_job, task_cores
+from basrelief.core.concurrency import keep_freed_memory
 from basrelief.core.concurrency import machine_cores
 from basrelief.core.errors import InputError
 from basrelief.options import run_config

@@ -45,7 +45,7 @@ def _progress_bar(quiet: bool):
 
 
 def run(args) -> int:
-    from ..core.concurrency import parts_own_the_cores
+    from ..core.concurrency import keep_freed_memory, parts_own_the_cores
     from ..options import run_config
     from ..outputs import make_folder
 
@@ -60,6 +60,7 @@ def run(args) -> int:
     run = run_config(options_from_args(args, GROUPS))  # validated before the photo is even read
     check_output(out)  # and the folder known to be writable: a refusal after the work is the work lost
     update, close = _progress_bar(args.quiet)
+    keep_freed_memory()  # the process makes one relief and its files: malloc keeps what the relief frees
     try:
         with parts_own_the_cores():
             folder = make_folder(photo, run, out, progress=update, started=getattr(args, "_started", None))

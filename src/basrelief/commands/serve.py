@@ -44,8 +44,10 @@ def run(args) -> int:
     require("web", "basrelief serve")
     import uvicorn
 
+    from ..core.concurrency import keep_freed_memory
     from ..web.app import create_app
 
+    keep_freed_memory()  # a server that makes relief after relief, as a batch's worker does
     cfg = config_from_args(args)
     app = create_app(cfg)
     progress(args, f"basrelief: serving on http://{cfg.host}:{cfg.port}/ (API docs at /docs); Ctrl-C stops")

@@ -117,6 +117,33 @@ def _load_blas() -> None:
         importlib.import_module(name)
 
 
+# Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to the system at once.
+# Setting it also stops glibc from raising its mmap threshold, and every array over 128 KiB is then mapped afresh,
+# its pages faulted in and zeroed on first touch, and unmapped when freed: a relief costs several times the CPU it
+# costs in a plain process (bench/README.md, issue 30's notes). A worker instead serves arrays below
+# MALLOC_MMAP_THRESHOLD (glibc's own ceiling for its moving threshold) from memory it keeps, and gives back the
+# top of its heap only past MALLOC_TRIM_THRESHOLD: a little more memory held between photos.
+MALLOC_MMAP_THRESHOLD = 32 * 2**20
+MALLOC_TRIM_THRESHOLD = 256 * 2**20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc's malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Set this process's glibc malloc thresholds as above; False where the C library has no ``mallopt``. For a
+    process that makes reliefs and does little else, for good: the doors (``basrelief make``, the page's server, a
+    batch's workers), never ``make_relief`` itself. In a plain process too, glibc's own moving threshold maps a
+    relief's larger temporaries afresh and trims its heap's top: these thresholds took 0.958 of a relief's CPU and
+    0.944 of its wall there (bench/README.md, "Speed (issue 30), stop 40")."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, TypeError):  # not glibc (macOS, Windows): nothing to undo there
+        return False
+    mapped = mallopt(_M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)
+    return bool(mapped) and bool(mallopt(_M_TRIM_THRESHOLD, MALLOC_TRIM_THRESHOLD))
+
+
 _SHARE: int | None = None  # share_cores's limit; None: the machine's cores
 _LIMIT_LOCK = threading.Lock()
 _HOLDERS = 0
