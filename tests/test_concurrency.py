@@ -117,7 +117,8 @@ def test_a_door_entered_before_any_relief_holds_every_blas_the_relief_loads_to_o
         "                  if i['user_api'] == 'blas'}.items()))\n"
         "print(max(i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'))\n")
     # A fresh process with BLAS's own thread counts: Dask's workers, started by earlier tests, leave theirs set to 1
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
                          env=env).stdout.split("\n")
     held, after = eval(out[0]), int(out[1])

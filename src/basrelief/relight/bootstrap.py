@@ -441,9 +441,9 @@ def extend_bootstrap(bootstrap: Bootstrap, normals: np.ndarray, mask: np.ndarray
     # A typical albedo needs no more than every 7th pixel of the object: a median of tens of thousands.
     sample = np.flatnonzero(bootstrap.mask)[::7]
     if bootstrap.factored:  # |L^-1 (a_i s)| = |a_i| |L^-1 s|: one shape, one norm
-        n_obj = bootstrap.n_objects
         length = np.linalg.norm(inv @ np.take(bootstrap.shading.reshape(3, -1), sample, axis=1), axis=0)
-        albedo = np.median(np.abs(np.take(bootstrap.albedos.reshape(n_obj, -1), sample, axis=1)) * length, axis=1)
+        sampled = np.take(bootstrap.albedos.reshape(bootstrap.n_objects, -1), sample, axis=1)
+        albedo = np.median(np.abs(sampled) * length, axis=1)
     else:
         albedo = np.median(np.linalg.norm(inv @ bootstrap.samples(sample), axis=1), axis=1)  # (N,): each object's own
     albedo = albedo.astype(np.float32)

@@ -85,10 +85,6 @@ class _FitSamples:
     albedos: np.ndarray | None
     shading: np.ndarray | None
 
-    @property
-    def n_objects(self) -> int:
-        return (self.basis if self.albedos is None else self.albedos).shape[0]
-
     def sums(self, y: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(G, b)``: ``G = sum_i A_i^T W A_i`` (3, 3) and ``b_i = A_i^T W y`` (N, 3), float64."""
         if self.albedos is None:
@@ -103,7 +99,8 @@ class _FitSamples:
     def model(self, alpha: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The fitted model at the samples, ``sum_i alpha_i A_i x`` (P,) float32."""
         if self.albedos is None:
-            return (alpha[:, None] * x[None, :]).astype(np.float32).ravel() @ self.basis.reshape(-1, self.basis.shape[-1])
+            weights = (alpha[:, None] * x[None, :]).astype(np.float32).ravel()  # (N * 3,): object i's light k
+            return weights @ self.basis.reshape(-1, self.basis.shape[-1])
         return (alpha.astype(np.float32) @ self.albedos) * (x.astype(np.float32) @ self.shading)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import as_height_field, mask_box
-from ..core.numerics import TINY_WEIGHT, blur_reach, gaussian
+from ..core.numerics import blur_reach, masked_gaussian
 
 
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
@@ -74,15 +74,14 @@ def smooth_distance_inside(mask: np.ndarray, sigma: float) -> np.ndarray:
 
 class EdgeRamp(NamedTuple):
     """What :func:`bounded_edge` reads of a silhouette alone (:func:`edge_ramp`), so that a caller who knows the
-    silhouette before its heights can make it beside other work: the mask's box grown by the blurs' reach, the cap
-    ``max_slope * d`` on it, and the ``smooth`` blur's spread of the mask (None without that blur)."""
+    silhouette before its heights can make it beside other work: the mask's box grown by the blurs' reach and the cap
+    ``max_slope * d`` on it."""
 
     mask: np.ndarray
     max_slope: float
     smooth: float
     box: tuple[slice, slice]
     cap: np.ndarray
-    spread: np.ndarray | None
 
 
 def edge_ramp(mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5) -> EdgeRamp:
@@ -104,9 +103,7 @@ def edge_ramp(mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5)
     else:
         cap = _distance_inside(mb)  # the box keeps a pixel of background around the mask: the same distances
     cap *= np.float32(max_slope)
-    # masked_gaussian's weight, made once: G * mask, kept off 0
-    spread = np.maximum(gaussian(mb.astype(np.float32), smooth), TINY_WEIGHT) if smooth > 0 else None
-    return EdgeRamp(m, float(max_slope), float(smooth), box, cap, spread)
+    return EdgeRamp(m, float(max_slope), float(smooth), box, cap)
 
 
 def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45, *, smooth: float = 1.5,
@@ -163,7 +160,7 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
     if roll > 0:
         cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
         out = np.minimum(np.subtract(h, cut, out=cut), cap, out=cut)
-    if smooth > 0:  # masked_gaussian over the mask, its weight's blur the ramp's
-        out = np.minimum(gaussian(np.where(mb, out, np.float32(0.0)), smooth) / ramp.spread, cap)
+    if smooth > 0:
+        out = np.minimum(masked_gaussian(out, mb, smooth), cap)
     result[box] = np.where(mb, np.maximum(out, 0.0), 0.0)
     return result

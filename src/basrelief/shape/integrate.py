@@ -73,63 +73,50 @@ def _masked_laplacian(mask: np.ndarray, dtype) -> Callable[[np.ndarray], np.ndar
     return apply
 
 
-def _masked_pcg(gx, gy, mask, tol: float, max_iter: int) -> tuple[np.ndarray, int]:
-    """Least-squares heights on ``mask`` (a cropped box) from masked edge values, by DCT-PCG."""
+def _masked_pcg(gx, gy, mask, parts: tuple[int, np.ndarray], tol: float, max_iter: int) -> tuple[np.ndarray, int]:
+    """Least-squares heights on ``mask`` (a cropped box) from masked edge values, by DCT-PCG; ``parts``: the mask's
+    :func:`_parts`.
+
+    With several parts, each part's mean is kept out of the right-hand side and of the preconditioned directions.
+    Each part's level is free in the masked system (a constant on it is in the Laplacian's null space), and the
+    full-frame preconditioner does not know the parts: in float32 its rounding fed their levels' difference, which
+    nothing damps, until the iterates diverged (two plateaus cut apart: 200 iterations and a residual 1000 times the
+    start's). One part's level the full-frame solve already keeps out."""
     dtype = gx.dtype
     eh = (mask[:, :-1] & mask[:, 1:]).astype(dtype)
     ev = (mask[:-1, :] & mask[1:, :]).astype(dtype)
     m = mask.astype(dtype)
     full_frame = _full_frame_inverse(mask.shape, np.dtype(dtype).str)
-    free = _parts_levels(mask)  # None for one part: the full-frame solve already keeps its level out
+    several = parts[0] > 2  # label 0 is the background
 
     def precond(r):  # (-L_full)^-1 of r, kept to the mask (and, with several parts, to each part's mean 0)
         z = full_frame(r) * m
-        return z if free is None else free(z)
+        return _zero_mean_parts(z, mask, parts) if several else z
 
     b = gradient_adjoint(eh * gx, ev * gy)  # SPD system on the masked edge graph: G^T W G x = G^T W g
-    if free is not None:
-        b = free(b)
+    if several:
+        b = _zero_mean_parts(b, mask, parts)
     # The start: the full-frame solution with the silhouette edges cut, a good one.
     return conjugate_gradients(_masked_laplacian(mask, dtype), b, precond=precond, x0=precond(b), rtol=tol,
                                maxiter=max_iter)
 
 
-def _parts_levels(mask: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
-    """For a mask of several 4-connected parts, ``x -> x`` less each part's mean over it (0 off the mask); None for
-    one part or none. Each part's level is free in the masked system (a constant on it is in the Laplacian's null
-    space), and the full-frame preconditioner does not know the parts: in float32 its rounding fed their levels'
-    difference, which nothing damps, until the iterates diverged (two plateaus cut apart: 200 iterations and a
-    residual 1000 times the start's). Kept out of the residual and the preconditioned directions, the solve is
-    the one part's again."""
-    count, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4, ltype=cv2.CV_32S)
-    if count <= 2:
-        return None
-    flat = labels.ravel()
-    areas = np.maximum(np.bincount(flat, minlength=count), 1)
-    inside = mask.ravel()
-
-    def levelled(x: np.ndarray) -> np.ndarray:
-        means = np.bincount(flat, weights=x.ravel(), minlength=count) / areas
-        means[0] = 0.0  # the background's label: its pixels are 0 and stay 0
-        out = x - means.astype(x.dtype)[labels]
-        out.ravel()[~inside] = 0.0
-        return out
-
-    return levelled
+def _parts(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    """``mask``'s 4-connected parts: OpenCV's label count (the background's label 0 included) and labels."""
+    return cv2.connectedComponents(mask.astype(np.uint8), connectivity=4, ltype=cv2.CV_32S)
 
 
-def _zero_mean_parts(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Each 4-connected part of ``mask`` shifted to mean 0 (the means summed in float64, taken off in ``x``'s
-    dtype); background 0; ``x``'s dtype.
+def _zero_mean_parts(x: np.ndarray, mask: np.ndarray, parts: tuple[int, np.ndarray]) -> np.ndarray:
+    """Each 4-connected part of ``mask`` (``parts``, its :func:`_parts`) shifted to mean 0 (the means summed in
+    float64, taken off in ``x``'s dtype); background 0; ``x``'s dtype.
 
     OpenCV's labelling, and for one part (the usual case) OpenCV's masked mean: a tenth of the time of
     ``ndimage.label`` and ``ndimage.mean`` at 705x576, the same mean to rounding; several parts: one ``bincount``."""
-    inside = mask.astype(np.uint8)
-    count, labels = cv2.connectedComponents(inside, connectivity=4, ltype=cv2.CV_32S)
+    count, labels = parts
     if count < 2:  # label 0 is the background: no part
         return np.zeros_like(x)
     if count == 2:
-        shift = x.dtype.type(cv2.mean(x, inside)[0])
+        shift = x.dtype.type(cv2.mean(x, mask.astype(np.uint8))[0])
     else:
         flat = labels.ravel()
         areas = np.maximum(np.bincount(flat, minlength=count), 1)
@@ -208,8 +195,10 @@ def integrate_gradients(
             raise ConfigError("gradients hold NaN or infinite values inside the mask")
         padded.append(gp)
     gx, gy = _edge_values(*padded, sampling)
-    x, _ = _masked_pcg(gx, gy, mp, tol, max_iter)
-    out[box] = _zero_mean_parts(x[: m.shape[0], : m.shape[1]], m)
+    parts = _parts(mp)  # labelled once, for the solve and the parts' means (the padding is background)
+    x, _ = _masked_pcg(gx, gy, mp, parts, tol, max_iter)
+    h, w = m.shape
+    out[box] = _zero_mean_parts(x[:h, :w], m, (parts[0], parts[1][:h, :w]))
     return out
 
 
