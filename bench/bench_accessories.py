@@ -247,7 +247,17 @@ def main(argv=None) -> int:
     ap.add_argument("--no-remove", action="store_true", help="skip the glasses='remove' relief")
     ap.add_argument("--hair", default="carved", choices=("carved", "smooth"), help="the reliefs' hair and beard")
     ap.add_argument("--wears", default=",".join(WEARS), help=f"which photos, of {', '.join(WEARS)}")
+    ap.add_argument("--lens-exponent", type=float, default=None,
+                    help="the glasses' lens outline (support.props.LENS_EXPONENT: 2 an ellipse, the default; 4 squarer)")
+    ap.add_argument("--rim-radius", type=float, default=None,
+                    help="the glasses' wire radius, cm (support.props.RIM_RADIUS, default 0.2)")
     a = ap.parse_args(argv)
+    from support import props
+
+    if a.lens_exponent is not None:
+        props.LENS_EXPONENT = a.lens_exponent
+    if a.rim_radius is not None:
+        props.RIM_RADIUS = a.rim_radius
     seeds = [int(s) for s in a.seeds.split(",") if s]
     rows, pictures = measure(seeds, remove=not a.no_remove, keep_pictures=a.figure is not None, hair=a.hair,
                              wears=tuple(w for w in a.wears.split(",") if w))

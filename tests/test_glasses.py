@@ -67,3 +67,54 @@ def test_the_glasses_option_is_checked():
     assert run_config({}).pipeline.glasses == "keep"
     with pytest.raises(ConfigError, match="glasses"):
         run_config({"glasses": "hide"})
+
+
+# --- frames traced on the photo: glasses as geometry (support.props), with their cast shadows -----------------------
+
+BUST_SIZE = (701, 841)
+
+
+@pytest.fixture(scope="module")
+def worn_bust():
+    """A held-out head (identity 7001) wearing wire glasses as geometry, turned 15 degrees and lit from above left (the
+    rims cast shadows on the cheeks), its relief, the frame's grey photo and landmarks, and the wire in the frame."""
+    from support.groundtruth import mask_in_frame, render_bust_photo
+    from support.props import PARTS, dress
+
+    truth, parts = render_bust_photo(dress(np.random.default_rng(7001).standard_normal(100), None, ("glasses",)),
+                                     yaw=15.0)
+    relief = make_relief(truth.photo, PipelineConfig(size=BUST_SIZE, region="bust"))
+    affine = np.asarray(relief.affine, np.float64)
+    grey = cv2.warpAffine(truth.photo.mean(axis=-1).astype(np.float32), affine, BUST_SIZE, flags=cv2.INTER_LINEAR)
+    points = relief.landmarks[:, :2] @ affine[:, :2].T + affine[:, 2]
+    wire = mask_in_frame(parts == PARTS.index("glasses"), affine, BUST_SIZE) & relief.mask
+    return truth, relief, grey, points, wire
+
+
+def _within(a: np.ndarray, b: np.ndarray, px: float) -> float:
+    """The share of ``a``'s pixels within ``px`` of one of ``b``'s."""
+    return float(np.mean(cv2.distanceTransform((~b).astype(np.uint8), cv2.DIST_L2, 5)[a] <= px))
+
+
+def test_frames_are_traced_on_the_wire_not_its_shadow(worn_bust):
+    from basrelief.face.parts import GLASSES
+    from basrelief.relief.accessories import traced_frames
+
+    _, relief, grey, points, wire = worn_bust
+    found = np.asarray(relief.parts.labels) == GLASSES
+    assert _within(found, wire, 1.5) < 0.8  # the part finder's pixels hold the rims' shadows too...
+    frames = traced_frames(grey, points, found)
+    assert _within(frames, wire, 1.5) > 0.95  # ...the traced frames lie on the wire,
+    assert _within(wire, frames, 1.5) > 0.9  # rims, bridge and temples all but whole
+    assert frames.sum() < 1.6 * wire.sum()  # and about as wide (the finder's frames were 2.4 times)
+
+
+def test_kept_frames_carry_the_wires_detail(worn_bust):
+    from support.groundtruth import _interior, detail_correlation, heights_in_frame, truth_in_frame
+
+    truth, relief, _, _, wire = worn_bust
+    _, t_mask = truth_in_frame(truth, relief.affine, BUST_SIZE)
+    t_depth = heights_in_frame(truth.depth, relief.affine, BUST_SIZE)
+    region = cv2.dilate(wire.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool) & _interior(t_mask, 3)
+    # the band-passed heights round the wire (2-6 px) follow the true depth's; 0.74 held out in bench/README.md
+    assert detail_correlation(relief.heights, relief.mask, t_depth, t_mask, region) > 0.55

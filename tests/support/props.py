@@ -294,6 +294,7 @@ RIM_RADIUS = 0.2  # cm: the frame's wire (a tube's radius)
 RIM_STANDOFF = 1.2  # cm the rims stand in front of the eye's surface
 RIM_CLEARANCE = 0.45  # cm the frame keeps off the skin wherever the face comes forward (brow, cheek, nose)
 LENS_HALF_WIDTH, LENS_HALF_HEIGHT = 0.9, 0.62  # eye widths (corner to corner)
+LENS_EXPONENT = 2.0  # the lens's outline |x/a|^e + |y/b|^e = 1: 2 an ellipse, 4 and more a rounded rectangle
 RIM_POINTS, TUBE_SIDES = 48, 10  # round a rim; round a tube's wire
 
 
@@ -372,8 +373,10 @@ def glasses_mesh(head: Mesh) -> Part:
         width = float(np.linalg.norm(v[lv[outer]] - v[lv[inner]]))
         side = np.sign(v[lv[outer], 0] - v[lv[inner], 0])
         z = ring[:, 2].max() + RIM_STANDOFF
-        rim = np.stack([centre[0] + LENS_HALF_WIDTH * width * np.cos(theta),
-                        centre[1] + 0.1 * width + LENS_HALF_HEIGHT * width * np.sin(theta),
+        c, s = np.cos(theta), np.sin(theta)
+        c, s = np.sign(c) * np.abs(c) ** (2 / LENS_EXPONENT), np.sign(s) * np.abs(s) ** (2 / LENS_EXPONENT)
+        rim = np.stack([centre[0] + LENS_HALF_WIDTH * width * c,
+                        centre[1] + 0.1 * width + LENS_HALF_HEIGHT * width * s,
                         np.full_like(theta, z)], -1)
         rim = _clear_of_face(rim, front)
         parts.append(tube(rim, RIM_RADIUS, closed=True))

@@ -155,7 +155,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
         head = beside(lambda: fitted_head(frame_points, size, aligned))
     parts = portrait_parts(rgb, lm, subject, affine, size)
-    glasses = glasses_frames(parts, frame_points)
+    glasses = glasses_frames(parts, frame_points, aligned)
     outline = None
     if subject is not None:
         outline = _warp_mask(subject.mask, affine, size) & truncation(frame_points, region, size)
