@@ -145,3 +145,21 @@ def test_a_parts_outline_smoothed_in_its_box_is_the_whole_frames_smoothing():
             # the same mask, but where the whole frame's blur is within its last bits of the half
             undecided = np.abs(blur - 0.5) < 1e-6
             assert np.array_equal(smoothed(m, sigma)[~undecided], (blur > 0.5)[~undecided]), (cy, cx, sigma)
+
+
+def test_a_beard_hangs_from_the_chin_and_ends_in_a_ledge_over_the_neck():
+    """Under the chin the head turns back to the neck; a beard hangs on in front of it (prior.masses.draped): within
+    the beard the depth falls no faster than BEARD_FALL a pixel, and its lower outline is a step down to the neck."""
+    from basrelief.prior.masses import BEARD_FALL, draped
+
+    h, w = 120, 60
+    rows = np.arange(h, dtype=np.float32)[:, None] * np.ones((1, w), np.float32)
+    depth = np.where(rows < 50, 40.0, np.maximum(40.0 - 3.0 * (rows - 50), 10.0)).astype(np.float32)  # chin at 50
+    beard = (rows >= 30) & (rows < 75)
+    hung = draped(depth, beard)
+    assert np.array_equal(hung[~beard], depth[~beard])  # nothing moves off the beard
+    assert np.all(hung >= depth)  # a beard is in front of the head
+    fall = -np.diff(hung[30:75, w // 2])
+    assert fall.max() <= BEARD_FALL + 1e-5  # it hangs, no steeper than it falls back
+    assert hung[74, w // 2] - hung[75, w // 2] > 10.0  # and ends in a ledge over the neck
+    assert hung[74, w // 2] > depth[74, w // 2] + 10.0

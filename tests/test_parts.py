@@ -122,6 +122,35 @@ def test_a_beard_painted_on_the_lower_face_is_found(on, busts, astronaut):
     assert np.mean(beard[painted_in_frame]) > 0.65
 
 
+@pytest.mark.parametrize("seed, yaw", [(7001, 15.0), (6105, 0.0)])
+def test_a_beard_as_geometry_is_found_turned_and_round_an_open_mouth(seed, yaw):
+    """A beard and moustache as geometry (support.props) with strands in its albedo: turned 15 degrees, the far side
+    shows less of it (its share of where a beard grows there is what counts, not its pixels: 7001 was missed so),
+    and round a wide open mouth the landmark model puts the lower lip low (the chin's test looks at two places: 6105
+    was missed so)."""
+    import cv2
+
+    from support.groundtruth import render_bust_photo
+    from support.props import PARTS, dress
+
+    truth, parts = render_bust_photo(dress(np.random.default_rng(seed).standard_normal(100), None, ("beard",)),
+                                     yaw=yaw)
+    from basrelief.core.imageio import srgb_encode
+
+    # As bench_accessories makes its photos: skin-coloured skin, strands in the beard's albedo, sRGB.
+    strands = cv2.GaussianBlur(np.random.default_rng(seed).standard_normal(parts.shape).astype(np.float32), (0, 0),
+                               sigmaX=0.7, sigmaY=9.0)
+    haired = (parts == PARTS.index("beard"))[..., None]
+    skin = np.isin(parts, [PARTS.index(k) for k in ("face", "scalp", "neck")])[..., None]
+    linear = truth.photo * np.where(skin, np.array([1.0, 0.84, 0.74], np.float32), 1.0)
+    linear = linear * np.where(haired, np.clip(1.0 + 0.35 * strands[..., None] / strands.std(), 0.3, 1.7), 1.0)
+    found, affine = located_parts(srgb_encode(np.clip(linear, 0, 1)).astype(np.float32), SIZE)
+    beard = found.labels == BEARD
+    true = Parts((parts == PARTS.index("beard")).astype(np.int8)).moved(affine, SIZE).labels == 1
+    # measured IoU 0.73 (7001, turned) and 0.74 (6105); none was found before (IoU 0)
+    assert (beard & true).sum() / max((beard | true).sum(), 1) > 0.55, found.areas()
+
+
 def test_part_areas_count_pixels_and_shares_of_the_subject():
     labels = np.zeros((10, 10), np.int8)
     labels[:5] = FACE

@@ -490,32 +490,36 @@ def beard_mask(lab: np.ndarray, model: SkinModel, strict_skin: np.ndarray, fine:
     # Most of a beard is on the face: what lies under the jaw (a collar, a dark coat, the jaw's shadow) is one only
     # where it grows on from the face's own.
     on_face = beard & oval
-    if on_face.sum() < BEARD_SHARE * max(int((where & oval).sum()), 1) or not _beard_like(on_face, points, unit):
+    if on_face.sum() < BEARD_SHARE * max(int((where & oval).sum()), 1) or not _beard_like(on_face, points, unit,
+                                                                                           where & oval):
         return np.zeros(shape, bool)
     return _touching(beard, on_face)
 
 
-def _beard_like(beard: np.ndarray, points: np.ndarray, unit: float) -> bool:
-    """Whether ``beard`` lies as a beard or a moustache does: over the middle of the chin or of the upper lip
-    (half of a disc of a twentieth of a face height there), and on both sides of the face's midline (the lesser
-    side at least a third of the greater). A shadow under one side of the jaw, a hand, a scarf held to the chin
-    are not."""
+def _beard_like(beard: np.ndarray, points: np.ndarray, unit: float, grows: np.ndarray) -> bool:
+    """Whether ``beard`` lies as a beard or a moustache does on the face where one ``grows`` (the lower face, the
+    mouth left out): over the middle of the chin or of the upper lip (half of such pixels of a disc of a twentieth
+    of a face height there, at one of two places on the chin), and on both sides of the face's midline (the lesser side's share of where a beard grows
+    on it at least a third of the greater's: shares, so that a face turned away shows less of one side without
+    failing). A shadow under one side of the jaw, a hand, a scarf held to the chin are not."""
     p = np.asarray(points, np.float64)[:, :2]
     h, w = beard.shape
     r = max(1, int(round(0.05 * unit)))
     yy, xx = np.mgrid[0:h, 0:w]
     covered = []
-    for centre in ((p[CHIN_POINT] + p[17]) / 2, (p[SUBNASALE] + p[0]) / 2):  # chin (below the lip), philtrum
-        disc = (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= r * r
+    # the chin below the lip (half and three quarters of the way from the lower lip's landmark to the chin's: the
+    # landmark model may put an open mouth's lower lip low), the philtrum
+    lip, chin = p[17], p[CHIN_POINT]
+    for centre in (0.5 * lip + 0.5 * chin, 0.25 * lip + 0.75 * chin, (p[SUBNASALE] + p[0]) / 2):
+        disc = ((xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= r * r) & grows
         covered.append(beard[disc].mean() if disc.any() else 0.0)
     if max(covered) < 0.5:
         return False
-    # The midline through the nose's base and the chin: which side of it each beard pixel is on.
+    # The midline through the nose's base and the chin: which side of it each pixel is on.
     a, b = p[SUBNASALE], p[CHIN_POINT]
-    ys, xs = np.nonzero(beard)
-    side = (b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])
-    left, right = int(np.sum(side > 0)), int(np.sum(side < 0))
-    return min(left, right) >= max(left, right) / 3
+    side = (b[0] - a[0]) * (yy - a[1]) - (b[1] - a[1]) * (xx - a[0])
+    shares = [beard[grows & half].sum() / max(int((grows & half).sum()), 1) for half in (side > 0, side < 0)]
+    return min(shares) >= max(shares) / 3
 
 
 # ------------------------------------------------------------------------------------------ hair and headwear

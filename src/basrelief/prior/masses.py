@@ -20,7 +20,9 @@ any scale:
   :data:`LIP_WIDTH` face heights above the edge (``1 - smoothstep``: convex at the edge, concave where it meets the
   shell, as a peak meets a cap's crown). The band under a peak in the photo is its shadow, not a groove: the peak
   stands out over it;
-* the *beard*: an inflation of the beard's and moustache's mask, :data:`BEARD` face heights at its thickest.
+* the *beard*: an inflation of the beard's and moustache's mask, :data:`BEARD_MASS` face heights at its thickest,
+  on a depth that hangs from the chin (:func:`draped`, which :func:`~basrelief.prior.portrait.portrait_depth`
+  applies): under the chin the head turns back to the neck, a beard does not.
 
 Depths are pixel units, larger = nearer, as the portrait depth's; the masses are (H, W) float32, 0 off their parts.
 """
@@ -41,6 +43,7 @@ LIP = 0.12  # face heights: how far headwear stands out at its edge over the fac
 FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
 LIP_WIDTH = 0.10  # face heights above that edge over which the lip gives way to the shell
 BEARD_MASS = 0.025  # face heights: a beard's thickest
+BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
 EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or a beard meets the skin
 OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
 SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
@@ -160,3 +163,34 @@ def _reach(unit: float, shell: float, lip_width: float) -> int:
     far = max(SHELL_RAMP, shell / EDGE_SLOPE, lip_width, OVER) * unit
     blurs = max(blur_reach(max(0.25 * SHELL_RAMP * unit, 0.5)), blur_reach(LIP_SOFT * unit))
     return outline + max(outline, 2 * blurs, int(np.ceil(far))) + 2
+
+
+def beard_region(labels: np.ndarray, frame_points: np.ndarray) -> np.ndarray | None:
+    """The beard's and moustache's pixels as :func:`part_masses` shapes them (their outline smoothed), or None
+    where the parts map has none."""
+    whiskers = np.asarray(labels) == BEARD
+    if whiskers.sum() < 16:
+        return None
+    return smoothed(whiskers, OUTLINE_SOFT * face_axes(frame_points).unit)
+
+
+def draped(depth: np.ndarray, part: np.ndarray, fall: float = BEARD_FALL) -> np.ndarray:
+    """``depth`` where a beard hangs (``part``) no lower than the face above it carried down the frame's columns,
+    falling back by ``fall`` per pixel: under the chin the template's head turns back to the neck, but a beard
+    hangs on in front of it, and its lower outline is a ledge over the neck (on held-out renders the truth stays at
+    the chin's height over the beard's last 15-20 px where the head alone fell to the neck's). The frame is upright
+    (the alignment levels the eyes), so down the columns is down the face. A vector step per row of the part's
+    box."""
+    part = np.asarray(part, bool)
+    if not part.any():
+        return depth
+    rows = np.nonzero(part.any(axis=1))[0]
+    cols = np.nonzero(part.any(axis=0))[0]
+    y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    out = np.array(depth, np.float32, copy=True)
+    d, m = out[y0:y1, x0:x1], part[y0:y1, x0:x1]
+    carried = np.where(m[0], d[0], -np.inf).astype(np.float32)
+    for k in range(1, d.shape[0]):
+        carried = np.where(m[k], np.maximum(d[k], carried - np.float32(fall)), -np.inf).astype(np.float32)
+        d[k] = np.where(m[k], carried, d[k])
+    return out

@@ -74,7 +74,8 @@ def subject_dome(subject: np.ndarray, dome_height: float, edge_slope: float = ED
 
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
-                   edge_slope: float = EDGE_SLOPE, mass: np.ndarray | None = None, dome: np.ndarray | None = None) -> np.ndarray:
+                   edge_slope: float = EDGE_SLOPE, mass: np.ndarray | None = None, dome: np.ndarray | None = None,
+                   drape: np.ndarray | None = None) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -92,6 +93,8 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     mass : (H, W) depth (pixel units) of what stands on the head that the template lacks (hair, headwear, a
         beard: :func:`~basrelief.prior.masses.part_masses`), added to the template's or the dome's; None for none.
     dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
+    drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth hangs
+        from the face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -151,7 +154,12 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
                               (0, 0), sigma)
     detail = np.clip(tb - low, -max_slope * sigma, max_slope * sigma)  # no silhouette jump comes back
     depth[box] += zero_outside(inside * detail, kb)
-    return _with_mass(zero_outside(np.maximum(depth, np.float32(0.0)), s), s, mass)
+    depth = zero_outside(np.maximum(depth, np.float32(0.0)), s)
+    if drape is not None:
+        from .masses import draped
+
+        depth = zero_outside(draped(depth, np.asarray(drape, bool) & s), s)
+    return _with_mass(depth, s, mass)
 
 
 def _with_mass(depth: np.ndarray, subject: np.ndarray, mass: np.ndarray | None) -> np.ndarray:

@@ -90,9 +90,10 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     oval = face_mask(frame_points, size)
     # What needs no head is made while the head is on its way: the parts' masses, and the dome of the silhouette
     # with the whole face oval (the depth's silhouette unless the template leaves a part of the oval outside it).
-    mass = dome = None
+    mass = dome = drape = None
     if subject is not None:
         mass = _masses(parts, frame_points)
+        drape = _drape(parts, frame_points)
         dome = _dome(np.asarray(subject, bool) | oval, cfg)
     warp = None
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
@@ -124,7 +125,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     # The template's objects and the subject's depth do not depend on each other: made side by side.
     bootstrap, depth = together(make_bootstrap,
                                 lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg,
-                                                       mass, dome))
+                                                       mass, dome, drape))
     from ..relight.bootstrap import extend_bootstrap
 
     # The extension reads the normals only where the template has no object (``known`` is its mask): the depth's.
@@ -165,11 +166,12 @@ class _DomeMaps:
     mask: np.ndarray
 
 
-def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None, dome=None) -> np.ndarray:
+def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None, dome=None,
+                   drape=None) -> np.ndarray:
     from ..prior.portrait import portrait_depth
 
     return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0], mass=mass,
-                          dome=dome)
+                          dome=dome, drape=drape)
 
 
 def _dome(silhouette: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -177,6 +179,16 @@ def _dome(silhouette: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.n
     from ..prior.portrait import subject_dome
 
     return silhouette, subject_dome(silhouette, DOME_HEIGHT * cfg.size[0])
+
+
+def _drape(parts, frame_points: np.ndarray) -> np.ndarray | None:
+    """Where the subject's depth hangs from the face above it (a beard: :func:`~basrelief.prior.masses.draped`), or
+    None."""
+    if parts is None:
+        return None
+    from ..prior.masses import beard_region
+
+    return beard_region(parts.labels, frame_points)
 
 
 def _masses(parts, frame_points: np.ndarray) -> np.ndarray | None:
