@@ -251,6 +251,10 @@ def main(argv=None) -> int:
                     help="the glasses' lens outline (support.props.LENS_EXPONENT: 2 an ellipse, the default; 4 squarer)")
     ap.add_argument("--rim-radius", type=float, default=None,
                     help="the glasses' wire radius, cm (support.props.RIM_RADIUS, default 0.2)")
+    ap.add_argument("--peak-tilt", type=float, default=None,
+                    help="the cap's peak's tilt down, degrees (support.props.PEAK_TILT, default 22)")
+    ap.add_argument("--peak-length", type=float, default=None,
+                    help="the cap's peak's length, skull half-widths (support.props.PEAK_LENGTH, default 0.85)")
     a = ap.parse_args(argv)
     from support import props
 
@@ -258,6 +262,10 @@ def main(argv=None) -> int:
         props.LENS_EXPONENT = a.lens_exponent
     if a.rim_radius is not None:
         props.RIM_RADIUS = a.rim_radius
+    if a.peak_tilt is not None:
+        props.PEAK_TILT = a.peak_tilt
+    if a.peak_length is not None:
+        props.PEAK_LENGTH = a.peak_length
     seeds = [int(s) for s in a.seeds.split(",") if s]
     rows, pictures = measure(seeds, remove=not a.no_remove, keep_pictures=a.figure is not None, hair=a.hair,
                              wears=tuple(w for w in a.wears.split(",") if w))

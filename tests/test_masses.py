@@ -101,7 +101,7 @@ def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over
     truth, parts = render_bust_photo(bust, shape=(480, 480))
     cfg = PipelineConfig(size=size)
     worn = make_relief(truth.photo, cfg)
-    with mock.patch.object(frontend, "_masses", lambda parts, points: None):
+    with mock.patch.object(frontend, "_masses", lambda parts, points, photo=None: None):
         bald = make_relief(truth.photo, cfg)
     assert np.allclose(worn.affine, bald.affine)
     cap = _interior(mask_in_frame(parts == PARTS.index("cap"), worn.affine, size), 3) & worn.mask & bald.mask
@@ -163,3 +163,25 @@ def test_a_beard_hangs_from_the_chin_and_ends_in_a_ledge_over_the_neck():
     assert fall.max() <= BEARD_FALL + 1e-5  # it hangs, no steeper than it falls back
     assert hung[74, w // 2] - hung[75, w // 2] > 10.0  # and ends in a ledge over the neck
     assert hung[74, w // 2] > depth[74, w // 2] + 10.0
+
+
+def test_a_peaks_lip_reaches_up_to_where_the_photo_shows_it_meet_the_crown():
+    """A cap's peak is as tall as the photo shows it (prior.masses.visor_width): the line where its colour (or its
+    turn) meets the crown's sets how far up the lip gives way to the shell; a cap of one colour keeps LIP_WIDTH."""
+    from basrelief.face.parts import face_axes
+    from basrelief.prior.masses import LIP_WIDTH, OVER, VISOR_LIP, over_face_edge, visor_width
+
+    labels, points, yy, xx = _head(HEADWEAR)
+    cap = labels == HEADWEAR
+    photo = np.where(cap, 0.5, 0.7).astype(np.float32)
+    plain = photo.copy()
+    photo[cap & (yy >= 60)] = 0.2  # a dark peak 25 px (0.25 face heights) tall under a lighter crown
+    axes = face_axes(points)
+    edge = over_face_edge(cap, labels == FACE, axes.up, OVER * axes.unit)
+    assert visor_width(photo, cap, edge, axes.unit) == pytest.approx(24.0, abs=2.0)
+    assert visor_width(plain, cap, edge, axes.unit) is None
+    with_photo, without = part_masses(labels, points, photo=photo), part_masses(labels, points)
+    assert np.array_equal(part_masses(labels, points, photo=plain), without)
+    # 12 px above the edge the default lip (10 px) has given way; the photo's peak (24 x VISOR_LIP px) has not
+    assert VISOR_LIP * 24 > 12 > LIP_WIDTH * 100
+    assert with_photo[72, 100] > without[72, 100] + 0.2 * LIP * 100

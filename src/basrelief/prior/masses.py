@@ -19,7 +19,8 @@ any scale:
   :data:`LIP` (headwear) or :data:`FRINGE` (hair) face heights out there and gives way to the shell over
   :data:`LIP_WIDTH` face heights above the edge (``1 - smoothstep``: convex at the edge, concave where it meets the
   shell, as a peak meets a cap's crown). The band under a peak in the photo is its shadow, not a groove: the peak
-  stands out over it;
+  stands out over it. Where the photo shows the line along which a peak meets its crown (:func:`visor_width`), the
+  headwear's lip gives way over :data:`VISOR_LIP` times that height instead;
 * the *beard*: an inflation of the beard's and moustache's mask, :data:`BEARD_MASS` face heights at its thickest,
   on a depth that hangs from the chin (:func:`draped`, which :func:`~basrelief.prior.portrait.portrait_depth`
   applies): under the chin the head turns back to the neck, a beard does not.
@@ -42,6 +43,9 @@ SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside t
 LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)
 FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
 LIP_WIDTH = 0.10  # face heights above that edge over which the lip gives way to the shell
+VISOR_SEARCH = (0.04, 0.25)  # face heights above headwear's edge where the photo may show its peak meet its crown
+VISOR_STEP = 0.02  # the least change of lightness (0-1) between two rows that is such a line
+VISOR_LIP = 1.25  # the peak's lip gives way to the crown over this many times the height the photo shows
 BEARD_MASS = 0.025  # face heights: a beard's thickest
 BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
 EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or a beard meets the skin
@@ -106,8 +110,35 @@ def lip_profile(part: np.ndarray, edge: np.ndarray, width: float) -> np.ndarray:
     return np.where(part, 1.0 - smoothstep(t), 0.0).astype(np.float32)
 
 
+def visor_width(grey: np.ndarray, hat: np.ndarray, edge: np.ndarray, unit: float) -> float | None:
+    """How far above headwear's edge over the face the photo shows where its peak meets its crown (pixels), or None
+    where it shows no such line: per column of the edge, the row above it (:data:`VISOR_SEARCH` face heights) where
+    the photo's lightness changes most along the column, the median over the columns. A peak and its crown differ in
+    colour or turn from each other; a beanie's band shows no line at all, and a steady gradient no step."""
+    g = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), 1.5)
+    step = np.abs(np.diff(g, axis=0))  # step[y] between rows y and y + 1
+    h, _ = g.shape
+    ys, xs = np.nonzero(edge)
+    if len(xs) < 8:
+        return None
+    lowest = np.full(edge.shape[1], -1)
+    np.maximum.at(lowest, xs, ys)
+    cols = np.nonzero(lowest >= 0)[0]
+    near, far = VISOR_SEARCH[0] * unit, VISOR_SEARCH[1] * unit
+    offsets = np.arange(int(np.ceil(near)), int(far) + 1)
+    rows = lowest[cols][None, :] - offsets[:, None]  # (offsets, columns)
+    valid = (rows >= 0) & hat[np.clip(rows, 0, h - 1), cols[None, :]]
+    profile = np.where(valid, step[np.clip(rows, 0, h - 2), cols[None, :]], 0.0)
+    best = profile.max(axis=0)
+    strong = best > VISOR_STEP
+    if strong.sum() < max(8, 0.3 * len(cols)):
+        return None
+    return float(np.median(offsets[np.argmax(profile[:, strong], axis=0)]))
+
+
 def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = SHELL, lip: float = LIP,
-                fringe: float = FRINGE, lip_width: float = LIP_WIDTH, beard: float = BEARD_MASS) -> np.ndarray:
+                fringe: float = FRINGE, lip_width: float = LIP_WIDTH, beard: float = BEARD_MASS,
+                photo: np.ndarray | None = None) -> np.ndarray:
     """The masses of hair, headwear and a beard (see the module) for the parts' ``labels`` (H, W, indices of
     :data:`~basrelief.face.parts.PART_NAMES`) of a face whose landmarks are ``frame_points`` (468, 2+), both in
     the working frame: (H, W) float32 depth (pixel units) to add to the portrait's, 0 where no such part is.
@@ -138,6 +169,10 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
         if edge.any() and max(lip, fringe) > 0:
             # Each part's own lip: a cap's peak stands further out than a fringe.
             reach = lip_profile(top, edge, lip_width * unit)
+            visor = None if photo is None or not hat.any() else visor_width(np.asarray(photo)[box], hat, edge & hat,
+                                                                             unit)
+            if visor is not None:  # a peak's lip reaches up to where the photo shows it meeting the crown
+                reach = np.where(hat, lip_profile(top, edge, VISOR_LIP * visor), reach)
             level = np.where(hat, np.float32(lip * unit), np.float32(fringe * unit))
             step = reach * level
             # Only what stands out beyond the shell: the lip is the mass's edge, not a second layer over it.

@@ -79,7 +79,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
     hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: a future
     of the "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has set it going;
-    else it is made here, of ``photo`` (the grey photo in the frame) when given, which tells the fit its light."""
+    else it is made here. ``photo``, the grey photo in the frame, when given: it tells the fit its light (a head made
+    here) and the masses how tall a cap's peak is."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
     from ..relight.template import template_bootstrap, template_maps, warp_bootstrap
@@ -92,7 +93,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     # with the whole face oval (the depth's silhouette unless the template leaves a part of the oval outside it).
     mass = dome = drape = None
     if subject is not None:
-        mass = _masses(parts, frame_points)
+        mass = _masses(parts, frame_points, photo)
         drape = _drape(parts, frame_points)
         dome = _dome(np.asarray(subject, bool) | oval, cfg)
     warp = None
@@ -191,13 +192,14 @@ def _drape(parts, frame_points: np.ndarray) -> np.ndarray | None:
     return beard_region(parts.labels, frame_points)
 
 
-def _masses(parts, frame_points: np.ndarray) -> np.ndarray | None:
-    """The masses of the parts the template lacks (hair, headwear, a beard), or None without a parts map."""
+def _masses(parts, frame_points: np.ndarray, photo: np.ndarray | None = None) -> np.ndarray | None:
+    """The masses of the parts the template lacks (hair, headwear, a beard), or None without a parts map; ``photo``,
+    the grey photo in the frame, shows where a cap's peak meets its crown."""
     if parts is None:
         return None
     from ..prior.masses import part_masses
 
-    return part_masses(parts.labels, frame_points)
+    return part_masses(parts.labels, frame_points, photo=photo)
 
 
 def abstract(aligned: np.ndarray, frame: Frame, cfg: PipelineConfig) -> np.ndarray:

@@ -163,7 +163,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     # photo as it is (not relit) needs the mask only, not the template behind it.
     frame, held, face_held = None, None, None  # held: the relief's mask; None = the whole frame
     if method.relit:
-        frame = face_frame(frame_points, cfg, outline, parts=parts, head=head)
+        frame = face_frame(frame_points, cfg, outline, parts=parts, head=head, photo=aligned)
         held, face_held = frame.mask, frame.face
     elif not method.whole_frame:
         held = face_held = relief_outline(frame_points, cfg, outline)
