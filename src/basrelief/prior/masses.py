@@ -44,7 +44,7 @@ LIP = 0.12  # face heights: how far headwear stands out at its edge over the fac
 FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
 LIP_WIDTH = 0.10  # face heights above that edge over which the lip gives way to the shell
 VISOR_SEARCH = (0.04, 0.25)  # face heights above headwear's edge where the photo may show its peak meet its crown
-VISOR_STEP = 0.02  # the least change of lightness (0-1) between two rows that is such a line
+VISOR_STEP = 0.05  # the least change of log lightness between two rows that is such a line
 VISOR_LIP = 1.25  # the peak's lip gives way to the crown over this many times the height the photo shows
 BEARD_MASS = 0.025  # face heights: a beard's thickest
 BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
@@ -113,9 +113,10 @@ def lip_profile(part: np.ndarray, edge: np.ndarray, width: float) -> np.ndarray:
 def visor_width(grey: np.ndarray, hat: np.ndarray, edge: np.ndarray, unit: float) -> float | None:
     """How far above headwear's edge over the face the photo shows where its peak meets its crown (pixels), or None
     where it shows no such line: per column of the edge, the row above it (:data:`VISOR_SEARCH` face heights) where
-    the photo's lightness changes most along the column, the median over the columns. A peak and its crown differ in
+    the photo's log lightness changes most along the column, the median over the columns. A peak and its crown differ in
     colour or turn from each other; a beanie's band shows no line at all, and a steady gradient no step."""
-    g = cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), 1.5)
+    # In log lightness: a navy crown over a black peak differs by little in a photo's linear values, by much as a ratio
+    g = np.log(cv2.GaussianBlur(np.asarray(grey, np.float32), (0, 0), 1.5) + np.float32(0.02))
     step = np.abs(np.diff(g, axis=0))  # step[y] between rows y and y + 1
     h, _ = g.shape
     ys, xs = np.nonzero(edge)
