@@ -4,7 +4,11 @@ torso only), rendered as photos with cast shadows, a smooth random skin tone and
 with the default pipeline (``--region bust``) and scored in each accessory's own region and in the face.
 
     PYTHONPATH=src:tests:bench .venv/bin/python bench/bench_accessories.py [--seeds 7001,7002,7003]
-        [--json OUT.json] [--figure OUT.png] [--no-remove]
+        [--json OUT.json] [--figure OUT.png] [--no-remove] [--wears clean,hair,cap,glasses,beard]
+        [--lens-exponent 4 --rim-radius 0.35] [--peak-tilt 40 --peak-length 0.6]
+
+The last four change the props (support.props) to ones the pipeline was not tuned on: squarer lenses of thicker
+wire, a steeper and shorter peak.
 
 Identities 7001-7003 are in no training, fitting or tuning set; frontal and yaw 15. Per photo, per region
 (the accessory's pixels by the render's part map, 3 px inside it, in the relief's frame; the glasses': their wire's
@@ -248,7 +252,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hair", default="carved", choices=("carved", "smooth"), help="the reliefs' hair and beard")
     ap.add_argument("--wears", default=",".join(WEARS), help=f"which photos, of {', '.join(WEARS)}")
     ap.add_argument("--lens-exponent", type=float, default=None,
-                    help="the glasses' lens outline (support.props.LENS_EXPONENT: 2 an ellipse, the default; 4 squarer)")
+                    help="the glasses' lens outline (support.props.LENS_EXPONENT: 2 an ellipse, the default; 4 "
+                         "squarer)")
     ap.add_argument("--rim-radius", type=float, default=None,
                     help="the glasses' wire radius, cm (support.props.RIM_RADIUS, default 0.2)")
     ap.add_argument("--peak-tilt", type=float, default=None,

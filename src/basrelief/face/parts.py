@@ -499,9 +499,10 @@ def beard_mask(lab: np.ndarray, model: SkinModel, strict_skin: np.ndarray, fine:
 def _beard_like(beard: np.ndarray, points: np.ndarray, unit: float, grows: np.ndarray) -> bool:
     """Whether ``beard`` lies as a beard or a moustache does on the face where one ``grows`` (the lower face, the
     mouth left out): over the middle of the chin or of the upper lip (half of such pixels of a disc of a twentieth
-    of a face height there, at one of two places on the chin), and on both sides of the face's midline (the lesser side's share of where a beard grows
-    on it at least a third of the greater's: shares, so that a face turned away shows less of one side without
-    failing). A shadow under one side of the jaw, a hand, a scarf held to the chin are not."""
+    of a face height there, at one of two places on the chin), and on both sides of the face's midline (the lesser
+    side's share of where a beard grows on it at least a third of the greater's: shares, so that a face turned away,
+    which shows less of one side, does not fail). A shadow under one side of the jaw, a hand, a scarf held to the
+    chin are not."""
     p = np.asarray(points, np.float64)[:, :2]
     h, w = beard.shape
     r = max(1, int(round(0.05 * unit)))

@@ -67,7 +67,8 @@ def traced_frames(grey: np.ndarray, frame_points: np.ndarray, found: np.ndarray)
     # Glasses lie in a band round the eyes across the face: traced on that crop of the frame.
     oval_x = p[list(FACE_OVAL), 0]
     y0, y1 = (int(np.clip(axes.origin[1] + d * axes.unit, 0, grey.shape[0])) for d in (-0.3, 0.25))
-    x0, x1 = (int(np.clip(x, 0, grey.shape[1])) for x in (oval_x.min() - 0.1 * axes.unit, oval_x.max() + 0.1 * axes.unit))
+    margin = 0.1 * axes.unit
+    x0, x1 = (int(np.clip(x, 0, grey.shape[1])) for x in (oval_x.min() - margin, oval_x.max() + margin))
     whole = np.zeros(np.shape(grey), bool)
     if y1 - y0 < 8 or x1 - x0 < 8:
         return found.copy()
@@ -90,7 +91,8 @@ def _traced_in(grey: np.ndarray, p: np.ndarray, found: np.ndarray, unit: float, 
     held = RIM_HELD * float(np.median(dark[found]))
     out = np.zeros(dark.shape, np.uint8)
     rims = []
-    for eye, outer, inner in ((RIGHT_EYE, RIGHT_EYE_OUTER, RIGHT_EYE_INNER), (LEFT_EYE, LEFT_EYE_OUTER, LEFT_EYE_INNER)):
+    for eye, outer, inner in ((RIGHT_EYE, RIGHT_EYE_OUTER, RIGHT_EYE_INNER),
+                              (LEFT_EYE, LEFT_EYE_OUTER, LEFT_EYE_INNER)):
         centre, span = p[list(eye)].mean(axis=0), float(np.hypot(*(p[outer] - p[inner])))
         rim = rim_ellipse(dark, centre, span, p[[outer, inner]], right, upward)
         if rim.score >= held:
