@@ -127,7 +127,7 @@ def test_a_beard_as_geometry_is_found_turned_and_round_an_open_mouth(seed, yaw):
     """A beard and moustache as geometry (support.props) with strands in its albedo: turned 15 degrees, the far side
     shows less of it (its share of where a beard grows there is what counts, not its pixels: 7001 was missed so),
     and round a wide open mouth the landmark model puts the lower lip low (the chin's test looks at two places: 6105
-    was missed so)."""
+    was missed so). The moustache on the upper lip is found with it (face.parts.moustache_mask)."""
     import cv2
 
     from support.groundtruth import render_bust_photo
@@ -149,6 +149,13 @@ def test_a_beard_as_geometry_is_found_turned_and_round_an_open_mouth(seed, yaw):
     true = Parts((parts == PARTS.index("beard")).astype(np.int8)).moved(affine, SIZE).labels == 1
     # measured IoU 0.73 (7001, turned) and 0.74 (6105); none was found before (IoU 0)
     assert (beard & true).sum() / max((beard | true).sum(), 1) > 0.55, found.areas()
+    # and the moustache with it: the upper lip, between the nose and the mouth (none of it was found before)
+    from basrelief.face.parts import upper_lip
+
+    srgb = srgb_encode(np.clip(linear, 0, 1)).astype(np.float32)
+    lip = upper_lip(find_landmarks(srgb).points, parts.shape)
+    lip_in_frame = Parts(lip.astype(np.int8)).moved(affine, SIZE).labels == 1
+    assert np.mean(beard[lip_in_frame]) > 0.8
 
 
 def test_part_areas_count_pixels_and_shares_of_the_subject():

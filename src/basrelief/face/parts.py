@@ -24,7 +24,8 @@ same at any size.
   under one eye is none.
 * Beard and moustache: textured pixels darker than the skin or not of its colour, dense over an area, in the
   lower face (below the nose, round the mouth, along and just under the jaw), the lips left out; too small a
-  share of the lower face is none (stubble is skin).
+  share of the lower face is none (stubble is skin). A moustache is the upper lip, nose to mouth, where such pixels
+  cover a share of each half of it (too thin a band for the beard's density test).
 * Neck: skin below the jaw, under the chin, that joins the face's lower outline (bare shoulders with it);
   clothes: the rest of the subject (and whatever else it holds).
 """
@@ -45,6 +46,9 @@ BACKGROUND, FACE, HAIR, HEADWEAR, GLASSES, BEARD, NECK, CLOTHES = range(len(PART
 
 # MediaPipe face-mesh landmarks the parts are measured from.
 FOREHEAD_TOP, CHIN_POINT, SUBNASALE = 10, 152, 2
+# The upper lip's outline from corner to corner, and the nose's base back from one wing to the other (MediaPipe's mesh).
+UPPER_LIP_OUTLINE = (61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291)
+NOSE_BASE = (327, 2, 98)
 RIGHT_EYE_CORNERS, LEFT_EYE_CORNERS = (33, 133), (263, 362)
 JAW_ANGLES = (172, 397)  # the gonions: where the jaw turns up towards the ears
 # Skin patches: upper cheeks (under the eyes, above any beard), the cheekbones, the nose's sides and the forehead
@@ -462,6 +466,7 @@ def glasses_mask(lightness: np.ndarray, points: np.ndarray) -> np.ndarray:
 BEARD_TEXTURE = 2.0  # L units of fine texture (:func:`texture`) above which a pixel may be a beard's
 BEARD_DARKER = 1.5  # or this many of the skin's lightness deviations darker than it, with half that texture
 BEARD_DENSITY = 0.6  # share of such pixels round a pixel (a disc of 0.03 face heights) that makes it a beard's
+MOUSTACHE_SHARE = 0.3  # share of each half of the upper lip holding beard-like pixels that makes a moustache
 BEARD_SHARE = 0.08  # share of the lower face a beard or moustache must cover to be one (stubble is skin)
 
 
@@ -481,7 +486,9 @@ def beard_mask(lab: np.ndarray, model: SkinModel, strict_skin: np.ndarray, fine:
     shape = zone.shape
     where = zone & ~lips_region(points, shape, 0.03 * unit)
     darker = lab[..., 0] < model.lightness - BEARD_DARKER * model.lightness_sd
-    seed = where & ~strict_skin & ((fine > BEARD_TEXTURE) | (darker & (fine > 0.5 * BEARD_TEXTURE)))
+    like = ~strict_skin & ((fine > BEARD_TEXTURE) | (darker & (fine > 0.5 * BEARD_TEXTURE)))
+    seed = where & like
+    moustache = moustache_mask(like, points, zone)
     r = 0.03 * unit
     k = _disc(r).astype(np.float32)
     density = cv2.filter2D(seed.astype(np.float32), -1, k / k.sum(), borderType=cv2.BORDER_CONSTANT)
@@ -492,8 +499,32 @@ def beard_mask(lab: np.ndarray, model: SkinModel, strict_skin: np.ndarray, fine:
     on_face = beard & oval
     if on_face.sum() < BEARD_SHARE * max(int((where & oval).sum()), 1) or not _beard_like(on_face, points, unit,
                                                                                            where & oval):
-        return np.zeros(shape, bool)
-    return _touching(beard, on_face)
+        return moustache
+    return _touching(beard, on_face) | moustache
+
+
+def upper_lip(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Where a moustache grows, bool (H, W): between the nose's base (its wings and the subnasale) and the upper lip's
+    outline, corner to corner, the lips themselves left out."""
+    p = np.asarray(points, np.float64)[:, :2]
+    outline = p[list(UPPER_LIP_OUTLINE) + list(NOSE_BASE)]
+    return _polygon(outline, shape) & ~_polygon(p[list(LIPS)], shape, convex=True)
+
+
+def moustache_mask(like: np.ndarray, points: np.ndarray, zone: np.ndarray) -> np.ndarray:
+    """A moustache, bool (H, W): the upper lip (:func:`upper_lip`, within ``zone``) when beard-like pixels (``like``:
+    not skin, and textured or dark) cover :data:`MOUSTACHE_SHARE` of it on both sides of the philtrum; the band is
+    too thin for the beard's density test, which a disc of 0.03 face heights, the mouth grown by as much left out,
+    cannot pass there."""
+    band = upper_lip(points, zone.shape) & zone
+    if band.sum() < 16:
+        return np.zeros(zone.shape, bool)
+    mid = float(np.asarray(points, np.float64)[SUBNASALE, 0])
+    cols = np.arange(zone.shape[1])[None, :]
+    halves = [band & (cols < mid), band & (cols >= mid)]
+    if min(h.sum() for h in halves) < 8 or min(like[h].mean() for h in halves) < MOUSTACHE_SHARE:
+        return np.zeros(zone.shape, bool)
+    return band
 
 
 def _beard_like(beard: np.ndarray, points: np.ndarray, unit: float, grows: np.ndarray) -> bool:
