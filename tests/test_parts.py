@@ -144,7 +144,8 @@ def test_a_beard_as_geometry_is_found_turned_and_round_an_open_mouth(seed, yaw):
     skin = np.isin(parts, [PARTS.index(k) for k in ("face", "scalp", "neck")])[..., None]
     linear = truth.photo * np.where(skin, np.array([1.0, 0.84, 0.74], np.float32), 1.0)
     linear = linear * np.where(haired, np.clip(1.0 + 0.35 * strands[..., None] / strands.std(), 0.3, 1.7), 1.0)
-    found, affine = located_parts(srgb_encode(np.clip(linear, 0, 1)).astype(np.float32), SIZE)
+    photo = srgb_encode(np.clip(linear, 0, 1)).astype(np.float32)
+    found, affine = located_parts(photo, SIZE)
     beard = found.labels == BEARD
     true = Parts((parts == PARTS.index("beard")).astype(np.int8)).moved(affine, SIZE).labels == 1
     # measured IoU 0.73 (7001, turned) and 0.74 (6105); none was found before (IoU 0)
@@ -152,8 +153,7 @@ def test_a_beard_as_geometry_is_found_turned_and_round_an_open_mouth(seed, yaw):
     # and the moustache with it: the upper lip, between the nose and the mouth (none of it was found before)
     from basrelief.face.parts import upper_lip
 
-    srgb = srgb_encode(np.clip(linear, 0, 1)).astype(np.float32)
-    lip = upper_lip(find_landmarks(srgb).points, parts.shape)
+    lip = upper_lip(find_landmarks(photo).points, parts.shape)
     lip_in_frame = Parts(lip.astype(np.int8)).moved(affine, SIZE).labels == 1
     assert np.mean(beard[lip_in_frame]) > 0.8
 

@@ -22,12 +22,11 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..face.parts import GLASSES
+from ..face.parts import GLASSES, RIM_LINE, dark_lines
 
 RIM_RISE = 0.15  # a rim stands this share of the relief's depth in front of the face round it (the ideal relief: 0.15)
 RIM_REACH = 6.0  # px at 701 wide: "the face round it" is the highest within this of the rim (the brow, the nose)
 RIM_SOFT = 1.2  # px at 701 wide: the flanks' roundness (a Gaussian's sigma)
-RIM_LINE = 0.05  # face heights: the widest frame seen from the front that the dark-line filter keeps (as the parts')
 RIM_SAMPLES = 72  # points along a candidate rim
 RIM_DARK_SHARE = 30.0  # percentile: a rim is scored by the darkness that 70 % of its points reach at least
 RIM_HELD = 0.5  # an ellipse is a rim when that score is this share of the found frame pixels' median darkness
@@ -85,9 +84,7 @@ def _traced_in(grey: np.ndarray, p: np.ndarray, found: np.ndarray, unit: float, 
 
     if not found.any():
         return found.copy()
-    radius = max(1, int(round(RIM_LINE * unit / 2)))
-    dark = cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT,
-                            cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1)))
+    dark = dark_lines(grey, RIM_LINE * unit)  # as the part finder looks for frames
     held = RIM_HELD * float(np.median(dark[found]))
     out = np.zeros(dark.shape, np.uint8)
     rims = []
@@ -108,9 +105,9 @@ def _traced_in(grey: np.ndarray, p: np.ndarray, found: np.ndarray, unit: float, 
         _draw(lines, _snapped(dark, *_rim_outline(r), thick, closed=True), closed=True)
     oval_x = p[list(FACE_OVAL), 0]
     rims.sort(key=lambda r: r.centre[0])  # image left first
-    middle = float(np.mean(p[list(FACE_OVAL), 0]))
-    paths = [darkest_path(dark, r.x_extent[0], oval_x.min(), _rows(r, 1.1, 0.2)) if r.centre[0] < middle else
-             darkest_path(dark, r.x_extent[1], oval_x.max(), _rows(r, 1.1, 0.2)) for r in rims]  # the temples
+    middle = float(np.mean(oval_x))
+    paths = [darkest_path(dark, r.x_extent[0], oval_x.min(), _rows([r], 1.1, 0.2)) if r.centre[0] < middle else
+             darkest_path(dark, r.x_extent[1], oval_x.max(), _rows([r], 1.1, 0.2)) for r in rims]  # the temples
     if len(rims) == 2:
         paths.append(darkest_path(dark, rims[0].x_extent[1], rims[1].x_extent[0], _rows(rims, 1.0, 0.3)))
     score = float(np.mean([r.score for r in rims]))
@@ -128,7 +125,8 @@ class Rim(NamedTuple):
     centre: np.ndarray  # (x, y) pixels
     across: float  # semi-axis along the eye line, pixels
     up: float  # semi-axis across it
-    angle: float  # degrees, the eye line's
+    right: np.ndarray  # the eye line's unit direction (image x right, y down)
+    upward: np.ndarray  # across it, towards the forehead
     score: float  # the darkness 70 % of the rim's points reach
     thickness: float  # the dark line's width across the rim, pixels
     x_extent: tuple[float, float]  # the rim's leftmost and rightmost x
@@ -163,17 +161,17 @@ def rim_ellipse(dark: np.ndarray, centre: np.ndarray, span: float, corners: np.n
     axes = [np.linspace(a, b, n) for a, b, n in zip(lo, hi, steps)]
     step = (hi - lo) / (steps - 1)
     cand = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
-    best = None
-    for _ in range(5):
-        cand = np.clip(cand, lo, hi)
-        scores = _rim_scores(dark, cand, centre, corners, right, upward, theta)
-        best = cand[int(np.argmax(scores))]
+    scores = _rim_scores(dark, cand, centre, corners, right, upward, theta)
+    best, score = cand[int(np.argmax(scores))], float(scores.max())
+    for _ in range(4):  # a grid of three a side round the best, at half the last step
         step = step / 2
-        cand = best + np.stack(np.meshgrid(*[[-s, 0.0, s] for s in step], indexing="ij"), axis=-1).reshape(-1, 4)
+        cand = np.clip(best + np.stack(np.meshgrid(*[[-s, 0.0, s] for s in step], indexing="ij"),
+                                       axis=-1).reshape(-1, 4), lo, hi)
+        scores = _rim_scores(dark, cand, centre, corners, right, upward, theta)
+        best, score = cand[int(np.argmax(scores))], float(scores.max())
     c = centre + best[0] * right + best[1] * upward
-    score = float(_rim_scores(dark, best[None], centre, corners, right, upward, theta)[0])
     x, _ = _ellipse_points(c[None], best[None, 2], best[None, 3], right, upward, theta)
-    return Rim(c, float(best[2]), float(best[3]), float(np.degrees(np.arctan2(right[1], right[0]))), score,
+    return Rim(c, float(best[2]), float(best[3]), right, upward, score,
                _line_width(dark, c, best[2], best[3], right, upward, theta), (float(x.min()), float(x.max())))
 
 
@@ -205,12 +203,10 @@ def _line_width(dark, c, across, up, right, upward, theta) -> float:
 
 def _rim_outline(rim: Rim, n: int = 2 * RIM_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
     """``n`` points (n, 2) round a rim's ellipse and their outward unit normals (n, 2)."""
-    right = np.array([np.cos(np.radians(rim.angle)), np.sin(np.radians(rim.angle))])
-    upward = np.array([right[1], -right[0]])
     theta = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    x, y = _ellipse_points(rim.centre[None], np.array([rim.across]), np.array([rim.up]), right, upward, theta)
+    x, y = _ellipse_points(rim.centre[None], np.array([rim.across]), np.array([rim.up]), rim.right, rim.upward, theta)
     n_local = np.stack([np.cos(theta) / rim.across, np.sin(theta) / rim.up], axis=-1)
-    normals = n_local[:, :1] * right + n_local[:, 1:] * upward
+    normals = n_local[:, :1] * rim.right + n_local[:, 1:] * rim.upward
     return np.column_stack([x[0], y[0]]), normals / np.linalg.norm(normals, axis=-1, keepdims=True)
 
 
@@ -247,7 +243,6 @@ def _draw(lines: np.ndarray, points: np.ndarray, closed: bool) -> None:
 def _rows(rims, above: float, below: float) -> tuple[float, float]:
     """The rows a bridge or temple may take: from ``above`` of the rims' upper semi-axis over their centres to
     ``below`` of it under."""
-    rims = rims if isinstance(rims, list) else [rims]
     cy = float(np.mean([r.centre[1] for r in rims]))
     up = float(np.mean([r.up for r in rims]))
     return cy - above * up, cy + below * up
@@ -288,13 +283,12 @@ def _outside_rims(path: np.ndarray, rims, thick: float) -> np.ndarray:
     keep = np.ones(len(path), bool)
     for r in rims:
         d = path - r.centre
-        right = np.array([np.cos(np.radians(r.angle)), np.sin(np.radians(r.angle))])
-        upward = np.array([right[1], -right[0]])
-        rad = np.sqrt(((d @ right) / (r.across + thick / 2)) ** 2 + ((d @ upward) / (r.up + thick / 2)) ** 2)
-        keep &= rad > 1.0
-    # from the first point outside on: a path that starts inside a rim leaves it once
-    first = int(np.argmax(keep)) if keep.any() else len(path)
-    return path[first:][np.cumprod(keep[first:]).astype(bool)] if keep.any() else path[:0]
+        keep &= ((d @ r.right) / (r.across + thick / 2)) ** 2 + ((d @ r.upward) / (r.up + thick / 2)) ** 2 > 1.0
+    if not keep.any():
+        return path[:0]
+    # from the first point outside on, for as long as it stays outside: a path that starts inside a rim leaves it once
+    first = int(np.argmax(keep))
+    return path[first:][np.cumprod(keep[first:]).astype(bool)]
 
 
 def _held_from_start(dark: np.ndarray, path: np.ndarray, level: float, window: int) -> np.ndarray:
