@@ -70,6 +70,26 @@ def test_a_beard_is_a_thinner_mass_over_the_jaw():
     assert np.all(m[(labels == FACE) & (yy > 110) & (yy < 165)] == 0)  # the cheeks between them stay the skull's
 
 
+def test_a_beard_stands_its_full_thickness_round_the_mouth():
+    """A beard round a bare mouth (a drawn ring of beard on the lower face, the lips' skin inside it) is an even
+    layer: BEARD_MASS thick across its middle, and already most of it a short way from the lips, where a dome of its
+    mask was thinnest and the template's lips stood out of it."""
+    from basrelief.prior.masses import BEARD_MASS, BEARD_RAMP
+
+    labels, points, yy, xx = _head(FACE)
+    ring = (labels == FACE) & ((xx - 100) ** 2 + (yy - 175) ** 2 < 45 ** 2) & (yy > 150)
+    mouth = ((xx - 100) / 18.0) ** 2 + ((yy - 168) / 8.0) ** 2 <= 1
+    labels[ring & ~mouth] = BEARD
+    m = part_masses(labels, points)
+    unit = 100.0
+    dist = np.hypot((xx - 100) / 18.0, (yy - 168) / 8.0)  # 1 on the mouth's outline
+    assert np.all(m[dist < 0.8] == 0)  # the lips stay the head's (the outline's smoothing moves it a pixel or two)
+    near = (labels == BEARD) & (np.abs(xx - 100) < 4) & (yy >= 168 + 8 + 2 * BEARD_RAMP * unit) & (yy < 195)
+    assert near.any() and m[near].min() >= 0.85 * BEARD_MASS * unit, m[near].min()
+    middle = (labels == BEARD) & (np.abs(xx - 100) < 15) & (yy > 182) & (yy < 200)
+    assert np.ptp(m[middle]) <= 0.1 * BEARD_MASS * unit  # even, not a dome
+
+
 def test_the_masses_keep_to_the_drawn_scale():
     """Sizes are fractions of the face's height: the same head drawn twice as large has masses twice as thick."""
     import cv2

@@ -90,6 +90,23 @@ def test_strands_fade_in_from_the_edge_of_the_hair():
     assert np.abs(h[edge]).max() < 0.05 * STRAND_SHARE * DEPTH  # measured 0.038: a pixel into the fade
 
 
+def test_strands_cut_the_mass_without_reshaping_it():
+    """Hair as a photo shows it, streaks of every width running down: the strands carry nothing coarser than a strand
+    (prior.strands.UNDULATION). Blurred over one strand spacing, what is left of them is 0.6 % of their RMS
+    (measured; 2.5 % before the swells were taken off, which reshaped the mass under them)."""
+    shape = (300, 300)
+    rng = np.random.default_rng(5)
+    streaks = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigmaX=1.5, sigmaY=12.0)
+    photo = (0.4 + 0.1 * streaks / streaks.std()).astype(np.float32)
+    hair = _disc(shape, (150, 150), 110)
+    h = carved_strands(photo, hair, np.array([150.0, 400.0]), np.array([0.0, -1.0]), UNIT, DEPTH)
+    inner = _disc(shape, (150, 150), 100)
+    coarse = cv2.GaussianBlur(h, (0, 0), SPACING)
+    assert np.std(coarse[inner]) < 0.012 * np.std(h[inner])
+    swing = np.percentile(h[inner], 95) - np.percentile(h[inner], 5)
+    assert swing > 0.6 * STRAND_SHARE * DEPTH  # the strands themselves keep their depth
+
+
 def test_no_hair_no_strands():
     h = carved_strands(np.full((100, 100), 0.5, np.float32), np.zeros((100, 100), bool), np.array([50.0, 50.0]),
                        np.array([0.0, -1.0]), UNIT, DEPTH)

@@ -21,7 +21,8 @@ any scale:
   shell, as a peak meets a cap's crown). The band under a peak in the photo is its shadow, not a groove: the peak
   stands out over it. Where the photo shows the line along which a peak meets its crown (:func:`visor_width`), the
   headwear's lip gives way over :data:`VISOR_LIP` times that height instead;
-* the *beard*: an inflation of the beard's and moustache's mask, :data:`BEARD_MASS` face heights at its thickest,
+* the *beard*: an even layer over the beard's and moustache's mask, :data:`BEARD_MASS` face heights thick, rising
+  to it over :data:`BEARD_RAMP` from the skin round it (the cheeks, the lips: a beard stands out round the mouth),
   on a depth that hangs from the chin (:func:`draped`, which :func:`~basrelief.prior.portrait.portrait_depth`
   applies): under the chin the head turns back to the neck, a beard does not.
 
@@ -36,7 +37,6 @@ import numpy as np
 from ..core.geometry import mask_box
 from ..core.numerics import blur_reach, smoothstep
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
-from .inflate import inflate
 from .masked import zero_outside
 
 SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside their outline
@@ -47,6 +47,7 @@ VISOR_SEARCH = (0.04, 0.25)  # face heights above headwear's edge where the phot
 VISOR_STEP = 0.05  # the least change of log lightness between two rows that is such a line
 VISOR_LIP = 1.25  # the peak's lip gives way to the crown over this many times the height the photo shows
 BEARD_MASS = 0.025  # face heights: a beard's thickest
+BEARD_RAMP = 0.04  # face heights over which a beard rises from the skin round it (its cheeks' edge, the lips)
 BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
 EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or a beard meets the skin
 OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
@@ -154,7 +155,7 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
         return out
     axes = face_axes(frame_points)
     unit = axes.unit
-    box = mask_box(hair | hat | whiskers, _reach(unit, shell, lip_width))
+    box = mask_box(hair | hat | whiskers, _reach(unit, shell, lip_width, beard))
     lb = lab[box]
     hair, hat, whiskers = hair[box], hat[box], whiskers[box]
     # The parts' outlines smoothed: a ragged hairline would stand as a ragged cliff.
@@ -181,23 +182,23 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
             step = cv2.GaussianBlur(step, (0, 0), LIP_SOFT * unit)
             ob += zero_outside(step, top)
     if whiskers.sum() >= 16 and beard > 0:
-        # The beard's dome over the whole frame: inflate solves on a grid sized by the array it is given.
-        full = np.zeros(lab.shape, bool)
-        full[box] = whiskers
-        ob += inflate(full, height=beard * unit, edge_slope=EDGE_SLOPE)[box]
+        # An even layer, as hair is: a dome of the beard's mask was thinnest where it meets the lips, and the
+        # template's lips stood out of it where a beard stands out round them.
+        ob += shell_plateau(whiskers, lb == BACKGROUND, beard * unit, BEARD_RAMP * unit, EDGE_SLOPE)
     out[box] = zero_outside(ob, top | whiskers)  # the blurs kept to the parts' own pixels
     return out
 
 
-def _reach(unit: float, shell: float, lip_width: float) -> int:
+def _reach(unit: float, shell: float, lip_width: float, beard: float = BEARD_MASS) -> int:
     """Pixels beyond the raw parts' box that :func:`part_masses` reads or writes: the outline's blur grows a part
     by at most its reach; beyond the grown part, the shell's and the lip's distances matter only up to where they
-    saturate (the ramp, the shell's rise at ``EDGE_SLOPE``, the lip's width, the step onto the face), and a blur
+    saturate (the ramps, the shell's and the beard's rise at ``EDGE_SLOPE``, the lip's width, the step onto the
+    face), and a blur
     of a field that is 0 off the part reads its mirror at the box's edge only if the part is within twice its
     reach of it."""
     outline = blur_reach(OUTLINE_SOFT * unit)
-    far = max(SHELL_RAMP, shell / EDGE_SLOPE, lip_width, OVER) * unit
-    blurs = max(blur_reach(max(0.25 * SHELL_RAMP * unit, 0.5)), blur_reach(LIP_SOFT * unit))
+    far = max(SHELL_RAMP, BEARD_RAMP, max(shell, beard) / EDGE_SLOPE, lip_width, OVER) * unit
+    blurs = max(blur_reach(max(0.25 * max(SHELL_RAMP, BEARD_RAMP) * unit, 0.5)), blur_reach(LIP_SOFT * unit))
     return outline + max(outline, 2 * blurs, int(np.ceil(far))) + 2
 
 

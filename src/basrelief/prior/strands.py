@@ -38,6 +38,7 @@ PASSES = 4  # draw-out passes: 4 and 5 looked alike on the astronaut and the cam
 COHERENT = (0.2, 0.7)  # the tensor's coherence from which the photo's flow starts to count, and fully counts
 CROWN = 0.9  # face heights above the eyes' mid-point: where hair falls from where the photo shows no flow
 EDGE_FADE = 0.04  # face heights over which the strands fade in from the part's edge
+UNDULATION = 0.2  # strand spacings: the Gaussian whose blur of the strands is taken off (their swells, not strands)
 
 
 def hair_flow(grey: np.ndarray, crown: np.ndarray, spacing: float, origin: tuple[int, int] = (0, 0)):
@@ -97,7 +98,12 @@ def strand_pattern(grey: np.ndarray, flow: tuple[np.ndarray, np.ndarray], spacin
     s = evened(band(start))
     for _ in range(passes):
         s = evened(band(drawn_out(s)))
-    return s.astype(np.float32)
+    # What the evening leaves coarser than a strand (swells a few strands wide, brighter rims along the part's edge)
+    # is no strand: it would reshape the mass under them, and the photo's hair shows no such form (measured: the
+    # swells' smoothed Laplacian correlated -0.3 with the true hair's). Taken off, and the strands' own swing restored.
+    u = UNDULATION * spacing
+    keep = np.float32(1.0 - np.exp(-2.0 * (np.pi * u / spacing) ** 2))  # the blur's loss at the strand's spacing
+    return np.clip((s - cv2.GaussianBlur(s, (0, 0), u)) / keep, -1.0, 1.0).astype(np.float32)
 
 
 def carved_strands(grey: np.ndarray, region: np.ndarray, eyes: np.ndarray, up: np.ndarray, unit: float,
