@@ -62,6 +62,17 @@ def test_hair_stands_out_less_at_a_fringe_than_a_cap_at_its_peak():
     assert 0.7 * FRINGE * 100 <= fringe < peak
 
 
+def test_hair_stands_further_off_the_scalp_than_a_caps_cloth():
+    """Well inside the outline, hair is HAIR_SHELL thick and a cap SHELL: hair has volume, a cap is cloth."""
+    from basrelief.prior.masses import HAIR_SHELL
+
+    hair, points, _, _ = _head(HAIR)
+    hat, _, _, _ = _head(HEADWEAR)
+    on_hair, on_hat = part_masses(hair, points)[60, 100], part_masses(hat, points)[60, 100]
+    assert 0.9 * HAIR_SHELL * 100 <= on_hair <= 1.1 * HAIR_SHELL * 100, on_hair
+    assert on_hat < 0.8 * on_hair
+
+
 def test_a_beard_is_a_thinner_mass_over_the_jaw():
     labels, points, yy, _ = _head(HAIR, beard=True)
     m = part_masses(labels, points)

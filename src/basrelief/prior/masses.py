@@ -7,8 +7,8 @@ portrait_depth`) where the parts map (:mod:`basrelief.face.parts`) says so; all 
 height (its forehead landmark to its chin, :class:`~basrelief.face.parts.FaceAxes`'s ``unit``), so they hold at
 any scale:
 
-* the *shell*: hair and headwear together are an even layer over the skull, :data:`SHELL` face heights thick well
-  inside the part's outline, rising to it over :data:`SHELL_RAMP` from its boundary with skin (the temples, above
+* the *shell*: hair and headwear together are an even layer over the skull, :data:`HAIR_SHELL` (hair) or
+  :data:`SHELL` (headwear: cloth on the scalp) face heights thick well inside the part's outline, rising to it over :data:`SHELL_RAMP` from its boundary with skin (the temples, above
   the ears) and falling to the field no steeper than :data:`EDGE_SLOPE` at the silhouette. Even, not a dome: an
   inflation of the part's own mask (:func:`~basrelief.prior.inflate.inflate`) is thickest along the middle of a
   cap's crescent and stands as a ridge where a peak meets the crown, which is a crease (bench_capped_bust.py on
@@ -39,7 +39,8 @@ from ..core.numerics import blur_reach, smoothstep
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
 from .masked import zero_outside
 
-SHELL = 0.05  # face heights: the hair's and headwear's thickness, well inside their outline
+SHELL = 0.05  # face heights: headwear's thickness, well inside its outline
+HAIR_SHELL = 0.08  # face heights: hair's (1.4 cm on a face 17 cm from forehead to chin: hair stands off the scalp)
 LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)
 FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
 LIP_WIDTH = 0.10  # face heights above that edge over which the lip gives way to the shell
@@ -85,18 +86,19 @@ def over_face_edge(part: np.ndarray, skin: np.ndarray, up: np.ndarray, reach: fl
     return part & below
 
 
-def shell_plateau(part: np.ndarray, background: np.ndarray, thickness: float, ramp: float,
+def shell_plateau(part: np.ndarray, background: np.ndarray, thickness: float | np.ndarray, ramp: float,
                   edge_slope: float) -> np.ndarray:
     """A cloth's or hair's even thickness over ``part``: ``thickness`` everywhere but within ``ramp`` pixels of
     its boundary with anything but the ``background`` (the skin it ends on), where it falls to 0 by a smoothstep,
     and along the background (the silhouette), where it falls to 0 no steeper than ``edge_slope``; (H, W)
-    float32, smoothed over a quarter of ``ramp``."""
+    float32, smoothed over a quarter of ``ramp``. ``thickness``: one, or one per pixel (H, W)."""
     inside = np.pad(part, 1).astype(np.uint8)
     # Distance to the nearest pixel off the part that is not background (the frame's edge counts as background).
     ends = np.pad(~part & ~background, 1, constant_values=False)
     d_skin = cv2.distanceTransform((~ends).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
     d_any = cv2.distanceTransform(inside, cv2.DIST_L2, 3)[1:-1, 1:-1]
-    level = smoothstep(d_skin / max(ramp, 1e-6)) * np.minimum(1.0, d_any * edge_slope / max(thickness, 1e-6))
+    thickness = np.asarray(thickness, np.float32)
+    level = smoothstep(d_skin / max(ramp, 1e-6)) * np.minimum(1.0, d_any * edge_slope / np.maximum(thickness, 1e-6))
     out = np.where(part, thickness * level, 0.0).astype(np.float32)
     return cv2.GaussianBlur(out, (0, 0), max(0.25 * ramp, 0.5))
 
@@ -138,8 +140,8 @@ def visor_width(grey: np.ndarray, hat: np.ndarray, edge: np.ndarray, unit: float
     return float(np.median(offsets[np.argmax(profile[:, strong], axis=0)]))
 
 
-def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = SHELL, lip: float = LIP,
-                fringe: float = FRINGE, lip_width: float = LIP_WIDTH, beard: float = BEARD_MASS,
+def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = SHELL, hair_shell: float = HAIR_SHELL,
+                lip: float = LIP, fringe: float = FRINGE, lip_width: float = LIP_WIDTH, beard: float = BEARD_MASS,
                 photo: np.ndarray | None = None) -> np.ndarray:
     """The masses of hair, headwear and a beard (see the module) for the parts' ``labels`` (H, W, indices of
     :data:`~basrelief.face.parts.PART_NAMES`) of a face whose landmarks are ``frame_points`` (468, 2+), both in
@@ -155,7 +157,7 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
         return out
     axes = face_axes(frame_points)
     unit = axes.unit
-    box = mask_box(hair | hat | whiskers, _reach(unit, shell, lip_width, beard))
+    box = mask_box(hair | hat | whiskers, _reach(unit, max(shell, hair_shell), lip_width, beard))
     lb = lab[box]
     hair, hat, whiskers = hair[box], hat[box], whiskers[box]
     # The parts' outlines smoothed: a ragged hairline would stand as a ragged cliff.
@@ -164,8 +166,11 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
     whiskers = smoothed(whiskers, OUTLINE_SOFT * unit)
     ob = out[box]
     if top.sum() >= 16:
-        if shell > 0:
-            ob += shell_plateau(top, lb == BACKGROUND, shell * unit, SHELL_RAMP * unit, EDGE_SLOPE)
+        if max(shell, hair_shell) > 0:
+            # Each part's own thickness, passing from one to the other where hair shows under a cap's edge.
+            thick = cv2.GaussianBlur(np.where(hat, np.float32(shell * unit), np.float32(hair_shell * unit)), (0, 0),
+                                     0.5 * SHELL_RAMP * unit)
+            ob += shell_plateau(top, lb == BACKGROUND, thick, SHELL_RAMP * unit, EDGE_SLOPE)
         skin = (lb == FACE) | (lb == GLASSES)
         edge = over_face_edge(top, skin, axes.up, OVER * unit)
         if edge.any() and max(lip, fringe) > 0:
