@@ -140,18 +140,23 @@ def test_the_hair_option_is_checked():
         PipelineConfig(hair="curly")
 
 
-def test_in_the_hair_the_fused_relief_keeps_the_recoverys_finest_band(astronaut):
-    """The hair's prior is its mass, a dome with no detail of its own: there the fused relief's finest band is the
-    recovery's, as it is the photo-refined head's in the face (relief.pipeline._dome_only). Without strands, the
-    recovered detail's 1-2 px band in the hair is 4.4 times the face's (the same before the change: 1.0)."""
+def test_over_the_hair_the_fused_relief_is_its_mass_not_the_recovered_detail(astronaut):
+    """The photo's hair is strands of colour, which the shape recovery reads as grooves and bumps: over the hair the
+    fused relief takes the prior's low-pass alone (relief.pipeline._over_hair), its texture the strands'. Without
+    strands, the fused relief's 1-2 px band correlates with the recovered detail's 0.08 inside the hair (0.67 before)
+    and 0.65 in the face, as before (measured)."""
     from basrelief.face.parts import FACE, HAIR
 
     r = make_relief(astronaut, PipelineConfig(hair="smooth"))
-    d = r.images["detail"]
-    fine = d - cv2.GaussianBlur(d, (0, 0), 2.0)
     labels = np.asarray(r.parts.labels)
 
     def inside(k):
-        return cv2.erode((labels == k).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool) & r.mask
+        return cv2.erode((labels == k).astype(np.uint8), np.ones((31, 31), np.uint8)).astype(bool) & r.mask
 
-    assert float(fine[inside(HAIR)].std()) > 2.5 * float(fine[inside(FACE)].std())
+    def band(a):
+        return cv2.GaussianBlur(a, (0, 0), 1.0) - cv2.GaussianBlur(a, (0, 0), 2.0)
+
+    fused, detail = band(r.heights), band(r.images["detail"])
+    hair, face = inside(HAIR), inside(FACE)
+    assert np.corrcoef(fused[hair], detail[hair])[0, 1] < 0.3
+    assert np.corrcoef(fused[face], detail[face])[0, 1] > 0.5

@@ -32,12 +32,17 @@ EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentle
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
 
 
-def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray,
+                           domed: np.ndarray | None = None) -> np.ndarray:
     """``h`` on ``region`` whose forward differences best match ``gx`` (``h[r, c+1] - h[r, c]``) and ``gy``
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
-    Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64."""
+    Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64.
+    ``domed`` (H, W) bool: where ``h`` curves only as a dome does, the equation's ``div(g)`` no more than 0."""
     # G^T g: the negative divergence, backward differences of the forward-difference field
-    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
+    rhs = gradient_adjoint(gx[:, :-1], gy[:-1, :])
+    if domed is not None:
+        rhs = np.where(np.asarray(domed, bool), np.maximum(rhs, 0.0), rhs)
+    return poisson_dirichlet(rhs, region)
 
 
 def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +80,7 @@ def subject_dome(subject: np.ndarray, dome_height: float, edge_slope: float = ED
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
                    edge_slope: float = EDGE_SLOPE, mass: np.ndarray | None = None, dome: np.ndarray | None = None,
-                   drape: np.ndarray | None = None) -> np.ndarray:
+                   drape: np.ndarray | None = None, domed: np.ndarray | None = None) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -95,6 +100,10 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
     drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth hangs
         from the face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
+    domed : (H, W) bool, the hair's pixels: there the depth curves only as a dome does. A head under hair is
+        seldom as wide as the hair (the fitted skull's outline 9-37 px inside the hair's on the bench's heads), and
+        where the template's steep edge gives way to the dome's shallow slope the scalp would stand as a terrace,
+        concave, across the hair. The equation's concave part is left out there; None for none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -134,7 +143,10 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))
     gx = np.where(both_x, wx * np.clip(tx, -limit, limit) + (1 - wx) * dx, dx)
     gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
-    coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
+    domed_small = None
+    if domed is not None and np.any(domed):
+        domed_small = s_small & (cv2.resize(np.asarray(domed, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
+    coarse = poisson_from_gradients(s_small, gx, gy, domed_small).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     # The coarse grid's facets would show as terraces: blurred, where the subject is (its box and the blur's reach
     # is all that blur reads, and the frame's edges stay its edges).

@@ -59,7 +59,7 @@ def masked_lowpass(h: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, sigma: float,
-                    detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
+                    detail_gain: np.ndarray | float = 1.0, prior_mask: np.ndarray | None = None,
                     fine_sigma: float = 0.0, recovered_fine: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """``(fused, detail)``: ``lowpass(prior) + gain * detail`` with ``detail = recovered - lowpass(recovered)``.
 
@@ -67,7 +67,7 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
     is known: ``detail = lowpass_fine(recovered) - lowpass(recovered)`` and ``fused = lowpass(prior) +
     (prior - lowpass_fine(prior)) + gain * detail``. ``recovered_fine`` (a weight in [0, 1], (H, W) or one for all)
     gives that band back to the recovery where the prior holds none of its own (a dome's): there it is ``w`` times
-    the recovery's and ``1 - w`` times the prior's.
+    the recovery's and ``1 - w`` times the prior's. ``detail_gain``: one for all, or one per pixel (H, W).
 
     ``prior_mask`` (default ``mask``) is where the prior is known; its low-pass is taken over
     ``mask & prior_mask`` and so fills any hole of the prior inside ``mask`` smoothly (there the detail is the
@@ -109,7 +109,13 @@ def frequency_split(prior: np.ndarray, recovered: np.ndarray, mask: np.ndarray, 
         if np.any(keep > 0):
             fine = keep * zero_outside(pr - on_pm(pr, fine_sigma), pmb)
             detail -= keep * zero_outside(rec - on_m(rec, fine_sigma), pmb)
-    fused = zero_outside(low + fine + np.float32(detail_gain) * detail, mb)
+    if np.ndim(detail_gain):
+        if np.shape(detail_gain) != m.shape:
+            raise ConfigError(f"detail_gain is {np.shape(detail_gain)}, the mask {m.shape}")
+        gain = np.asarray(detail_gain, np.float32)[box]
+    else:
+        gain = np.float32(detail_gain)
+    fused = zero_outside(low + fine + gain * detail, mb)
     out_fused, out_detail = np.zeros(m.shape, np.float32), np.zeros(m.shape, np.float32)
     out_fused[box], out_detail[box] = fused, detail
     return out_fused, out_detail
@@ -242,7 +248,7 @@ def prior_relief(frame_points: np.ndarray, mask: np.ndarray, *, source: str = "t
 
 
 def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: float = 0.01,
-         fine_sigma: float = 0.0071, detail_gain: float = 1.0, prior_mask: np.ndarray | None = None,
+         fine_sigma: float = 0.0071, detail_gain: np.ndarray | float = 1.0, prior_mask: np.ndarray | None = None,
          recovered_fine: np.ndarray | float = 0.0, width_to_depth: float = WIDTH_TO_DEPTH) -> tuple[np.ndarray, np.ndarray]:
     """The fused relief and the recovered detail: :func:`frequency_split` at ``sigma`` and ``fine_sigma``
     and ``detail_gain``, scaled to exactly ``W / width_to_depth`` over ``mask``.
@@ -257,11 +263,14 @@ def fuse(recovered: np.ndarray, prior: np.ndarray, mask: np.ndarray, *, sigma: f
         closer to the truth. 0: the recovery's whole band. Below ``sigma``.
     recovered_fine : where (a weight in [0, 1], (H, W), or one for the whole mask) that finest band is the
         recovery's after all: where the prior is a dome, with no detail of its own (:func:`frequency_split`).
-    detail_gain : weight of the recovered detail on the prior's low-pass.
+    detail_gain : weight of the recovered detail on the prior's low-pass: one for the whole mask, or one per pixel
+        (H, W) (where the recovery reads texture as shape: the hair's strands of colour).
     """
-    if not (0 < sigma <= 1 and 0 <= fine_sigma < sigma and 0 <= detail_gain <= 10):
+    gains = np.asarray(detail_gain, np.float32)
+    if not (0 < sigma <= 1 and 0 <= fine_sigma < sigma and gains.size and 0 <= gains.min() and gains.max() <= 10):
+        shown = detail_gain if gains.ndim == 0 else f"{gains.min()}-{gains.max()}"
         raise ConfigError(f"fuse needs sigma in (0, 1], fine_sigma in [0, sigma) (fractions of the frame width) and "
-                          f"detail_gain in [0, 10], got {sigma}, {fine_sigma} and {detail_gain}")
+                          f"detail_gain in [0, 10], got {sigma}, {fine_sigma} and {shown}")
     m = np.asarray(mask, bool)
     fused, detail = frequency_split(prior, recovered, m, sigma * m.shape[1], detail_gain, prior_mask,
                                     fine_sigma=fine_sigma * m.shape[1], recovered_fine=recovered_fine)

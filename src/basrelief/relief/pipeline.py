@@ -119,7 +119,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     # What the relief's last steps need of the frame alone, made beside the rest: the tail after the recovery
     # runs on one core.
     ramp = beside(lambda: _edge_ramp(frame.mask, where))
-    recovered_fine = beside(lambda: _dome_only(where, cfg)) if method.prior else None
+    hair = beside(lambda: _over_hair(where, cfg)) if method.prior else None
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
@@ -150,8 +150,12 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights = heights_from_lattice(heights, lattice, frame.mask, stride, cfg.width_to_depth)
         if method.prior:
             prior, known = prior_made.result()
+            # The finest band is the recovery's where the prior is a dome with none of its own (a subject with no
+            # face: bench/README.md, "The finest band over a dome"); over the hair neither band is kept.
+            over_hair = hair.result()
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
-                                   recovered_fine=recovered_fine.result())
+                                   recovered_fine=1.0 if where.frame_points is None else over_hair,
+                                   detail_gain=1.0 - over_hair)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if strands is not None:
@@ -160,28 +164,27 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     return heights, frame.mask, lights
 
 
-# The soft edge, a share of the frame's width, of the hair's region where the fused relief's finest band is the
-# recovery's (_dome_only).
-HAIR_FINE_SOFT = 0.006
+# The soft edge, a share of the frame's width, of the hair's region where the fused relief is its prior's low-pass
+# alone (_over_hair).
+HAIR_SOFT = 0.006
 
 
-def _dome_only(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
-    """Where the fused relief's prior holds no detail finer than a dome's, so that its finest band is the recovery's
-    (``fuse``'s ``recovered_fine``), a weight in [0, 1]: everywhere for a subject with no face, whose prior is its
-    silhouette's dome alone; the hair's mass (prior.masses) on a face's, which the photo-refined head does not reach.
-    Measured in bench/README.md, "The finest band over a dome" and "Tuning record". The headwear's and the beard's
-    masses keep the prior's: there the recovery's finest band lowered their detail r."""
+def _over_hair(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
+    """The hair the parts map finds, a weight in [0, 1] with a soft edge (0 for none), where the fused relief takes
+    the prior's low-pass alone: the hair's form is its mass's (prior.masses) and its texture the strands'
+    (``_strands``). Neither finer band holds the hair's: the prior's is a mass's, which has none (only the
+    compression's kinks), and the recovery's is the photo's strands of colour read as grooves and bumps (crumpled
+    lumps under the strands). Measured in bench/README.md, "Accessories as geometry" and "The finest band over a
+    dome"."""
     from ..core.numerics import gaussian
     from ..face.parts import HAIR
 
-    if where.frame_points is None:
-        return 1.0
     if where.parts is None:
         return 0.0
     hair = np.asarray(where.parts.labels) == HAIR
     if not hair.any():
         return 0.0
-    return gaussian(hair.astype(np.float32), HAIR_FINE_SOFT * cfg.size[0]) * where.frame.mask
+    return np.clip(gaussian(hair.astype(np.float32), HAIR_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
 
 
 def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
