@@ -11,9 +11,10 @@ hair runs. Here the strands are grown, not copied:
 * the *strands* start from the photo's own fine texture at the strand's scale (and a faint grating where it has
   none), and :data:`PASSES` times each is drawn out along the flow (a Gaussian along its curves,
   :func:`~basrelief.npr.lines.along_curves`, the FDoG's second pass, the curves traced once), cut to the strand's
-  band (a difference of Gaussians) and evened out (``tanh`` of the value over its local RMS). What comes out is a
-  ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing, the same on every run: the photo decides
-  where the strands lie, not how bright they are; no noise, no albedo;
+  band (a difference of Gaussians) and evened out (``tanh`` of the value over its local RMS); what the evening leaves
+  coarser than a strand (its blur over :data:`UNDULATION` spacings) is taken off, so the strands cut the mass
+  without reshaping it. What comes out is a ridge-and-groove pattern :data:`STRAND_SPACING` apart with unit swing,
+  the same on every run: the photo decides where the strands lie, not how bright they are; no noise, no albedo;
 * the *depth*: :data:`STRAND_SHARE` of the relief's depth from groove to ridge, faded in over :data:`EDGE_FADE`
   face heights from the part's edge, so the outline stays the mass's.
 
@@ -66,7 +67,7 @@ def strand_pattern(grey: np.ndarray, flow: tuple[np.ndarray, np.ndarray], spacin
                    passes: int = PASSES) -> np.ndarray:
     """Ridges (+1) and grooves (-1) ``spacing`` pixels apart along ``flow``, grown from ``grey``'s texture at that
     scale (see the module), over ``where`` (H, W bool; what is off it is drawn out no further): (H, W) float32 in
-    (-1, 1)."""
+    [-1, 1]."""
     from ..npr.lines import along_curves, flow_curves, flow_weights
 
     # The band: a difference of Gaussians sigma and 2 sigma, whose strongest wavelength is 2 pi sqrt(3 / ln 16) sigma,
