@@ -147,6 +147,31 @@ def test_a_cat_is_sculpted_without_a_human_face():
     assert np.corrcoef(low[inner], dome[inner])[0, 1] > 0.9
 
 
+def test_over_the_clothes_the_finest_band_is_the_recoverys_not_the_compressions_rings(astronaut_bust):
+    """Under the head the prior is the silhouette's dome, whose finest band is only the AHE's bins: rings of ripples
+    across the chest, a bin apart. Over the clothes the fused relief's 1-2 px band is the recovery's (the suit's
+    folds and its collar's rims): it correlates 0.77 with the recovered detail's there and 0.51 with the prior's
+    (0.50 and 0.94 before); the face's is the prior's as before (0.97). Measured at this size."""
+    import cv2
+
+    from basrelief.face.parts import CLOTHES, FACE
+
+    r = astronaut_bust
+    labels = np.asarray(r.parts.labels)
+
+    def inside(k):
+        return cv2.erode((labels == k).astype(np.uint8), np.ones((15, 15), np.uint8)).astype(bool) & r.mask
+
+    def band(a):
+        return cv2.GaussianBlur(a, (0, 0), 1.0) - cv2.GaussianBlur(a, (0, 0), 2.0)
+
+    fused, detail, prior = band(r.heights), band(r.images["detail"]), band(r.images["prior"])
+    cloth, face = inside(CLOTHES), inside(FACE)
+    assert np.corrcoef(fused[cloth], detail[cloth])[0, 1] > 0.65
+    assert np.corrcoef(fused[cloth], prior[cloth])[0, 1] < 0.75
+    assert np.corrcoef(fused[face], prior[face])[0, 1] > 0.9
+
+
 def test_a_subject_with_no_face_keeps_the_recoverys_finest_band_over_its_dome():
     # Without a face the prior is the silhouette's dome, which holds nothing finer than its roundness: the finest
     # band is the recovery's (prior.relief.DOME_FINE_SIGMA). A held-out sculpted object with exact truth

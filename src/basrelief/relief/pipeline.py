@@ -120,6 +120,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     # runs on one core.
     ramp = beside(lambda: _edge_ramp(frame.mask, where))
     hair = beside(lambda: _over_hair(where, cfg)) if method.prior else None
+    clothes = beside(lambda: _over_clothes(where, cfg)) if method.prior else None
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
@@ -154,7 +155,8 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             # face: bench/README.md, "The finest band over a dome"); over the hair neither band is kept.
             over_hair = hair.result()
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
-                                   recovered_fine=1.0 if where.frame_points is None else over_hair,
+                                   recovered_fine=1.0 if where.frame_points is None else np.maximum(
+                                       over_hair, clothes.result()),
                                    detail_gain=1.0 - over_hair)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
@@ -185,6 +187,22 @@ def _over_hair(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
     if not hair.any():
         return 0.0
     return np.clip(gaussian(hair.astype(np.float32), HAIR_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
+
+
+def _over_clothes(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
+    """The clothes the parts map finds, a weight in [0, 1] with a soft edge (0 for none): there the prior is the
+    silhouette's dome, with no finer band of its own but the compression's bins, which stood as rings of ripples
+    across a bust's chest; the fused relief's finest band is the recovery's there (the cloth's folds), as over a
+    subject with no face."""
+    from ..core.numerics import gaussian
+    from ..face.parts import CLOTHES
+
+    if where.parts is None:
+        return 0.0
+    cloth = np.asarray(where.parts.labels) == CLOTHES
+    if not cloth.any():
+        return 0.0
+    return np.clip(gaussian(cloth.astype(np.float32), HAIR_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
 
 
 def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
