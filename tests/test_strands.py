@@ -142,7 +142,7 @@ def test_the_hair_option_is_checked():
 
 def test_over_the_hair_the_fused_relief_is_its_mass_not_the_recovered_detail(astronaut):
     """The photo's hair is strands of colour, which the shape recovery reads as grooves and bumps: over the hair the
-    fused relief takes the prior's low-pass alone (relief.pipeline._over_hair), its texture the strands'. Without
+    fused relief takes the prior's low-pass alone (relief.pipeline._fine_bands), its texture the strands'. Without
     strands, the fused relief's 1-2 px band correlates with the recovered detail's 0.08 inside the hair (0.67 before)
     and 0.65 in the face, as before (measured)."""
     from basrelief.face.parts import FACE, HAIR

@@ -119,8 +119,8 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     # What the relief's last steps need of the frame alone, made beside the rest: the tail after the recovery
     # runs on one core.
     ramp = beside(lambda: _edge_ramp(frame.mask, where))
-    hair = beside(lambda: _over_hair(where, cfg)) if method.prior else None
-    clothes = beside(lambda: _over_clothes(where, cfg)) if method.prior else None
+    # Where the fused relief keeps less of the prior's and the recovery's finer bands (see the fuse below).
+    own_bands = beside(lambda: _fine_bands(where, cfg)) if method.prior else None
     # The prior's compression needs only the frame: it is made beside the relighting, the mapping and the recovery.
     prior_made = None
     if method.prior:
@@ -151,13 +151,9 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             heights = heights_from_lattice(heights, lattice, frame.mask, stride, cfg.width_to_depth)
         if method.prior:
             prior, known = prior_made.result()
-            # The finest band is the recovery's where the prior is a dome with none of its own (a subject with no
-            # face: bench/README.md, "The finest band over a dome"); over the hair neither band is kept.
-            over_hair = hair.result()
+            recovered_fine, detail_gain = own_bands.result()
             heights, detail = fuse(heights, prior, frame.mask, prior_mask=known, width_to_depth=cfg.width_to_depth,
-                                   recovered_fine=1.0 if where.frame_points is None else np.maximum(
-                                       over_hair, clothes.result()),
-                                   detail_gain=1.0 - over_hair)
+                                   recovered_fine=recovered_fine, detail_gain=detail_gain)
             rec.keep("prior", prior)  # height fields (pixel units), not greys
             rec.keep("detail", detail)
         if strands is not None:
@@ -166,43 +162,42 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     return heights, frame.mask, lights
 
 
-# The soft edge, a share of the frame's width, of the hair's region where the fused relief is its prior's low-pass
-# alone (_over_hair).
-HAIR_SOFT = 0.006
+# The soft edge, a share of the frame's width, of the parts over which the fused relief keeps other bands
+# (_fine_bands).
+PART_SOFT = 0.006
 
 
-def _over_hair(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
-    """The hair the parts map finds, a weight in [0, 1] with a soft edge (0 for none), where the fused relief takes
-    the prior's low-pass alone: the hair's form is its mass's (prior.masses) and its texture the strands'
-    (``_strands``). Neither finer band holds the hair's: the prior's is a mass's, which has none (only the
-    compression's kinks), and the recovery's is the photo's strands of colour read as grooves and bumps (crumpled
-    lumps under the strands). Measured in bench/README.md, "Accessories as geometry" and "The finest band over a
-    dome"."""
+def _fine_bands(where: Located, cfg: PipelineConfig) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """``fuse``'s ``(recovered_fine, detail_gain)`` for the relief of ``where``, each a weight in [0, 1] for the
+    whole frame or per pixel (bench/README.md, "The finest band over a dome" and "Accessories as geometry"):
+
+    * the finest band is the recovery's where the prior is a dome with none of its own: everywhere for a subject
+      with no face; over the clothes, where the prior's finest band is only the compression's bins (rings of ripples
+      across a bust's chest) and the recovery's holds the cloth's folds;
+    * over the hair neither finer band: the hair's form is its mass's (prior.masses), its texture the strands'
+      (``_strands``). The prior's band there is a mass's, which has none, and the recovery's is the photo's strands
+      of colour read as grooves and bumps (crumpled lumps under the strands): the recovered detail's gain is 0 and
+      the finest band, which would be the prior's, is the recovery's, which that gain leaves out.
+    """
+    from ..face.parts import CLOTHES, HAIR
+
+    if where.frame_points is None:
+        return 1.0, 1.0
+    hair, cloth = (_soft_part(where, cfg, part) for part in (HAIR, CLOTHES))
+    return np.maximum(hair, cloth), 1.0 - hair
+
+
+def _soft_part(where: Located, cfg: PipelineConfig, part: int) -> np.ndarray | float:
+    """The parts map's ``part`` as a weight in [0, 1] with a soft edge (:data:`PART_SOFT`) on the frame's mask, or 0
+    where the map has none."""
     from ..core.numerics import gaussian
-    from ..face.parts import HAIR
 
     if where.parts is None:
         return 0.0
-    hair = np.asarray(where.parts.labels) == HAIR
-    if not hair.any():
+    found = np.asarray(where.parts.labels) == part
+    if not found.any():
         return 0.0
-    return np.clip(gaussian(hair.astype(np.float32), HAIR_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
-
-
-def _over_clothes(where: Located, cfg: PipelineConfig) -> np.ndarray | float:
-    """The clothes the parts map finds, a weight in [0, 1] with a soft edge (0 for none): there the prior is the
-    silhouette's dome, with no finer band of its own but the compression's bins, which stood as rings of ripples
-    across a bust's chest; the fused relief's finest band is the recovery's there (the cloth's folds), as over a
-    subject with no face."""
-    from ..core.numerics import gaussian
-    from ..face.parts import CLOTHES
-
-    if where.parts is None:
-        return 0.0
-    cloth = np.asarray(where.parts.labels) == CLOTHES
-    if not cloth.any():
-        return 0.0
-    return np.clip(gaussian(cloth.astype(np.float32), HAIR_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
+    return np.clip(gaussian(found.astype(np.float32), PART_SOFT * cfg.size[0]) * where.frame.mask, 0.0, 1.0)
 
 
 def _strands(where: Located, cfg: PipelineConfig) -> np.ndarray:
