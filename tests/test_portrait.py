@@ -66,11 +66,12 @@ def astronaut_bust():
     return make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=SMALL))
 
 
-def test_hair_wider_than_the_skull_is_a_dome_not_a_terrace():
+def test_hair_wider_than_the_skull_curves_less_as_a_terrace():
     """The fitted skull's outline 25 px inside the hair's (as on the bench's held-out heads): where the template's
-    steep edge gives way to the dome's shallow slope the scalp stood as a terrace, concave across 23 % of the hair
-    (the sign of the 4 px smoothed Laplacian, measured). Told where the hair is, the depth there curves only as a
-    dome does: 1.8 % (measured), and the face below it is the template's as before."""
+    steep edge gives way to the dome's shallow slope the scalp stands as a terrace, concave across the hair. Told
+    where the hair is, the join takes DOMED_SHARE of its concave part off there: the concave curvature across the
+    hair (the positive 4 px smoothed Laplacian, summed) falls by 39 % (measured), and the face below it keeps its
+    form."""
     import cv2
 
     h, w = 300, 260
@@ -82,19 +83,17 @@ def test_hair_wider_than_the_skull_is_a_dome_not_a_terrace():
     hair = head & (y < 150)
     inside = hair & cv2.erode(head.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
 
-    def concave_share(depth):
-        lap = cv2.Laplacian(cv2.GaussianBlur(depth.astype(np.float32), (0, 0), 4.0), cv2.CV_32F)
-        return float(np.mean(lap[inside] > 0))
+    def laplacian(depth):
+        return cv2.Laplacian(cv2.GaussianBlur(depth.astype(np.float32), (0, 0), 4.0), cv2.CV_32F)
 
     plain = portrait_depth(head, template, skull, dome_height=30.0)
     domed = portrait_depth(head, template, skull, dome_height=30.0, domed=hair)
-    assert concave_share(plain) > 0.15
-    assert concave_share(domed) < 0.05
+    concave = [float(np.clip(laplacian(d)[inside], 0, None).sum()) for d in (plain, domed)]
+    assert concave[1] < 0.75 * concave[0]
     assert np.all(domed[~head] == 0)
     # The face keeps the template's form: the same curvature, the hair's rise carried into it as a gentle tilt.
     face = skull & (y > 200) & (skull_r < 0.6)
-    lap_p, lap_d = (cv2.Laplacian(cv2.GaussianBlur(d.astype(np.float32), (0, 0), 4.0), cv2.CV_32F) for d in (plain, domed))
-    assert np.corrcoef(lap_p[face], lap_d[face])[0, 1] > 0.95
+    assert np.corrcoef(laplacian(plain)[face], laplacian(domed)[face])[0, 1] > 0.95
 
 
 def test_the_bust_holds_hair_and_collar_and_meets_the_field_without_a_cliff(astronaut_bust):

@@ -30,6 +30,10 @@ SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is sol
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
+# Of the join's concave part over the hair (``domed``), the share taken off: all of it stood the hair up as the
+# relief's highest mass and took a fifth to a quarter of the face's relief on real photos; a quarter removes the
+# terrace at a twentieth to a tenth (bench/README.md, "Tuning record": ``domed``).
+DOMED_SHARE = 0.25
 
 
 def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray,
@@ -37,11 +41,12 @@ def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray,
     """``h`` on ``region`` whose forward differences best match ``gx`` (``h[r, c+1] - h[r, c]``) and ``gy``
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
     Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64.
-    ``domed`` (H, W) bool: where ``h`` curves only as a dome does, the equation's ``div(g)`` no more than 0."""
+    ``domed`` (H, W) bool: where ``h`` curves more as a dome does, :data:`DOMED_SHARE` of the equation's positive
+    ``div(g)`` (its concave part) taken off."""
     # G^T g: the negative divergence, backward differences of the forward-difference field
     rhs = gradient_adjoint(gx[:, :-1], gy[:-1, :])
     if domed is not None:
-        rhs = np.where(np.asarray(domed, bool), np.maximum(rhs, 0.0), rhs)
+        rhs = np.where(np.asarray(domed, bool), rhs - DOMED_SHARE * np.minimum(rhs, 0.0), rhs)
     return poisson_dirichlet(rhs, region)
 
 
@@ -100,10 +105,11 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
     drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth hangs
         from the face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
-    domed : (H, W) bool, the hair's pixels: there the depth curves only as a dome does. A head under hair is
+    domed : (H, W) bool, the hair's pixels: there the depth curves more as a dome does. A head under hair is
         seldom as wide as the hair (the fitted skull's outline 9-37 px inside the hair's on the bench's heads), and
         where the template's steep edge gives way to the dome's shallow slope the scalp would stand as a terrace,
-        concave, across the hair. The equation's concave part is left out there; None for none.
+        concave, across the hair. :data:`DOMED_SHARE` of the equation's concave part is taken off there; None for
+        none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
