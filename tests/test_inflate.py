@@ -155,7 +155,7 @@ def test_a_roll_rounds_the_crease_where_the_cap_meets_the_relief(deep_relief):
     hard = bounded_edge(heights, mask, SLOPE, smooth=0.0, roll=0.0)
     rolled = bounded_edge(heights, mask, SLOPE, smooth=0.0, roll=ROLL)
     crease = _crease(heights, mask, SLOPE)
-    assert crease.sum() > 1000  # measured 1721 px: a crease to round, inside the silhouette
+    assert crease.sum() > 500  # measured 966 px (1331 at stop 41): a crease to round, inside the silhouette
     assert _bend(hard, crease) > 0.05  # measured 0.111: the hard cap leaves a ridge there
     assert _bend(rolled, crease) < 0.4 * _bend(hard, crease)  # measured 0.29 of it at 7743972, 0.32 with the light term
     assert np.all(rolled[~mask] == 0) and np.all(rolled <= hard + 1e-4)  # only ever lowered

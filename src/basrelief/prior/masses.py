@@ -8,8 +8,9 @@ height (its forehead landmark to its chin, :class:`~basrelief.face.parts.FaceAxe
 any scale:
 
 * the *shell*: hair and headwear together are an even layer over the skull, :data:`HAIR_SHELL` (hair) or
-  :data:`SHELL` (headwear: cloth on the scalp) face heights thick well inside the part's outline, rising to it over :data:`SHELL_RAMP` from its boundary with skin (the temples, above
-  the ears) and falling to the field no steeper than :data:`EDGE_SLOPE` at the silhouette. Even, not a dome: an
+  :data:`SHELL` (headwear: cloth on the scalp) face heights thick well inside the part's outline, rising to it
+  over :data:`SHELL_RAMP` from its boundary with skin (the temples, above the ears) and falling to the field no
+  steeper than :data:`EDGE_SLOPE` at the silhouette. Even, not a dome: an
   inflation of the part's own mask (:func:`~basrelief.prior.inflate.inflate`) is thickest along the middle of a
   cap's crescent and stands as a ridge where a peak meets the crown, which is a crease (bench_capped_bust.py on
   identities 6104-6109: the cap's curvature agreement 0.82 with the dome, 0.83 with the even shell, its convex
