@@ -88,6 +88,21 @@ def test_the_astronauts_bust_ends_in_a_curve_inside_the_frame(astronaut_bust):
     assert float(np.hypot(gx, gy)[foot].max()) <= 0.5
 
 
+def test_the_astronauts_shoulders_have_an_outline_without_notches(astronaut_bust):
+    """The person model's silhouette, snapped to the photo's edges, follows the suit's straps and latch in small
+    steps; on the relief's edge they stood as notches along her shoulder. Its outline in the frame is smoothed over
+    0.012 of the frame's height (relief.locate._warp_mask): below the chin the outline departs 0.21 px on average
+    from its own 8 px smoothing (measured), 0.26 px when it was smoothed over 0.004."""
+    import cv2
+
+    m = astronaut_bust.mask
+    lower = np.zeros(m.shape, bool)
+    lower[int(0.45 * m.shape[0]):] = True
+    smooth = cv2.GaussianBlur(m.astype(np.float32), (0, 0), 8.0) >= 0.5
+    edge = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)).astype(bool) & lower
+    assert ((smooth != m) & lower).sum() / (edge.sum() / 2) < 0.235
+
+
 def test_a_back_running_off_the_frames_side_is_cut_by_a_curve_not_the_frames_straight_edge():
     import skimage.data
 

@@ -307,9 +307,10 @@ def magnification_warning(photo_shape: tuple[int, int], affine: np.ndarray, size
             "pixels (give a larger photo, or a smaller --frame-size)")
 
 
-def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smooth: float = 0.004) -> np.ndarray:
+def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smooth: float = 0.012) -> np.ndarray:
     """A photo's mask moved into the working frame by the photo-to-frame affine, its outline smoothed over
-    ``smooth`` of the frame height (a jagged silhouette would stand as ribs on the relief's edge)."""
+    ``smooth`` of the frame height (a jagged silhouette would stand as ribs on the relief's edge; at 0.004 the
+    person model's steps along the astronaut's straps and latch still stood as notches on her shoulder)."""
     m = cv2.warpAffine(mask.astype(np.float32), affine, size, flags=cv2.INTER_LINEAR)
     return cv2.GaussianBlur(m, (0, 0), max(smooth * size[1], 0.5)) >= 0.5
 
