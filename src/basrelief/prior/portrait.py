@@ -31,8 +31,9 @@ BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradi
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
 # Of the join's concave part over the hair (``domed``), the share taken off: all of it stood the hair up as the
-# relief's highest mass and took a fifth to a quarter of the face's relief on real photos; a quarter removes the
-# terrace at a twentieth to a tenth (bench/README.md, "Tuning record": ``domed``).
+# relief's highest mass and took a fifth to a quarter of the face's relief on real photos; a quarter keeps most of
+# the tuning faces' gain for a twentieth to a tenth of it, though less of the held-out heads' wider terraces
+# (bench/README.md, "Tuning record": ``prior.portrait.DOMED_SHARE``).
 DOMED_SHARE = 0.25
 
 

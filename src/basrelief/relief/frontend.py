@@ -194,7 +194,7 @@ def _drape(parts, frame_points: np.ndarray) -> np.ndarray | None:
 
 
 def _domed(parts) -> np.ndarray | None:
-    """Where the subject's depth curves only as a dome does (the hair: see
+    """Where the subject's depth curves more as a dome does (the hair: ``domed`` of
     :func:`~basrelief.prior.portrait.portrait_depth`), or None."""
     if parts is None:
         return None

@@ -176,8 +176,8 @@ def _fine_bands(where: Located, cfg: PipelineConfig) -> tuple[np.ndarray | float
       across a bust's chest) and the recovery's holds the cloth's folds;
     * over the hair neither finer band: the hair's form is its mass's (prior.masses), its texture the strands'
       (``_strands``). The prior's band there is a mass's, which has none, and the recovery's is the photo's strands
-      of colour read as grooves and bumps (crumpled lumps under the strands): the recovered detail's gain is 0 and
-      the finest band, which would be the prior's, is the recovery's, which that gain leaves out.
+      of colour read as grooves and bumps (crumpled lumps under the strands). So there the finest band is handed to
+      the recovery, and the recovery's detail, that band with it, has a gain of 0.
     """
     from ..face.parts import CLOTHES, HAIR
 
