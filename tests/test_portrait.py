@@ -69,9 +69,9 @@ def astronaut_bust():
 def test_hair_wider_than_the_skull_curves_less_as_a_terrace():
     """The fitted skull's outline 25 px inside the hair's (as on the bench's held-out heads): where the template's
     steep edge gives way to the dome's shallow slope the scalp stands as a terrace, concave across the hair. Told
-    where the hair is, the join takes DOMED_SHARE of its concave part off there: the concave curvature across the
-    hair (the positive 4 px smoothed Laplacian, summed) falls by 39 % (measured), and the face below it keeps its
-    form."""
+    where the hair is, the join grows the skull out under it (its ball dilation): the concave curvature across the
+    hair (the positive 4 px smoothed Laplacian, summed) falls by 54 % (measured; 39 % with the share of the concave
+    part taken off that it replaced), and the face below it keeps its form."""
     import cv2
 
     h, w = 300, 260
@@ -87,13 +87,31 @@ def test_hair_wider_than_the_skull_curves_less_as_a_terrace():
         return cv2.Laplacian(cv2.GaussianBlur(depth.astype(np.float32), (0, 0), 4.0), cv2.CV_32F)
 
     plain = portrait_depth(head, template, skull, dome_height=30.0)
-    domed = portrait_depth(head, template, skull, dome_height=30.0, domed=hair)
-    concave = [float(np.clip(laplacian(d)[inside], 0, None).sum()) for d in (plain, domed)]
-    assert concave[1] < 0.75 * concave[0]
-    assert np.all(domed[~head] == 0)
+    grown = portrait_depth(head, template, skull, dome_height=30.0, scalp=hair)
+    concave = [float(np.clip(laplacian(d)[inside], 0, None).sum()) for d in (plain, grown)]
+    assert concave[1] < 0.6 * concave[0]
+    assert np.all(grown[~head] == 0)
     # The face keeps the template's form: the same curvature, the hair's rise carried into it as a gentle tilt.
     face = skull & (y > 200) & (skull_r < 0.6)
-    assert np.corrcoef(laplacian(plain)[face], laplacian(domed)[face])[0, 1] > 0.95
+    assert np.corrcoef(laplacian(plain)[face], laplacian(grown)[face])[0, 1] > 0.95
+
+
+def test_ball_dilation_is_the_offset_surface():
+    """A plane keeps its level inside; one known point grows into the ball's cap, its rim ``radius`` away, nothing
+    beyond it; on a coarse grid (scale 0.5) the ball is twice as tall in the depth's units."""
+    from basrelief.prior.portrait import ball_dilation
+
+    known = np.zeros((41, 41), bool)
+    known[10:31, 10:31] = True
+    plane = ball_dilation(np.full((41, 41), 5.0), known, 6.0)
+    assert np.allclose(plane[known], 5.0)
+    assert np.isfinite(plane[4, 20]) and not np.isfinite(plane[3, 20])  # 6 px out, and 7
+    assert plane[4, 20] == pytest.approx(5.0 - 6.0)  # the rim: the ball's side, its full radius below the top
+    point = np.zeros((41, 41), bool)
+    point[20, 20] = True
+    cap = ball_dilation(np.zeros((41, 41)), point, 6.0, scale=0.5)
+    assert cap[20, 23] == pytest.approx(np.sqrt(12.0 ** 2 - 6.0 ** 2) - 12.0)
+    assert np.isinf(cap[20, 27])
 
 
 def test_the_bust_holds_hair_and_collar_and_meets_the_field_without_a_cliff(astronaut_bust):

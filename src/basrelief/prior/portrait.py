@@ -30,31 +30,81 @@ SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is sol
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
-# Of the join's concave part over the hair (``domed``), the share taken off: all of it stood the hair up as the
-# relief's highest mass and took a fifth to a quarter of the face's relief on real photos; a quarter keeps most of
-# the tuning faces' gain for a twentieth to a tenth of it, though less of the held-out heads' wider terraces
-# (bench/README.md, "Tuning record": ``prior.portrait.DOMED_SHARE``).
-DOMED_SHARE = 0.25
+# The largest reach, a share of the frame's longer side, by which the skull is grown out under hair or headwear
+# (:func:`_grown_scalp`): 67 px at 701x841, more than the bench's heads' 25-40 px, and the ball's cost grows as its
+# square (a part's map that takes the background for hair would otherwise grow the skull without end).
+SCALP_REACH = 0.08
 
 
-def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray,
-                           domed: np.ndarray | None = None) -> np.ndarray:
+def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """``h`` on ``region`` whose forward differences best match ``gx`` (``h[r, c+1] - h[r, c]``) and ``gy``
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
-    Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64.
-    ``domed`` (H, W) bool: where ``h`` curves more as a dome does, :data:`DOMED_SHARE` of the equation's positive
-    ``div(g)`` (its concave part) taken off."""
+    Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64."""
     # G^T g: the negative divergence, backward differences of the forward-difference field
-    rhs = gradient_adjoint(gx[:, :-1], gy[:-1, :])
-    if domed is not None:
-        rhs = np.where(np.asarray(domed, bool), rhs - DOMED_SHARE * np.minimum(rhs, 0.0), rhs)
-    return poisson_dirichlet(rhs, region)
+    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
 
 
 def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gx = np.zeros_like(a)
     gy = np.zeros_like(a)
     gx[:, :-1], gy[:-1, :] = forward_gradient(a)
+    return gx, gy
+
+
+def ball_dilation(depth: np.ndarray, known: np.ndarray, radius: float, scale: float = 1.0) -> np.ndarray:
+    """The surface ``radius`` away from ``depth`` (H, W, known on ``known``) on its viewer's side: its grey-level
+    dilation by a ball (Serra's morphology with a spherical structuring function), less ``radius``, so that a flat
+    surface keeps its level. ``radius`` is in grid pixels; depths are in units of ``1 / scale`` grid pixels (a coarse
+    grid of a frame's depth, ``scale`` its reduction). It reaches ``radius`` past ``known``'s edge, where it falls
+    as the ball's rim; -inf beyond. (H, W) float64."""
+    base = np.where(np.asarray(known, bool), np.asarray(depth, np.float64), -np.inf)
+    r = int(np.floor(radius))
+    if r < 1:
+        return base
+    h, w = base.shape
+    padded = np.pad(base, r, constant_values=-np.inf)
+    full = radius / scale  # the ball's radius in the depth's units
+    out = base.copy()
+    for dy in range(-r, r + 1):  # one shifted copy per offset of the disc: (2r + 1)^2 whole-array maxima, no pixel loop
+        for dx in range(-r, r + 1):
+            d2 = float(dx * dx + dy * dy)
+            if d2 == 0.0 or d2 > radius * radius:
+                continue
+            lift = np.sqrt(max(radius * radius - d2, 0.0)) / scale - full
+            np.maximum(out, padded[r + dy:r + dy + h, r + dx:r + dx + w] + lift, out=out)
+    return out
+
+
+def _grown_scalp(gx: np.ndarray, gy: np.ndarray, template: np.ndarray, known: np.ndarray, subject: np.ndarray,
+                 over: np.ndarray, scale: float, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """The join's gradients ``gx``, ``gy`` with the skull grown out under what stands on it (``over``: hair,
+    headwear), on the coarse grid: there they are the template's ball dilation's (no steeper than ``limit``), its
+    ball as wide as the median gap between the part's outline (where it meets the field) and the template's edge.
+
+    A head under hair is seldom as wide as the hair: the fitted skull's outline lies 25-40 px inside the hair's on
+    the bench's heads. The template's steep edge then met the dome's shallow slope inside the hair, and the scalp
+    stood as a terrace across it, concave where the hair is convex. Hair and a cap stand off the scalp by about the
+    same amount all round, so the surface they make is the skull's offset surface: its dilation by a ball."""
+    outline = over & cv2.dilate((~subject).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    if not outline.any() or not known.any():
+        return gx, gy
+    gap = cv2.distanceTransform((~known).astype(np.uint8), cv2.DIST_L2, 5)[outline]
+    radius = min(float(np.median(gap)), SCALP_REACH * max(known.shape))
+    if radius < 1.0:
+        return gx, gy
+    # Only the part's box, grown by the ball, reads or is read: the rest of the grid keeps its gradients.
+    box = mask_box(over, int(np.ceil(radius)) + 1)
+    grown = ball_dilation(template[box], known[box], radius, scale)
+    reach = np.isfinite(grown)
+    grown = np.where(reach, grown, 0.0)
+    ox, oy = _forward(grown)
+    o = over[box]
+    use_x = reach & np.roll(reach, -1, axis=1) & (o | np.roll(o, -1, axis=1))
+    use_y = reach & np.roll(reach, -1, axis=0) & (o | np.roll(o, -1, axis=0))
+    use_x[:, -1] = use_y[-1, :] = False  # np.roll wraps: the box's last column and row have no forward neighbour
+    gx, gy = gx.copy(), gy.copy()
+    gx[box] = np.where(use_x, np.clip(ox, -limit, limit), gx[box])
+    gy[box] = np.where(use_y, np.clip(oy, -limit, limit), gy[box])
     return gx, gy
 
 
@@ -86,7 +136,7 @@ def subject_dome(subject: np.ndarray, dome_height: float, edge_slope: float = ED
 def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None,
                    template_mask: np.ndarray | None = None, *, dome_height: float, max_slope: float = 1.5,
                    edge_slope: float = EDGE_SLOPE, mass: np.ndarray | None = None, dome: np.ndarray | None = None,
-                   drape: np.ndarray | None = None, domed: np.ndarray | None = None) -> np.ndarray:
+                   drape: np.ndarray | None = None, scalp: np.ndarray | None = None) -> np.ndarray:
     """The subject's depth (H, W) float32, pixel units, 0 outside ``subject``.
 
     Parameters
@@ -106,11 +156,8 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
     drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth hangs
         from the face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
-    domed : (H, W) bool, the hair's pixels: there the depth curves more as a dome does. A head under hair is
-        seldom as wide as the hair (the fitted skull's outline 9-37 px inside the hair's on the bench's heads), and
-        where the template's steep edge gives way to the dome's shallow slope the scalp would stand as a terrace,
-        concave, across the hair. :data:`DOMED_SHARE` of the equation's concave part is taken off there; None for
-        none.
+    scalp : (H, W) bool, what stands on the scalp (hair, headwear): there the depth is the template's skull grown
+        out under it to the part's outline (:func:`_grown_scalp`); None for none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -150,10 +197,10 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))
     gx = np.where(both_x, wx * np.clip(tx, -limit, limit) + (1 - wx) * dx, dx)
     gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
-    domed_small = None
-    if domed is not None and np.any(domed):
-        domed_small = s_small & (cv2.resize(np.asarray(domed, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
-    coarse = poisson_from_gradients(s_small, gx, gy, domed_small).astype(np.float32)
+    if scalp is not None and np.any(scalp):
+        over = s_small & (cv2.resize(np.asarray(scalp, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
+        gx, gy = _grown_scalp(gx, gy, t_small, known_small, s_small, over, k, limit)
+    coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     # The coarse grid's facets would show as terraces: blurred, where the subject is (its box and the blur's reach
     # is all that blur reads, and the frame's edges stay its edges).

@@ -91,11 +91,11 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     oval = face_mask(frame_points, size)
     # What needs no head is made while the head is on its way: the parts' masses, and the dome of the silhouette
     # with the whole face oval (the depth's silhouette unless the template leaves a part of the oval outside it).
-    mass = dome = drape = domed = None
+    mass = dome = drape = scalp = None
     if subject is not None:
         mass = _masses(parts, frame_points, photo)
         drape = _drape(parts, frame_points)
-        domed = _domed(parts)
+        scalp = _scalp(parts)
         dome = _dome(np.asarray(subject, bool) | oval, cfg)
     warp = None
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
@@ -127,7 +127,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     # The template's objects and the subject's depth do not depend on each other: made side by side.
     bootstrap, depth = together(make_bootstrap,
                                 lambda: _subject_depth(subject, np.where(known, moved(maps.depth), 0.0), known, cfg,
-                                                       mass, dome, drape, domed))
+                                                       mass, dome, drape, scalp))
     from ..relight.bootstrap import extend_bootstrap
 
     # The extension reads the normals only where the template has no object (``known`` is its mask): the depth's.
@@ -169,11 +169,11 @@ class _DomeMaps:
 
 
 def _subject_depth(subject, template_depth, template_mask, cfg: PipelineConfig, mass=None, dome=None,
-                   drape=None, domed=None) -> np.ndarray:
+                   drape=None, scalp=None) -> np.ndarray:
     from ..prior.portrait import portrait_depth
 
     return portrait_depth(subject, template_depth, template_mask, dome_height=DOME_HEIGHT * cfg.size[0], mass=mass,
-                          dome=dome, drape=drape, domed=domed)
+                          dome=dome, drape=drape, scalp=scalp)
 
 
 def _dome(silhouette: np.ndarray, cfg: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -193,15 +193,15 @@ def _drape(parts, frame_points: np.ndarray) -> np.ndarray | None:
     return beard_region(parts.labels, frame_points)
 
 
-def _domed(parts) -> np.ndarray | None:
-    """Where the subject's depth curves more as a dome does (the hair: ``domed`` of
-    :func:`~basrelief.prior.portrait.portrait_depth`), or None."""
+def _scalp(parts) -> np.ndarray | None:
+    """What stands on the scalp, hair and headwear (``scalp`` of :func:`~basrelief.prior.portrait.portrait_depth`:
+    the skull is grown out under it), or None."""
     if parts is None:
         return None
-    from ..face.parts import HAIR
+    from ..face.parts import HAIR, HEADWEAR
 
-    hair = np.asarray(parts.labels) == HAIR
-    return hair if hair.any() else None
+    over = np.isin(np.asarray(parts.labels), (HAIR, HEADWEAR))
+    return over if over.any() else None
 
 
 def _masses(parts, frame_points: np.ndarray, photo: np.ndarray | None = None) -> np.ndarray | None:
