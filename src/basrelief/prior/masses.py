@@ -51,7 +51,11 @@ VISOR_LIP = 1.25  # the peak's lip gives way to the crown over this many times t
 BEARD_MASS = 0.025  # face heights: a beard's thickest
 BEARD_RAMP = 0.04  # face heights over which a beard rises from the skin round it (its cheeks' edge, the lips)
 BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
-EDGE_SLOPE = 1.0  # the masses' largest slope (depth per pixel) where a shell or a beard meets the skin
+# The masses' largest slope (depth per pixel) where a shell or a beard falls to the field at the silhouette: as steep
+# as the portrait's dome and the template's clamp (prior.portrait), so a mass's outline stands as crisp as the head's;
+# at 1.0 its rim was a soft foot, concave a few pixels inside the hair's outline where the truth is convex
+# (bench/README.md, "Tuning record": the masses' edge slope).
+EDGE_SLOPE = 1.5
 OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
 SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
 LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step

@@ -30,7 +30,11 @@ from ..core.geometry import mask_box
 from ..core.numerics import smoothstep
 
 STRAND_SPACING = 0.032  # face heights from one strand's ridge to the next: 7 px on the astronaut in the 701-px frame
-STRAND_SHARE = 0.09  # of the relief's depth, groove to ridge: 1.3 px at 50:1 (0.09 mm on a 50 mm medal 1 mm deep)
+# Of the relief's depth, groove to ridge: 0.84 px at 50:1 (0.06 mm on a 50 mm medal 1 mm deep). Still cut clearly on
+# the astronaut and the camera man; at 0.09 the strands' ridges raised the hair, most often the relief's highest part,
+# and the relief scaled to its depth gave the face less of it; they also cost the hair's and the beard's regions
+# their convexity and detail on the tuning heads (bench/README.md, "Tuning record": the strands).
+STRAND_SHARE = 0.06
 FLOW_SCALE = 0.9  # strand spacings: the structure tensor's smoothing (a lock's sweep, not a single hair)
 STRAND_LENGTH = 1.2  # strand spacings: the Gaussian along the flow that draws the strands out at each pass
 GRATING = 0.05  # the grating that starts strands where the photo shows no texture, against the texture's unit swing
