@@ -115,9 +115,10 @@ def test_the_masses_keep_to_the_drawn_scale():
 def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over_the_eyes():
     """In the relief of the capped bust (support.props), the cap's region stands above the bald template's skull
     (the same relief without the masses) and the peak's edge stands out over the brow, while the cap stays convex
-    where the true cap is. Measured at 351x421 (seed 5101), with the masses and without: the peak's edge 0.233 and
-    0.108 of the relief's depth above the brow's band below it, the cap's median -0.020 and -0.100 of it above the
-    face's, its convex share 0.873 and 0.797, its curvature agreement (both signs) 0.732 and 0.634."""
+    where the true cap is. Measured at 351x421 (seed 5101), with the masses and the skull grown out under the cap, and
+    without either: the peak's edge 0.277 and 0.115 of the relief's depth above the brow's band below it, the cap's
+    median -0.016 and -0.086 of it above the face's, its convex share 0.946 and 0.849, its curvature agreement (both
+    signs) 0.856 and 0.667."""
     from unittest import mock
 
     from basrelief.config import PipelineConfig
@@ -132,7 +133,9 @@ def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over
     truth, parts = render_bust_photo(bust, shape=(480, 480))
     cfg = PipelineConfig(size=size)
     worn = make_relief(truth.photo, cfg)
-    with mock.patch.object(frontend, "_masses", lambda parts, points, photo=None: None):
+    # Bald: without the masses, and without the skull grown out under the cap (prior.portrait's ``scalp``).
+    with mock.patch.object(frontend, "_masses", lambda parts, points, photo=None: None), \
+            mock.patch.object(frontend, "_scalp", lambda parts: None):
         bald = make_relief(truth.photo, cfg)
     assert np.allclose(worn.affine, bald.affine)
     cap = _interior(mask_in_frame(parts == PARTS.index("cap"), worn.affine, size), 3) & worn.mask & bald.mask
@@ -154,7 +157,7 @@ def test_the_cap_of_a_dressed_bust_stands_above_the_bald_skull_and_its_peak_over
     def lift(r):
         return float((np.median(r.heights[cap]) - np.median(r.heights[face])) / r.depth)
 
-    # measured: -0.020 against -0.100 (no mass: no lift over the bald skull)
+    # measured: -0.016 against -0.086 (no mass: no lift over the bald skull)
     assert lift(worn) >= lift(bald) + 0.05, (lift(worn), lift(bald))
     t, tm = truth_in_frame(truth, worn.affine, size)
     for measure, floor in ((convex_share, 0.8), (curvature_agreement, 0.68)):

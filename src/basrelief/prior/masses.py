@@ -40,7 +40,9 @@ from ..core.numerics import blur_reach, smoothstep
 from ..face.parts import BACKGROUND, BEARD, FACE, GLASSES, HAIR, HEADWEAR, face_axes
 from .masked import zero_outside
 
-SHELL = 0.05  # face heights: headwear's thickness, well inside its outline
+# Face heights: headwear's thickness, well inside its outline (0.6 cm: a cap's cloth). The skull grown out under it
+# (prior.portrait) already reaches the cap's outline; at 0.05 (stop 42) the two stood the crown too high.
+SHELL = 0.035
 HAIR_SHELL = 0.08  # face heights: hair's (1.4 cm on a face 17 cm from forehead to chin: hair stands off the scalp)
 LIP = 0.12  # face heights: how far headwear stands out at its edge over the face (a cap's peak over the eyes)
 FRINGE = 0.05  # face heights: how far hair stands out at its edge over the face (a fringe over the brow)
@@ -49,7 +51,9 @@ VISOR_SEARCH = (0.04, 0.25)  # face heights above headwear's edge where the phot
 VISOR_STEP = 0.05  # the least change of log lightness between two rows that is such a line
 VISOR_LIP = 1.25  # the peak's lip gives way to the crown over this many times the height the photo shows
 BEARD_MASS = 0.025  # face heights: a beard's thickest
-BEARD_RAMP = 0.04  # face heights over which a beard rises from the skin round it (its cheeks' edge, the lips)
+# Face heights over which a beard rises from the skin round it (its cheeks' edge, the lips): 0.06, with the masses'
+# steeper rim (stop 43), where 0.04 was chosen on three tuning heads before (bench/README.md, "Tuning record").
+BEARD_RAMP = 0.06
 BEARD_FALL = 0.6  # depth per pixel: how fast a beard's front falls back below the chin it hangs from
 # The masses' largest slope (depth per pixel) where a shell or a beard falls to the field at the silhouette: as steep
 # as the portrait's dome and the template's clamp (prior.portrait), so a mass's outline stands as crisp as the head's;
