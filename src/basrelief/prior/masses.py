@@ -207,9 +207,8 @@ def _reach(unit: float, shell: float, lip_width: float, beard: float = BEARD_MAS
     """Pixels beyond the raw parts' box that :func:`part_masses` reads or writes: the outline's blur grows a part
     by at most its reach; beyond the grown part, the shell's and the lip's distances matter only up to where they
     saturate (the ramps, the shell's and the beard's rise at ``EDGE_SLOPE``, the lip's width, the step onto the
-    face), and a blur
-    of a field that is 0 off the part reads its mirror at the box's edge only if the part is within twice its
-    reach of it."""
+    face), and a blur of a field that is 0 off the part reads its mirror at the box's edge only if the part is
+    within twice its reach of it."""
     outline = blur_reach(OUTLINE_SOFT * unit)
     far = max(SHELL_RAMP, BEARD_RAMP, max(shell, beard) / EDGE_SLOPE, lip_width, OVER) * unit
     blurs = max(blur_reach(max(0.25 * max(SHELL_RAMP, BEARD_RAMP) * unit, 0.5)), blur_reach(LIP_SOFT * unit))
