@@ -118,3 +118,28 @@ def test_kept_frames_carry_the_wires_detail(worn_bust):
     region = cv2.dilate(wire.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool) & _interior(t_mask, 3)
     # the band-passed heights round the wire (2-6 px) follow the true depth's; 0.74 held out in bench/README.md
     assert detail_correlation(relief.heights, relief.mask, t_depth, t_mask, region) > 0.55
+
+
+def test_the_fit_trusts_the_eyes_and_brows_less_behind_glasses():
+    """With wire glasses on (geometry, held-out identity 7001), the landmark model puts the eyes low and the brows high
+    on the rims; told of them, the fit's eyes and brows land nearer those it fits to the same face without glasses
+    (3.58 px away untold, 3.10 px told, measured)."""
+    from support.groundtruth import render_bust_photo
+    from support.props import dress
+
+    from basrelief.face.landmarks import LEFT_BROW, LEFT_EYE, RIGHT_BROW, RIGHT_EYE
+    from basrelief.face.parts import find_spectacles
+    from basrelief.prior.fit import fit_face
+
+    identity = np.random.default_rng(7001).standard_normal(100)
+    worn, _ = render_bust_photo(dress(identity, None, ("glasses",)))
+    bare, _ = render_bust_photo(dress(identity, None, ()))  # one camera: glasses change neither height nor width
+    on, off = find_landmarks(worn.photo).points, find_landmarks(bare.photo).points
+    assert find_spectacles(worn.photo, on) is not None and find_spectacles(bare.photo, off) is None
+    around = list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)
+    truth = fit_face(off).landmarks[around, :2]
+
+    def distance(fit):
+        return float(np.mean(np.hypot(*(fit.landmarks[around, :2] - truth).T)))
+
+    assert distance(fit_face(on, glasses=True)) < 0.92 * distance(fit_face(on))

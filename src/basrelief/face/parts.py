@@ -754,7 +754,8 @@ def _work_box(axes: FaceAxes, shape: tuple[int, int]) -> tuple[int, int, int, in
 
 
 def face_parts(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray | None = None, *,
-               magnification: float = 1.0, frame: tuple[np.ndarray, tuple[int, int]] | None = None) -> Parts:
+               magnification: float = 1.0, frame: tuple[np.ndarray, tuple[int, int]] | None = None,
+               spectacles: Spectacles | None | bool = False) -> Parts:
     """The portrait's parts (:class:`Parts`) of a photo ``rgb`` (H, W, 3) in [0, 1] (grey (H, W) accepted) whose
     face has the 468 landmarks ``points`` (in its pixels), within the subject's ``silhouette`` (bool (H, W);
     None: the whole photo is the subject). ``magnification``: how many of ``rgb``'s pixels one pixel of the photo
@@ -765,7 +766,8 @@ def face_parts(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray | Non
     Found on a crop round the head and neck (:data:`WORK_BOX`) at :data:`WORK_UNIT` pixels a face height (the
     glasses on one round the eyes at :data:`GLASSES_UNIT`), its labels then brought into the output's pixels (the
     nearest) and cut by the silhouette there; the subject outside the crop is clothes. Later labels win over earlier
-    ones: clothes, neck, face, hair, headwear, beard, glasses."""
+    ones: clothes, neck, face, hair, headwear, beard, glasses. ``spectacles``: :func:`find_spectacles` of this photo
+    and these points when the caller has it (None: none found), else False: looked for here."""
     img = np.asarray(rgb, np.float32)
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=-1)
@@ -788,19 +790,39 @@ def face_parts(rgb: np.ndarray, points: np.ndarray, silhouette: np.ndarray | Non
     back = _into(found, _compose(to_out, _inverse(to_crop)), size, 255)  # 255: off the crop
     inside = out_sil & (back != 255) & (back != BACKGROUND)
     labels[inside] = back[inside]
-    labels[_glasses(img, p, axes, to_out, size) & out_sil] = GLASSES
+    if spectacles is False:
+        spectacles = find_spectacles(img, p)
+    if spectacles is not None:
+        labels[spectacles.in_frame(to_out, size) & out_sil] = GLASSES
     return Parts(labels)
 
 
-def _glasses(img: np.ndarray, points: np.ndarray, axes: FaceAxes, to_out: np.ndarray,
-             size: tuple[int, int]) -> np.ndarray:
-    """:func:`glasses_mask` on a crop round the eyes at :data:`GLASSES_UNIT` pixels a face height, brought into the
-    output frame (``to_out`` from ``img``'s pixels, ``size`` (w, h))."""
-    box = _box(points[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)], img.shape[:2], 0.3 * axes.unit)
+@dataclass(frozen=True)
+class Spectacles:
+    """Glasses found on a photo (:func:`find_spectacles`): their frames' pixels ``found`` (bool) on a crop round the
+    eyes, and ``to_crop``, the 2x3 affine from the photo's pixels to the crop's."""
+
+    found: np.ndarray
+    to_crop: np.ndarray
+
+    def in_frame(self, to_out: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """The frames' pixels in an output frame of ``size`` (w, h), ``to_out`` the photo's pixels to its."""
+        return _into(self.found, _compose(to_out, _inverse(self.to_crop)), size, 0).astype(bool)
+
+
+def find_spectacles(rgb: np.ndarray, points: np.ndarray) -> Spectacles | None:
+    """:func:`glasses_mask` of a photo ``rgb`` (H, W, 3) in [0, 1] whose face has the landmarks ``points`` (its
+    pixels), on a crop round the eyes at :data:`GLASSES_UNIT` pixels a face height; None where it finds none. A
+    few milliseconds: the face's fit asks it before the parts are found (the landmark model's points of the eyes and
+    brows move onto the rims, :func:`~basrelief.prior.fit.fit_face`'s ``glasses``)."""
+    img = np.asarray(rgb, np.float32)
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=-1)
+    p = np.asarray(points, np.float64)[:, :2]
+    axes = face_axes(p)
+    box = _box(p[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)], img.shape[:2], 0.3 * axes.unit)
     if box[1] - box[0] < 8 or box[3] - box[2] < 8:
-        return np.zeros(size[::-1], bool)
+        return None
     crop_size, to_crop = _crop_scales(box, min(1.0, GLASSES_UNIT / axes.unit))
-    found = glasses_mask(lab_image(_resampled(img, box, crop_size))[..., 0], _moved(points, to_crop))
-    if not found.any():
-        return np.zeros(size[::-1], bool)
-    return _into(found, _compose(to_out, _inverse(to_crop)), size, 0).astype(bool)
+    found = glasses_mask(lab_image(_resampled(img, box, crop_size))[..., 0], _moved(p, to_crop))
+    return Spectacles(found, to_crop) if found.any() else None

@@ -91,12 +91,15 @@ class _LandmarkModel:
 
 
 GAZE_PREFIXES = ("eyeLook", "PupilDilate")
+# With glasses on, the landmark model's eyes sit 2-3 px low and its brows 3-9 px high, on the rims (renders of six
+# tuning faces with and without wire glasses, ~200 px a face height): the fit trusts those points this much.
+GLASSES_TRUST = 0.25
 
 
 @functools.lru_cache(maxsize=8)
 def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze: bool,
-                    learned_response: bool = False) -> _LandmarkModel:
-    from ..face.landmarks import FACE_OVAL
+                    learned_response: bool = False, glasses: bool = False) -> _LandmarkModel:
+    from ..face.landmarks import FACE_OVAL, LEFT_BROW, LEFT_EYE, RIGHT_BROW, RIGHT_EYE
     from ..relight.template import landmark_vertices
     from ..heads.models import ict_model
     from .landmark_response import landmark_response
@@ -126,6 +129,8 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
         yaw_delta = response.yaw_delta
         light_delta = response.light_delta
     weights[list(FACE_OVAL)] *= oval_weight
+    if glasses:
+        weights[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)] *= GLASSES_TRUST
     wb = basis * weights[:, None, None]
     gram = np.einsum("nic,njd->ijcd", wb, basis, optimize=True)
     for a in (mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, weights, gram, expression_index):
@@ -288,7 +293,7 @@ def _as_points(points) -> np.ndarray:
 def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: int = 100, n_expression: int = 57,
              gaze: bool = False, landmark_sigma: float = 2.0, z_weight: float = 0.0, oval_weight: float = 1.0,
              identity_prior: float = 0.25, expression_l2: float = 0.1, expression_l1: float = 0.1,
-             learned_response: bool = True, light=None) -> FittedFace:
+             learned_response: bool = True, light=None, glasses: bool = False) -> FittedFace:
     """Fit the ICT face model's pose, identity and expression to 468 landmarks.
 
     Noise and priors are in the model's units (centimetres of face), so the fit does not depend on how
@@ -340,6 +345,9 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
         The photo's light, a camera-frame direction (:func:`~basrelief.prior.shading.landmark_light` of the photo the
         points came from): the landmark model's points move toward the light, and the learned response takes that
         move off. None: a light from straight ahead.
+    glasses : bool
+        The photo shows glasses (:func:`~basrelief.face.parts.find_spectacles`): the landmark model's points of the
+        eyes and the brows move onto the rims, so they weigh :data:`GLASSES_TRUST` as much as they would.
 
     Returns
     -------
@@ -362,7 +370,7 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
     # The products here are 157 x 157 at most: BLAS threads only add wake-up latency, and on a busy
     # machine that latency can be ten times the work (bench/README.md, "Tuning record": BLAS threads).
     with threadpool_limits(1, user_api="blas"):
-        model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response)
+        model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response, bool(glasses))
         return _fit(p, model, iterations, pose_steps, z_weight, priors, light)
 
 

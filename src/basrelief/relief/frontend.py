@@ -53,18 +53,20 @@ class Frame:
     depth_mask: np.ndarray | None = None
 
 
-def fitted_head(frame_points: np.ndarray, size: tuple[int, int], photo: np.ndarray | None = None):
+def fitted_head(frame_points: np.ndarray, size: tuple[int, int], photo: np.ndarray | None = None,
+                glasses: bool = False):
     """The ICT head fitted to ``frame_points`` (:func:`~basrelief.prior.fit.fit_face`) and rendered in the frame of
     ``size`` (:func:`~basrelief.relight.template.fitted_template_maps`): its maps, the frame's relighting template
     and depth. With the grey ``photo`` in the frame, the fit is told the photo's light as its landmarks show it
     (:func:`~basrelief.prior.shading.landmark_light`), so that it takes off how the points move with the light. It
-    needs the landmarks and the photo alone, so the pipeline makes it beside the portrait's parts and outline."""
+    needs the landmarks and the photo alone, so the pipeline makes it beside the portrait's parts and outline.
+    ``glasses``: the photo shows them (the fit then trusts the eyes' and brows' points less)."""
     from ..prior.fit import fit_face
     from ..prior.shading import landmark_light
     from ..relight.template import fitted_template_maps
 
     light = None if photo is None or np.shape(frame_points)[1] < 3 else landmark_light(photo, frame_points)
-    return fitted_template_maps(fit_face(frame_points, light=light), size)[0]
+    return fitted_template_maps(fit_face(frame_points, light=light, glasses=glasses), size)[0]
 
 
 def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarray | None = None, *,
@@ -101,7 +103,10 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..relight.bootstrap import bootstrap_from_maps
 
-        maps = fitted_head(frame_points, size, photo) if head is None else head.result()
+        from ..face.parts import GLASSES
+
+        glasses = parts is not None and bool(np.any(np.asarray(parts.labels) == GLASSES))
+        maps = fitted_head(frame_points, size, photo, glasses) if head is None else head.result()
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place

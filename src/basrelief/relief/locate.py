@@ -143,6 +143,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     :mod:`basrelief.relief.accessories`) and the masks its method needs."""
     from .accessories import glasses_frames
     from ..face.align import align_face
+    from ..face.parts import find_spectacles
     from ..face.mask import eye_regions
     from .frontend import face_frame, fitted_head, npr_abstraction, relief_outline
 
@@ -150,11 +151,12 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
     aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
     abstraction = head = None
+    spectacles = find_spectacles(rgb, lm.points)  # before the head: its fit trusts less what glasses move
     if method.relit:  # the abstraction needs the eyes, the head the landmarks: both made beside the parts
         eyes = eye_regions(frame_points, size)
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
-        head = beside(lambda: fitted_head(frame_points, size, aligned))
-    parts = portrait_parts(rgb, lm, subject, affine, size)
+        head = beside(lambda: fitted_head(frame_points, size, aligned, glasses=spectacles is not None))
+    parts = portrait_parts(rgb, lm, subject, affine, size, spectacles)
     glasses = glasses_frames(parts, frame_points, aligned)
     outline = None
     if subject is not None:
@@ -174,10 +176,11 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
                    aligned.shape, parts, glasses)
 
 
-def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple[int, int]):
+def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple[int, int], spectacles=False):
     """The portrait's parts (:func:`~basrelief.face.parts.face_parts`) of the photo, within the subject's
     silhouette, moved into the working frame by the photo-to-frame ``affine``. A method or region that needed no
-    silhouette (or found only the whole frame) has the person's found here (the selfie model alone)."""
+    silhouette (or found only the whole frame) has the person's found here (the selfie model alone). ``spectacles``:
+    the glasses already found on the photo (:func:`~basrelief.face.parts.find_spectacles`; None: none), or False."""
     from ..face.landmarks import NOSE_TIP
     from ..face.parts import face_parts
 
@@ -187,7 +190,7 @@ def portrait_parts(rgb: np.ndarray, lm, subject, affine: np.ndarray, size: tuple
         silhouette = component_at(person_probability(rgb) > 0.5, lm.points[NOSE_TIP, :2])
     else:
         silhouette = subject.mask
-    return face_parts(rgb, lm.points, silhouette, frame=(affine, size))
+    return face_parts(rgb, lm.points, silhouette, frame=(affine, size), spectacles=spectacles)
 
 
 def _subject_in_frame(grey: np.ndarray, subject, no_face: str, cfg: PipelineConfig, method: ShapeMethod) -> Located:
