@@ -1,5 +1,6 @@
 """Photometric stereo (eq. 2 and least squares), the salient-feature enhancement, the PS relief."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -104,3 +105,27 @@ def test_the_enhancement_worked_in_the_masks_box_is_the_whole_frames():
         whole = _boosted(p, q, m.astype(np.float32), 1.0, 4.0)
         for got, want in zip(enhance_gradients(p, q, m, strength=1.0, sigma=4.0), whole):
             assert np.abs(got - want).max() < 1e-5 and not got[~m].any()
+
+
+def test_ps_networks_on_a_lattice_keep_the_relief():
+    """``ps`` runs its networks on every other pixel each way and photometric stereo on their images interpolated
+    (``ShapeMethod.map_stride``): on a held-out ICT relief's exact images so sampled, the relief is the full images'
+    to a fraction of a percent of its depth, and keeps its 2-6 px detail."""
+    from basrelief.shape import images_from_lattice
+    from basrelief.variants import SHAPE_METHODS
+    from support.groundtruth import band_pass
+    from support.roundtrip import exact_images, held_out_relief
+
+    method = SHAPE_METHODS["ps"]
+    s = method.mapping_stride
+    assert s == 2 and method.stride == 1
+    h, m = held_out_relief(shape=(421, 351))
+    imgs = exact_images(h, list(ps_lights()))
+    full = recover(imgs, ps_lights(), m, "ps", width_to_depth=WIDTH_TO_DEPTH, **method.recovery_params)
+    back = images_from_lattice(np.stack([i[::s, ::s] for i in imgs]), m[::s, ::s], s, m.shape)
+    coarse = recover(list(back), ps_lights(), m, "ps", width_to_depth=WIDTH_TO_DEPTH, **method.recovery_params)
+    depth = m.shape[1] / WIDTH_TO_DEPTH
+    inner = cv2.erode(m.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    assert np.sqrt(np.mean((coarse - full)[inner] ** 2)) < 0.015 * depth  # measured 0.66 %
+    detail = np.corrcoef(band_pass(coarse, m)[inner], band_pass(h, m)[inner])[0, 1]
+    assert detail > np.corrcoef(band_pass(full, m)[inner], band_pass(h, m)[inner])[0, 1] - 0.01  # 0.979 and 0.979

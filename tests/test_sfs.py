@@ -336,3 +336,22 @@ def test_a_lattice_comes_back_to_the_grid_on_its_own_pixels():
     edge = disc & ~cv2.erode(disc.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     scaled = dome * np.float32(h[disc].max() / dome[disc].max())
     assert np.abs(h - scaled)[edge].max() < 0.1 * h[disc].max()  # no dip to 0 at the rim
+
+
+def test_images_made_on_a_lattice_come_back_without_the_background():
+    from basrelief.shape import images_from_lattice
+
+    rows, cols = np.mgrid[0:41, 0:30].astype(np.float32)
+    disc = (rows - 20) ** 2 + (cols - 15) ** 2 < 12 ** 2
+    shading = np.where(disc, 0.2 + 0.01 * rows, 5.0).astype(np.float32)  # the background far off the images' range
+    stack = np.stack([shading[::2, ::2], 1.0 - shading[::2, ::2]])
+    back = images_from_lattice(stack, disc[::2, ::2], 2, disc.shape)
+    assert back.shape == (2, 41, 30) and back.dtype == np.float32
+    # Between the disc's own samples the plane comes back as the plane; at its rim, where a sample outside is the
+    # nearest one inside carried out, within a lattice step of it, and no background is read in.
+    inner = cv2.erode(disc.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    np.testing.assert_allclose(back[0][inner], (0.2 + 0.01 * rows)[inner], atol=1e-5)
+    np.testing.assert_allclose(back[1][inner], (0.8 - 0.01 * rows)[inner], atol=1e-5)
+    np.testing.assert_allclose(back[0][disc], (0.2 + 0.01 * rows)[disc], atol=0.02 + 1e-5)
+    with pytest.raises(ConfigError, match="lattice"):
+        images_from_lattice(stack[0], disc[::2, ::2], 2, disc.shape)

@@ -35,6 +35,9 @@ class ShapeMethod:
     stride : the mapping networks and the recovery run on the lattice of every ``stride``-th pixel of the frame
         (:mod:`basrelief.shape.lattice`), the relief brought back to the frame's grid: for a method that keeps no
         band of the recovery finer than the lattice.
+    map_stride : the mapping networks alone run on a coarser lattice than the recovery (its ``stride`` 1), their
+        relief images interpolated back to the frame's grid (:func:`~basrelief.shape.lattice.images_from_lattice`):
+        the networks' outputs are smooth at that spacing. None: the recovery's ``stride``.
     prior_params : how a method with a prior makes it: ``shading`` (the fitted head refined by the photo's own
         shading, :func:`basrelief.prior.shading.shading_refined_depth`, where a face was found) and, optionally,
         ``sfs_start`` (shape from shading starts from the prior's low-pass at this sigma / frame width, a variational
@@ -53,6 +56,16 @@ class ShapeMethod:
     recovery_params: Mapping[str, Any] = field(default_factory=dict)
     stride: int = 1
     prior_params: Mapping[str, Any] = field(default_factory=dict)
+    map_stride: int | None = None
+
+    def __post_init__(self):
+        if self.map_stride is not None and self.map_stride != self.stride and self.stride != 1:
+            raise ValueError(f"{self.name}: the networks' own lattice needs the recovery at every pixel")
+
+    @property
+    def mapping_stride(self) -> int:
+        """The lattice the mapping networks run on: :attr:`map_stride`, or the recovery's :attr:`stride`."""
+        return self.stride if self.map_stride is None else self.map_stride
 
     @property
     def networks(self) -> tuple[str, ...]:
@@ -88,7 +101,11 @@ SHAPE_METHODS: dict[str, ShapeMethod] = {m.name: m for m in (
     # (bench/README.md, "Tuning record": the ps preset's integration).
     ShapeMethod("ps", "The paper's quick route", "NPR + photometric stereo (Wu et al.)",
                 "photometric stereo under three orthogonal lights: quicker than the paper's shape from shading",
-                geometry.ps_lights, "ps", recovery_params={"integration_tol": 1e-4}),
+                geometry.ps_lights, "ps", recovery_params={"integration_tol": 1e-4},
+                # The networks on every other pixel each way, their images interpolated for the full-resolution
+                # photometric stereo: a quarter of their work, the held-out figures unchanged (bench/README.md,
+                # "Speed (issue 30), stop 44").
+                map_stride=2),
     ShapeMethod("image-match", "Picture under one light", "reliefs as images (Alexa & Matusik 2010)",
                 "the relief's shading under the design light (--design-light) reproduces the photo's gradients; "
                 "any photo, no face needed; looks right under that light only", _no_lights, "image_match",

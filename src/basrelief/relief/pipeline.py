@@ -111,7 +111,7 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with a prior (``fused``), its low frequencies and finest band fused with the recovered detail."""
     from ..mapping import map_images
     from ..prior.relief import fuse, relief_prior
-    from ..shape import heights_from_lattice, lattice_to_grid, recover
+    from ..shape import heights_from_lattice, images_from_lattice, lattice_to_grid, recover
     from .frontend import match_tone, relight_to
 
     frame, lights = where.frame, method.lights()
@@ -138,7 +138,10 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     lattice = frame.mask[::stride, ::stride]
     with rec.stage("mapping"):
         # the lights' networks together, on all cores
-        mapped = map_images(relit, frame.mask, method.networks, stride=stride)
+        coarse = method.mapping_stride
+        mapped = map_images(relit, frame.mask, method.networks, stride=coarse)
+        if coarse != stride:  # the networks on a coarser lattice than the recovery's: their images brought to its
+            mapped = images_from_lattice(mapped, frame.mask[::coarse, ::coarse], coarse, frame.mask.shape)
         rec.keep("relief_images", mapped if stride == 1 else
                  np.stack([lattice_to_grid(m, stride, frame.mask.shape) for m in mapped]))
     with rec.stage("shape"):

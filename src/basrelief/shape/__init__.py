@@ -5,7 +5,8 @@ image and the average of the scaled surfaces (``"sfs"``), or photometric stereo 
 salient-feature enhancement (``"ps"``); both end in least-squares integration and the paper's
 linear scaling to a width:depth ratio. Beside them the two earlier single-image methods the paper
 compares with (Fig. 13): reliefs as images (``"image_match"``) and restoration from a rubbing (``"rubbing"``).
-:mod:`.lattice` brings a relief recovered on every s-th pixel back to the frame's grid (the fused method's).
+:mod:`.lattice` brings a relief recovered on every s-th pixel back to the frame's grid (the fused method's), and
+relief images made there (``ps``'s networks).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .enhance import enhance_gradients, enhance_normals
 from .image_match import image_match_relief
 from .rubbing import rubbing_layers, rubbing_relief
 from .integrate import integrate_gradients, integrate_normals
-from .lattice import heights_from_lattice, lattice_to_grid
+from .lattice import heights_from_lattice, images_from_lattice, lattice_to_grid
 from .photometric import PSResult, photometric_stereo, ps_least_squares, ps_orthogonal, ps_relief
 from .scale import scale_to_ratio
 from .sfs import sfs_average, sfs_normals, sfs_relief
@@ -29,7 +30,7 @@ __all__ = [
     "RECOVERIES", "recover", "integrate_gradients", "integrate_normals", "sfs_normals", "sfs_relief", "sfs_average",
     "PSResult", "ps_orthogonal", "ps_least_squares", "photometric_stereo", "ps_relief", "enhance_gradients",
     "enhance_normals", "scale_to_ratio", "image_match_relief", "rubbing_layers", "rubbing_relief",
-    "heights_from_lattice", "lattice_to_grid",
+    "heights_from_lattice", "images_from_lattice", "lattice_to_grid",
 ]
 
 

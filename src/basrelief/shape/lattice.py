@@ -36,6 +36,29 @@ def lattice_to_grid(values: np.ndarray, stride: int, shape: tuple[int, int]) -> 
                           borderMode=cv2.BORDER_REPLICATE)
 
 
+def images_from_lattice(images: np.ndarray, lattice_mask: np.ndarray, stride: int,
+                        shape: tuple[int, int]) -> np.ndarray:
+    """Images made on the lattice (``images`` (k, h, w), known over ``lattice_mask``) on the frame's grid of
+    ``shape``: each image's values carried outward to the lattice's background pixels nearest them (so that the
+    mask's edge interpolates no background in), interpolated (:func:`lattice_to_grid`). (k, H, W) float32.
+
+    For a method whose networks may run on a coarser grid than its recovery (``ShapeMethod.mapping_stride``): their
+    relief images are smooth at the lattice's spacing, and photometric stereo on them interpolated keeps its held-out
+    figures (bench/README.md, "Speed (issue 30), stop 44")."""
+    lm = np.asarray(lattice_mask, bool)
+    stack = np.asarray(images, np.float32)
+    if stack.ndim != 3 or stack.shape[1:] != lm.shape:
+        raise ConfigError(f"images on a {lm.shape} lattice must be (k, {lm.shape[0]}, {lm.shape[1]}), "
+                          f"got {stack.shape}")
+    if not lm.any():
+        return np.stack([lattice_to_grid(v, stride, shape) for v in stack])
+    if not lm.all():  # one nearest-pixel map for every image: they share the mask
+        _, nearest = cv2.distanceTransformWithLabels((~lm).astype(np.uint8), cv2.DIST_L2, 5,
+                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        stack = np.stack([v[lm][nearest - 1] for v in stack])  # labels number the known pixels in raster order
+    return np.stack([lattice_to_grid(v, stride, shape) for v in stack])
+
+
 def heights_from_lattice(heights: np.ndarray, lattice_mask: np.ndarray, mask: np.ndarray, stride: int,
                          width_to_depth: float) -> np.ndarray:
     """A relief recovered on the lattice (``heights`` over ``lattice_mask``, ``mask[::stride, ::stride]``) on the
