@@ -15,9 +15,7 @@ from basrelief.relief.pipeline import Relief
 def relief(h=40, w=30) -> Relief:
     rows, cols = np.mgrid[0:h, 0:w]
     heights = np.maximum(0.0, 10.0 - np.hypot(rows - 20, cols - 15)).astype(np.float32)
-    normals = np.zeros((h, w, 3), np.float32)
-    normals[..., 2] = 1.0
-    return Relief(heights=heights, normals=normals, mask=heights > 0, images={"input": heights / 10,
+    return Relief(heights=heights, mask=heights > 0, images={"input": heights / 10,
                   "relit": np.stack([heights, heights]), "other": np.zeros((5, 5))}, lights=np.eye(2, 3),
                   timings={}, landmarks=np.zeros((0, 3)), affine=np.eye(2, 3), config=PipelineConfig())
 

@@ -96,6 +96,8 @@ def crop_relief(relief, box: tuple[float, float, float, float] | None, ratio: fl
         from ..face.parts import BACKGROUND
 
         parts = dataclasses.replace(parts, labels=crop_array(parts.labels, px, BACKGROUND))
-    return dataclasses.replace(relief, heights=crop_array(relief.heights, px, 0), normals=normals,
-                               mask=crop_array(relief.mask, px, False), images=images, affine=affine, config=config,
-                               warnings=[*relief.warnings, *([warning] if warning else [])], parts=parts)
+    cut = dataclasses.replace(relief, heights=crop_array(relief.heights, px, 0),
+                              mask=crop_array(relief.mask, px, False), images=images, affine=affine, config=config,
+                              warnings=[*relief.warnings, *([warning] if warning else [])], parts=parts)
+    cut.normals = normals  # the frame's own, cut: at the cut's edge they are not those of the cut heights
+    return cut

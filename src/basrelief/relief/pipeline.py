@@ -5,6 +5,7 @@ times them and keeps their pictures (Wu et al., Fig. 1b).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -26,7 +27,8 @@ class Relief:
     """Everything a run produced: the height field and what it was made from.
 
     heights : (H, W) float32, pixel units, 0 on the background, ``W / width_to_depth`` at its highest.
-    normals : (H, W, 3) float32 unit normals of ``heights``.
+    normals : (H, W, 3) float32 unit normals of ``heights``, made when first asked for (no door's output needs
+        them: 16 ms of a relief's CPU at 701x841 saved; bench/README.md, "Speed (issue 30), stop 44").
     mask : (H, W) bool, what the relief holds: the face, or the whole subject (head, hair, shoulders, an animal).
     images : each stage's picture by name (grey (H, W) in [0, 1], or a stack (k, H, W) for the lights).
     lights : (k, 3) the light of each relit / relief image.
@@ -36,7 +38,6 @@ class Relief:
     """
 
     heights: np.ndarray
-    normals: np.ndarray
     mask: np.ndarray
     images: dict[str, np.ndarray]
     lights: np.ndarray
@@ -50,6 +51,10 @@ class Relief:
     @property
     def depth(self) -> float:
         return float(self.heights[self.mask].max()) if self.mask.any() else 0.0
+
+    @functools.cached_property
+    def normals(self) -> np.ndarray:
+        return geometry.height_to_normals(self.heights)
 
 
 def _as_rgb(image: np.ndarray) -> np.ndarray:
@@ -93,10 +98,9 @@ def _make_relief(image: np.ndarray, cfg: PipelineConfig, progress: Progress | No
     warnings: list[str] = []
     where = locate(rgb, cfg, method, rec, warnings)
     heights, mask, lights = ROUTES[_route(method)](where, method, cfg, rec)
-    normals = geometry.height_to_normals(heights)
     rec.done()
     landmarks, affine = in_photo(where.landmarks, where.affine, where.turn, where.photo_shape)
-    return Relief(heights=heights, normals=normals, mask=mask, images=rec.images, lights=lights,
+    return Relief(heights=heights, mask=mask, images=rec.images, lights=lights,
                   timings=rec.timings, landmarks=landmarks, affine=affine, config=cfg, warnings=warnings,
                   parts=where.parts)
 
