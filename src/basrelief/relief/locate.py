@@ -151,10 +151,11 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
     aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
     abstraction = head = None
-    spectacles = find_spectacles(rgb, lm.points)  # before the head: its fit trusts less what glasses move
     if method.relit:  # the abstraction needs the eyes, the head the landmarks: both made beside the parts
         eyes = eye_regions(frame_points, size)
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
+    spectacles = find_spectacles(rgb, lm.points)  # before the head (beside the abstraction): glasses move points
+    if method.relit:
         head = beside(lambda: fitted_head(frame_points, size, aligned, glasses=spectacles is not None))
     parts = portrait_parts(rgb, lm, subject, affine, size, spectacles)
     glasses = glasses_frames(parts, frame_points, aligned)
