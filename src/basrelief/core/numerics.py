@@ -48,6 +48,15 @@ TINY_WEIGHT = 1e-6  # the smoothed weight below which masked_gaussian's mean fad
 
 # --------------------------------------------------------------------------------------------- differences
 
+def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``np.where(mask, a, 0)`` for a 2-D float32 ``a`` (whatever it holds outside the mask, NaN included), as a
+    new float32 array; an OpenCV masked copy onto zeros (0.2 ms at 701x841, where ``np.where`` or an assignment
+    through the inverted mask takes 1.6-2.7 ms)."""
+    a = np.ascontiguousarray(a, np.float32)
+    m = np.ascontiguousarray(mask, bool)
+    return cv2.copyTo(a, m.view(np.uint8), np.zeros_like(a))
+
+
 def smoothstep(t: np.ndarray) -> np.ndarray:
     """Hermite ramp 0 -> 1 on [0, 1], flat at both ends (so a faded relief meets its field without a kink)."""
     t = np.clip(t, 0.0, 1.0)

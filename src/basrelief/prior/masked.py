@@ -1,5 +1,6 @@
-"""Array helpers the priors share for their full-frame work on a subject's mask: zeroing outside a mask and
-normalised-convolution low-passes that blur each mask once for all the fields on it.
+"""Array helpers the priors share for their full-frame work on a subject's mask: zeroing outside a mask
+(:func:`~basrelief.core.numerics.zero_outside`, the core's) and normalised-convolution low-passes that blur each mask
+once for all the fields on it.
 
 They compute what :func:`~basrelief.core.numerics.masked_gaussian` and ``np.where(mask, a, 0)`` compute, only
 on the part of the frame that matters and with fewer passes: at 701x841 ``np.where`` with a boolean mask costs
@@ -11,15 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..core.numerics import BORDER, TINY_WEIGHT
-
-
-def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """``np.where(mask, a, 0)`` for a 2-D float32 ``a`` (whatever it holds outside the mask, NaN included), as a
-    new float32 array; an OpenCV masked copy onto zeros."""
-    a = np.ascontiguousarray(a, np.float32)
-    m = np.ascontiguousarray(mask, bool)
-    return cv2.copyTo(a, m.view(np.uint8), np.zeros_like(a))
+from ..core.numerics import BORDER, TINY_WEIGHT, zero_outside
 
 
 COARSE_SIGMA = 3.0  # px: a coarse MaskedLowpass blurs this wide and wider at half resolution

@@ -17,6 +17,7 @@ import numpy as np
 from ..config import WIDTH_TO_DEPTH
 from ..core.errors import ConfigError
 from ..core.geometry import normals_to_gradients, ps_lights, unit
+from ..core.numerics import zero_outside
 from .enhance import enhance_gradients
 from .integrate import integrate_gradients
 from .scale import scale_to_ratio
@@ -28,7 +29,15 @@ class PSResult(NamedTuple):
 
 
 def _stack(images, lights) -> tuple[np.ndarray, np.ndarray]:
-    imgs = [np.asarray(i, dtype=np.float32) for i in images]
+    """The images as one (H, W, k) float32 stack and the lights as unit rows (k, 3), checked."""
+    imgs, ls = _planes(images, lights)
+    return np.stack(imgs, axis=-1), ls
+
+
+def _planes(images, lights) -> tuple[list[np.ndarray], np.ndarray]:
+    """The images as contiguous float32 planes and the lights as unit rows (k, 3), checked: at least three images
+    of one (H, W) size, all finite, one light each, three of them independent."""
+    imgs = [np.ascontiguousarray(i, dtype=np.float32) for i in images]
     if len(imgs) < 3:
         raise ConfigError(f"photometric stereo needs at least 3 images, got {len(imgs)}")
     ls = np.stack([unit(v) for v in lights]) if lights is not None else None
@@ -38,18 +47,17 @@ def _stack(images, lights) -> tuple[np.ndarray, np.ndarray]:
     shape = imgs[0].shape
     if len(shape) != 2 or any(i.shape != shape for i in imgs):
         raise ConfigError(f"photometric stereo needs grey images of one (H, W) size, got {[i.shape for i in imgs]}")
-    stack = np.stack(imgs, axis=-1)
-    if not np.all(np.isfinite(stack)):
+    if not all(np.isfinite(i).all() for i in imgs):
         raise ConfigError("a photometric-stereo image holds NaN or infinite values")
     if np.linalg.matrix_rank(ls, tol=1e-6) < 3:
         raise ConfigError("photometric stereo needs three linearly independent light directions")
-    return stack, ls
+    return imgs, ls
 
 
-def _finish(b: np.ndarray, mask) -> PSResult:
-    """``rho * n`` (H, W, 3) to unit normals facing the viewer and albedo."""
+def _finish(b: np.ndarray | list[np.ndarray], mask) -> PSResult:
+    """``rho * n`` ((H, W, 3), or its three planes) to unit normals facing the viewer and albedo."""
     # On contiguous planes: numpy's norms and broadcasts over an interleaved last axis are several times slower.
-    bx, by, bz = cv2.split(np.ascontiguousarray(b, dtype=np.float32))
+    bx, by, bz = b if isinstance(b, list) else cv2.split(np.ascontiguousarray(b, dtype=np.float32))
     np.maximum(bz, 0.0, out=bz)  # a visible surface cannot face away from the viewer
     rho = bx * bx
     rho += by * by
@@ -58,9 +66,7 @@ def _finish(b: np.ndarray, mask) -> PSResult:
     length = np.maximum(rho, 1e-12)
     planes = [np.divide(c, length, out=c) for c in (bx, by, bz)]
     if mask is not None:
-        outside = ~np.asarray(mask, bool)
-        for c in (*planes, rho):
-            c[outside] = 0.0
+        planes, rho = [zero_outside(c, mask) for c in planes], zero_outside(rho, mask)
     return PSResult(cv2.merge(planes), rho)
 
 
@@ -72,10 +78,21 @@ def is_orthonormal(lights, tol: float = 1e-6) -> bool:
 
 def ps_orthogonal(images3, lights=None, mask: np.ndarray | None = None) -> PSResult:
     """Paper eq. 2: ``rho n = [l1 l2 l3] [I1 I2 I3]^T`` for three orthonormal lights (default :func:`geometry.ps_lights`)."""
-    stack, ls = _stack(images3, ps_lights() if lights is None else lights)
+    imgs, ls = _planes(images3, ps_lights() if lights is None else lights)
     if not is_orthonormal(ls):
         raise ConfigError("eq. 2 needs three orthonormal lights; use ps_least_squares for others")
-    return _finish(stack @ ls.astype(np.float32), mask)
+    if len(imgs) != 3:
+        raise ConfigError(f"eq. 2 takes three images, got {len(imgs)}")
+    # Each plane of rho n a sum of the three images weighted by a column of the lights, written in place: no
+    # (H, W, 3) stack to multiply and split again (a third of the time of the stack's matrix product).
+    l = ls.astype(np.float32)
+    planes = []
+    for j in range(3):
+        b = np.multiply(imgs[0], l[0, j])
+        b += np.multiply(imgs[1], l[1, j])
+        b += np.multiply(imgs[2], l[2, j])
+        planes.append(b)
+    return _finish(planes, mask)
 
 
 def ps_least_squares(images, lights, mask: np.ndarray | None = None, *, shadow: float = 0.02) -> PSResult:
