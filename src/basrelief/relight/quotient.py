@@ -33,7 +33,7 @@ import numpy as np
 
 from ..core import geometry
 from ..core.errors import ConfigError, InputError
-from ..core.numerics import gaussian, masked_gaussian
+from ..core.numerics import gaussian, masked_gaussian, zero_outside
 from .bootstrap import Bootstrap
 
 
@@ -195,9 +195,7 @@ def regularise_quotient(q: np.ndarray, reliability: np.ndarray, mask: np.ndarray
     coarse = cv2.resize(np.where(cover_c > 1e-3, coarse, med).astype(np.float32), small, interpolation=cv2.INTER_LINEAR)
     a = np.clip(cover / 0.2, 0.0, 1.0)  # coverage 0.2: a fifth of the neighbourhood is measured
     fill = cv2.resize((a * fine + (1.0 - a) * coarse).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    out = qc + (1.0 - r) * (fill - qc)
-    out[~mask] = 0.0
-    return out
+    return zero_outside(qc + (1.0 - r) * (fill - qc), mask)
 
 
 def _check_image(image: np.ndarray, bootstrap: Bootstrap) -> np.ndarray:
