@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import gradients_to_normals, mask_box, normals_to_gradients
-from ..core.numerics import TINY_WEIGHT, blur_reach, gaussian
+from ..core.numerics import TINY_WEIGHT, blur_reach, gaussian, zero_outside
 
 
 def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = None, *,
@@ -45,8 +45,8 @@ def enhance_gradients(p: np.ndarray, q: np.ndarray, mask: np.ndarray | None = No
 
 def _boosted(p: np.ndarray, q: np.ndarray, m: np.ndarray, strength: float, sigma: float):
     """:func:`enhance_gradients` of float32 ``p``, ``q`` over the 0/1 float32 weight ``m``, on the arrays given."""
-    p = np.where(m > 0, p, 0.0).astype(np.float32)
-    q = np.where(m > 0, q, 0.0).astype(np.float32)
+    inside = m > 0
+    p, q = zero_outside(p, inside), zero_outside(q, inside)
     if strength == 0:
         return p, q
     # masked_gaussian(g, m, sigma) of both, sharing the blurred weight (g is 0 where the 0/1 weight m is: g m = g)
