@@ -103,10 +103,13 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     if source == "fitted":  # this person's head, posed: no warp needed to follow the photo
         from ..relight.bootstrap import bootstrap_from_maps
 
-        from ..face.parts import GLASSES
+        if head is None:  # made here: told of the glasses the parts found
+            from ..face.parts import GLASSES
 
-        glasses = parts is not None and bool(np.any(np.asarray(parts.labels) == GLASSES))
-        maps = fitted_head(frame_points, size, photo, glasses) if head is None else head.result()
+            maps = fitted_head(frame_points, size, photo,
+                               parts is not None and bool(np.any(np.asarray(parts.labels) == GLASSES)))
+        else:
+            maps = head.result()
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place
