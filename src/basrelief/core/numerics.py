@@ -11,7 +11,7 @@
   For a masked problem the full-frame inverse is the preconditioner of :func:`conjugate_gradients`, which is
   SciPy's ``cg``. Masks with a zero (Dirichlet) border are solved directly: :func:`poisson_dirichlet`.
 * :func:`masked_gaussian`: the Gaussian mean of values over the pixels their weights allow (normalised
-  convolution), with :func:`gaussian`'s one border convention.
+  convolution), with :func:`gaussian`'s one border convention; :func:`zero_outside`, a field kept to its mask.
 
 Border convention, one for all: the frame is extended by reflection about its edges, half a pixel outside the
 outermost pixel centres (``cba|abcd|dcb``, OpenCV's ``BORDER_REFLECT``): the even extension that the type-II DCT
@@ -47,15 +47,6 @@ TINY_WEIGHT = 1e-6  # the smoothed weight below which masked_gaussian's mean fad
 
 
 # --------------------------------------------------------------------------------------------- differences
-
-def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """``np.where(mask, a, 0)`` for a 2-D float32 ``a`` (whatever it holds outside the mask, NaN included), as a
-    new float32 array; an OpenCV masked copy onto zeros (0.2 ms at 701x841, where ``np.where`` or an assignment
-    through the inverted mask takes 1.6-2.7 ms)."""
-    a = np.ascontiguousarray(a, np.float32)
-    m = np.ascontiguousarray(mask, bool)
-    return cv2.copyTo(a, m.view(np.uint8), np.zeros_like(a))
-
 
 def smoothstep(t: np.ndarray) -> np.ndarray:
     """Hermite ramp 0 -> 1 on [0, 1], flat at both ends (so a faded relief meets its field without a kink)."""
@@ -368,6 +359,15 @@ def gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian blur of ``a`` (H, W), ``sigma`` pixels, with the core's reflecting border (OpenCV's kernel,
     truncated at 4 sigma); float32 stays float32, float64 float64."""
     return cv2.GaussianBlur(a, (0, 0), sigma, borderType=BORDER)
+
+
+def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``np.where(mask, a, 0)`` for a 2-D float32 ``a`` (whatever it holds outside the mask, NaN included), as a
+    new float32 array; an OpenCV masked copy onto zeros (0.2 ms at 701x841, where ``np.where`` or an assignment
+    through the inverted mask takes 1.6-2.7 ms)."""
+    a = np.ascontiguousarray(a, np.float32)
+    m = np.ascontiguousarray(mask, bool)
+    return cv2.copyTo(a, m.view(np.uint8), np.zeros_like(a))
 
 
 def masked_gaussian(values: np.ndarray, weights: np.ndarray, sigma: float, *,

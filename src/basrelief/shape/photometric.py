@@ -81,10 +81,8 @@ def ps_orthogonal(images3, lights=None, mask: np.ndarray | None = None) -> PSRes
     imgs, ls = _planes(images3, ps_lights() if lights is None else lights)
     if not is_orthonormal(ls):
         raise ConfigError("eq. 2 needs three orthonormal lights; use ps_least_squares for others")
-    if len(imgs) != 3:
-        raise ConfigError(f"eq. 2 takes three images, got {len(imgs)}")
     # Each plane of rho n a sum of the three images weighted by a column of the lights, written in place: no
-    # (H, W, 3) stack to multiply and split again (a third of the time of the stack's matrix product).
+    # (H, W, 3) stack to multiply and split again.
     l = ls.astype(np.float32)
     planes = []
     for j in range(3):
