@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from basrelief.core import geometry
-from basrelief.core.errors import InputError
+from basrelief.core.errors import ConfigError, InputError
 from basrelief.heads import models as head
 from basrelief.heads import mesh as meshes
 from basrelief.heads import obj, raster
@@ -76,6 +76,31 @@ def test_sphere_project_roundtrip(sphere_maps):
     np.testing.assert_allclose(depth[0], 200.0, atol=1e-6)
     p = m.unproject(cols, rows, depth)
     np.testing.assert_allclose(p, [[0, 0, 1], [1, 0, 0], [0, 1, 0]], atol=1e-12)
+
+
+def test_a_half_resolution_render_enlarged_is_the_full_render():
+    """The fitted head is rasterised at half the frame's resolution and enlarged (issue 30): on the analytic sphere,
+    posed off-centre in an odd-sized frame, the enlarged maps keep the full render's silhouette, depth and normals
+    to a fraction of a pixel and a degree, and its camera projects points where the full render's does."""
+    sphere = uv_sphere()
+    size, scale, move = (161, 137), 50.0, np.array([83.0, -61.0, 0.0])  # (W, H); the centre at (83, 61)
+    full = raster.posed_maps(sphere, np.eye(3), scale, move, size)
+    half = raster.enlarged(raster.posed_maps(sphere, np.eye(3), scale, move, size, factor=0.5), size, 0.5)
+    assert half.shape == full.shape == (137, 161)
+    # The silhouette within half a pixel: the half grid places it to its own pixel, the full one to its own.
+    assert abs(int(half.mask.sum()) - int(full.mask.sum())) < 0.5 * np.pi * 2 * scale  # measured: 31 px of 7829
+    rows, cols = np.nonzero(half.mask)
+    assert abs(cols.mean() - 83.0) < 0.2 and abs(rows.mean() - 61.0) < 0.2  # measured 0.10 px
+    rows, cols = np.nonzero(half.mask & full.mask)
+    inner = np.hypot(cols - 83.0, rows - 61.0) < 0.9 * scale
+    assert np.abs(half.depth - full.depth)[rows, cols][inner].max() < 0.25  # measured 0.13 px
+    ang = geometry.angular_error_deg(half.normals[rows, cols], full.normals[rows, cols])
+    assert np.median(ang[inner]) < 0.1 and ang[inner].max() < 1.0  # measured 0.02 and 0.13 degrees
+    assert np.all(half.depth[~half.mask] == 0) and np.all(half.normals[~half.mask] == 0)
+    points = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    np.testing.assert_allclose(np.stack(half.project(points)), np.stack(full.project(points)), atol=1e-9)
+    with pytest.raises(ConfigError):
+        raster.posed_maps(sphere, np.eye(3), scale, move, size, factor=0.0)
 
 
 def test_culling_and_no_cull_agree_on_closed_mesh():

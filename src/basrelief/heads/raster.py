@@ -469,13 +469,72 @@ def rasterize(mesh: Mesh, rotation: np.ndarray = np.eye(3), shape: tuple[int, in
 
 # --------------------------------------------------------------------------------------------- shading
 
-def posed_maps(mesh: Mesh, rotation: np.ndarray, scale: float, translation: np.ndarray, size: tuple[int, int]) -> Maps:
+def posed_maps(mesh: Mesh, rotation: np.ndarray, scale: float, translation: np.ndarray, size: tuple[int, int], *,
+               factor: float = 1.0) -> Maps:
     """Rasterise ``mesh`` posed as ``scale * rotation @ v + translation`` (camera-frame pixels: column ``x``,
-    row ``-y``) into an image of ``size = (W, H)``, as a fitted head is posed. Depth is the rasteriser's."""
+    row ``-y``) into an image of ``size = (W, H)``, as a fitted head is posed. Depth is the rasteriser's.
+
+    ``factor`` < 1: the same view at that fraction of the resolution, on the grid :func:`enlarged` takes back to
+    ``size``: pixel ``p`` of the full image is ``factor * p + (factor - 1) / 2`` of this one, so that both grids'
+    pixel centres cover the same extent (the image is a little larger than ``factor * size``, to reach its corners)."""
     w, h = (int(v) for v in size)
+    f = float(factor)
+    if not 0 < f <= 1:
+        raise ConfigError(f"a render's resolution factor must be in (0, 1], got {factor}")
+    shift = 0.5 * (f - 1.0)  # the full grid's pixel p is the reduced grid's f p + shift
+    s = scale * f
+    off = (f * translation[0] + shift, -f * translation[1] + shift)  # the reduced grid's column and row offsets
+    rw, rh = (int(np.ceil(f * (n - 1) + shift)) + 2 if f < 1 else n for n in (w, h))
     # rasterize puts rotation @ center at the image centre; choose center so columns are x and rows -y.
-    cc = np.array([((w - 1) / 2 - translation[0]) / scale, -((h - 1) / 2 + translation[1]) / scale, 0.0])
-    return rasterize(mesh, rotation, (h, w), scale=scale, center=np.asarray(rotation).T @ cc)
+    cc = np.array([((rw - 1) / 2 - off[0]) / s, (off[1] - (rh - 1) / 2) / s, 0.0])
+    return rasterize(mesh, rotation, (rh, rw), scale=s, center=np.asarray(rotation).T @ cc)
+
+
+def enlarged(maps: Maps, size: tuple[int, int], factor: float) -> Maps:
+    """Maps rendered at ``factor`` of the resolution (:func:`posed_maps`' grid) brought to ``size = (W, H)``:
+    depth and albedo interpolated over the covered pixels alone (the background's zeros would darken and sink the
+    silhouette's pixels), normals interpolated and made unit again, coverage where over half the neighbours are
+    covered, the triangle index the nearest pixel's; the camera the full grid's, so :meth:`Maps.project` gives full
+    pixels. All of it on the head's box alone: the rest is background (bench/README.md, "Speed (issue 30)")."""
+    w, h = (int(v) for v in size)
+    f = float(factor)
+    shift = 0.5 * (f - 1.0)
+    c0, r0, d0 = maps.offset
+    offset = np.array([(c0 - shift) / f, (r0 - shift) / f, d0 / f])
+    out = Maps(np.zeros((h, w), np.float32), np.zeros((h, w, 3), np.float32), np.zeros((h, w, 3), np.float32),
+               np.zeros((h, w), bool), np.full((h, w), -1, np.int32), maps.rotation, maps.scale / f, offset, maps.mesh)
+    rows, cols = np.flatnonzero(maps.mask.any(axis=1)), np.flatnonzero(maps.mask.any(axis=0))
+    if not rows.size:
+        return out
+    # The full grid's pixels whose reduced positions lie within a pixel of a covered one: the box to fill.
+    top, left = (max(int(np.floor((v[0] - 1 - shift) / f)), 0) for v in (rows, cols))
+    bottom, right = (min(int(np.ceil((v[-1] + 1 - shift) / f)) + 1, n) for v, n in ((rows, h), (cols, w)))
+    to_reduced = np.array([[f, 0.0, f * left + shift], [0.0, f, f * top + shift]])
+
+    def warp(a, interpolation=cv2.INTER_LINEAR):
+        return cv2.warpAffine(np.ascontiguousarray(a), to_reduced, (right - left, bottom - top),
+                              flags=interpolation | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+    covered = warp(maps.mask.astype(np.float32))
+    mask = covered >= 0.5
+    # 1 / coverage on the mask, 0 off it: the interpolated sums of the covered pixels divided by their weight (the
+    # rendered depth and albedo are 0 off the mask already, so their plain interpolation is that sum).
+    weight = np.divide(mask, covered, out=np.zeros_like(covered), where=mask)
+    depth = warp(maps.depth)
+    depth *= weight * np.float32(1.0 / f)  # pixel units of the full grid
+    albedo = warp(maps.albedo)
+    albedo *= weight[..., None]
+    np.minimum(albedo, np.float32(1.0), out=albedo)  # rounding only: a weighted mean of values in [0, 1]
+    normals = warp(maps.normals)  # the background's zero normals weigh nothing in a direction: made unit again
+    length = np.sqrt(np.einsum("ijk,ijk->ij", normals, normals))
+    normals *= np.divide(mask, length, out=np.zeros_like(length), where=mask & (length > 1e-6))[..., None]
+    face = warp(maps.face.astype(np.float32), cv2.INTER_NEAREST).astype(np.int32)
+    face[~mask] = -1
+    inside = (slice(top, bottom), slice(left, right))
+    for whole, part in ((out.depth, depth), (out.normals, normals), (out.albedo, albedo), (out.mask, mask),
+                        (out.face, face)):
+        whole[inside] = part
+    return out
 
 
 def light_frame(light) -> np.ndarray:

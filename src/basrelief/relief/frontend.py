@@ -58,8 +58,7 @@ def fitted_head(frame_points: np.ndarray, size: tuple[int, int], photo: np.ndarr
     """The ICT head fitted to ``frame_points`` (:func:`~basrelief.prior.fit.fit_face`) and rendered in the frame of
     ``size`` (:func:`~basrelief.relight.template.fitted_template_maps`): its maps, the frame's relighting template
     and depth. With the grey ``photo`` in the frame, the fit is told the photo's light as its landmarks show it
-    (:func:`~basrelief.prior.shading.landmark_light`), so that it takes off how the points move with the light. It
-    needs the landmarks and the photo alone, so the pipeline makes it beside the portrait's parts and outline.
+    (:func:`~basrelief.prior.shading.landmark_light`), so that it takes off how the points move with the light.
     ``glasses``: the photo shows them (the fit then trusts the eyes' and brows' points less)."""
     from ..prior.fit import fit_face
     from ..prior.shading import landmark_light
@@ -79,9 +78,9 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
     ``source`` is the head: "fitted", the ICT face fitted to this person's landmarks, posed, for the relighting
     and (its depth the frame's) the prior; "template", the mean template head warped onto the landmarks.
     ``parts`` (:class:`~basrelief.face.parts.Parts` in the working frame) gives the subject's depth the masses of
-    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: a future
-    of the "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has set it going;
-    else it is made here. ``photo``, the grey photo in the frame, when given: it tells the fit its light (a head made
+    hair, headwear and a beard the template lacks (:func:`~basrelief.prior.masses.part_masses`). ``head``: the
+    "fitted" source's :func:`fitted_head` of these landmarks and size, when the caller has made it; else it is made
+    here. ``photo``, the grey photo in the frame, when given: it tells the fit its light (a head made
     here) and the masses how tall a cap's peak is."""
     from ..face.align import landmark_warp
     from ..face.mask import eye_regions, face_mask
@@ -91,8 +90,8 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
         raise ConfigError(f"the frame's head must be 'fitted' or 'template', got {source!r}")
     size = cfg.size
     oval = face_mask(frame_points, size)
-    # What needs no head is made while the head is on its way: the parts' masses, and the dome of the silhouette
-    # with the whole face oval (the depth's silhouette unless the template leaves a part of the oval outside it).
+    # What needs no head: the parts' masses, and the dome of the silhouette with the whole face oval (the depth's
+    # silhouette unless the template leaves a part of the oval outside it).
     mass = dome = drape = scalp = None
     if subject is not None:
         mass = _masses(parts, frame_points, photo)
@@ -109,7 +108,7 @@ def face_frame(frame_points: np.ndarray, cfg: PipelineConfig, subject: np.ndarra
             maps = fitted_head(frame_points, size, photo,
                                parts is not None and bool(np.any(np.asarray(parts.labels) == GLASSES)))
         else:
-            maps = head.result()
+            maps = head
         known = np.asarray(maps.mask, bool)
         make_bootstrap = lambda: bootstrap_from_maps(maps)  # noqa: E731
         made_here = True  # the objects are this call's own: extended in place

@@ -151,12 +151,15 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     aligned, affine, frame_points = align_face(grey, lm.points, size, region=cfg.region)
     aligned = np.clip(aligned, 0.0, 1.0).astype(np.float32)
     abstraction = head = None
-    if method.relit:  # the abstraction needs the eyes, the head the landmarks: both made beside the parts
+    if method.relit:  # the abstraction needs only the eyes: made beside everything else the frame needs
         eyes = eye_regions(frame_points, size)
         abstraction = beside(lambda: npr_abstraction(aligned, eyes, cfg))
-    spectacles = find_spectacles(rgb, lm.points)  # before the head (beside the abstraction): glasses move points
+    spectacles = find_spectacles(rgb, lm.points)  # before the head: glasses move the landmarks it is fitted to
     if method.relit:
-        head = beside(lambda: fitted_head(frame_points, size, aligned, glasses=spectacles is not None))
+        # Here, not in a third thread beside the parts: the abstraction's many short OpenCV calls each wait for the
+        # interpreter's lock again, and a third thread of Python holding it slowed them more than the head's fit
+        # beside the parts gained (bench/README.md, "Speed (issue 30), this stop").
+        head = fitted_head(frame_points, size, aligned, glasses=spectacles is not None)
     parts = portrait_parts(rgb, lm, subject, affine, size, spectacles)
     glasses = glasses_frames(parts, frame_points, aligned)
     outline = None

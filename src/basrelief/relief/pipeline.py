@@ -119,7 +119,6 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     from .frontend import match_tone, relight_to
 
     frame, lights = where.frame, method.lights()
-    strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
     # What the relief's last steps need of the frame alone, made beside the rest: the tail after the recovery
     # runs on one core.
     ramp = beside(lambda: _edge_ramp(frame.mask, where))
@@ -135,6 +134,9 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
         toned = match_tone(where.abstraction.result(), frame)
         rec.keep("npr", toned)
+    # The strands only after the abstraction, which they would slow: beside the relighting and the recovery, which
+    # leave a core free.
+    strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
     with rec.stage("relight"):
         relit = relight_to(toned, frame, lights, cfg)
         rec.keep("relit", relit)

@@ -271,15 +271,17 @@ def fitted_template_maps(fit, size: tuple[int, int] = FRAME_SIZE):
     import dataclasses
 
     from ..heads.models import ict_face
-    from ..heads.raster import posed_maps
+    from ..heads.raster import enlarged, posed_maps
 
     w, h = (int(v) for v in size)
     texture, uv = _ict_skin_texture((w, h))
     mesh = ict_face(fit.identity, fit.expression)  # the fitted head (as prior.fit.fitted_mesh makes it)
     skinned = dataclasses.replace(mesh, uv=uv, tri_uv=mesh.triangles, albedo=texture, _cache={})
-    maps = posed_maps(skinned, fit.rotation, fit.scale, fit.translation, (w, h))
+    f = RASTER_FACTOR
+    maps = filled_holes(posed_maps(skinned, fit.rotation, fit.scale, fit.translation, (w, h), factor=f))
+    maps = enlarged(maps, (w, h), f) if f < 1 else maps
     cols, rows, z = maps.project(mesh.vertices[landmark_vertices("ict")])
-    return filled_holes(maps), np.column_stack([cols, rows, z]).astype(np.float32)
+    return maps, np.column_stack([cols, rows, z]).astype(np.float32)
 
 
 def filled_holes(maps):
@@ -321,5 +323,8 @@ def filled_holes(maps):
     albedo = cv2.merge([np.clip(p, 0.0, 1.0, out=p) for p in (inpaint(maps.albedo[..., k]) for k in range(3))])
     return dataclasses.replace(maps, mask=full, depth=inpaint(maps.depth), normals=normals, albedo=albedo)
 
+
+# The fitted head is rasterised at this fraction of the frame's resolution and enlarged (heads.raster.enlarged).
+RASTER_FACTOR = 0.5
 
 INPAINT_RADIUS = 5  # pixels: how far round its rim a hole's fill looks (filled_holes)
