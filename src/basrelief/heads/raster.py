@@ -495,7 +495,7 @@ def enlarged(maps: Maps, size: tuple[int, int], factor: float) -> Maps:
     depth and albedo interpolated over the covered pixels alone (the background's zeros would darken and sink the
     silhouette's pixels), normals interpolated and made unit again, coverage where over half the neighbours are
     covered, the triangle index the nearest pixel's; the camera the full grid's, so :meth:`Maps.project` gives full
-    pixels. All of it on the head's box alone: the rest is background (bench/README.md, "Speed (issue 30)")."""
+    pixels. All of it on the head's box alone: the rest is background (bench/README.md, "Speed (issue 30), stop 45")."""
     w, h = (int(v) for v in size)
     f = float(factor)
     shift = 0.5 * (f - 1.0)

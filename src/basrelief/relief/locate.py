@@ -158,7 +158,7 @@ def _face_in_frame(grey: np.ndarray, rgb: np.ndarray, lm, subject, cfg: Pipeline
     if method.relit:
         # Here, not in a third thread beside the parts: the abstraction's many short OpenCV calls each wait for the
         # interpreter's lock again, and a third thread of Python holding it slowed them more than the head's fit
-        # beside the parts gained (bench/README.md, "Speed (issue 30), this stop").
+        # beside the parts gained (bench/README.md, "Speed (issue 30), stop 45").
         head = fitted_head(frame_points, size, aligned, glasses=spectacles is not None)
     parts = portrait_parts(rgb, lm, subject, affine, size, spectacles)
     glasses = glasses_frames(parts, frame_points, aligned)

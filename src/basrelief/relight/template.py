@@ -266,7 +266,8 @@ def fitted_template_maps(fit, size: tuple[int, int] = FRAME_SIZE):
     the head's own landmark vertices projected (as :func:`template_maps` gives them).
 
     Unlike the mean template it needs no dense warp to follow the photo's proportions and
-    expression: the fit has them (and the pose, so a turned head is a turned template).
+    expression: the fit has them (and the pose, so a turned head is a turned template). It is rasterised at
+    :data:`RASTER_FACTOR` of the frame's resolution and enlarged onto the frame.
     """
     import dataclasses
 
@@ -324,7 +325,9 @@ def filled_holes(maps):
     return dataclasses.replace(maps, mask=full, depth=inpaint(maps.depth), normals=normals, albedo=albedo)
 
 
-# The fitted head is rasterised at this fraction of the frame's resolution and enlarged (heads.raster.enlarged).
+# The fitted head is rasterised at this fraction of the frame's resolution, its holes filled there, and enlarged
+# (heads.raster.enlarged): half the raster's CPU, and the held-out reliefs as good or better (bench/README.md, "Speed
+# (issue 30), stop 45").
 RASTER_FACTOR = 0.5
 
 INPAINT_RADIUS = 5  # pixels: how far round its rim a hole's fill looks (filled_holes)
