@@ -330,4 +330,6 @@ def filled_holes(maps):
 # (issue 30), stop 45").
 RASTER_FACTOR = 0.5
 
-INPAINT_RADIUS = 5  # pixels: how far round its rim a hole's fill looks (filled_holes)
+# How far round its rim a hole's fill looks (filled_holes), in pixels of the grid it is filled on: the fitted head's
+# raster, RASTER_FACTOR of the frame's.
+INPAINT_RADIUS = 5
