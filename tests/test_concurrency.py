@@ -36,6 +36,29 @@ def test_together_keeps_the_order_and_raises_what_a_part_raised():
         beside(broken).result()
 
 
+def test_together_waits_for_every_part_before_it_raises_and_parts_of_parts_never_wait_for_a_thread(monkeypatch):
+    monkeypatch.setattr(concurrency, "cores", lambda: 2)
+    ended = threading.Event()
+
+    def slow():
+        ended.wait(0.2)
+        ended.set()
+        return "slow"
+
+    def broken():
+        raise ValueError("the last part failed")
+
+    with pytest.raises(ValueError, match="the last part failed"):
+        together(slow, broken)
+    assert ended.is_set()  # raised only once the slow part had ended
+
+    # Parts that run parts, deeper than two cores' worth: the pool grows, nobody waits for a free thread.
+    def nested(depth):
+        return depth if depth == 0 else sum(together(lambda: nested(depth - 1), lambda: nested(depth - 1)))
+
+    assert beside(lambda: nested(4)).result(timeout=30) == 0
+
+
 def test_the_blas_limit_is_the_last_relief_outs_to_restore():
     concurrency._load_blas()  # as the limit does first: the libraries counted are those it holds
     before = _blas_threads()

@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 
-from basrelief.core.numerics import masked_gaussian
+from basrelief.core.numerics import HALF_GRID_SIGMA, masked_gaussian
 from basrelief.shape import edge
 
 
@@ -34,9 +34,13 @@ def _on_the_whole_frame(h, m, max_slope=0.45, smooth=1.5, roll=12.0):
 def test_the_edge_worked_in_the_masks_box_is_the_edge_worked_on_the_whole_frame():
     for m in (_blob(260, 240, 130, 110, 60), _blob(200, 180, 150, 40, 70, seed=4)):  # inside; off two sides
         h = _relief(m)
-        for kw in ({}, {"smooth": 2.0, "roll": 0.0}, {"smooth": 0.0, "roll": 6.0}, {"smooth": 0.0, "roll": 0.0}):
-            # to a blur's last bits, which may change with the width of its rows
-            assert np.abs(edge.bounded_edge(h, m, **kw) - _on_the_whole_frame(h, m, **kw)).max() < 1e-5
+        for kw in ({}, {"smooth": 2.0, "roll": 0.0}, {"smooth": 0.0, "roll": 6.0}, {"smooth": 0.0, "roll": 0.0},
+                   {"roll": 2.0}):
+            # To a blur's last bits, which may change with the width of its rows; a wide roll's blur is made on the
+            # half grid, whose pixels fall where the box starts: to 2e-3 there (measured 8e-4), of heights up to 25.
+            exact = kw.get("roll", 12.0) < HALF_GRID_SIGMA
+            assert np.abs(edge.bounded_edge(h, m, **kw) - _on_the_whole_frame(h, m, **kw)).max() < (
+                1e-5 if exact else 2e-3)
 
 
 def test_the_distances_kept_are_the_last_masks_and_cannot_be_written():

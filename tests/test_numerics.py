@@ -166,6 +166,21 @@ def test_poisson_dirichlet_is_the_general_sparse_solve_on_a_ragged_mask():
     assert np.abs(h[m] - ref).max() < 1e-12 * np.abs(ref).max() and not h[~m].any()
 
 
+def test_poisson_dirichlet_by_conjugate_gradients_is_the_direct_solve_to_its_residual():
+    rng = np.random.default_rng(3)
+    rr, cc = np.mgrid[0:120, 0:100]
+    blob = ((rr - 70) ** 2 / 45**2 + (cc - 50) ** 2 / 40**2 < 1) | ((rr > 95) & (np.abs(cc - 50) < 48))  # a bust
+    ragged = rng.random((70, 60)) > 0.25  # holes and islands, pixels with no neighbour
+    edge = np.ones((40, 50), bool)  # the whole frame: its borders are the zeros
+    for m, rhs in ((blob, np.ones(blob.shape)), (blob, np.sin(rr / 9.0) * np.cos(cc / 7.0)),
+                   (ragged, rng.standard_normal(ragged.shape)), (edge, np.ones(edge.shape))):
+        direct = poisson_dirichlet(rhs, m)
+        for rtol, bound in ((1e-4, 1e-4), (1e-6, 1e-5)):
+            h = poisson_dirichlet(rhs, m, rtol=rtol)
+            assert not h[~m].any() and np.abs(h - direct).max() < bound * np.abs(direct).max()
+    assert not poisson_dirichlet(np.ones((5, 5)), np.zeros((5, 5), bool), rtol=1e-4).any()
+
+
 @pytest.mark.parametrize("shape", [(149, 136), (75, 68), (300, 288), (401, 23)])
 def test_dct_inverse_is_scipys_transform_whichever_way_each_axis_goes(shape):
     # Short or prime-length axes go by the DCT's matrix, the others by pocketfft: the same solve to rounding.

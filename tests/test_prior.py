@@ -8,9 +8,9 @@ import pytest
 
 from basrelief.config import PipelineConfig
 from basrelief.core.errors import ConfigError
-from basrelief.core.numerics import masked_gaussian
 from basrelief.core.geometry import mask_box
-from basrelief.prior.masked import MaskedLowpass, pyramid_blur, zero_outside
+from basrelief.core.numerics import masked_gaussian, pyramid_blur
+from basrelief.prior.masked import MaskedLowpass, zero_outside
 from basrelief.prior.relief import frequency_split, fuse, masked_lowpass, prior_relief
 from basrelief.variants import SHAPE_METHODS
 
@@ -92,6 +92,10 @@ def test_the_mask_helpers_are_what_they_stand_for():
     smooth = np.exp(-((rr - 80) ** 2 + (cc - 70) ** 2) / 800.0).astype(np.float32)
     full = cv2.GaussianBlur(smooth, (0, 0), 7.0, borderType=cv2.BORDER_REFLECT)
     assert np.abs(pyramid_blur(smooth, 7.0) - full).max() < 1e-3
+    # with zeros round it, the plain blur padded with zeros (the bounded edge's roll)
+    padded = np.pad(smooth, 6)
+    full = cv2.GaussianBlur(padded, (0, 0), 12.0, borderType=cv2.BORDER_CONSTANT)
+    assert np.abs(pyramid_blur(padded, 12.0, cv2.BORDER_CONSTANT) - full).max() < 1e-3 * full.max()
     assert mask_box(np.zeros((4, 4), bool), 2) == (slice(0, 4), slice(0, 4))  # empty: the whole frame
 
 

@@ -9,7 +9,8 @@
   :func:`laplacian_eigenvalues`), and any constant-coefficient operator built from it; :func:`dct_inverse`
   inverts such an operator with one forward and one inverse DCT, :func:`poisson_neumann` is the Poisson case.
   For a masked problem the full-frame inverse is the preconditioner of :func:`conjugate_gradients`, which is
-  SciPy's ``cg``. Masks with a zero (Dirichlet) border are solved directly: :func:`poisson_dirichlet`.
+  SciPy's ``cg``. Masks with a zero (Dirichlet) border: :func:`poisson_dirichlet`, directly, or by conjugate
+  gradients preconditioned with the box's type-I DST inverse (:func:`dirichlet_inverse`).
 * :func:`masked_gaussian`: the Gaussian mean of values over the pixels their weights allow (normalised
   convolution), with :func:`gaussian`'s one border convention; :func:`zero_outside`, a field kept to its mask.
 
@@ -41,6 +42,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .concurrency import FFT_WORKERS
+from .geometry import mask_box
 
 BORDER = cv2.BORDER_REFLECT  # the one border convention of the smoothing (module docstring)
 TINY_WEIGHT = 1e-6  # the smoothed weight below which masked_gaussian's mean fades to 0
@@ -331,19 +333,63 @@ def dirichlet_laplacian(mask: np.ndarray) -> sp.csc_matrix:
     return sp.csc_matrix((v, (r, c)), shape=(n, n))
 
 
-def poisson_dirichlet(rhs: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """``h`` (H, W) float64 with ``-Laplacian(h) = rhs`` on ``mask``'s pixels and ``h = 0`` on every other pixel
-    (5-point Laplacian, unit spacing): a sparse direct solve over the mask's pixels; 0 outside.
+NEIGHBOURS = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], np.float32)  # the 4-neighbours' sum, as a filter
 
-    The matrix is symmetric positive-definite: SuperLU told so (an ordering of ``A + A^T``, pivots on the
-    diagonal) factors it in two thirds of the time of ``spsolve``'s general defaults, to the same solution
-    (measured 2e-14 relative on a portrait's silhouette at the prior's 160x192)."""
+
+def dirichlet_inverse(shape: tuple[int, int], dtype=np.float32) -> Callable[[np.ndarray], np.ndarray]:
+    """The inverse of the negative 5-point Laplacian (unit spacing) on a box of ``shape`` whose every pixel outside is
+    a fixed 0: the type-I DST diagonalises that operator, its eigenvalues ``(2 - 2 cos(pi (k + 1) / (h + 1))) + (2 -
+    2 cos(pi (l + 1) / (w + 1)))``; its inverse is one forward DST, a division and one inverse DST, in ``dtype``."""
+    h, w = shape
+    ky = 2.0 - 2.0 * np.cos(np.pi * np.arange(1, h + 1) / (h + 1))
+    kx = 2.0 - 2.0 * np.cos(np.pi * np.arange(1, w + 1) / (w + 1))
+    eig = (ky[:, None] + kx[None, :]).astype(dtype)
+
+    def solve(rhs: np.ndarray) -> np.ndarray:
+        c = sfft.dstn(rhs, type=1, norm="ortho")
+        c /= eig
+        return sfft.idstn(c, type=1, norm="ortho")
+
+    return solve
+
+
+def poisson_dirichlet(rhs: np.ndarray, mask: np.ndarray, *, rtol: float | None = None) -> np.ndarray:
+    """``h`` (H, W) float64 with ``-Laplacian(h) = rhs`` on ``mask``'s pixels and ``h = 0`` on every other pixel
+    (5-point Laplacian, unit spacing); 0 outside.
+
+    ``rtol`` None: a sparse direct solve over the mask's pixels, exact to rounding. The matrix is symmetric
+    positive-definite: SuperLU told so (an ordering of ``A + A^T``, pivots on the diagonal) factors it in two thirds
+    of the time of ``spsolve``'s general defaults, to the same solution (measured 2e-14 relative on a portrait's
+    silhouette at the prior's 160x192).
+
+    ``rtol`` a float: float32 conjugate gradients [3]_ on the mask's box to that relative residual, preconditioned by
+    the box's own inverse (:func:`dirichlet_inverse`, kept to the mask: a fictitious-domain preconditioner, which
+    differs from the inverse only along the mask's border). At 1e-4 on the portraits' silhouettes at 160x192 (12-14k
+    pixels): 16-18 iterations, 9-10 ms where the direct solve takes 24-26 ms, within 6e-6 of its peak. float32
+    reaches no residual much below 1e-6: ask the direct solve for that."""
+    if rtol is not None and not 1e-6 <= rtol < 1:
+        raise ValueError(f"poisson_dirichlet's rtol must be in [1e-6, 1) or None (the direct solve), got {rtol}")
     m = np.asarray(mask, bool)
     out = np.zeros(m.shape, np.float64)
-    if m.any():
+    if not m.any():
+        return out
+    if rtol is None:
         lu = spla.splu(dirichlet_laplacian(m), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
         out[m] = lu.solve(np.asarray(rhs, np.float64)[m])
+        return out
+    box = mask_box(m, 0)
+    inside = m[box].astype(np.float32)
+    box_inverse = dirichlet_inverse(inside.shape)
+
+    def apply(x):  # the Dirichlet Laplacian on the mask, for x that is 0 off it (a neighbour off the box is 0 too)
+        return (np.float32(4.0) * x - cv2.filter2D(x, -1, NEIGHBOURS, borderType=cv2.BORDER_CONSTANT)) * inside
+
+    def precond(r):
+        return box_inverse(r) * inside
+
+    b = np.asarray(rhs, np.float32)[box] * inside
+    out[box], _ = conjugate_gradients(apply, b, precond=precond, x0=precond(b), rtol=rtol)
     return out
 
 
@@ -359,6 +405,27 @@ def gaussian(a: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian blur of ``a`` (H, W), ``sigma`` pixels, with the core's reflecting border (OpenCV's kernel,
     truncated at 4 sigma); float32 stays float32, float64 float64."""
     return cv2.GaussianBlur(a, (0, 0), sigma, borderType=BORDER)
+
+
+HALF_GRID_SIGMA = 3.0  # px: a blur this wide or wider loses next to nothing made on the half grid (pyramid_blur)
+
+
+def pyramid_blur(a: np.ndarray, sigma: float, border: int = BORDER) -> np.ndarray:
+    """A Gaussian blur of ``sigma`` (> sqrt 2) pixels of a 2-D float32 ``a`` done at half resolution: a pyramid
+    step down (OpenCV's 5-tap binomial, which spreads by 1 px^2), the rest of the blur on the half grid, a step
+    back up (1 px^2 more). Six times fewer operations than the full blur; a low-pass of 7 px loses next to
+    nothing at the half grid's Nyquist frequency (the remaining error is the binomial's and the borders' departure
+    from a Gaussian: 0.003 % of the fused relief's range at most, at 5 and 7 px on the astronaut and the camera
+    man). Reflecting borders by default; with ``border=cv2.BORDER_CONSTANT``, the blur of ``a`` padded with zeros
+    (the pyramid's steps take only reflecting borders: ``a`` is padded with a few zeros for them)."""
+    pad = 4 if border == cv2.BORDER_CONSTANT else 0
+    if pad:
+        a = cv2.copyMakeBorder(a, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+    h, w = a.shape
+    small = cv2.pyrDown(a, borderType=BORDER)
+    small = cv2.GaussianBlur(small, (0, 0), float(np.sqrt(sigma * sigma - 2.0)) / 2.0, borderType=border)
+    out = cv2.pyrUp(small, dstsize=(w, h))
+    return out[pad:h - pad, pad:w - pad] if pad else out
 
 
 def zero_outside(a: np.ndarray, mask: np.ndarray) -> np.ndarray:

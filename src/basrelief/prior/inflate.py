@@ -19,13 +19,15 @@ from ..shape.edge import bounded_edge
 from ..core.numerics import poisson_dirichlet
 
 SOLVE_SIDE = 128  # longer side, pixels, of the grid the Poisson equation is solved on
+SOLVE_RTOL = 1e-4  # its relative residual (conjugate gradients: bench/README.md, "Speed (issue 30), stop 46")
 
 
-def poisson_inflation(mask: np.ndarray) -> np.ndarray:
+def poisson_inflation(mask: np.ndarray, rtol: float | None = None) -> np.ndarray:
     """``h`` with ``-Laplacian(h) = 1`` on the mask's pixels and ``h = 0`` on all others (5-point
-    Laplacian, unit grid spacing), float64; 0 outside. A sparse direct solve over the mask's pixels."""
+    Laplacian, unit grid spacing), float64; 0 outside. A sparse direct solve over the mask's pixels, or with
+    ``rtol`` conjugate gradients to that residual (:func:`~basrelief.core.numerics.poisson_dirichlet`)."""
     m = np.asarray(mask, bool)
-    return poisson_dirichlet(np.ones(m.shape), m)
+    return poisson_dirichlet(np.ones(m.shape), m, rtol=rtol)
 
 
 def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, smooth: float = 2.0) -> np.ndarray:
@@ -57,7 +59,7 @@ def inflate(mask: np.ndarray, *, height: float = 1.0, edge_slope: float = 0.5, s
     s = min(1.0, SOLVE_SIDE / max(hgt, wid))
     small_size = (max(2, round(wid * s)), max(2, round(hgt * s)))
     small = cv2.resize(m.astype(np.float32), small_size, interpolation=cv2.INTER_AREA) >= 0.5
-    dome = np.sqrt(poisson_inflation(small)).astype(np.float32)
+    dome = np.sqrt(poisson_inflation(small, rtol=SOLVE_RTOL)).astype(np.float32)
     dome = cv2.resize(dome, (wid, hgt), interpolation=cv2.INTER_LINEAR)
     if smooth > 0:
         dome = cv2.GaussianBlur(dome, (0, 0), smooth)

@@ -12,30 +12,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..core.numerics import BORDER, TINY_WEIGHT, zero_outside
-
-
-COARSE_SIGMA = 3.0  # px: a coarse MaskedLowpass blurs this wide and wider at half resolution
-
-
-def pyramid_blur(a: np.ndarray, sigma: float) -> np.ndarray:
-    """A Gaussian blur of ``sigma`` (> sqrt 2) pixels of a 2-D float32 ``a`` done at half resolution: a pyramid
-    step down (OpenCV's 5-tap binomial, which spreads by 1 px^2), the rest of the blur on the half grid, a step
-    back up (1 px^2 more). Six times fewer operations than the full blur; a low-pass of 7 px loses next to
-    nothing at the half grid's Nyquist frequency (the remaining error is the binomial's and the borders' departure
-    from a Gaussian: 0.003 % of the fused relief's range at most, at 5 and 7 px on the astronaut and the camera
-    man). Reflecting borders on the way down and on the half grid, OpenCV's default (reflect-101) on the way up."""
-    h, w = a.shape
-    small = cv2.pyrDown(a, borderType=BORDER)
-    small = cv2.GaussianBlur(small, (0, 0), float(np.sqrt(sigma * sigma - 2.0)) / 2.0, borderType=BORDER)
-    return cv2.pyrUp(small, dstsize=(w, h))
+from ..core.numerics import BORDER, HALF_GRID_SIGMA, TINY_WEIGHT, pyramid_blur, zero_outside
 
 
 class MaskedLowpass:
     """``G_sigma * (v m) / G_sigma * m`` over one mask ``m`` (H, W) bool for any number of fields and sigmas:
     :func:`~basrelief.core.numerics.masked_gaussian`'s normalised convolution (its reflecting border, its fade to
     0 where no weight reaches), the blurred mask made once per sigma. float32 throughout. ``coarse``: blurs of
-    :data:`COARSE_SIGMA` and more by :func:`pyramid_blur` (nearly the same, 2.5x quicker)."""
+    :data:`~basrelief.core.numerics.HALF_GRID_SIGMA` and more by :func:`pyramid_blur` (nearly the same, 2.5x quicker)."""
 
     def __init__(self, mask: np.ndarray, coarse: bool = False):
         self.mask = np.ascontiguousarray(mask, bool)
@@ -44,7 +28,7 @@ class MaskedLowpass:
         self._blurred: dict[float, np.ndarray] = {}
 
     def _blur(self, a: np.ndarray, sigma: float) -> np.ndarray:
-        if self.coarse and sigma >= COARSE_SIGMA:
+        if self.coarse and sigma >= HALF_GRID_SIGMA:
             return pyramid_blur(a, sigma)
         return cv2.GaussianBlur(a, (0, 0), sigma, borderType=BORDER)
 
@@ -64,4 +48,4 @@ def same_mask(a: np.ndarray, b: np.ndarray) -> bool:
     return a is b or bool(np.array_equal(a, b))
 
 
-__all__ = ["COARSE_SIGMA", "MaskedLowpass", "pyramid_blur", "same_mask", "zero_outside"]
+__all__ = ["MaskedLowpass", "pyramid_blur", "same_mask", "zero_outside"]

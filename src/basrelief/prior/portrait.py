@@ -28,6 +28,9 @@ from .inflate import inflate
 from .masked import MaskedLowpass, zero_outside
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
+# Its relative residual (conjugate gradients): the coarse depth within 6e-6 of its peak of the direct solve's, in
+# 40 % of its time (bench/README.md, "Speed (issue 30), stop 46").
+SOLVE_RTOL = 1e-4
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
@@ -37,12 +40,14 @@ CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, be
 SCALP_REACH = 0.08
 
 
-def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+def poisson_from_gradients(region: np.ndarray, gx: np.ndarray, gy: np.ndarray, rtol: float | None = None
+                           ) -> np.ndarray:
     """``h`` on ``region`` whose forward differences best match ``gx`` (``h[r, c+1] - h[r, c]``) and ``gy``
     (``h[r+1, c] - h[r, c]``), with ``h = 0`` on every pixel outside ``region`` (Dirichlet): the 5-point
-    Poisson equation ``Laplacian(h) = div(g)``, solved directly over ``region``'s pixels. (H, W) float64."""
+    Poisson equation ``Laplacian(h) = div(g)`` over ``region``'s pixels, solved directly or, with ``rtol``, by
+    conjugate gradients to that residual (:func:`~basrelief.core.numerics.poisson_dirichlet`). (H, W) float64."""
     # G^T g: the negative divergence, backward differences of the forward-difference field
-    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region)
+    return poisson_dirichlet(gradient_adjoint(gx[:, :-1], gy[:-1, :]), region, rtol=rtol)
 
 
 def _forward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +206,7 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     if scalp is not None and np.any(scalp):
         over = s_small & (cv2.resize(np.asarray(scalp, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
         gx, gy = _grown_scalp(gx, gy, t_small, known_small, s_small, over, k, limit)
-    coarse = poisson_from_gradients(s_small, gx, gy).astype(np.float32)
+    coarse = poisson_from_gradients(s_small, gx, gy, rtol=SOLVE_RTOL).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     # The coarse grid's facets would show as terraces: blurred, where the subject is (its box and the blur's reach
     # is all that blur reads, and the frame's edges stay its edges).

@@ -17,6 +17,7 @@ from ..config import PipelineConfig
 from ..core.concurrency import beside
 from ..core.errors import FaceNotFoundError
 from ..core.geometry import LUMA
+from ..core.numerics import HALF_GRID_SIGMA, pyramid_blur
 from ..core.stages import StageRecorder
 from ..variants import REGIONS, ShapeMethod
 
@@ -317,9 +318,13 @@ def magnification_warning(photo_shape: tuple[int, int], affine: np.ndarray, size
 def _warp_mask(mask: np.ndarray, affine: np.ndarray, size: tuple[int, int], smooth: float = 0.012) -> np.ndarray:
     """A photo's mask moved into the working frame by the photo-to-frame affine, its outline smoothed over
     ``smooth`` of the frame height (a jagged silhouette would stand as ribs on the relief's edge; at 0.004 the
-    person model's steps along the astronaut's straps and latch still stood as notches on her shoulder)."""
+    person model's steps along the astronaut's straps and latch still stood as notches on her shoulder). A blur
+    that wide is made on the half grid (:func:`~basrelief.core.numerics.pyramid_blur`): a fifth of the time, the
+    outline the same but for pixels within a few thousandths of a pixel of it."""
     m = cv2.warpAffine(mask.astype(np.float32), affine, size, flags=cv2.INTER_LINEAR)
-    return cv2.GaussianBlur(m, (0, 0), max(smooth * size[1], 0.5)) >= 0.5
+    sigma = smooth * size[1]
+    blurred = pyramid_blur(m, sigma) if sigma >= HALF_GRID_SIGMA else cv2.GaussianBlur(m, (0, 0), max(sigma, 0.5))
+    return blurred >= 0.5
 
 
 # The truncation's margin: the field below the bust's lowest point and beside its widest, a share of the frame's

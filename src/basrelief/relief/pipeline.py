@@ -134,9 +134,6 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
     with rec.stage("npr"):  # begun beside the align stage: what is timed here is what was left of it
         toned = match_tone(where.abstraction.result(), frame)
         rec.keep("npr", toned)
-    # The strands only after the abstraction, which they would slow: beside the relighting and the recovery, which
-    # leave a core free.
-    strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
     with rec.stage("relight"):
         relit = relight_to(toned, frame, lights, cfg)
         rec.keep("relit", relit)
@@ -150,6 +147,9 @@ def _relit_relief(where: Located, method: ShapeMethod, cfg: PipelineConfig, rec:
             mapped = images_from_lattice(mapped, frame.mask[::coarse, ::coarse], coarse, frame.mask.shape)
         rec.keep("relief_images", mapped if stride == 1 else
                  np.stack([lattice_to_grid(m, stride, frame.mask.shape) for m in mapped]))
+    # The strands beside the recovery, which leaves a core free; not beside the abstraction, the relighting or the
+    # networks, which fill both (bench/README.md, "Speed (issue 30), stop 46").
+    strands = beside(lambda: _strands(where, cfg)) if cfg.hair == "carved" and where.parts is not None else None
     with rec.stage("shape"):
         start = _sfs_start(prior_made, method, cfg) if method.prior else None
         if start is not None and stride > 1:  # heights in the lattice's pixels

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.geometry import as_height_field, mask_box
-from ..core.numerics import blur_reach, masked_gaussian
+from ..core.numerics import HALF_GRID_SIGMA, blur_reach, masked_gaussian, pyramid_blur
+
 
 
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
@@ -158,7 +159,11 @@ def bounded_edge(heights: np.ndarray, mask: np.ndarray, max_slope: float = 0.45,
     h = np.where(mb, np.maximum(h, 0.0), 0.0)
     out = np.minimum(h, cap)
     if roll > 0:
-        cut = cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT)
+        # A plain blur (the field's zeros padded around the box too), wide enough to be made on the half grid: a
+        # sixth of the work, and the astronaut's relief the same to 4e-6 of its range (tests/test_edge.py bounds a
+        # ragged, holed mask's).
+        cut = (pyramid_blur(h - out, roll, cv2.BORDER_CONSTANT) if roll >= HALF_GRID_SIGMA else
+               cv2.GaussianBlur(h - out, (0, 0), roll, borderType=cv2.BORDER_CONSTANT))
         out = np.minimum(np.subtract(h, cut, out=cut), cap, out=cut)
     if smooth > 0:
         out = np.minimum(masked_gaussian(out, mb, smooth), cap)

@@ -30,8 +30,8 @@ import scipy.fft as sfft
 
 from ..core.errors import ConfigError
 from ..core.geometry import mask_box, normals_to_gradients
-from ..core.numerics import (conjugate_gradients, dct_inverse, gradient_adjoint, laplacian_eigenvalues,
-                             poisson_neumann)
+from ..core.numerics import (NEIGHBOURS, conjugate_gradients, dct_inverse, gradient_adjoint,
+                             laplacian_eigenvalues, poisson_neumann)
 
 
 def _edge_values(p: np.ndarray, q: np.ndarray, sampling: str) -> tuple[np.ndarray, np.ndarray]:
@@ -54,9 +54,6 @@ def _full_frame_inverse(shape: tuple[int, int], dtype: str):
     return dct_inverse(laplacian_eigenvalues(shape).astype(dtype))
 
 
-_NEIGHBOURS = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], np.float32)  # the 4-neighbours' sum, as a filter
-
-
 def _masked_laplacian(mask: np.ndarray, dtype) -> Callable[[np.ndarray], np.ndarray]:
     """``x -> G^T W G x`` for the edge graph of ``mask`` (an edge counts where both its ends are inside), for ``x``
     that is 0 off the mask, as the conjugate gradients' iterates are (their start and directions are kept to the
@@ -64,7 +61,7 @@ def _masked_laplacian(mask: np.ndarray, dtype) -> Callable[[np.ndarray], np.ndar
     operator as ``neg_laplacian`` with the edges weighted by the mask, to rounding, in one OpenCV filter: a third
     of the time at 720x576."""
     m = mask.astype(dtype)
-    kernel = _NEIGHBOURS.astype(dtype)
+    kernel = NEIGHBOURS.astype(dtype)
     degree = cv2.filter2D(m, -1, kernel, borderType=cv2.BORDER_CONSTANT) * m
 
     def apply(x):
