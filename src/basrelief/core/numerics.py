@@ -365,7 +365,7 @@ def poisson_dirichlet(rhs: np.ndarray, mask: np.ndarray, *, rtol: float | None =
     ``rtol`` a float: float32 conjugate gradients [3]_ on the mask's box to that relative residual, preconditioned by
     the box's own inverse (:func:`dirichlet_inverse`, kept to the mask: a fictitious-domain preconditioner, which
     differs from the inverse only along the mask's border). At 1e-4 on the portraits' silhouettes at 160x192 (12-14k
-    pixels): 16-18 iterations, 9-10 ms where the direct solve takes 24-26 ms, within 6e-6 of its peak. float32
+    pixels): 16-18 iterations, 8-10 ms where the direct solve takes 25-32 ms, within 1e-5 of its peak. float32
     reaches no residual much below 1e-6: ask the direct solve for that."""
     if rtol is not None and not 1e-6 <= rtol < 1:
         raise ValueError(f"poisson_dirichlet's rtol must be in [1e-6, 1) or None (the direct solve), got {rtol}")

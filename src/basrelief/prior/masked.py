@@ -19,7 +19,8 @@ class MaskedLowpass:
     """``G_sigma * (v m) / G_sigma * m`` over one mask ``m`` (H, W) bool for any number of fields and sigmas:
     :func:`~basrelief.core.numerics.masked_gaussian`'s normalised convolution (its reflecting border, its fade to
     0 where no weight reaches), the blurred mask made once per sigma. float32 throughout. ``coarse``: blurs of
-    :data:`~basrelief.core.numerics.HALF_GRID_SIGMA` and more by :func:`pyramid_blur` (nearly the same, 2.5x quicker)."""
+    :data:`~basrelief.core.numerics.HALF_GRID_SIGMA` and more by :func:`pyramid_blur` (nearly the same, 2.5x
+    quicker)."""
 
     def __init__(self, mask: np.ndarray, coarse: bool = False):
         self.mask = np.ascontiguousarray(mask, bool)

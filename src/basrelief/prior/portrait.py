@@ -28,8 +28,8 @@ from .inflate import inflate
 from .masked import MaskedLowpass, zero_outside
 
 SOLVE_SIDE = 192  # longer side, pixels, of the grid the Poisson equation is solved on
-# Its relative residual (conjugate gradients): the coarse depth within 6e-6 of its peak of the direct solve's, in
-# 40 % of its time (bench/README.md, "Speed (issue 30), stop 46").
+# Its relative residual (conjugate gradients): the coarse depth within 1e-5 of its peak of the direct solve's, in a
+# third of its time (bench/README.md, "Speed (issue 30), stop 46").
 SOLVE_RTOL = 1e-4
 BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradient gives way to the dome's
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets

@@ -17,7 +17,6 @@ from ..core.geometry import as_height_field, mask_box
 from ..core.numerics import HALF_GRID_SIGMA, blur_reach, masked_gaussian, pyramid_blur
 
 
-
 def _distance_inside(mask: np.ndarray) -> np.ndarray:
     """Euclidean distance (pixels) from each mask pixel's centre to the silhouette edge, half a pixel
     short of the nearest outside pixel's centre; 0 outside. The image border counts as outside."""
