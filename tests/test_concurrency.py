@@ -52,7 +52,7 @@ def test_together_waits_for_every_part_before_it_raises_and_parts_of_parts_never
         together(slow, broken)
     assert ended.is_set()  # raised only once the slow part had ended
 
-    # Parts that run parts, deeper than two cores' worth: the pool grows, nobody waits for a free thread.
+    # Parts that run parts, deeper than two cores' worth: each call makes its own threads, so none waits for a free one.
     def nested(depth):
         return depth if depth == 0 else sum(together(lambda: nested(depth - 1), lambda: nested(depth - 1)))
 

@@ -49,4 +49,4 @@ def same_mask(a: np.ndarray, b: np.ndarray) -> bool:
     return a is b or bool(np.array_equal(a, b))
 
 
-__all__ = ["MaskedLowpass", "pyramid_blur", "same_mask", "zero_outside"]
+__all__ = ["MaskedLowpass", "same_mask", "zero_outside"]
