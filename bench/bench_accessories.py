@@ -40,6 +40,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_light import srgb  # noqa: E402
 from experiments import SKIN  # noqa: E402
+from support.props import lens_inside  # noqa: E402
 
 SEEDS = (7001, 7002, 7003)
 YAWS = (0.0, 15.0)
@@ -78,18 +79,6 @@ def photo(bust, seed: int, yaw: float):
     if haired.any():
         rgb = rgb * np.where(haired, strands(parts.shape, np.random.default_rng(seed + 104729)), 1.0)[..., None]
     return TruthPhoto(srgb(np.clip(rgb, 0.0, 1.0)), truth.relief, truth.mask, truth.depth), parts
-
-
-def lens_inside(parts: np.ndarray) -> np.ndarray:
-    """The pixels inside the glasses' rims (photo pixels), the rims and 2 px round them left out."""
-    import cv2
-    from scipy.ndimage import binary_fill_holes
-
-    from support.props import PARTS
-
-    frame = (parts == PARTS.index("glasses")).astype(np.uint8)
-    filled = binary_fill_holes(cv2.morphologyEx(frame, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
-    return filled & ~cv2.dilate(frame, np.ones((5, 5), np.uint8)).astype(bool)
 
 
 def _grown(mask: np.ndarray, px: int) -> np.ndarray:
@@ -137,15 +126,22 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, 
                     runs["removed"] = make_relief(truth.photo, PipelineConfig(size=SIZE, region="bust", glasses="remove",
                                                                               hair=hair))
                 run = runs["fused"]
-                t_relief, t_mask = truth_in_frame(truth, run.affine, SIZE)
-                t_depth = heights_in_frame(truth.depth, run.affine, SIZE)
-                regions = {"face": face_region(run, t_mask, SIZE)}
-                if worn:
-                    own = mask_in_frame(parts == PARTS.index(worn[0]), run.affine, SIZE)
-                    # A mass's pixels 3 px inside it; the glasses' wire is a few pixels thick, so its pixels and
-                    # 3 px round them (where a relief of them rises from the face) instead.
-                    own = _grown(own, 3) if wear == "glasses" else _interior(own, 3)
-                    regions[wear] = own & _interior(t_mask, 3) & run.mask
+
+                def in_frame(r):
+                    """The truth and the regions in relief ``r``'s own frame (the glasses painted out, the face is
+                    located again: ``removed`` has a frame of its own)."""
+                    t_relief, t_mask = truth_in_frame(truth, r.affine, SIZE)
+                    t_depth = heights_in_frame(truth.depth, r.affine, SIZE)
+                    regions = {"face": face_region(r, t_mask, SIZE)}
+                    if worn:
+                        own = mask_in_frame(parts == PARTS.index(worn[0]), r.affine, SIZE)
+                        # A mass's pixels 3 px inside it; the glasses' wire is a few pixels thick, so its pixels and
+                        # 3 px round them (where a relief of them rises from the face) instead.
+                        own = _grown(own, 3) if wear == "glasses" else _interior(own, 3)
+                        regions[wear] = own & _interior(t_mask, 3) & r.mask
+                    return t_relief, t_mask, t_depth, regions
+
+                t_relief, t_mask, t_depth, regions = in_frame(run)
                 if wear == "cap":  # does the peak stand out over the eyes, as the truth's does?
                     above, below = visor_bands(mask_in_frame(parts == PARTS.index("cap"), run.affine, SIZE),
                                                mask_in_frame(parts == PARTS.index("face"), run.affine, SIZE))
@@ -155,26 +151,30 @@ def measure(seeds, yaws=YAWS, remove: bool = True, keep_pictures: bool = False, 
                 if wear == "glasses":
                     lenses["pixels"] = lens_inside(parts)
                 if "pixels" in lenses or wear == "clean":
-                    lenses[wear] = (run, truth, {k: (r.heights, r.mask) for k, r in runs.items()})
-                for name, (h, valid) in [("ideal", (t_relief, t_mask)), *[(k, (r.heights, r.mask)) for k, r in runs.items()]]:
-                    for where, region in regions.items():
+                    lenses[wear] = (truth, runs)
+                for where, region in regions.items():
+                    emit(seed=seed, yaw=yaw, wear=wear, row="ideal", region=where,
+                         **region_scores(t_relief, t_mask, t_depth, t_mask, region))
+                for name, r in runs.items():
+                    _, r_mask, r_depth, r_regions = (t_relief, t_mask, t_depth, regions) if r is run else in_frame(r)
+                    for where, region in r_regions.items():
                         emit(seed=seed, yaw=yaw, wear=wear, row=name, region=where,
-                             **region_scores(h, valid, t_depth, t_mask, region))
+                             **region_scores(r.heights, r.mask, r_depth, r_mask, region))
                 if keep_pictures and seed == seeds[0] and yaw == yaws[0]:
                     pictures[wear] = (truth.photo, run.heights, run.mask, t_relief, t_mask)
             if "pixels" in lenses and "glasses" in lenses and "clean" in lenses:
-                clean_truth = lenses["clean"][1]
+                clean_truth = lenses["clean"][0]
                 for wear in ("glasses", "clean"):
-                    run, truth, hs = lenses[wear]
-                    region = _interior(mask_in_frame(lenses["pixels"], run.affine, SIZE), 1) & run.mask
-                    for name, (h, valid) in hs.items():
+                    truth, runs = lenses[wear]
+                    for name, r in runs.items():
+                        region = _interior(mask_in_frame(lenses["pixels"], r.affine, SIZE), 1) & r.mask
                         # Glasses removed should leave the eyes as the face has them: scored against the face without
                         # them (one camera), not against a truth whose wire, 1.2 cm in front, fills the band round it.
                         t = clean_truth if name == "removed" else truth
-                        _, t_mask = truth_in_frame(t, run.affine, SIZE)
-                        t_depth = heights_in_frame(t.depth, run.affine, SIZE)
+                        _, t_mask = truth_in_frame(t, r.affine, SIZE)
+                        t_depth = heights_in_frame(t.depth, r.affine, SIZE)
                         emit(seed=seed, yaw=yaw, wear=wear, row=name, region="lenses",
-                             **region_scores(h, valid, t_depth, t_mask, region))
+                             **region_scores(r.heights, r.mask, t_depth, t_mask, region))
     return rows, pictures
 
 

@@ -32,32 +32,58 @@ def reliefs():
             "remove": make_relief(worn, PipelineConfig(size=SIZE, glasses="remove"))}
     affine = np.asarray(made["clean"].affine, np.float64)
     rims = cv2.warpAffine((drawn > 0.5).astype(np.uint8), affine, SIZE, flags=cv2.INTER_NEAREST) > 0
-    return made, rims & made["clean"].mask
+    return made, rims & made["clean"].mask, drawn
+
+
+def _in_frame_of(relief, other, photo_shape):
+    """``relief``'s heights brought into ``other``'s frame through the photo's pixels (each relief has its frame: the
+    glasses painted out, the face is located again)."""
+    from support.groundtruth import heights_in_frame
+
+    back = heights_in_frame(relief.heights, relief.affine, photo_shape[::-1], inverse=True)
+    return heights_in_frame(back, other.affine, other.heights.shape[::-1])
 
 
 def test_kept_glasses_stand_in_front_of_the_eyes(reliefs):
-    made, rims = reliefs
-    raised = made["keep"].heights - made["remove"].heights  # the same photo, the frames kept or left out
-    # Most of the drawn rims (their tops too, which the finder misses along the brows) stand out...
+    made, _, drawn = reliefs
+    keep = made["keep"]
+    rims = cv2.warpAffine((drawn > 0.5).astype(np.uint8), np.asarray(keep.affine, np.float64), SIZE,
+                          flags=cv2.INTER_NEAREST) > 0
+    rims &= keep.mask
+    raised = keep.heights - _in_frame_of(made["remove"], keep, drawn.shape)  # the same photo, frames kept or not
+    # Most of the drawn rims (their tops too, which the finder misses along the brows) stand out (measured: all of
+    # them, by 0.09 of the depth at the median)...
     assert np.mean(raised[rims] > 0.02 * DEPTH) > 0.6
     assert np.median(raised[rims]) > 0.04 * DEPTH
-    # ...and the face away from them is the face: below the eyes' band nothing moves.
-    band = cv2.dilate(rims.astype(np.uint8), np.ones((25, 25), np.uint8)) > 0
-    away = made["clean"].mask & ~band
-    assert np.abs(raised[away]).max() < 0.01 * DEPTH
-    assert made["keep"].heights.max() == pytest.approx(SIZE[0] / 50, rel=1e-4)  # still 50:1
+    assert keep.heights.max() == pytest.approx(SIZE[0] / 50, rel=1e-4)  # still 50:1
+
+
+def test_raised_frames_move_nothing_away_from_them(reliefs):
+    """...and the face away from them is the face: the frames stood on a relief change nothing beyond their reach."""
+    from basrelief.relief.accessories import raised_frames
+
+    made, _, drawn = reliefs
+    keep = made["keep"]
+    frames = cv2.warpAffine((drawn > 0.5).astype(np.uint8), np.asarray(keep.affine, np.float64), SIZE,
+                            flags=cv2.INTER_NEAREST) > 0
+    stood = raised_frames(keep.heights, frames, keep.mask, DEPTH)
+    near = cv2.dilate(frames.astype(np.uint8), np.ones((25, 25), np.uint8)) > 0
+    assert np.array_equal(stood[~near], keep.heights[~near])
+    assert np.median((stood - keep.heights)[frames & keep.mask]) > 0.04 * DEPTH
 
 
 def test_removed_glasses_leave_the_eyes_as_the_face_has_them(reliefs):
-    made, rims = reliefs
+    made, rims, drawn = reliefs
     band = (cv2.dilate(rims.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0) & made["clean"].mask
-    diff = made["remove"].heights - made["clean"].heights
+    # The glasses painted out, the face is located again on the painted photo: its own frame, brought into the clean
+    # face's (measured: 0.55 % of the depth RMS over the band).
+    diff = _in_frame_of(made["remove"], made["clean"], drawn.shape) - made["clean"].heights
     assert np.sqrt(np.mean(diff[band] ** 2)) < 0.03 * DEPTH  # within 3 % of the depth of the face without glasses
     assert np.median(diff[rims]) < 0.01 * DEPTH  # no frame left standing
 
 
 def test_glasses_are_found_and_reported(reliefs):
-    made, _ = reliefs
+    made, _, _ = reliefs
     assert "glasses" in made["keep"].parts.areas()
     assert made["clean"].parts is not None and "glasses" not in made["clean"].parts.areas()
 
@@ -143,3 +169,51 @@ def test_the_fit_trusts_the_eyes_and_brows_less_behind_glasses():
         return float(np.mean(np.hypot(*(fit.landmarks[around, :2] - truth).T)))
 
     assert distance(fit_face(on, glasses=True)) < 0.92 * distance(fit_face(on))
+
+
+# --- removed: the frames painted out of the photo, the face located again ------------------------------------------
+
+@pytest.fixture(scope="module")
+def painted_bust():
+    """Identity 7001 at yaw 15 with wire glasses (geometry, their cast shadows) and without, sRGB-encoded as a camera
+    writes them; the glasses' relief made with ``remove``, the clean face's as it is."""
+    from support.groundtruth import TruthPhoto, render_bust_photo
+    from support.props import dress
+
+    from basrelief.core.imageio import srgb_encode
+
+    identity = np.random.default_rng(7001).standard_normal(100)
+    (worn, parts), (clean, _) = (render_bust_photo(dress(identity, None, w), yaw=15.0) for w in (("glasses",), ()))
+    worn, clean = (TruthPhoto(srgb_encode(np.clip(t.photo, 0, 1)), t.relief, t.mask, t.depth) for t in (worn, clean))
+    removed = make_relief(worn.photo, PipelineConfig(size=BUST_SIZE, region="bust", glasses="remove"))
+    return worn, clean, parts, removed
+
+
+def test_painting_the_frames_out_fills_them_from_the_face_round_them(painted_bust):
+    from support.props import PARTS
+
+    from basrelief.relief.accessories import painted_out
+
+    worn, clean, parts, _ = painted_bust
+    wire = parts == PARTS.index("glasses")
+    painted = painted_out(worn.photo, wire, np.eye(2, 3))  # the frames given in the photo's own pixels
+    before, after = (float(np.abs(p - clean.photo)[wire].mean()) for p in (worn.photo, painted))
+    assert after < 0.25 * before  # measured: 0.60 to 0.08 of full scale
+    away = ~(cv2.dilate(wire.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0)
+    assert np.array_equal(painted[away], worn.photo[away].astype(np.float32))  # nothing else is touched
+
+
+def test_removed_glasses_leave_the_eyes_behind_them_convex_as_the_face_is(painted_bust):
+    """Inside the lenses, against the face without glasses: with the frames painted out and the face located again,
+    convexity 0.887 and detail r 0.60 (the clean face's own relief: 0.926 / 0.73); the relief made from the photo as
+    it was, its rims' dark lines read as shading, 0.837 / 0.62 (measured)."""
+    from support.groundtruth import _interior, curvature_agreement, detail_correlation, heights_in_frame, \
+        mask_in_frame, truth_in_frame
+    from support.props import lens_inside
+
+    worn, clean, parts, removed = painted_bust
+    region = _interior(mask_in_frame(lens_inside(parts), removed.affine, BUST_SIZE), 1) & removed.mask
+    _, t_mask = truth_in_frame(clean, removed.affine, BUST_SIZE)
+    t_depth = heights_in_frame(clean.depth, removed.affine, BUST_SIZE)
+    assert curvature_agreement(removed.heights, removed.mask, t_depth, t_mask, region) > 0.87
+    assert detail_correlation(removed.heights, removed.mask, t_depth, t_mask, region) > 0.5

@@ -66,6 +66,24 @@ def astronaut_bust():
     return make_relief(read_image(ASTRONAUT, colour=True), PipelineConfig(size=SMALL))
 
 
+def _head_and_template(head: tuple[float, float, float], template: tuple[float, float, float]):
+    """A 300x260 silhouette and a template head inside it, each an ellipse ``(centre row, half height, half width)``
+    about column 130, the template a 60 px half-ellipsoid: ``(rows, silhouette, template's mask, its radius^2, its
+    depth)``."""
+    y, x = np.mgrid[:300, :260].astype(np.float32)
+    silhouette = ((y - head[0]) / head[1]) ** 2 + ((x - 130) / head[2]) ** 2 < 1
+    r2 = ((y - template[0]) / template[1]) ** 2 + ((x - 130) / template[2]) ** 2
+    known = r2 < 1
+    return y, silhouette, known, r2, np.where(known, 60.0 * np.sqrt(np.clip(1 - r2, 0, 1)), 0.0)
+
+
+def _laplacian(depth):
+    """The smoothed (4 px) Laplacian: its sign is convexity."""
+    import cv2
+
+    return cv2.Laplacian(cv2.GaussianBlur(depth.astype(np.float32), (0, 0), 4.0), cv2.CV_32F)
+
+
 def test_hair_wider_than_the_skull_curves_less_as_a_terrace():
     """The fitted skull's outline 25 px inside the hair's (as on the bench's held-out heads): where the template's
     steep edge gives way to the dome's shallow slope the scalp stands as a terrace, concave across the hair. Told
@@ -74,26 +92,46 @@ def test_hair_wider_than_the_skull_curves_less_as_a_terrace():
     part taken off that it replaced), and the face below it keeps its form."""
     import cv2
 
-    h, w = 300, 260
-    y, x = np.mgrid[:h, :w].astype(np.float32)
-    head = ((y - 160) / 120) ** 2 + ((x - 130) / 95) ** 2 < 1
-    skull_r = ((y - 170) / 95) ** 2 + ((x - 130) / 70) ** 2
-    skull = skull_r < 1
-    template = np.where(skull, 60.0 * np.sqrt(np.clip(1 - skull_r, 0, 1)), 0.0)
+    y, head, skull, skull_r, template = _head_and_template((160, 120, 95), (170, 95, 70))
     hair = head & (y < 150)
     inside = hair & cv2.erode(head.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
 
-    def laplacian(depth):
-        return cv2.Laplacian(cv2.GaussianBlur(depth.astype(np.float32), (0, 0), 4.0), cv2.CV_32F)
-
     plain = portrait_depth(head, template, skull, dome_height=30.0)
     grown = portrait_depth(head, template, skull, dome_height=30.0, scalp=hair)
-    concave = [float(np.clip(laplacian(d)[inside], 0, None).sum()) for d in (plain, grown)]
+    concave = [float(np.clip(_laplacian(d)[inside], 0, None).sum()) for d in (plain, grown)]
     assert concave[1] < 0.6 * concave[0]
     assert np.all(grown[~head] == 0)
     # The face keeps the template's form: the same curvature, the hair's rise carried into it as a gentle tilt.
     face = skull & (y > 200) & (skull_r < 0.6)
-    assert np.corrcoef(laplacian(plain)[face], laplacian(grown)[face])[0, 1] > 0.95
+    assert np.corrcoef(_laplacian(plain)[face], _laplacian(grown)[face])[0, 1] > 0.95
+
+
+def test_a_beard_wider_than_the_jaw_holds_the_surface_up_to_its_outline():
+    """A beard widens the jaw (its silhouette here 15 px outside the fitted face's at the sides). Before, the jaw
+    turned away inside the beard and the dome's shallow slope met it there, concave where a beard is convex; now the
+    jaw is grown out under the beard by a ball of its own (prior.portrait._grown_out) before the beard hangs from
+    the chin (prior.masses.draped). Measured: the concave curvature across the beard (the positive 4 px smoothed
+    Laplacian, summed) 63.8 before, 3.7 now; the convex share 0.875 and 0.986; the depth beyond the jaw's own outline
+    13.9 and 18.2 px; the face above unchanged (r 0.99999)."""
+    import cv2
+
+    from basrelief.prior.masked import zero_outside
+    from basrelief.prior.masses import draped
+
+    y, head, face, face_r, template = _head_and_template((150, 130, 95), (140, 120, 80))
+    beard = head & (y > 170)
+    inside = beard & cv2.erode(head.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+
+    hung = zero_outside(draped(portrait_depth(head, template, face, dome_height=30.0), beard), head)  # as before
+    grown = portrait_depth(head, template, face, dome_height=30.0, drape=beard)
+    concave = [float(np.clip(_laplacian(d)[inside], 0, None).sum()) for d in (hung, grown)]
+    assert concave[1] < 0.3 * concave[0]
+    assert np.mean(_laplacian(grown)[inside] < 0) > 0.95
+    beyond = inside & ~face
+    assert grown[beyond].mean() > hung[beyond].mean() + 2.0
+    assert np.all(grown[~head] == 0)
+    above = face & (y < 150) & (face_r < 0.6)
+    assert np.corrcoef(_laplacian(hung)[above], _laplacian(grown)[above])[0, 1] > 0.99
 
 
 def test_ball_dilation_is_the_offset_surface():

@@ -160,3 +160,30 @@ def test_over_the_hair_the_fused_relief_is_its_mass_not_the_recovered_detail(ast
     hair, face = inside(HAIR), inside(FACE)
     assert np.corrcoef(fused[hair], detail[hair])[0, 1] < 0.3
     assert np.corrcoef(fused[face], detail[face])[0, 1] > 0.5
+
+
+def test_over_a_beard_the_fused_relief_is_its_mass_not_the_recovered_detail(astronaut):
+    """A beard is strands of colour too (a beard painted on the astronaut at her landmarks, support.props.paint_beard):
+    over it, as over the hair, the fused relief keeps neither finer band (relief.pipeline._fine_bands). Without
+    strands, the fused relief's 1-2 px band against the recovered detail's (their standard deviations' ratio) is 0.13
+    of the face's over the beard (0.57 before), the face's own the same (13.4 and 13.6; measured)."""
+    from support.props import paint_beard
+
+    from basrelief.face.landmarks import find_landmarks
+    from basrelief.face.parts import BEARD, FACE
+
+    bearded, _ = paint_beard(astronaut, find_landmarks(astronaut).points, seed=3)
+    r = make_relief(bearded, PipelineConfig(hair="smooth"))
+    labels = np.asarray(r.parts.labels)
+
+    def inside(k, side):
+        return cv2.erode((labels == k).astype(np.uint8), np.ones((side, side), np.uint8)).astype(bool) & r.mask
+
+    def band(a):
+        return cv2.GaussianBlur(a, (0, 0), 1.0) - cv2.GaussianBlur(a, (0, 0), 2.0)
+
+    fused, detail = band(r.heights), band(r.images["detail"])
+    beard, face = inside(BEARD, 15), inside(FACE, 31)
+    assert beard.sum() > 1000, "the painted beard was not found"
+    kept = [np.std(fused[m]) / np.std(detail[m]) for m in (beard, face)]
+    assert kept[0] < 0.3 * kept[1], kept

@@ -114,7 +114,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("require_face", bool, False, "fail (exit 4) when no face is found, instead of making the relief of the "
            "photo's main subject (an animal, an object) with a warning", RELIEF),
     Option("glasses", str, "keep", "glasses found on the face: keep (their frames raised in front of the eyes, as a "
-           "medallist models them) or remove (the eyes as the face has them)", RELIEF, GLASSES),
+           "medallist models them) or remove (painted out of the photo: the eyes as the face has them)", RELIEF, GLASSES),
     Option("hair", str, "carved", "hair and beard found: carved (strands cut along the hair's flow, as a medallist "
            "cuts them) or smooth (their masses alone)", RELIEF, HAIR_STYLES),
     Option("crop", str, "", "the part of the working frame the relief holds, X,Y,W,H as fractions of it: "

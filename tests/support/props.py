@@ -735,3 +735,13 @@ def paint_beard(photo: np.ndarray, points: np.ndarray, *, seed: int = 0, dark: f
     tint = dark * np.array([1.0, 0.8, 0.65], np.float32)
     hair = np.clip(img * tint * (1 + 0.6 * noise[..., None]), 0, 1)
     return (img * (1 - soft) + hair * soft).astype(np.float32), zone
+
+
+def lens_inside(parts: np.ndarray) -> np.ndarray:
+    """The pixels inside the glasses' rims (photo pixels), the rims and 2 px round them left out."""
+    import cv2
+    from scipy.ndimage import binary_fill_holes
+
+    frame = (parts == PARTS.index("glasses")).astype(np.uint8)
+    filled = binary_fill_holes(cv2.morphologyEx(frame, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)))
+    return filled & ~cv2.dilate(frame, np.ones((5, 5), np.uint8)).astype(bool)

@@ -5,8 +5,8 @@ The dome is :func:`~basrelief.prior.inflate.inflate` of the subject's silhouette
 gradient domain (Perez, Gangnet & Blake, "Poisson image editing", SIGGRAPH 2003): the depth's gradient is
 the template's where the template is known (no steeper than ``max_slope``: a silhouette's jump stays a steep
 flank, not a cliff), blended into the dome's where the template is cut inside the subject, the template's skull
-grown out to their outline under hair and headwear (its ball dilation: the surface a mass of even thickness makes
-over it), the dome's everywhere else, and the depth is the least-squares surface with those gradients that is 0
+grown out to their outline under hair and headwear and the jaw under a beard (its ball dilation: the surface a mass
+of even thickness makes over it), the dome's everywhere else, and the depth is the least-squares surface with those gradients that is 0
 (the flat field) outside the silhouette. So the head stands on the bust at the height the dome reaches around it,
 and its own shape - forehead, nose, chin, the steps of the jaw - is the template's. The Poisson equation is
 solved on a coarse grid (the low frequencies are what a prior is for) and the template's finer detail is
@@ -35,7 +35,7 @@ BLEND_BAND = 6.0  # coarse pixels inside the template's cut over which its gradi
 EDGE_SLOPE = 1.5  # the dome's largest slope where it meets the field: no gentler than the template head it meets
 CUT_DEPTH = 3.0  # coarse pixels: the subject this far inside its silhouette, beyond the template, makes its edge a cut
 # The largest reach, a share of the frame's longer side, by which the skull is grown out under hair or headwear
-# (:func:`_grown_scalp`): 67 px at 701x841, more than the bench's heads' 25-40 px, and the ball's cost grows as its
+# (:func:`_grown_out`): 67 px at 701x841, more than the bench's heads' 25-40 px, and the ball's cost grows as its
 # square (a part's map that takes the background for hair would otherwise grow the skull without end).
 SCALP_REACH = 0.08
 
@@ -81,16 +81,19 @@ def ball_dilation(depth: np.ndarray, known: np.ndarray, radius: float, scale: fl
     return out
 
 
-def _grown_scalp(gx: np.ndarray, gy: np.ndarray, template: np.ndarray, known: np.ndarray, subject: np.ndarray,
-                 over: np.ndarray, scale: float, limit: float) -> tuple[np.ndarray, np.ndarray]:
-    """The join's gradients ``gx``, ``gy`` with the skull grown out under what stands on it (``over``: hair,
-    headwear), on the coarse grid: there they are the template's ball dilation's (no steeper than ``limit``), its
-    ball as wide as the median gap between the part's outline (where it meets the field) and the template's edge.
+def _grown_out(gx: np.ndarray, gy: np.ndarray, template: np.ndarray, known: np.ndarray, subject: np.ndarray,
+               over: np.ndarray, scale: float, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """The join's gradients ``gx``, ``gy`` with the head grown out under what stands on it (``over``: hair and
+    headwear on the skull, or a beard on the jaw), on the coarse grid: there they are the template's ball
+    dilation's (no steeper than ``limit``), its ball as wide as the median gap between the part's outline (where it
+    meets the field) and the template's edge.
 
     A head under hair is seldom as wide as the hair: the fitted skull's outline lies 25-40 px inside the hair's on
     the bench's heads. The template's steep edge then met the dome's shallow slope inside the hair, and the scalp
     stood as a terrace across it, concave where the hair is convex. Hair and a cap stand off the scalp by about the
-    same amount all round, so the surface they make is the skull's offset surface: its dilation by a ball."""
+    same amount all round, so the surface they make is the skull's offset surface: its dilation by a ball. So does a
+    beard on the jaw: without it the jaw turned away inside the beard, sloping down to the beard's outline where the
+    beard holds the surface up to it and ends in a steep flank (bench/README.md, "Accessories as geometry")."""
     outline = over & cv2.dilate((~subject).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     if not outline.any() or not known.any():
         return gx, gy
@@ -160,10 +163,11 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     mass : (H, W) depth (pixel units) of what stands on the head that the template lacks (hair, headwear, a
         beard: :func:`~basrelief.prior.masses.part_masses`), added to the template's or the dome's; None for none.
     dome : ``subject_dome(subject, dome_height, edge_slope)`` when the caller has made it (beside other work).
-    drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth hangs
-        from the face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
+    drape : (H, W) bool, a beard's pixels (:func:`~basrelief.prior.masses.beard_region`): there the depth is the
+        template's jaw grown out under it to its outline (:func:`_grown_out`, a ball of its own), then hangs from the
+        face above (:func:`~basrelief.prior.masses.draped`) before the mass is added; None for none.
     scalp : (H, W) bool, what stands on the scalp (hair, headwear): there the depth is the template's skull grown
-        out under it to the part's outline (:func:`_grown_scalp`); None for none.
+        out under it to the part's outline (:func:`_grown_out`); None for none.
     """
     s = np.asarray(subject, bool)
     if s.ndim != 2 or not s.any():
@@ -203,9 +207,13 @@ def portrait_depth(subject: np.ndarray, template_depth: np.ndarray | None = None
     wx, wy = np.minimum(w_edge, np.roll(w_edge, -1, axis=1)), np.minimum(w_edge, np.roll(w_edge, -1, axis=0))
     gx = np.where(both_x, wx * np.clip(tx, -limit, limit) + (1 - wx) * dx, dx)
     gy = np.where(both_y, wy * np.clip(ty, -limit, limit) + (1 - wy) * dy, dy)
-    if scalp is not None and np.any(scalp):
-        over = s_small & (cv2.resize(np.asarray(scalp, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
-        gx, gy = _grown_scalp(gx, gy, t_small, known_small, s_small, over, k, limit)
+    # The head grown out under what stands on it, each with its own ball: hair and headwear over the skull, a beard
+    # over the jaw (a beard's outline lies about its thickness outside the fitted jaw's, a hair mass's 25-40 px
+    # outside the skull's: one ball for both would be the hair's).
+    for over_part in (scalp, drape):
+        if over_part is not None and np.any(over_part):
+            over = s_small & (cv2.resize(np.asarray(over_part, np.float32), small, interpolation=cv2.INTER_AREA) >= 0.5)
+            gx, gy = _grown_out(gx, gy, t_small, known_small, s_small, over, k, limit)
     coarse = poisson_from_gradients(s_small, gx, gy, rtol=SOLVE_RTOL).astype(np.float32)
     depth = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
     # The coarse grid's facets would show as terraces: blurred, where the subject is (its box and the blur's reach

@@ -9,10 +9,14 @@ from rim to rim and from each rim outward. On held-out renders of wire glasses a
 wire's region from 0.61 / -0.04 (convexity / detail r) to 0.96 / 0.74 (bench/README.md, "Accessories as geometry").
 
 ``keep`` stands the frames on the relief (:func:`raised_frames`) as a medallist models them: rims, a bridge and
-temples in front of the face round them, with rounded flanks. ``remove`` leaves the relief the photo's shading makes:
-the method already reads a rim's thin dark line as a line or a shadow, not as shape (on held-out renders with drawn
-frames the relief in the eyes' band stays within 1.7 % of the depth of the same face's without glasses; filling the
-photo under the rims first did no better, bench/README.md, "Tuning record": glasses).
+temples in front of the face round them, with rounded flanks. ``remove`` paints the traced frames out of the photo
+(:func:`painted_out`) and locates the face again on it (:func:`basrelief.relief.locate.locate`): the landmark model,
+the part finder, the fitted head and the shading then see no glasses. Made from the photo as it was, a rim's dark
+line was read as shading and carved rings into the eyes behind it, worst on a turned face (the tuning faces' wire
+glasses at yaw 15: detail r inside the lenses 0.38-0.59 where the clean face's relief has 0.78-0.83; now 0.69-0.82;
+bench/README.md, "Accessories as geometry"). Painting the part finder's pixels out did no better (they hold the rims' cast shadows
+and miss their tops), and painting the traced frames out of the frame's picture alone did not either: the landmarks,
+the parts and the fitted head had already seen the glasses.
 """
 
 from __future__ import annotations
@@ -324,3 +328,37 @@ def raised_frames(heights: np.ndarray, glasses: np.ndarray, mask: np.ndarray, de
     target = cv2.GaussianBlur(np.where(on, target, h).astype(np.float32), (0, 0), sigma)
     return np.where(mask, h + soft * np.maximum(target - h, 0.0), h).astype(np.float32)
 
+
+
+# Frame pixels: the traced frames are grown by this much before they are painted out (``remove``). 1 against 2 and 3
+# on the tuning faces (bench/README.md, "Tuning record": ``PAINT_OUT_GROW``).
+PAINT_OUT_GROW = 1
+
+
+def painted_out(rgb: np.ndarray, frames: np.ndarray, affine: np.ndarray, grow: int = PAINT_OUT_GROW) -> np.ndarray:
+    """The photo ``rgb`` (H, W, 3 float in [0, 1]) with the glasses' ``frames`` (bool, in the working frame that the
+    2x3 ``affine`` maps the photo onto) painted out: their pixels, grown by ``grow`` frame pixels, brought back into
+    the photo and filled from round them (Telea's fast-marching inpainting, on the frames' box alone).
+
+    ``remove`` makes the relief of this photo, landmarks to recovery: a rim's dark line read as shading carved rings
+    into the eyes, and the landmark model and the fit saw the glasses (bench/README.md, "Accessories as geometry")."""
+    h, w = rgb.shape[:2]
+    grown = cv2.dilate(np.asarray(frames, np.uint8),
+                       cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow + 1, 2 * grow + 1)))
+    back = cv2.warpAffine(grown, cv2.invertAffineTransform(np.asarray(affine, np.float64)[:2]), (w, h),
+                          flags=cv2.INTER_NEAREST)
+    # A photo larger than the frame: the nearest sampling leaves one-pixel gaps in a thin line; closed here.
+    hole = cv2.dilate(back, np.ones((3, 3), np.uint8))
+    ys, xs = np.nonzero(hole)
+    if not len(ys):
+        return rgb
+    reach = 8  # the inpainting's radius (3) and its fast march read this far round the hole
+    y0, y1 = max(0, ys.min() - reach), min(h, ys.max() + reach + 1)
+    x0, x1 = max(0, xs.min() - reach), min(w, xs.max() + reach + 1)
+    out = np.array(rgb, np.float32, copy=True)
+    box = hole[y0:y1, x0:x1]
+    # 8-bit colour (OpenCV's inpainting fills a float image with speckle); only the hole's pixels are taken from it.
+    u8 = (np.clip(out[y0:y1, x0:x1], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    filled = cv2.inpaint(u8, box, 3, cv2.INPAINT_TELEA).astype(np.float32) / 255.0
+    out[y0:y1, x0:x1] = np.where(box[..., None] > 0, filled, out[y0:y1, x0:x1])
+    return out

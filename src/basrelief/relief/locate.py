@@ -54,9 +54,11 @@ class Located:
 
 
 def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: StageRecorder,
-           warnings: list[str]) -> Located:
-    """The face, subject and align stages of ``rgb`` (float32 RGB in [0, 1]); warnings are appended to ``warnings``."""
-    photo_shape = rgb.shape[:2]
+           warnings: list[str], *, painted: bool = False) -> Located:
+    """The face, subject and align stages of ``rgb`` (float32 RGB in [0, 1]); warnings are appended to ``warnings``.
+    With ``glasses="remove"`` a face found wearing glasses is located again with them painted out
+    (:func:`_without_glasses`); ``painted``: this is that photo."""
+    photo_shape, said_before = rgb.shape[:2], len(warnings)
     person = _person_beside(rgb, cfg, method)
     with rec.stage("face"):
         lm, turn, no_face = _find_face(rgb, cfg)
@@ -82,7 +84,35 @@ def locate(rgb: np.ndarray, cfg: PipelineConfig, method: ShapeMethod, rec: Stage
         if small:
             warnings.append(small)
         rec.keep("subject", located.held)
+    if cfg.glasses == "remove" and located.glasses is not None and not painted:
+        located = _without_glasses(rgb, located, cfg, method, rec, warnings, said_before)
     return located
+
+
+def _without_glasses(rgb: np.ndarray, located: Located, cfg: PipelineConfig, method: ShapeMethod,
+                     rec: StageRecorder, warnings: list[str], said_before: int) -> Located:
+    """``glasses="remove"``: the subject located again, from the start, on the photo with the glasses' frames painted
+    out (:func:`~basrelief.relief.accessories.painted_out`), so that its landmarks, silhouette, parts, fitted head
+    and shading are all without them; its warnings replace the first location's (those after ``said_before``).
+    ``rgb`` is the photo as located (turned upright); the first location stands where the painted photo shows no
+    face."""
+    from .accessories import painted_out
+
+    clean = painted_out(rgb, located.glasses, located.affine)
+    if located.turn:  # back as the photo was given: the second location finds the same turn
+        clean = np.ascontiguousarray(np.rot90(clean, -located.turn))
+    again, said = StageRecorder(rec.names), []
+    try:
+        second = locate(clean, cfg, method, again, said, painted=True)
+    except FaceNotFoundError:
+        return located
+    if second.landmarks is None or not len(second.landmarks):
+        return located
+    for name, seconds in again.timings.items():
+        rec.timings[name] = rec.timings.get(name, 0.0) + seconds
+    rec.images.update(again.images)
+    warnings[said_before:] = said
+    return second
 
 
 def _find_face(rgb: np.ndarray, cfg: PipelineConfig):

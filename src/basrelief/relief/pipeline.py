@@ -183,17 +183,20 @@ def _fine_bands(where: Located, cfg: PipelineConfig) -> tuple[np.ndarray | float
     * the finest band is the recovery's where the prior is a dome with none of its own: everywhere for a subject
       with no face; over the clothes, where the prior's finest band is only the compression's bins (rings of ripples
       across a bust's chest) and the recovery's holds the cloth's folds;
-    * over the hair neither finer band: the hair's form is its mass's (prior.masses), its texture the strands'
-      (``_strands``). The prior's band there is a mass's, which has none, and the recovery's is the photo's strands
-      of colour read as grooves and bumps (crumpled lumps under the strands). So there the finest band is handed to
-      the recovery, and the recovery's detail, that band with it, has a gain of 0.
+    * over the hair and a beard neither finer band: their form is their mass's (prior.masses), their texture the
+      strands' (``_strands``). The prior's band there is a mass's, which has none, and the recovery's is the photo's
+      strands of colour read as grooves and bumps (crumpled lumps under the strands; over a beard, with its jaw grown
+      out under it, convexity 0.771 against 0.842 on the tuning faces). So there the finest band is handed to the
+      recovery, and the recovery's detail, that band with it, has a gain of 0.
+    Headwear keeps the recovery's detail: a cap's badge, its seams and its braid are the photo's to give.
     """
-    from ..face.parts import CLOTHES, HAIR
+    from ..face.parts import BEARD, CLOTHES, HAIR
 
     if where.frame_points is None:
         return 1.0, 1.0
-    hair, cloth = (_soft_part(where, cfg, part) for part in (HAIR, CLOTHES))
-    return np.maximum(hair, cloth), 1.0 - hair
+    hair, beard, cloth = (_soft_part(where, cfg, part) for part in (HAIR, BEARD, CLOTHES))
+    carved = np.maximum(hair, beard)
+    return np.maximum(carved, cloth), 1.0 - carved
 
 
 def _soft_part(where: Located, cfg: PipelineConfig, part: int) -> np.ndarray | float:
