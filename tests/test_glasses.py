@@ -1,6 +1,7 @@
-"""Glasses (issue 26): ``--glasses keep`` stands the frames found on the relief in front of the eyes, ``remove`` leaves
-the eyes as the face has them. A held-out ICT face (identity 7001, never tuned on) rendered as a photo, with dark
-frames drawn at its landmarks (support.props.draw_glasses), against the same photo without them."""
+"""Glasses (issue 26): ``--glasses keep`` stands the frames found on the relief in front of the eyes, ``remove`` paints
+them out of the photo and leaves the eyes as the face has them. A held-out ICT face (identity 7001, never tuned on)
+rendered as a photo, with dark frames drawn at its landmarks (support.props.draw_glasses), against the same photo
+without them; and the same identity wearing wire glasses as geometry."""
 
 from __future__ import annotations
 

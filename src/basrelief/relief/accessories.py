@@ -14,9 +14,9 @@ temples in front of the face round them, with rounded flanks. ``remove`` paints 
 the part finder, the fitted head and the shading then see no glasses. Made from the photo as it was, a rim's dark
 line was read as shading and carved rings into the eyes behind it, worst on a turned face (the tuning faces' wire
 glasses at yaw 15: detail r inside the lenses 0.38-0.59 where the clean face's relief has 0.78-0.83; now 0.69-0.82;
-bench/README.md, "Accessories as geometry"). Painting the part finder's pixels out did no better (they hold the rims' cast shadows
-and miss their tops), and painting the traced frames out of the frame's picture alone did not either: the landmarks,
-the parts and the fitted head had already seen the glasses.
+bench/README.md, "Accessories as geometry"). Painting the part finder's pixels out did no better (they hold the
+rims' cast shadows and miss their tops), and painting the traced frames out of the frame's picture alone did not
+either: the landmarks, the parts and the fitted head had already seen the glasses.
 """
 
 from __future__ import annotations
@@ -327,7 +327,6 @@ def raised_frames(heights: np.ndarray, glasses: np.ndarray, mask: np.ndarray, de
     soft = np.clip(cv2.GaussianBlur(on.astype(np.float32), (0, 0), sigma) * 2.0, 0.0, 1.0)
     target = cv2.GaussianBlur(np.where(on, target, h).astype(np.float32), (0, 0), sigma)
     return np.where(mask, h + soft * np.maximum(target - h, 0.0), h).astype(np.float32)
-
 
 
 # Frame pixels: the traced frames are grown by this much before they are painted out (``remove``). 1 against 2 and 3
