@@ -106,7 +106,7 @@ def _without_glasses(rgb: np.ndarray, located: Located, cfg: PipelineConfig, met
         second = locate(clean, cfg, method, again, said, painted=True)
     except FaceNotFoundError:
         return located
-    if second.landmarks is None or not len(second.landmarks):
+    if not len(second.landmarks):  # no face on the painted photo: (0, 3)
         return located
     for name, seconds in again.timings.items():
         rec.timings[name] = rec.timings.get(name, 0.0) + seconds
