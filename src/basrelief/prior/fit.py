@@ -18,7 +18,9 @@ the identity, a box [0, 1] with an L2 + L1 prior on the expression, the identity
 The landmark model's points are not taken for the vertices they are mapped to: by default the fit
 inverts its learned response to a face (:mod:`.landmark_response`: a mean offset per landmark, one
 that follows the head's yaw, one per expression blend shape, and per-landmark reliability weights),
-so that MediaPipe's systematic errors are neither explained by spurious expressions nor turn the pose.
+so that MediaPipe's systematic errors are neither explained by spurious expressions nor turn the pose; and
+what its light term leaves (how this face's points move with the light) is weighed as correlated noise, a
+generalised least squares through the Woodbury identity in both solves.
 
 The 468-landmark rows of the bases and the Gram blocks the normal equations need are computed once
 (cached), so an alternation costs a few 157 x 157 products.
@@ -84,8 +86,11 @@ class _LandmarkModel:
     vertex_basis: np.ndarray  # (468, 3, K) and the model's modes there
     yaw_delta: np.ndarray  # (468, 3) how the reports move per radian of the head's yaw (0 without a response)
     light_delta: np.ndarray  # (5, 468, 3) and per unit of each of the light's features (0 without a response)
+    light_noise: np.ndarray  # (468, 3, M) the light's moves the term leaves, as noise modes (M = 0: none)
     weights: np.ndarray  # (468,) per-landmark weights
     gram: np.ndarray  # (3, 3, K, K): gram[i, j] = sum_k weights_k B_k[i]^T B_k[j]
+    noise_cross: np.ndarray  # (3, 3, K, M): sum_k weights_k B_k[i]^T N_k[j], N the noise modes
+    noise_gram: np.ndarray  # (3, 3, M, M): sum_k weights_k N_k[i]^T N_k[j]
     n_identity: int
     expression_index: np.ndarray  # which of the 57 blend shapes the expression columns are
 
@@ -94,11 +99,18 @@ GAZE_PREFIXES = ("eyeLook", "PupilDilate")
 # With glasses on, the landmark model's eyes sit 2-3 px low and its brows 3-9 px high, on the rims (renders of six
 # tuning faces with and without wire glasses, ~200 px a face height): the fit trusts those points this much.
 GLASSES_TRUST = 0.25
+# The share of the learned light noise (landmark_response.LandmarkResponse.light_noise) the fit assumes by default:
+# its variance times this. None: weighed as noise, the light's moves take with them what of the face's proportions
+# lies along them. At 0.5 the relief's spread across the six Fig. 11 lights went from 1.26 % to 1.15 % on the
+# held-out faces, but the frontal light's convexity from 95.5 % to 95.3 % and the fit's depth error on six held-out
+# faces from 5.20 to 5.27 px (bench/README.md, "Tuning record": the light's noise). Ask for it where one person's
+# photos under several lights should give one relief.
+LIGHT_NOISE_SHARE = 0.0
 
 
 @functools.lru_cache(maxsize=8)
 def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze: bool,
-                    learned_response: bool = False, glasses: bool = False) -> _LandmarkModel:
+                    learned_response: bool = False, glasses: bool = False, light_noise: float = 0.0) -> _LandmarkModel:
     from ..face.landmarks import FACE_OVAL, LEFT_BROW, LEFT_EYE, RIGHT_BROW, RIGHT_EYE
     from ..relight.template import landmark_vertices
     from ..heads.models import ict_model
@@ -118,6 +130,7 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
     weights = np.ones(N_LANDMARKS)
     yaw_delta = np.zeros_like(vertex_mean)
     light_delta = np.zeros((N_LIGHT_FEATURES, *vertex_mean.shape))
+    noise = np.zeros((*vertex_mean.shape, 0))
     response = landmark_response() if learned_response else None
     if response is not None:
         # The landmark model's reports are the vertices plus its learned offsets (identity: none learned).
@@ -128,15 +141,20 @@ def _landmark_model(n_identity: int, n_expression: int, oval_weight: float, gaze
         weights = response.reliability.copy()
         yaw_delta = response.yaw_delta
         light_delta = response.light_delta
+        if light_noise > 0:
+            noise = response.light_noise * np.sqrt(light_noise)  # its variance, times the share assumed
     weights[list(FACE_OVAL)] *= oval_weight
     if glasses:
         weights[list(RIGHT_EYE + LEFT_EYE + RIGHT_BROW + LEFT_BROW)] *= GLASSES_TRUST
     wb = basis * weights[:, None, None]
     gram = np.einsum("nic,njd->ijcd", wb, basis, optimize=True)
-    for a in (mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, weights, gram, expression_index):
+    noise_cross = np.einsum("nic,njd->ijcd", wb, noise, optimize=True)
+    noise_gram = np.einsum("nic,njd->ijcd", noise * weights[:, None, None], noise, optimize=True)
+    arrays = (mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, noise, weights, gram, noise_cross,
+              noise_gram)
+    for a in (*arrays, expression_index):
         a.flags.writeable = False
-    return _LandmarkModel(mean, basis, vertex_mean, vertex_basis, yaw_delta, light_delta, weights, gram, n_identity,
-                          expression_index)
+    return _LandmarkModel(*arrays, n_identity, expression_index)
 
 
 def yaw_of(rotation: np.ndarray) -> float:
@@ -173,11 +191,15 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 
 def refine_pose(shape: np.ndarray, target: np.ndarray, weights: np.ndarray, axis_weights: np.ndarray,
-                s: float, rot: np.ndarray, t: np.ndarray, steps: int) -> tuple[float, np.ndarray, np.ndarray]:
+                s: float, rot: np.ndarray, t: np.ndarray, steps: int,
+                noise: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
     """Gauss-Newton steps on ``sum_k weights_k |diag(axis_weights)^(1/2) (s R shape_k + t - target_k)|^2``
     over log-scale, a rotation increment ``R <- R exp([d]x)`` and the shift (7 unknowns).
 
-    Procrustes cannot weigh z apart from x and y; this can, and converges in a step or two from it."""
+    Procrustes cannot weigh z apart from x and y; this can, and converges in a step or two from it.
+    ``noise`` (N, 3, K), head frame: modes of correlated noise in the points, in units of the noise a weight of 1
+    stands for (:attr:`~basrelief.prior.landmark_response.LandmarkResponse.light_noise`); the steps are then
+    generalised least squares, and a move along those modes turns and moves the head less."""
     sw = np.sqrt(weights)[:, None] * np.sqrt(axis_weights)[None, :]  # (N, 3)
     for _ in range(steps):
         rx = shape @ rot.T  # R shape_k
@@ -188,7 +210,15 @@ def refine_pose(shape: np.ndarray, target: np.ndarray, weights: np.ndarray, axis
         jac[:, :, 4:7] = np.eye(3)
         jw = (jac * sw[:, :, None]).reshape(-1, 7)
         rw = ((target - pred) * sw).ravel()
-        delta = np.linalg.lstsq(jw, rw, rcond=None)[0]
+        if noise is None or noise.shape[-1] == 0:
+            delta = np.linalg.lstsq(jw, rw, rcond=None)[0]
+        else:
+            # Whitened, the noise is I + V V^T (V the modes in the camera's weighted axes; the scale s cancels):
+            # its inverse is I - V (I + V^T V)^-1 V^T (Woodbury), applied to the Jacobian. An unseen axis (z at
+            # weight 0) leaves the normal matrix singular: the least-norm step, as lstsq gives it above.
+            v = (np.einsum("ij,njk->nik", rot, noise) * sw[:, :, None]).reshape(-1, noise.shape[-1])
+            whitened = jw - v @ np.linalg.solve(np.eye(v.shape[1]) + v.T @ v, v.T @ jw)
+            delta = np.linalg.lstsq(jw.T @ whitened, whitened.T @ rw, rcond=None)[0]
         s *= float(np.exp(delta[0]))
         rot = rot @ _rodrigues(delta[1:4])
         t = t + delta[4:7]
@@ -245,14 +275,22 @@ def solve_coefficients(model: _LandmarkModel, residual: np.ndarray, rot: np.ndar
     """Identity and expression for a fixed pose, from ``residual`` (468, 3) = the landmarks brought back
     to model units minus the mean face, rotated: ``(target - t) / s - R m``.
 
-    Minimises ``|W^(1/2) (R B c - residual)|^2 / sigma^2 + identity_prior |w|^2 + l2 |e|^2 + l1 sum(e)``,
-    ``e`` in [0, 1]: ``w`` eliminated exactly, the box QP in ``e`` by :func:`box_qp` (the weights as
-    :func:`fit_face` documents them)."""
+    Minimises ``(R B c - residual)^T C^-1 (R B c - residual) + identity_prior |w|^2 + l2 |e|^2 + l1 sum(e)``,
+    ``e`` in [0, 1], with the points' noise ``C = sigma^2 (W^-1 + N N^T)``: each landmark's own (``W``, the
+    weights as :func:`fit_face` documents them) and the light's modes ``N`` (``model.light_noise``) that move
+    many at once; ``w`` eliminated exactly, the box QP in ``e`` by :func:`box_qp`."""
     ni = model.n_identity
     metric = rot.T @ np.diag(axis_weights) @ rot  # the camera-frame axis weights seen in the head frame
     normal = np.tensordot(metric, model.gram, axes=([0, 1], [0, 1]))  # sum_ij M_ij G_ij, (K, K)
     back = (residual * model.weights[:, None]) @ np.diag(axis_weights) @ rot  # R^T W r_k per landmark
     rhs = np.einsum("nic,ni->c", model.basis, back)
+    modes = model.light_noise
+    if modes.shape[-1]:
+        # Woodbury: (W^-1 + N N^T)^-1 = W - W N (I + N^T W N)^-1 N^T W, each product through the axis metric.
+        b_wn = np.tensordot(metric, model.noise_cross, axes=([0, 1], [0, 1]))  # B^T W N, (K, M)
+        core = np.eye(modes.shape[-1]) + np.tensordot(metric, model.noise_gram, axes=([0, 1], [0, 1]))
+        normal = normal - b_wn @ np.linalg.solve(core, b_wn.T)
+        rhs = rhs - b_wn @ np.linalg.solve(core, np.einsum("nid,ni->d", modes, back))
     inv_var = 1.0 / landmark_sigma**2
     hess = normal * inv_var
     grad = rhs * inv_var
@@ -293,7 +331,8 @@ def _as_points(points) -> np.ndarray:
 def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: int = 100, n_expression: int = 57,
              gaze: bool = False, landmark_sigma: float = 2.0, z_weight: float = 0.0, oval_weight: float = 1.0,
              identity_prior: float = 0.25, expression_l2: float = 0.1, expression_l1: float = 0.1,
-             learned_response: bool = True, light=None, glasses: bool = False) -> FittedFace:
+             learned_response: bool = True, light=None, glasses: bool = False,
+             light_noise: float = LIGHT_NOISE_SHARE) -> FittedFace:
     """Fit the ICT face model's pose, identity and expression to 468 landmarks.
 
     Noise and priors are in the model's units (centimetres of face), so the fit does not depend on how
@@ -325,6 +364,7 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
         took the relief's spread across those lights from 1.34 % to 1.19 % of its range, for the same depth
         error and an expression recovery r of 0.69 against 0.72 (bench/README.md, "Tuning record"). With the fit
         told the light (``light``) 2 cm still gives the most convex reliefs for a spread within 0.02 % of 3 cm's.
+        The light's noise (``light_noise``) is scaled by it too.
     z_weight : float
         Weight of the landmark model's z against x and y, in [0, 1] (its raw noise ratio, 0.15, fits worse). Its z
         follows the light most of all; without it the fit's depth error is the same and the relief moves less
@@ -348,6 +388,11 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
     glasses : bool
         The photo shows glasses (:func:`~basrelief.face.parts.find_spectacles`): the landmark model's points of the
         eyes and the brows move onto the rims, so they weigh :data:`GLASSES_TRUST` as much as they would.
+    light_noise : float
+        The share of the learned response's light noise the fit assumes, 0 for none (its ``light_noise``: how
+        the points of one face move between lights beyond what the light term predicts, weighed as correlated
+        noise): the head then changes less with the light, and knows a little less of the face's proportions
+        (:data:`LIGHT_NOISE_SHARE`, 0 by default; bench/README.md, "Tuning record": the light's noise).
 
     Returns
     -------
@@ -362,7 +407,7 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
     _check_fit(iterations=iterations, pose_steps=pose_steps, n_identity=n_identity, n_expression=n_expression,
                gaze=gaze, learned_response=learned_response, landmark_sigma=landmark_sigma,
                identity_prior=identity_prior, z_weight=z_weight, oval_weight=oval_weight,
-               expression_l2=expression_l2, expression_l1=expression_l1)
+               expression_l2=expression_l2, expression_l1=expression_l1, light_noise=light_noise)
     p = _as_points(points)
     light = None if light is None else unit(light)
     priors = dict(landmark_sigma=landmark_sigma, identity_prior=identity_prior, expression_l2=expression_l2,
@@ -370,7 +415,8 @@ def fit_face(points, *, iterations: int = 6, pose_steps: int = 2, n_identity: in
     # The products here are 157 x 157 at most: BLAS threads only add wake-up latency, and on a busy
     # machine that latency can be ten times the work (bench/README.md, "Tuning record": BLAS threads).
     with threadpool_limits(1, user_api="blas"):
-        model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response, bool(glasses))
+        model = _landmark_model(n_identity, n_expression, float(oval_weight), gaze, learned_response, bool(glasses),
+                                float(light_noise))
         return _fit(p, model, iterations, pose_steps, z_weight, priors, light)
 
 
@@ -394,8 +440,9 @@ def _check_fit(**v) -> None:
         check(np.isfinite(v[name]) and v[name] > 0, f"fit {name} must be positive and finite, got {v[name]}")
     for name in ("z_weight", "oval_weight"):
         check(np.isfinite(v[name]) and 0 <= v[name] <= 1, f"fit {name} must be in [0, 1], got {v[name]}")
-    for name in ("expression_l2", "expression_l1"):
-        check(np.isfinite(v[name]) and v[name] >= 0, f"fit {name} must be non-negative and finite, got {v[name]}")
+    for name in ("expression_l2", "expression_l1", "light_noise"):
+        check(not isinstance(v[name], bool) and np.isfinite(v[name]) and v[name] >= 0,
+              f"fit {name} must be a non-negative, finite number, got {v[name]!r}")
 
 
 def _fit(p: np.ndarray, model: _LandmarkModel, iterations: int, pose_steps: int, z_weight: float,
@@ -414,14 +461,14 @@ def _fit(p: np.ndarray, model: _LandmarkModel, iterations: int, pose_steps: int,
         s, rot, t = weighted_similarity(shape[:, :2] @ np.eye(2, 3), target, model.weights)
         rot, t = np.eye(3), t * np.array([1, 1, 0])
     for _ in range(iterations):
-        s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps)
+        s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps, model.light_noise)
         # the reports' offsets follow the turn found so far, and the light as the head so turned sees it
         light_seen = light_features(None if light is None else rot.T @ light)
         mean = model.mean + yaw_of(rot) * model.yaw_delta + np.tensordot(light_seen, model.light_delta, 1)
         residual = (target - t) / s - mean @ rot.T  # camera-frame axes, where the axis weights apply
         w, e = solve_coefficients(model, residual, rot, axis_w, e, **priors)
         shape = mean + model.basis @ np.concatenate([w, e])
-    s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps)
+    s, rot, t = refine_pose(shape, target, model.weights, axis_w, s, rot, t, pose_steps, model.light_noise)
 
     reported = s * shape @ rot.T + t  # where the fitted head's landmarks are expected to be reported
     err = float(np.mean(np.hypot(reported[:, 0] - p[:, 0], -reported[:, 1] - p[:, 1])))

@@ -31,15 +31,28 @@ direction in the head frame to second order, ``(x, y, xy, x^2, y^2)``: 0 for a f
 :func:`~basrelief.prior.shading.landmark_light` finds on the photo, in training as in use, so the term learns what
 the points do under the light the fit will be told, the estimate's own bias included.
 
+What the light term cannot predict is how *this* face's points move: between the six Fig. 11 lights the eyes of one
+tuning face spread 6-9 px apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the mean move
+turned the first head by up to 2 degrees either way. So the table also holds that spread as noise: ``light_noise``
+(468, 3, K), the leading modes of the points' moves between lights on one face, after the light term (renders of each
+training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks' own residual
+noise, the one a weight of 1 stands for, so a fit asked to (``fit_face(light_noise=...)``, the share of it assumed)
+scales it by the noise it assumes (``landmark_sigma``) and weighs the points by it as correlated noise (generalised
+least squares, :func:`~basrelief.prior.fit.solve_coefficients`): a pattern of moves the light makes on some faces and
+not others then shapes and turns the head less. It is not the default: the same patterns hold some of the face's own
+proportions, and the fit knows them less well for it (bench/README.md, "Tuning record": the light's noise).
+
 The table is ``assets/template/fit_response.npz``;
 :func:`basrelief.training.fit_observations.regenerate_response` makes it again from renders of the
 training identities (seeds 0-23 and 1000-1007, random expressions; the fit's held-out faces are 5000 on,
 and the paper's Fig. 10 expressions are none of its cases) at yaw 0 and 15 either way, each case under a light of
-its own -- about 4 minutes on one core.
+its own -- about 4 minutes on one core; :func:`basrelief.training.fit_observations.regenerate_light_noise` adds its
+``light_noise`` (the same identities, neutral, each under eight random lights at each turn: 3 minutes).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,16 +68,23 @@ TRAINING_YAWS = (0.0, 15.0, -15.0)  # degrees: each case at each turn
 class LandmarkResponse:
     """``bias`` (468, 3) cm, ``yaw_delta`` (468, 3) cm per radian of yaw, ``expression_delta``
     (57, 468, 3) cm per unit weight, ``reliability`` (468,) landmark weights with mean 1, ``light_delta``
-    (5, 468, 3) cm per unit of each of :func:`light_features` (see the module docstring). All in the head frame."""
+    (5, 468, 3) cm per unit of each of :func:`light_features`, ``light_noise`` (468, 3, K) the modes of what the
+    light term leaves, in units of the residual a weight of 1 stands for (K = 0: none; see the module docstring).
+    All in the head frame."""
 
     bias: np.ndarray
     yaw_delta: np.ndarray
     expression_delta: np.ndarray
     reliability: np.ndarray
     light_delta: np.ndarray
+    light_noise: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((468, 3, 0)))
 
 
 N_LIGHT_FEATURES = 5
+# The light's noise modes kept: the first 20 of the moves' covariance hold 87 % of it on the training renders, and 20
+# and 40 gave the same spread across the six lights (bench/README.md, "Tuning record": the light's noise).
+LIGHT_NOISE_MODES = 20
+FLOOR = 0.15  # cm added in quadrature to every landmark's residual, so no landmark's weight runs away
 
 
 def light_features(light_in_head: np.ndarray | None) -> np.ndarray:
@@ -77,7 +97,7 @@ def light_features(light_in_head: np.ndarray | None) -> np.ndarray:
 
 
 def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray, light: np.ndarray | None = None,
-                   ridge: float = 10.0, floor: float = 0.15) -> LandmarkResponse:
+                   ridge: float = 10.0, floor: float = FLOOR) -> LandmarkResponse:
     """Fit the observation model to training offsets.
 
     Parameters
@@ -112,6 +132,33 @@ def learn_response(offsets: np.ndarray, yaw: np.ndarray, expression: np.ndarray,
                             rel / rel.mean(), beta[2:shared].reshape(-1, k, 3))
 
 
+def learn_light_noise(response: LandmarkResponse, offsets: np.ndarray, yaw: np.ndarray, light: np.ndarray,
+                      face: np.ndarray, modes: int = LIGHT_NOISE_MODES, floor: float = FLOOR) -> LandmarkResponse:
+    """``response`` with its ``light_noise`` learned from neutral faces each seen under several lights.
+
+    ``offsets`` (N, 468, 3) observed minus true positions (head frame, cm), ``yaw`` (N,) degrees, ``light`` (N, 3)
+    the lights found (head frame), ``face`` (N,) which identity and turn each case is (the cases of one face differ
+    only in their light). What the response predicts is taken off, then each face's mean: what is left is how
+    that face's points moved between its lights. Its covariance's leading ``modes`` (x and y: the fit reads no z),
+    scaled to the residual a landmark weight of 1 stands for (``1 / mean(1 / (r_k^2 + floor^2))``, as
+    :func:`learn_response` weighs the landmarks), are the noise."""
+    f = np.stack([light_features(l) for l in light])
+    predicted = (response.bias[None] + np.radians(yaw)[:, None, None] * response.yaw_delta[None]
+                 + np.einsum("nf,fkc->nkc", f, response.light_delta))
+    resid = offsets - predicted
+    resid[..., 2] = 0.0
+    r2 = np.mean(resid[..., 0] ** 2 + resid[..., 1] ** 2, axis=0) / 2
+    unit = 1.0 / np.mean(1.0 / (r2 + floor**2))  # cm^2: the variance a weight of 1 stands for
+    faces = np.unique(face)
+    moves = np.concatenate([resid[face == k] - resid[face == k].mean(axis=0) for k in faces]).reshape(len(resid), -1)
+    cov = moves.T @ moves / max(len(moves) - len(faces), 1)
+    var, vec = np.linalg.eigh(cov)
+    top = np.argsort(var)[::-1][:modes]
+    noise = (vec[:, top] * np.sqrt(np.maximum(var[top], 0.0) / unit)).reshape(offsets.shape[1], 3, -1)
+    noise[:, 2] = 0.0  # the eigenvectors' rounding there
+    return dataclasses.replace(response, light_noise=noise)
+
+
 @functools.lru_cache(maxsize=1)
 def landmark_response() -> LandmarkResponse | None:
     """The bundled response table (None where the file is missing: the fit then takes the points at
@@ -121,10 +168,12 @@ def landmark_response() -> LandmarkResponse | None:
     with np.load(RESPONSE_FILE, allow_pickle=False) as z:
         light = (z["light_delta"] if "light_delta" in z.files
                  else np.zeros((N_LIGHT_FEATURES, *z["bias"].shape)))  # a table from before the light term
+        noise = (z["light_noise"] if "light_noise" in z.files
+                 else np.zeros((*z["bias"].shape, 0)))  # a table from before the light's noise
         r = LandmarkResponse(z["bias"].astype(np.float64), z["yaw_delta"].astype(np.float64),
                              z["expression_delta"].astype(np.float64), z["reliability"].astype(np.float64),
-                             light.astype(np.float64))
-    for a in (r.bias, r.yaw_delta, r.expression_delta, r.reliability, r.light_delta):
+                             light.astype(np.float64), noise.astype(np.float64))
+    for a in (r.bias, r.yaw_delta, r.expression_delta, r.reliability, r.light_delta, r.light_noise):
         a.flags.writeable = False
     return r
 
@@ -138,6 +187,7 @@ def save_response(response: LandmarkResponse, path: str | Path = RESPONSE_FILE) 
             np.savez_compressed(f, bias=response.bias.astype(np.float32), yaw_delta=response.yaw_delta.astype(np.float32),
                                 expression_delta=response.expression_delta.astype(np.float16),
                                 light_delta=response.light_delta.astype(np.float32),
+                                light_noise=response.light_noise.astype(np.float32),
                                 reliability=response.reliability.astype(np.float32))
     landmark_response.cache_clear()
     return Path(path)

@@ -128,6 +128,41 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
     return Observations(**{k: np.asarray(v) for k, v in out.items()})
 
 
+def collect_lights(seeds, n_lights: int = 8, yaws=(0.0, 15.0, -15.0), rng_seed: int = 48) -> Observations:
+    """Observe every identity in ``seeds``, neutral, at every yaw in ``yaws``, each under ``n_lights`` random lights
+    (:func:`random_light`): cases that differ only in their light, for
+    :func:`~basrelief.prior.landmark_response.learn_light_noise`."""
+    rng = np.random.default_rng(rng_seed)
+    neutral = np.zeros(57)
+    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed", "light")}
+    for seed in seeds:
+        for yaw in yaws:
+            for _ in range(n_lights):
+                light, ambient = random_light(rng)
+                obs, true, seen = observe(int(seed), neutral, float(yaw), light=light, ambient=ambient)
+                for k, v in (("observed", obs), ("true", true), ("identity", np.random.default_rng(int(seed)).standard_normal(100)),
+                             ("expression", neutral), ("yaw", yaw), ("seed", seed), ("light", seen)):
+                    out[k].append(v)
+    return Observations(**{k: np.asarray(v) for k, v in out.items()})
+
+
+def regenerate_light_noise(path=None, seeds=None, n_lights: int = 8):
+    """Add the light's noise to the response table (``assets/template/fit_response.npz``, or ``path``), its other
+    terms kept: the training faces (as :func:`regenerate_response`'s), neutral, at yaw 0 and either way 15, each
+    under ``n_lights`` random lights (:func:`collect_lights`), and
+    :func:`~basrelief.prior.landmark_response.learn_light_noise` of them. About 3 minutes on one core."""
+    from ..prior.landmark_response import (RESPONSE_FILE, TRAINING_SEEDS, TRAINING_YAWS, landmark_response,
+                                           learn_light_noise, save_response)
+
+    response = landmark_response()
+    if response is None:
+        raise FileNotFoundError(f"{RESPONSE_FILE} is missing: regenerate_response() makes it first")
+    obs = collect_lights(TRAINING_SEEDS if seeds is None else seeds, n_lights=n_lights, yaws=TRAINING_YAWS)
+    face = obs.seed * 1000.0 + obs.yaw  # one face: an identity at one turn
+    return save_response(learn_light_noise(response, obs.offsets(), obs.yaw, obs.light, face),
+                         RESPONSE_FILE if path is None else path)
+
+
 def regenerate_response(path=None, seeds=None, n_random: int = 10):
     """Render the training faces (seeds 0-23 and 1000-1007; the fit's held-out faces are 5000 on),
     each in ``n_random`` random expressions, at yaw 0 and either way 15, each case under a random light; observe
@@ -136,7 +171,8 @@ def regenerate_response(path=None, seeds=None, n_random: int = 10):
     (or ``path``). About 4 minutes on one core.
 
     The paper's Fig. 10 expressions are left out, so that the benchmarks that score them score expressions
-    the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record")."""
+    the fit never learned from; the reliefs are no worse for it (bench/README.md, "Tuning record"). The table
+    written has no light noise: :func:`regenerate_light_noise` adds it."""
     from ..prior.landmark_response import RESPONSE_FILE, TRAINING_SEEDS, TRAINING_YAWS, learn_response, save_response
 
     # Both turns: trained at +15 alone, the fit of a face turned the other way was the worse by 0.5-0.9 points of
