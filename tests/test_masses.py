@@ -62,6 +62,23 @@ def test_hair_stands_out_less_at_a_fringe_than_a_cap_at_its_peak():
     assert 0.7 * FRINGE * 100 <= fringe < peak
 
 
+def test_a_caps_peak_ends_in_a_sharper_edge_than_a_fringe(monkeypatch):
+    """A cap's lip is rounded by PEAK_SOFT, a fringe's by LIP_SOFT: down the middle of the face, the cap's mass keeps
+    more of its height to the last pixels of its edge than it would rounded as a fringe is."""
+    import basrelief.prior.masses as masses
+
+    def edge_share():  # the mean of the last four pixels above the edge against the lip's top, the middle columns
+        labels, points, _, _ = _head(HEADWEAR)
+        column = masses.part_masses(labels, points)[:, 95:106].mean(axis=1)
+        last = int(np.nonzero(column[60:100] > 0)[0].max()) + 60
+        return float(column[last - 3:last + 1].mean() / column[60:100].max())
+
+    sharp = edge_share()
+    monkeypatch.setattr(masses, "PEAK_SOFT", masses.LIP_SOFT)
+    soft = edge_share()
+    assert sharp > soft + 0.03, (sharp, soft)  # 0.94 against 0.89
+
+
 def test_hair_stands_further_off_the_scalp_than_a_caps_cloth():
     """Well inside the outline, hair is HAIR_SHELL thick and a cap SHELL: hair has volume, a cap is cloth."""
     from basrelief.prior.masses import HAIR_SHELL

@@ -63,6 +63,11 @@ EDGE_SLOPE = 1.5
 OVER = 0.02  # face heights: skin this far below a part's pixel (along the face's up axis) puts it on the face's edge
 SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
 LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step
+# face heights: the same for headwear's lip, a cap's peak. Tuning faces 6104-6109 (both turns): the cap's region
+# 0.878 / 0.49 to 0.880 / 0.50 and the face under the cap 0.877 / 0.50 to 0.890 / 0.53 against LIP_SOFT's; one
+# sharper lip for hair too cost the face under a fringe 0.926 / 0.70 to 0.919 / 0.68 (bench/README.md, "Tuning
+# record": the bust and the portrait prior).
+PEAK_SOFT = 0.004
 OUTLINE_SOFT = 0.04  # face heights: the Gaussian that smooths the parts' outlines first (a ragged hairline stood as a
 # crack across the camera man's brow at 0.015)
 
@@ -193,7 +198,13 @@ def part_masses(labels: np.ndarray, frame_points: np.ndarray, *, shell: float = 
             step = reach * level
             # Only what stands out beyond the shell: the lip is the mass's edge, not a second layer over it.
             step = np.maximum(step - ob, np.float32(0.0))
-            step = cv2.GaussianBlur(step, (0, 0), LIP_SOFT * unit)
+            # A cap's peak is a thin, stiff edge, a fringe's is soft: each lip rounded by its own Gaussian, the two
+            # blended by the headwear's share round the seam where hair shows under a cap.
+            soft = cv2.GaussianBlur(step, (0, 0), LIP_SOFT * unit)
+            if hat.any():
+                peak = np.clip(cv2.GaussianBlur(hat.astype(np.float32), (0, 0), LIP_SOFT * unit), 0.0, 1.0)
+                soft += peak * (cv2.GaussianBlur(step, (0, 0), PEAK_SOFT * unit) - soft)
+            step = soft
             ob += zero_outside(step, top)
     if whiskers.sum() >= 16 and beard > 0:
         # An even layer, as hair is: a dome of the beard's mask was thinnest where it meets the lips, and the

@@ -101,6 +101,18 @@ def observe(seed: int, expression: np.ndarray, yaw: float, size: tuple[int, int]
     return true + (d / maps.scale) @ maps.rotation, true, seen  # camera -> head frame: R^T d
 
 
+def observed(cases) -> Observations:
+    """:func:`observe` each case of ``cases``, an iterable of ``(seed, expression, yaw, light, ambient)``, in turn
+    (a generator may draw its random lights as it goes)."""
+    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed", "light")}
+    for seed, e, yaw, light, ambient in cases:
+        obs, true, seen = observe(int(seed), e, float(yaw), light=light, ambient=ambient)
+        for k, v in (("observed", obs), ("true", true), ("identity", np.random.default_rng(int(seed)).standard_normal(100)),
+                     ("expression", e), ("yaw", yaw), ("seed", seed), ("light", seen)):
+            out[k].append(v)
+    return Observations(**{k: np.asarray(v) for k, v in out.items()})
+
+
 def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0), rng_seed: int = 0) -> Observations:
     """Observe every identity in ``seeds`` wearing the ``fixed`` expressions (name -> {blend shape:
     weight}) and ``n_random`` random ones (:func:`random_expression`), each at every yaw in ``yaws``
@@ -109,23 +121,21 @@ def collect(seeds, n_random: int = 4, fixed: dict | None = None, yaws=(0.0, 15.0
 
     names = ict_expression_names()
     rng = np.random.default_rng(rng_seed)
-    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed", "light")}
-    for seed in seeds:
-        exprs = []
-        for ex in (fixed or {}).values():
-            e = np.zeros(len(names))
-            for k, v in ex.items():
-                e[names.index(k)] = v
-            exprs.append(e)
-        exprs += [random_expression(rng, names) for _ in range(n_random)]
-        for e in exprs:
-            for yaw in yaws:
-                light, ambient = random_light(rng)
-                obs, true, seen = observe(int(seed), e, float(yaw), light=light, ambient=ambient)
-                for k, v in (("observed", obs), ("true", true), ("identity", np.random.default_rng(int(seed)).standard_normal(100)),
-                             ("expression", e), ("yaw", yaw), ("seed", seed), ("light", seen)):
-                    out[k].append(v)
-    return Observations(**{k: np.asarray(v) for k, v in out.items()})
+
+    def cases():
+        for seed in seeds:
+            exprs = []
+            for ex in (fixed or {}).values():
+                e = np.zeros(len(names))
+                for k, v in ex.items():
+                    e[names.index(k)] = v
+                exprs.append(e)
+            exprs += [random_expression(rng, names) for _ in range(n_random)]
+            for e in exprs:
+                for yaw in yaws:
+                    yield (seed, e, yaw, *random_light(rng))
+
+    return observed(cases())
 
 
 def collect_lights(seeds, n_lights: int = 8, yaws=(0.0, 15.0, -15.0), rng_seed: int = 48) -> Observations:
@@ -133,17 +143,8 @@ def collect_lights(seeds, n_lights: int = 8, yaws=(0.0, 15.0, -15.0), rng_seed: 
     (:func:`random_light`): cases that differ only in their light, for
     :func:`~basrelief.prior.landmark_response.learn_light_noise`."""
     rng = np.random.default_rng(rng_seed)
-    neutral = np.zeros(57)
-    out = {k: [] for k in ("observed", "true", "identity", "expression", "yaw", "seed", "light")}
-    for seed in seeds:
-        for yaw in yaws:
-            for _ in range(n_lights):
-                light, ambient = random_light(rng)
-                obs, true, seen = observe(int(seed), neutral, float(yaw), light=light, ambient=ambient)
-                for k, v in (("observed", obs), ("true", true), ("identity", np.random.default_rng(int(seed)).standard_normal(100)),
-                             ("expression", neutral), ("yaw", yaw), ("seed", seed), ("light", seen)):
-                    out[k].append(v)
-    return Observations(**{k: np.asarray(v) for k, v in out.items()})
+    return observed((seed, np.zeros(57), yaw, *random_light(rng))
+                    for seed in seeds for yaw in yaws for _ in range(n_lights))
 
 
 def regenerate_light_noise(path=None, seeds=None, n_lights: int = 8):
