@@ -18,9 +18,9 @@ the identity, a box [0, 1] with an L2 + L1 prior on the expression, the identity
 The landmark model's points are not taken for the vertices they are mapped to: by default the fit
 inverts its learned response to a face (:mod:`.landmark_response`: a mean offset per landmark, one
 that follows the head's yaw, one per expression blend shape, and per-landmark reliability weights),
-so that MediaPipe's systematic errors are neither explained by spurious expressions nor turn the pose; and
-what its light term leaves (how this face's points move with the light) is weighed as correlated noise, a
-generalised least squares through the Woodbury identity in both solves.
+so that MediaPipe's systematic errors are neither explained by spurious expressions nor turn the pose. Asked
+to (``light_noise``), it also weighs what its light term leaves (how this face's points move with the light) as
+correlated noise: a generalised least squares, through the Woodbury identity, in both solves.
 
 The 468-landmark rows of the bases and the Gram blocks the normal equations need are computed once
 (cached), so an alternation costs a few 157 x 157 products.
@@ -100,11 +100,11 @@ GAZE_PREFIXES = ("eyeLook", "PupilDilate")
 # tuning faces with and without wire glasses, ~200 px a face height): the fit trusts those points this much.
 GLASSES_TRUST = 0.25
 # The share of the learned light noise (landmark_response.LandmarkResponse.light_noise) the fit assumes by default:
-# its variance times this. None: weighed as noise, the light's moves take with them what of the face's proportions
-# lies along them. At 0.5 the relief's spread across the six Fig. 11 lights went from 1.26 % to 1.15 % on the
-# held-out faces, but the frontal light's convexity from 95.5 % to 95.3 % and the fit's depth error on six held-out
-# faces from 5.20 to 5.27 px (bench/README.md, "Tuning record": the light's noise). Ask for it where one person's
-# photos under several lights should give one relief.
+# its variance times this. 0: weighed as noise, the light's moves take with them what of the face's proportions
+# lies along them. At 0.5 (and landmark_sigma 1.5 cm) the relief's spread across the six Fig. 11 lights went from
+# 1.26 % to 1.15 % on the held-out faces, but the frontal light's convexity from 95.5 % to 95.3 % and the fit's depth
+# error on six held-out faces from 5.20 to 5.27 px (bench/README.md, "Tuning record": the light's noise). Ask for it
+# where one person's photos under several lights should give one relief.
 LIGHT_NOISE_SHARE = 0.0
 
 

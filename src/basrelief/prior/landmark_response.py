@@ -32,7 +32,7 @@ direction in the head frame to second order, ``(x, y, xy, x^2, y^2)``: 0 for a f
 the points do under the light the fit will be told, the estimate's own bias included.
 
 What the light term cannot predict is how *this* face's points move: between the six Fig. 11 lights the eyes of one
-tuning face spread 6-9 px apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the mean move
+tuning face spread 5-9 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the mean move
 turned the first head by up to 2 degrees either way. So the table also holds that spread as noise: ``light_noise``
 (468, 3, K), the leading modes of the points' moves between lights on one face, after the light term (renders of each
 training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks' own residual
@@ -47,7 +47,7 @@ The table is ``assets/template/fit_response.npz``;
 training identities (seeds 0-23 and 1000-1007, random expressions; the fit's held-out faces are 5000 on,
 and the paper's Fig. 10 expressions are none of its cases) at yaw 0 and 15 either way, each case under a light of
 its own -- about 4 minutes on one core; :func:`basrelief.training.fit_observations.regenerate_light_noise` adds its
-``light_noise`` (the same identities, neutral, each under eight random lights at each turn: 3 minutes).
+``light_noise`` (the same identities, neutral, each under eight random lights at each turn: 2.5 minutes).
 """
 
 from __future__ import annotations

@@ -64,7 +64,7 @@ OVER = 0.02  # face heights: skin this far below a part's pixel (along the face'
 SHELL_RAMP = 0.05  # face heights over which the shell rises from the skin it ends on to its full thickness
 LIP_SOFT = 0.012  # face heights: the Gaussian that rounds the lip's step
 # face heights: the same for headwear's lip, a cap's peak. Tuning faces 6104-6109 (both turns): the cap's region
-# 0.878 / 0.49 to 0.880 / 0.50 and the face under the cap 0.877 / 0.50 to 0.890 / 0.53 against LIP_SOFT's; one
+# 0.878 / 0.49 to 0.880 / 0.50 and the face under the cap 0.877 / 0.50 to 0.888 / 0.53 against LIP_SOFT's; one
 # sharper lip for hair too cost the face under a fringe 0.926 / 0.70 to 0.919 / 0.68 (bench/README.md, "Tuning
 # record": the bust and the portrait prior).
 PEAK_SOFT = 0.004
