@@ -32,8 +32,8 @@ direction in the head frame to second order, ``(x, y, xy, x^2, y^2)``: 0 for a f
 the points do under the light the fit will be told, the estimate's own bias included.
 
 What the light term cannot predict is how *this* face's points move: between the six Fig. 11 lights the eyes of one
-tuning face spread 5-9 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the mean move
-turned the first head by up to 2 degrees either way. So the table also holds that spread as noise: ``light_noise``
+tuning face spread 5-9 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the
+mean move turned the first head by up to 2 degrees either way. So the table also holds that spread as noise: ``light_noise``
 (468, 3, K), the leading modes of the points' moves between lights on one face, after the light term (renders of each
 training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks' own residual
 noise, the one a weight of 1 stands for, so a fit asked to (``fit_face(light_noise=...)``, the share of it assumed)
