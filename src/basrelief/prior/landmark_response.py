@@ -33,14 +33,15 @@ the points do under the light the fit will be told, the estimate's own bias incl
 
 What the light term cannot predict is how *this* face's points move: between the six Fig. 11 lights the eyes of one
 tuning face spread 5-9 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the
-mean move turned the first head by up to 2 degrees either way. So the table also holds that spread as noise: ``light_noise``
-(468, 3, K), the leading modes of the points' moves between lights on one face, after the light term (renders of each
-training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks' own residual
-noise, the one a weight of 1 stands for, so a fit asked to (``fit_face(light_noise=...)``, the share of it assumed)
-scales it by the noise it assumes (``landmark_sigma``) and weighs the points by it as correlated noise (generalised
-least squares, :func:`~basrelief.prior.fit.solve_coefficients`): a pattern of moves the light makes on some faces and
-not others then shapes and turns the head less. It is not the default: the same patterns hold some of the face's own
-proportions, and the fit knows them less well for it (bench/README.md, "Tuning record": the light's noise).
+mean move turned the first head by up to 2 degrees either way. So the table also holds that spread as noise:
+``light_noise`` (468, 3, K), the leading modes of the points' moves between lights on one face, after the light term
+(renders of each training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks'
+own residual noise, the one a weight of 1 stands for, so a fit asked to (``fit_face(light_noise=...)``, the share of
+it assumed) scales it by the noise it assumes (``landmark_sigma``) and weighs the points by it as correlated noise
+(generalised least squares, :func:`~basrelief.prior.fit.solve_coefficients`): a pattern of moves the light makes on
+some faces and not others then shapes and turns the head less. It is not the default: the same patterns hold some of
+the face's own proportions, and the fit knows them less well for it (bench/README.md, "Tuning record": the light's
+noise).
 
 The table is ``assets/template/fit_response.npz``;
 :func:`basrelief.training.fit_observations.regenerate_response` makes it again from renders of the
