@@ -32,7 +32,7 @@ direction in the head frame to second order, ``(x, y, xy, x^2, y^2)``: 0 for a f
 the points do under the light the fit will be told, the estimate's own bias included.
 
 What the light term cannot predict is how *this* face's points move: between the six Fig. 11 lights the eyes of one
-tuning face spread 5-9 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the
+tuning face spread 5-7.5 px further apart and its nose tip slid 7 px, where another's hardly moved, and a fit told the
 mean move turned the first head by up to 2 degrees either way. So the table also holds that spread as noise:
 ``light_noise`` (468, 3, K), the leading modes of the points' moves between lights on one face, after the light term
 (renders of each training identity under several lights, :func:`learn_light_noise`). It is in units of the landmarks'
@@ -82,7 +82,7 @@ class LandmarkResponse:
 
 
 N_LIGHT_FEATURES = 5
-# The light's noise modes kept: the first 20 of the moves' covariance hold 87 % of it on the training renders, and 20
+# The light's noise modes kept: the first 20 of the moves' covariance hold 99.6 % of it on the training renders, and 20
 # and 40 gave the same spread across the six lights (bench/README.md, "Tuning record": the light's noise).
 LIGHT_NOISE_MODES = 20
 FLOOR = 0.15  # cm added in quadrature to every landmark's residual, so no landmark's weight runs away

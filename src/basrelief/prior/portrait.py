@@ -7,10 +7,10 @@ the template's where the template is known (no steeper than ``max_slope``: a sil
 flank, not a cliff), blended into the dome's where the template is cut inside the subject, the template's skull
 grown out to their outline under hair and headwear and its jaw under a beard (its ball dilation: the surface a mass
 of even thickness makes over it), the dome's everywhere else, and the depth is the least-squares surface with
-those gradients that is 0 (the flat field) outside the silhouette. So the head stands on the bust at the height the dome reaches around it,
-and its own shape - forehead, nose, chin, the steps of the jaw - is the template's. The Poisson equation is
-solved on a coarse grid (the low frequencies are what a prior is for) and the template's finer detail is
-added back at full resolution where it is known.
+those gradients that is 0 (the flat field) outside the silhouette. So the head stands on the bust at the height the
+dome reaches around it, and its own shape - forehead, nose, chin, the steps of the jaw - is the template's. The
+Poisson equation is solved on a coarse grid (the low frequencies are what a prior is for) and the template's finer
+detail is added back at full resolution where it is known.
 
 Depths are pixel units, larger = nearer the viewer, 0 outside the subject; the prior relief is made from
 them by the paper's compression (:func:`basrelief.compress.compress`) like every other prior.

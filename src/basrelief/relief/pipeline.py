@@ -184,10 +184,11 @@ def _fine_bands(where: Located, cfg: PipelineConfig) -> tuple[np.ndarray | float
       with no face; over the clothes, where the prior's finest band is only the compression's bins (rings of ripples
       across a bust's chest) and the recovery's holds the cloth's folds;
     * over the hair and a beard neither finer band: their form is their mass's (prior.masses), their texture the
-      strands' (``_strands``). The prior's band there is a mass's, which has none, and the recovery's is the photo's
-      strands of colour read as grooves and bumps (crumpled lumps under the strands; over a beard, with its jaw grown
-      out under it, convexity 0.771 against 0.842 on the tuning faces). So there the finest band is handed to the
-      recovery, and the recovery's detail, that band with it, has a gain of 0.
+      strands' (``_strands``). The prior's band there is a mass's, with little of its own (over a beard, the chin's
+      folds under it: kept, the beard's convexity 0.776 against 0.842 on the tuning faces), and the recovery's is the
+      photo's strands of colour read as grooves and bumps (crumpled lumps under the strands; over a beard, with its
+      jaw grown out under it, convexity 0.771 against 0.842). So there the finest band is handed to the recovery,
+      and the recovery's detail, that band with it, has a gain of 0.
     Headwear keeps the recovery's detail: a cap's badge, its seams and its braid are the photo's to give.
     """
     from ..face.parts import BEARD, CLOTHES, HAIR
